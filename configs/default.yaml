@@ -1,0 +1,83 @@
+# drowsy default profile: the embedded default run (`make all`).
+# This file is also the schema: other profiles list only what they change, and a
+# key that is not here is rejected. A value of null means "optional / automatic".
+
+seed: 0                      # one seed for every stage (each derives its own streams)
+
+paths:
+  data_dir: null             # null: the downloaded DDDB if present, else the synthetic cohort
+  dddb_dir: data/dddb        # where `drowsy download` puts the real database
+  synth_dir: data/dddb-synth # where `drowsy synth` writes the synthetic cohort
+
+download:
+  # Public deposit of the Drivers Drowsiness Database (CC0): Zenodo record 8284057,
+  # Dryad DOI 10.5061/dryad.5tb2rbp9c as fallback.
+  zenodo_api: https://zenodo.org/api/records/8284057
+  dryad_api: https://datadryad.org/api/v2/datasets/doi%3A10.5061%2Fdryad.5tb2rbp9c
+  timeout_s: 15.0            # per connection attempt; no network fails within seconds
+  retries: 3                 # reconnect attempts per file after a dropped connection
+  chunk_bytes: 262144
+
+data:
+  sampling_rate: 128         # Hz; recordings at other rates are resampled to this
+  ecg_channel: null          # null: the channel whose label contains ECG or EKG (any case)
+
+synth:
+  subjects: 10
+  trials: 2
+  minutes: 120.0
+  sampling_rate: 128
+  n_jobs: 0                  # 0: all cores
+  # heartbeat model (per subject, drawn once from the seed)
+  hr_mean_bpm: 68.0          # resting heart rate across subjects (mean, sd)
+  hr_sd_bpm: 7.0
+  lf_ms: 28.0                # LF (baroreflex) RR oscillation, std in ms
+  hf_ms: 20.0                # HF (respiratory sinus arrhythmia) RR oscillation, std in ms
+  hrv_between_subject_sd: 0.22   # log-normal spread of LF/HF amplitudes between subjects
+  lf_hz: [0.08, 0.12]        # centre of the LF oscillation
+  resp_hz: [0.2, 0.3]        # breathing rate (HF band 0.15-0.4 Hz)
+  trend_ms: 25.0             # slow RR trend (std, ms; periods of 4-40 min)
+  jitter_ms: 6.0             # white beat-to-beat jitter (std, ms)
+  ectopic_per_beat: 0.0015   # premature ventricular beats (followed by a compensatory pause)
+  r_amp_mv: [0.7, 1.4]       # R-wave amplitude in lead DIII
+  # drowsiness: button presses and the autonomic shift that precedes them
+  events_per_hour: [4.0, 9.0]    # rate per trial, drawn uniformly; density rises over the drive
+  events_quiet_start_s: 600.0    # no presses in the first 10 minutes
+  events_min_gap_s: 45.0
+  drowsy:
+    episode_s: [100.0, 240.0]    # drowsy episode length before a press
+    ramp_s: 45.0                 # time to reach the full drowsy shift
+    recovery_s: 40.0             # back to alert after the press
+    hr_drop_bpm: 2.5             # heart-rate drop when drowsy (mean, sd across subjects)
+    hr_drop_sd_bpm: 1.5
+    hf_gain: 2.0                 # HF amplitude multiplier when drowsy (median across subjects)
+    lf_gain: 0.7                 # LF amplitude multiplier when drowsy
+    gain_sd: 0.15                # log-normal spread of both gains between subjects
+    resp_slowing: 0.12           # relative drop in breathing rate when drowsy
+  noise:
+    baseline_mv: 0.15            # baseline wander (0.05-0.5 Hz), std
+    mains_mv: 0.03               # mains interference amplitude
+    mains_hz: 50.0
+    muscle_mv: 0.02              # EMG (20+ Hz), std
+    artefacts_per_hour: 2.0      # motion artefact bursts
+    artefact_s: [1.0, 4.0]
+    artefact_mv: 0.8
+
+extract:
+  n_jobs: 0                  # 0: all cores (one recording per worker)
+  window_s: 120.0            # L = 15360 samples at 128 Hz
+  clean_method: neurokit     # neurokit2.ecg_clean method
+  peak_method: neurokit      # neurokit2.ecg_peaks method
+  correct_peaks: true        # neurokit2 artefact correction (Lipponen & Tarvainen 2019)
+  dew_align: end             # end: window ends at the press; start: starts at it; center
+  dew_min_gap_s: 120.0       # keep an event only this long after the previous kept one
+  nsrw_guard_s: 60.0         # NSRWs keep this gap from every event and from every DEW
+  nsrw_grid_s: 5.0           # candidate NSRW starts on this grid
+  nsrw_per_dew: 1            # balance: NSRWs per DEW in each recording, where possible
+  reject:
+    min_beats: 60            # fewer beats in a window: "too_few_beats"
+    min_rr_s: 0.3            # RR outside [min, max]: "impossible_rr"
+    max_rr_s: 2.0
+    max_bad_rr_fraction: 0.05
+    flat_mv: 0.02            # ECG std below this (mV): "flat_line"
+  peak_tolerance_s: 0.05     # R-peak scoring tolerance against ground truth (synthetic data)

@@ -1,0 +1,5 @@
+# paper profile: the full reproduction (`make paper`). Only changes are listed.
+synth:
+  subjects: 10
+  trials: 2
+  minutes: 120.0

@@ -1,0 +1,8 @@
+# quick profile: a tiny cohort for tests and CI (`make quick`). Only changes are listed.
+paths:
+  synth_dir: data/dddb-synth-quick
+synth:
+  subjects: 4
+  trials: 1
+  minutes: 40.0
+  events_per_hour: [6.0, 9.0]

@@ -1,0 +1,1 @@
+"""The thin ``drowsy`` command line: argument parsing, progress bars, messages."""

@@ -1,0 +1,243 @@
+"""``drowsy``: one subcommand per pipeline stage. No science here: each command
+parses its options, calls one function of ``pipelines`` and prints the result."""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+import typer
+
+from pipelines import __version__
+from pipelines.errors import DrowsyError
+
+from .ui import RichProgress, console, out
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="From raw driver ECG to a drowsiness-aware braking agent.")
+cache_app = typer.Typer(no_args_is_help=True, help="List or clear cached stage artefacts.")
+app.add_typer(cache_app, name="cache")
+
+
+@dataclass
+class State:
+    config_path: Optional[Path]
+    artifacts: Path
+    seed: Optional[int]
+    quiet: bool
+    debug: bool
+    _cfg: Optional[dict] = None
+
+    def config(self, overrides: Optional[dict] = None) -> dict:
+        from pipelines.config import load_config, merge
+
+        if self._cfg is None:
+            self._cfg = load_config(self.config_path, {"seed": self.seed} if self.seed is not None else None)
+        return merge(self._cfg, overrides, "command line") if overrides else self._cfg
+
+    @property
+    def progress(self) -> RichProgress:
+        return RichProgress(quiet=self.quiet)
+
+    def store(self):
+        from pipelines.cache import ArtifactStore
+
+        return ArtifactStore(self.artifacts)
+
+
+def guarded(fn: Callable) -> Callable:
+    """One clear line and a non-zero exit for bad input; a traceback only with --debug."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        ctx = kwargs.get("ctx")
+        debug = bool(ctx is not None and ctx.obj and ctx.obj.debug)
+        try:
+            return fn(*args, **kwargs)
+        except (typer.Exit, typer.Abort):
+            raise
+        except DrowsyError as exc:
+            if debug:
+                raise
+            console.print(f"[red]error:[/red] {exc}", highlight=False)
+            raise typer.Exit(2)
+        except KeyboardInterrupt:
+            console.print("[red]interrupted[/red]")
+            raise typer.Exit(130)
+        except Exception as exc:  # a bug: still one line unless --debug
+            if debug:
+                raise
+            console.print(f"[red]error:[/red] internal error: {type(exc).__name__}: {exc} "
+                          "(rerun with --debug for the traceback)", highlight=False)
+            raise typer.Exit(1)
+
+    return wrapper
+
+
+def _version(value: bool) -> None:
+    if value:
+        out.print(f"drowsy {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    ctx: typer.Context,
+    config: Optional[Path] = typer.Option(None, "--config", help="YAML profile (default: configs/default.yaml)."),
+    artifacts: Path = typer.Option(Path("artifacts"), "--artifacts", envvar="DROWSY_ARTIFACTS",
+                                   help="Artefact cache root."),
+    seed: Optional[int] = typer.Option(None, "--seed", help="Override the profile's seed."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or messages."),
+    debug: bool = typer.Option(False, "--debug", help="Show tracebacks."),
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+) -> None:
+    ctx.obj = State(config, artifacts, seed, quiet, debug)
+
+
+# ----------------------------------------------------------------------------- data
+@app.command()
+@guarded
+def synth(
+    ctx: typer.Context,
+    dest: Optional[Path] = typer.Option(None, help="Output directory (default: paths.synth_dir)."),
+    subjects: Optional[int] = typer.Option(None, help="Number of subjects."),
+    trials: Optional[int] = typer.Option(None, help="Trials per subject."),
+    minutes: Optional[float] = typer.Option(None, help="Minutes per trial."),
+    seed: Optional[int] = typer.Option(None, help="Cohort seed (default: the global seed)."),
+    force: bool = typer.Option(False, help="Regenerate even if the cohort exists."),
+) -> None:
+    """Generate a synthetic cohort shaped exactly like DDDB (EDF + EDF+ annotations)."""
+    from pipelines.synth import synthesize
+
+    st: State = ctx.obj
+    over = {k: v for k, v in {"subjects": subjects, "trials": trials, "minutes": minutes}.items() if v is not None}
+    overrides = {"synth": over} if over else {}
+    if seed is not None:
+        overrides["seed"] = seed
+    cfg = st.config(overrides)
+    target = dest or Path(cfg["paths"]["synth_dir"])
+    meta = synthesize(target, cfg, st.progress, force=force)
+    out.print(f"cohort: {len(meta['subjects'])} subjects x {meta['trials']} trials, "
+              f"{meta['events']} drowsiness events in {target}")
+
+
+@app.command()
+@guarded
+def download(
+    ctx: typer.Context,
+    dest: Optional[Path] = typer.Option(None, help="Output directory (default: paths.dddb_dir)."),
+) -> None:
+    """Download the Drivers Drowsiness Database (Zenodo 8284057, Dryad fallback), verified and resumable."""
+    from pipelines.download import download as fetch
+
+    st: State = ctx.obj
+    cfg = st.config()
+    target = dest or Path(cfg["paths"]["dddb_dir"])
+    rep = fetch(target, cfg, st.progress)
+    out.print(f"{rep['source']}: {rep['files']} files: {len(rep['downloaded'])} downloaded, "
+              f"{len(rep['skipped'])} already verified, {len(rep['quarantined'])} quarantined -> {target}")
+    if rep["quarantined"]:
+        raise DrowsyError(f"{len(rep['quarantined'])} file(s) failed their checksum and were quarantined in "
+                          f"{target / 'quarantine'}: {', '.join(rep['quarantined'])}")
+
+
+@app.command()
+@guarded
+def inspect(
+    ctx: typer.Context,
+    path: Path = typer.Argument(..., help="An EDF/EDF+ file or a WFDB record (.hea)."),
+    ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
+    as_json: bool = typer.Option(False, "--json", help="Machine-readable output."),
+) -> None:
+    """Print a recording's channels, rates, duration and events."""
+    from pipelines.data import describe
+
+    st: State = ctx.obj
+    cfg = st.config()
+    info = describe(path, sampling_rate=cfg["data"]["sampling_rate"], ecg_channel=ecg_channel or cfg["data"]["ecg_channel"])
+    if as_json:
+        out.print_json(json.dumps(info))
+        return
+    out.print(f"{info['path']}  subject {info['subject']}  trial {info['trial']}")
+    out.print(f"duration {info['duration_s']:.1f} s; ECG at {info['ecg_rate_hz']:g} Hz "
+              f"(analysed at {info['resampled_to_hz']:g} Hz)")
+    out.print("channels: " + ", ".join(f"{c['label']} ({c['rate_hz']:g} Hz)" for c in info["channels"]))
+    ev = info["events_s"]
+    out.print(f"events: {len(ev)}" + (": " + ", ".join(f"{e:.1f}" for e in ev[:12]) + (" ..." if len(ev) > 12 else "") if ev else ""))
+    if info["dropped_events"]:
+        out.print(f"dropped {info['dropped_events']} event(s) outside the recording")
+
+
+# ----------------------------------------------------------------------------- stages
+@app.command()
+@guarded
+def extract(
+    ctx: typer.Context,
+    data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: DDDB if downloaded, else synthetic)."),
+    ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
+    n_jobs: Optional[int] = typer.Option(None, "--n-jobs", help="Parallel workers (default: all cores)."),
+    force: bool = typer.Option(False, help="Recompute even on a cache hit."),
+) -> None:
+    """R-peaks, 2-minute drowsy-event windows (DEW) and balanced normal windows (NSRW)."""
+    from pipelines.extract import extract as run_extract
+
+    st: State = ctx.obj
+    over = {}
+    if ecg_channel:
+        over["data"] = {"ecg_channel": ecg_channel}
+    if n_jobs is not None:
+        over["extract"] = {"n_jobs": n_jobs}
+    cfg = st.config(over)
+    art = run_extract(cfg, st.store(), data_dir, force=force, progress=st.progress)
+    s = art.summary
+    line = f"extract: {s['windows']} windows ({s['dew']} DEW / {s['nsrw']} NSRW) from {s['recordings']} recordings"
+    if s["rejected"]:
+        line += "; rejected " + ", ".join(f"{k}={v}" for k, v in s["rejected"].items())
+    out.print(line)
+    if "rpeaks_detected" in s:
+        d, c = s["rpeaks_detected"], s["rpeaks_corrected"]
+        out.print(f"R-peaks vs ground truth: detected Se {100 * d['sensitivity']:.2f} % PPV {100 * d['ppv']:.2f} %; "
+                  f"after correction Se {100 * c['sensitivity']:.2f} % PPV {100 * c['ppv']:.2f} %")
+    out.print(f"artefact: {art.path}")
+
+
+# ----------------------------------------------------------------------------- cache
+@cache_app.command("list")
+@guarded
+def cache_list(ctx: typer.Context) -> None:
+    """Stage, key, size, created, params digest of every artefact."""
+    from rich.table import Table
+
+    st: State = ctx.obj
+    rows = st.store().list()
+    table = Table("stage", "key", "size", "created", "params", "valid")
+    for r in rows:
+        table.add_row(r["stage"], r["key"], _size(r["size"]), r["created"], r["params_digest"],
+                      "yes" if r["valid"] else "[red]DAMAGED[/red]")
+    out.print(table, width=max(out.width, 140))
+    out.print(f"{len(rows)} artefact(s) under {st.store().root}")
+
+
+@cache_app.command("clear")
+@guarded
+def cache_clear(ctx: typer.Context, stage: Optional[str] = typer.Argument(None, help="Only this stage.")) -> None:
+    """Delete cached artefacts (all, or one stage's)."""
+    st: State = ctx.obj
+    n = st.store().clear(stage)
+    out.print(f"removed {n} artefact(s)" + (f" of stage {stage}" if stage else ""))
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1024 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return str(n)
+
+
+if __name__ == "__main__":
+    app()

@@ -1,0 +1,314 @@
+"""On-disk artefact cache: ``<root>/<stage>/<key>/`` published atomically.
+
+Every stage output is a directory holding its data files, ``summary.json`` (the
+stage's headline figures) and ``manifest.json`` (stage, key, params, inputs,
+creation time, seconds taken, library versions and the size and SHA-256 of every
+file). The key hashes the stage name, its resolved parameters, the keys of its
+inputs and the package version, so a changed parameter gives a new directory.
+
+Why it is safe:
+
+* A build writes into a hidden temporary directory beside the final one (same
+  filesystem) and is renamed into place only when complete, so a process killed
+  at any point leaves nothing that a later run takes as valid.
+* A per-key ``flock`` serialises two processes building the same artefact; the
+  second one waits, then finds the first one's result and uses it.
+* Loading re-checks every file against the manifest; a damaged artefact is
+  reported, moved aside and rebuilt, never used.
+* Data are stored as ``.npy`` (loaded with ``allow_pickle=False``), CSV and JSON;
+  nothing is unpickled.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import fcntl
+import hashlib
+import json
+import os
+import platform
+import shutil
+import time
+import uuid
+from contextlib import contextmanager
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import numpy as np
+
+from . import __version__
+from .config import digest
+from .errors import CacheError
+from .progress import Progress, ensure
+
+MANIFEST = "manifest.json"
+SUMMARY = "summary.json"
+
+
+def file_sha256(path: Path, chunk: int = 1 << 20) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        while block := fh.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def library_versions() -> dict[str, str]:
+    out = {"python": platform.python_version(), "drowsy": __version__}
+    for name in ("numpy", "torch", "neurokit2", "scikit-learn"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def write_json(path: Path, obj: Any) -> None:
+    """Deterministic JSON (sorted keys, fixed separators) so reruns are byte-identical."""
+    path.write_text(json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n")
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
+
+
+@dataclass(frozen=True)
+class Artifact:
+    """A published, verified artefact directory."""
+
+    stage: str
+    key: str
+    path: Path
+    manifest: dict
+    cached: bool = False
+
+    @property
+    def summary(self) -> dict:
+        return json.loads((self.path / SUMMARY).read_text())
+
+    def file(self, name: str) -> Path:
+        if name not in self.manifest["files"]:
+            raise CacheError(f"{self.path}: artefact has no file '{name}'")
+        return self.path / name
+
+    def array(self, name: str) -> np.ndarray:
+        """Load a ``.npy`` member; never unpickles."""
+        return np.load(self.file(name), allow_pickle=False)
+
+
+class ArtifactStore:
+    """The artefact root (``--artifacts``, default ``artifacts/``)."""
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root).resolve()
+
+    # -- keys and paths -------------------------------------------------------
+    def key(self, stage: str, params: dict, inputs: dict[str, str]) -> str:
+        return digest({"stage": stage, "params": params, "inputs": inputs, "version": __version__})
+
+    def path(self, stage: str, key: str) -> Path:
+        return self.root / stage / key
+
+    # -- verification ---------------------------------------------------------
+    def verify(self, path: Path) -> str | None:
+        """Return ``None`` if the artefact at ``path`` is complete, else what is wrong."""
+        manifest_path = path / MANIFEST
+        if not manifest_path.is_file():
+            return "manifest.json is missing"
+        try:
+            manifest = json.loads(manifest_path.read_text())
+            files = manifest["files"]
+        except (ValueError, KeyError, TypeError):
+            return "manifest.json is unreadable"
+        for name, meta in files.items():
+            member = path / name
+            if not member.is_file():
+                return f"file '{name}' is missing"
+            if member.stat().st_size != meta["size"]:
+                return f"file '{name}' is truncated or changed ({member.stat().st_size} bytes, expected {meta['size']})"
+            if file_sha256(member) != meta["sha256"]:
+                return f"file '{name}' does not match its checksum"
+        return None
+
+    def load(self, stage: str, key: str, progress: Progress | None = None) -> Artifact | None:
+        """The verified artefact, or ``None`` if absent. A damaged one is reported and removed."""
+        path = self.path(stage, key)
+        if not path.exists():
+            return None
+        problem = self.verify(path)
+        if problem is not None:
+            ensure(progress).message(f"artefact {stage}/{key} is damaged ({problem}); recomputing")
+            self._discard(path)
+            return None
+        return Artifact(stage, key, path, json.loads((path / MANIFEST).read_text()), cached=True)
+
+    def latest(self, stage: str) -> Artifact | None:
+        """The most recently created valid artefact of ``stage`` (for reports and ``detect``)."""
+        best = None
+        for row in self.list(stage):
+            if row["valid"] and (best is None or row["created"] > best["created"]):
+                best = row
+        return self.load(stage, best["key"]) if best else None
+
+    # -- publishing -----------------------------------------------------------
+    @contextmanager
+    def _lock(self, stage: str, key: str) -> Iterator[None]:
+        lock_dir = self.root / stage
+        lock_dir.mkdir(parents=True, exist_ok=True)
+        with open(lock_dir / f".{key}.lock", "w") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+
+    def publish(
+        self,
+        stage: str,
+        params: dict,
+        inputs: dict[str, str],
+        build: Callable[[Path], dict],
+        *,
+        force: bool = False,
+        progress: Progress | None = None,
+    ) -> Artifact:
+        """Return the cached artefact or build it atomically.
+
+        ``build(tmpdir)`` writes the stage's files into ``tmpdir`` and returns the
+        summary dictionary. It runs only on a miss (or with ``force``).
+        """
+        progress = ensure(progress)
+        key = self.key(stage, params, inputs)
+        if not force:
+            hit = self.load(stage, key, progress)
+            if hit is not None:
+                progress.message(f"{stage}: cache hit {hit.path} (nothing recomputed)")
+                return hit
+        with self._lock(stage, key):
+            if not force:  # another process may have published it while we waited
+                hit = self.load(stage, key, progress)
+                if hit is not None:
+                    progress.message(f"{stage}: cache hit {hit.path} (built by another process)")
+                    return hit
+            self._sweep_stale(stage)
+            final = self.path(stage, key)
+            tmp = final.parent / f".tmp-{key}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+            tmp.mkdir(parents=True)
+            try:
+                t0 = time.perf_counter()
+                summary = build(tmp)
+                seconds = time.perf_counter() - t0
+                write_json(tmp / SUMMARY, summary)
+                files = {
+                    p.name: {"size": p.stat().st_size, "sha256": file_sha256(p)}
+                    for p in sorted(tmp.iterdir())
+                    if p.is_file()
+                }
+                manifest = {
+                    "stage": stage,
+                    "key": key,
+                    "params": params,
+                    "inputs": inputs,
+                    "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                    "seconds": round(seconds, 3),
+                    "versions": library_versions(),
+                    "files": files,
+                }
+                write_json(tmp / MANIFEST, manifest)
+                _fsync_dir(tmp)
+                if final.exists():
+                    self._discard(final)
+                os.rename(tmp, final)
+                _fsync_dir(final.parent)
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise
+        progress.message(f"{stage}: built {final} in {seconds:.1f} s")
+        return Artifact(stage, key, final, manifest, cached=False)
+
+    def _discard(self, path: Path) -> None:
+        aside = path.parent / f".trash-{path.name}-{uuid.uuid4().hex[:8]}"
+        os.rename(path, aside)
+        shutil.rmtree(aside, ignore_errors=True)
+
+    def _sweep_stale(self, stage: str) -> None:
+        """Remove temporary directories left by processes that no longer exist."""
+        for tmp in (self.root / stage).glob(".tmp-*"):
+            try:
+                pid = int(tmp.name.split("-")[2])
+            except (IndexError, ValueError):
+                continue
+            if not _pid_alive(pid):
+                shutil.rmtree(tmp, ignore_errors=True)
+        for trash in (self.root / stage).glob(".trash-*"):
+            shutil.rmtree(trash, ignore_errors=True)
+
+    # -- listing and clearing -------------------------------------------------
+    def list(self, stage: str | None = None) -> list[dict]:
+        rows = []
+        if not self.root.exists():
+            return rows
+        stages = [self.root / stage] if stage else sorted(p for p in self.root.iterdir() if p.is_dir())
+        for stage_dir in stages:
+            if not stage_dir.is_dir():
+                continue
+            for art in sorted(p for p in stage_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
+                try:
+                    manifest = json.loads((art / MANIFEST).read_text())
+                except (OSError, ValueError):
+                    manifest = {}
+                size = sum(f.stat().st_size for f in art.iterdir() if f.is_file())
+                rows.append(
+                    {
+                        "stage": stage_dir.name,
+                        "key": art.name,
+                        "size": size,
+                        "created": manifest.get("created", "?"),
+                        "params_digest": digest(manifest.get("params")) if manifest else "?",
+                        "valid": bool(manifest) and self.verify(art) is None,
+                        "path": art,
+                    }
+                )
+        return rows
+
+    def clear(self, stage: str | None = None) -> int:
+        """Delete every artefact (of one stage); returns how many were removed."""
+        rows = self.list(stage)
+        for row in rows:
+            self._discard(row["path"])
+        targets = [self.root / stage] if stage else ([self.root] if self.root.exists() else [])
+        for target in targets:
+            if target.exists():
+                for leftover in target.rglob(".tmp-*"):
+                    shutil.rmtree(leftover, ignore_errors=True)
+        return len(rows)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _fsync_dir(path: Path) -> None:
+    for member in path.iterdir():
+        if member.is_file():
+            with open(member, "rb") as fh:
+                os.fsync(fh.fileno())
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

@@ -1,0 +1,416 @@
+"""A synthetic cohort shaped exactly like the Drivers Drowsiness Database.
+
+Per subject and trial it writes ``{ID}_{trial}.edf`` (4 EEG, 2 EOG and 1 ECG
+channel, 16-bit, 128 Hz), ``{ID}_{trial}_annotations.edf`` (EDF+ annotations of
+the button presses) and, so that R-peak detection can be scored, the ground
+truth beside it: ``{ID}_{trial}_rpeaks.npy`` (sample index of every beat) and
+``{ID}_{trial}_truth.json`` (drowsy episodes, ectopic beats, artefacts).
+
+The heartbeat model
+-------------------
+The beat-to-beat interval is an integral-pulse-frequency-modulation style sum of
+
+* a subject-specific resting interval ``60 / hr`` with a slow random trend,
+* a low-frequency (0.04-0.15 Hz, baroreflex) narrow-band oscillation,
+* respiratory sinus arrhythmia at the subject's breathing rate (HF band),
+* small white beat-to-beat jitter,
+
+and drowsiness before each button press shifts the autonomic balance: the
+interval lengthens (heart rate down), vagal HF amplitude grows and LF amplitude
+shrinks, each by a subject-specific gain drawn with overlap between subjects,
+so that mean heart rate alone separates the classes poorly and a handful of
+HRV features separate them well. Each beat is drawn with a sum-of-Gaussians
+P-QRS-T morphology (McSharry et al. 2003) whose QT scales with the interval,
+plus baseline wander, mains interference, muscle noise, occasional premature
+ventricular beats with a compensatory pause, and short motion artefacts.
+
+All parameters are in the ``synth`` section of the config and documented in
+the README.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from joblib import Parallel, delayed
+from scipy import signal
+
+from .config import digest, require
+from .errors import DataError
+from .progress import Progress, ensure
+
+COHORT_FILE = "cohort.json"
+EEG_LABELS = ["EEG Fp1", "EEG Fp2", "EEG C3", "EEG C4"]
+EOG_LABELS = ["EOG LOC", "EOG ROC"]
+ECG_LABEL = "ECG DIII"
+
+
+def subject_ids(n_subjects: int, seed: int) -> list[str]:
+    """DDDB-style IDs: two digits and a sex letter (``01M``, ``02F``...)."""
+    rng = np.random.default_rng([seed, 7919])
+    sexes = rng.choice(["M", "F"], size=n_subjects)
+    return [f"{i + 1:02d}{s}" for i, s in enumerate(sexes)]
+
+
+def validate(cfg: dict) -> None:
+    s = cfg["synth"]
+    require(s["subjects"] >= 1, "synth.subjects", "at least 1", s["subjects"])
+    require(s["trials"] >= 1, "synth.trials", "at least 1", s["trials"])
+    require(s["minutes"] >= 5, "synth.minutes", "at least 5", s["minutes"])
+    require(s["sampling_rate"] >= 64, "synth.sampling_rate", "at least 64 Hz", s["sampling_rate"])
+    lo, hi = s["events_per_hour"]
+    require(0 <= lo <= hi, "synth.events_per_hour", "[low, high] with 0 <= low <= high", s["events_per_hour"])
+
+
+# --------------------------------------------------------------------------- subject model
+@dataclass(frozen=True)
+class Subject:
+    sid: str
+    hr_bpm: float
+    lf_ms: float
+    hf_ms: float
+    resp_hz: float
+    lf_hz: float
+    drowsy_hr_drop_bpm: float
+    drowsy_hf_gain: float
+    drowsy_lf_gain: float
+    r_amp_mv: float
+
+
+def draw_subject(sid: str, index: int, s: dict, seed: int) -> Subject:
+    rng = np.random.default_rng([seed, 101, index])
+    d = s["drowsy"]
+    return Subject(
+        sid=sid,
+        hr_bpm=float(np.clip(rng.normal(s["hr_mean_bpm"], s["hr_sd_bpm"]), 48, 100)),
+        lf_ms=float(s["lf_ms"] * rng.lognormal(0, s["hrv_between_subject_sd"])),
+        hf_ms=float(s["hf_ms"] * rng.lognormal(0, s["hrv_between_subject_sd"])),
+        resp_hz=float(rng.uniform(*s["resp_hz"])),
+        lf_hz=float(rng.uniform(*s["lf_hz"])),
+        drowsy_hr_drop_bpm=float(rng.normal(d["hr_drop_bpm"], d["hr_drop_sd_bpm"])),
+        drowsy_hf_gain=float(d["hf_gain"] * rng.lognormal(0, d["gain_sd"])),
+        drowsy_lf_gain=float(d["lf_gain"] * rng.lognormal(0, d["gain_sd"])),
+        r_amp_mv=float(rng.uniform(*s["r_amp_mv"])),
+    )
+
+
+# --------------------------------------------------------------------------- one trial
+def _band_noise(rng, n: int, fs: float, lo: float, hi: float) -> np.ndarray:
+    """Unit-variance Gaussian noise band-limited to [lo, hi] Hz."""
+    sos = signal.butter(2, [lo, hi], btype="bandpass", fs=fs, output="sos")
+    x = signal.sosfiltfilt(sos, rng.standard_normal(n))
+    return x / (x.std() + 1e-12)
+
+
+def draw_events(rng, duration_s: float, s: dict) -> np.ndarray:
+    """Button presses: more frequent as the drive goes on, a minimum gap apart."""
+    lo, hi = s["events_per_hour"]
+    n = rng.poisson(rng.uniform(lo, hi) * duration_s / 3600.0)
+    start = s["events_quiet_start_s"]
+    if n == 0 or duration_s <= start + 60:
+        return np.zeros(0)
+    # density rising linearly with time: inverse-CDF sampling of p(t) ∝ t on [start, end]
+    u = rng.uniform(size=4 * n)
+    t = start + (duration_s - 10 - start) * np.sqrt(u)
+    t = np.sort(t)
+    keep = [t[0]]
+    for x in t[1:]:
+        if x - keep[-1] >= s["events_min_gap_s"]:
+            keep.append(x)
+    keep = np.array(keep)
+    if keep.size > n:
+        keep = np.sort(rng.choice(keep, size=n, replace=False))
+    return np.round(keep, 3)
+
+
+def drowsiness_level(t: np.ndarray, events: np.ndarray, rng, s: dict) -> tuple[np.ndarray, list]:
+    """d(t) in [0, 1]: ramps up over each pre-press episode, recovers after the press."""
+    d = np.zeros_like(t)
+    episodes = []
+    dd = s["drowsy"]
+    for e in events:
+        dur = rng.uniform(*dd["episode_s"])
+        onset = max(0.0, e - dur)
+        ramp = dd["ramp_s"]
+        level = np.clip((t - onset) / ramp, 0, 1) * (t <= e)
+        after = (t > e) & (t < e + dd["recovery_s"])
+        level[after] = 1 - (t[after] - e) / dd["recovery_s"]
+        d = np.maximum(d, level)
+        episodes.append([round(float(onset), 3), round(float(e), 3)])
+    return d, episodes
+
+
+def beat_times(subject: Subject, duration_s: float, d_fn, rng, s: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Beat times (s) and a per-beat flag for premature (ectopic) beats."""
+    grid_fs = 4.0
+    n = int(duration_s * grid_fs) + 8
+    tg = np.arange(n) / grid_fs
+    d = d_fn(tg)
+    rr0 = 60.0 / subject.hr_bpm
+    rr_drowsy = 60.0 / max(subject.hr_bpm - subject.drowsy_hr_drop_bpm, 35.0) - rr0
+    trend = s["trend_ms"] / 1000.0 * _band_noise(rng, n, grid_fs, 1e-4 * 4, 0.004)
+    lf = _band_noise(rng, n, grid_fs, max(0.04, subject.lf_hz - 0.02), subject.lf_hz + 0.02)
+    resp_rate = subject.resp_hz * (1 + 0.05 * _band_noise(rng, n, grid_fs, 0.001, 0.02))
+    resp_rate = resp_rate * (1 - s["drowsy"]["resp_slowing"] * d)
+    resp_phase = 2 * np.pi * np.cumsum(resp_rate) / grid_fs
+    lf_amp = subject.lf_ms / 1000.0 * (1 + (subject.drowsy_lf_gain - 1) * d)
+    hf_amp = subject.hf_ms / 1000.0 * (1 + (subject.drowsy_hf_gain - 1) * d)
+    rr_grid = rr0 + trend + rr_drowsy * d + lf_amp * lf + hf_amp * np.sqrt(2) * np.sin(resp_phase)
+
+    jitter = s["jitter_ms"] / 1000.0
+    n_beats_max = int(duration_s / 0.3) + 10
+    noise = rng.standard_normal(n_beats_max) * jitter
+    ectopic_draw = rng.uniform(size=n_beats_max)
+    times = np.empty(n_beats_max)
+    ectopic = np.zeros(n_beats_max, dtype=bool)
+    t, k = rng.uniform(0.1, 0.8), 0
+    pending_pause = 0.0
+    while t < duration_s - 0.5 and k < n_beats_max:
+        times[k] = t
+        rr = rr_grid[min(int(t * grid_fs), n - 1)] + noise[k]
+        if pending_pause:
+            rr, pending_pause = pending_pause, 0.0
+        elif ectopic_draw[k] < s["ectopic_per_beat"]:
+            # a premature beat follows after 65 % of the interval, then a compensatory pause
+            ectopic[k + 1 if k + 1 < n_beats_max else k] = True
+            pending_pause = 1.35 * rr
+            rr = 0.65 * rr
+        t += max(rr, 0.3)
+        k += 1
+    return times[:k], ectopic[:k]
+
+
+# (offset s, width s, amplitude relative to R) of P, Q, R, S, T; T scales with sqrt(RR)
+_WAVES = np.array(
+    [
+        [-0.20, 0.025, 0.12],
+        [-0.028, 0.010, -0.10],
+        [0.0, 0.013, 1.0],
+        [0.028, 0.010, -0.20],
+        [0.26, 0.050, 0.28],
+    ]
+)
+_PVC = np.array([[0.0, 0.035, 1.3], [0.09, 0.04, -0.5], [0.32, 0.07, -0.35]])
+
+
+def render_ecg(times: np.ndarray, ectopic: np.ndarray, n: int, fs: float, r_amp: float) -> np.ndarray:
+    ecg = np.zeros(n)
+    rr = np.diff(times, append=times[-1] + np.median(np.diff(times)))
+    half = int(0.6 * fs)
+    offsets = np.arange(-half, half + 1)
+    for waves, mask in ((_WAVES, ~ectopic), (_PVC, ectopic)):
+        if not mask.any():
+            continue
+        bt = times[mask]
+        qt = np.sqrt(np.clip(rr[mask], 0.3, 2.0))[:, None]
+        centre = np.round(bt * fs).astype(np.int64)
+        idx = centre[:, None] + offsets[None, :]
+        tt = idx / fs - bt[:, None]
+        wave = np.zeros(idx.shape)
+        for off, width, amp in waves:
+            scale = qt if off > 0.1 else 1.0
+            wave += amp * np.exp(-0.5 * ((tt - off * scale) / (width * scale)) ** 2)
+        ok = (idx >= 0) & (idx < n)
+        np.add.at(ecg, idx[ok], r_amp * wave[ok])
+    return ecg
+
+
+def add_noise(ecg: np.ndarray, fs: float, rng, s: dict, duration_s: float) -> tuple[np.ndarray, list]:
+    n = ecg.size
+    nz = s["noise"]
+    t = np.arange(n) / fs
+    wander = nz["baseline_mv"] * _band_noise(rng, n, fs, 0.05, 0.5)
+    mains = nz["mains_mv"] * np.sin(2 * np.pi * nz["mains_hz"] * t + rng.uniform(0, 2 * np.pi))
+    muscle = nz["muscle_mv"] * _band_noise(rng, n, fs, 20.0, min(60.0, fs / 2 - 1))
+    out = ecg + wander + mains + muscle
+    artefacts = []
+    n_art = rng.poisson(nz["artefacts_per_hour"] * duration_s / 3600.0)
+    for _ in range(n_art):
+        dur = rng.uniform(*nz["artefact_s"])
+        start = rng.uniform(0, max(duration_s - dur, 1))
+        i0, i1 = int(start * fs), min(int((start + dur) * fs), n)
+        burst = rng.standard_normal(i1 - i0).cumsum()
+        burst = (burst - burst.mean()) / (burst.std() + 1e-12) * nz["artefact_mv"]
+        out[i0:i1] += burst
+        artefacts.append([round(start, 3), round(start + dur, 3)])
+    return out, artefacts
+
+
+def _other_channels(rng, n: int, fs: float) -> list[np.ndarray]:
+    """EEG (µV, 1/f-like) and EOG (µV, slow drifts and blinks): realistic enough to be read."""
+    chans = []
+    b, a = signal.butter(1, 1.0, fs=fs)
+    for _ in EEG_LABELS:
+        white = rng.standard_normal(n)
+        chans.append(20 * signal.lfilter(b, a, white) / 0.2 + 5 * white)
+    for _ in EOG_LABELS:
+        slow = signal.lfilter(*signal.butter(1, 0.3, fs=fs), rng.standard_normal(n))
+        chans.append(60 * slow / (slow.std() + 1e-12))
+    return chans
+
+
+def synth_trial(subject: Subject, index: int, trial: int, cfg: dict, dest: Path) -> dict:
+    """Generate and write one trial; returns its truth record."""
+    import pyedflib
+
+    s = cfg["synth"]
+    seed = cfg["seed"]
+    fs = float(s["sampling_rate"])
+    duration_s = s["minutes"] * 60.0
+    n = int(round(duration_s * fs))
+    rng = np.random.default_rng([seed, 202, index, trial])
+    events = draw_events(rng, duration_s, s)
+    d_rng = np.random.default_rng([seed, 303, index, trial])
+    episodes_holder = {}
+
+    def d_fn(tg):
+        level, episodes_holder["episodes"] = drowsiness_level(tg, events, d_rng, s)
+        return level
+
+    times, ectopic = beat_times(subject, duration_s, d_fn, rng, s)
+    ecg = render_ecg(times, ectopic, n, fs, subject.r_amp_mv)
+    ecg, artefacts = add_noise(ecg, fs, rng, s, duration_s)
+    stem = f"{subject.sid}_{trial}"
+
+    signals = _other_channels(rng, n, fs) + [ecg * 1000.0]  # ECG in µV
+    labels = EEG_LABELS + EOG_LABELS + [ECG_LABEL]
+    headers = []
+    for label, x in zip(labels, signals):
+        lim = float(np.ceil(np.abs(x).max() * 1.05 + 1))
+        headers.append(
+            {
+                "label": label,
+                "dimension": "uV",
+                "sample_frequency": fs,
+                "physical_max": lim,
+                "physical_min": -lim,
+                "digital_max": 32767,
+                "digital_min": -32768,
+                "transducer": "",
+                "prefilter": "",
+            }
+        )
+    writer = pyedflib.EdfWriter(str(dest / f"{stem}.edf"), len(signals), file_type=pyedflib.FILETYPE_EDF)
+    try:
+        writer.setSignalHeaders(headers)
+        writer.setStartdatetime(_fixed_start(index, trial))
+        writer.setPatientCode(subject.sid)
+        writer.writeSamples([np.ascontiguousarray(x) for x in signals])
+    finally:
+        writer.close()
+    ann = pyedflib.EdfWriter(str(dest / f"{stem}_annotations.edf"), 0, file_type=pyedflib.FILETYPE_EDFPLUS)
+    try:
+        ann.setStartdatetime(_fixed_start(index, trial))
+        for e in events:
+            ann.writeAnnotation(float(e), -1, "drowsiness button")
+    finally:
+        ann.close()
+    rpeaks = np.round(times * fs).astype(np.int64)
+    np.save(dest / f"{stem}_rpeaks.npy", rpeaks[rpeaks < n])
+    truth = {
+        "subject": subject.sid,
+        "trial": trial,
+        "events_s": [float(e) for e in events],
+        "drowsy_episodes_s": episodes_holder.get("episodes", []),
+        "ectopic_beats": int(ectopic.sum()),
+        "motion_artefacts_s": artefacts,
+        "subject_model": subject.__dict__,
+    }
+    (dest / f"{stem}_truth.json").write_text(json.dumps(truth, indent=2, sort_keys=True) + "\n")
+    return truth
+
+
+def _fixed_start(index: int, trial: int):
+    import datetime as dt
+
+    return dt.datetime(2023, 1, 1 + index % 28, 9 + trial, 0, 0)
+
+
+# --------------------------------------------------------------------------- the cohort
+def cohort_params(cfg: dict) -> dict:
+    return {"seed": cfg["seed"], "synth": cfg["synth"]}
+
+
+def existing_cohort(dest: Path, cfg: dict) -> dict | None:
+    """The cohort record if ``dest`` already holds this exact cohort, complete."""
+    meta_path = dest / COHORT_FILE
+    if not meta_path.is_file():
+        return None
+    try:
+        meta = json.loads(meta_path.read_text())
+    except ValueError:
+        return None
+    if meta.get("params_digest") != digest(cohort_params(cfg)):
+        return None
+    for name, size in meta.get("files", {}).items():
+        p = dest / name
+        if not p.is_file() or p.stat().st_size != size:
+            return None
+    return meta
+
+
+def synthesize(dest: str | Path, cfg: dict, progress: Progress | None = None, force: bool = False) -> dict:
+    """Write the synthetic DDDB cohort into ``dest`` (atomically) and return its record.
+
+    Examples
+    --------
+    >>> from pipelines.config import load_config
+    >>> cfg = load_config("configs/quick.yaml", {"synth": {"subjects": 1, "trials": 1, "minutes": 10}})
+    >>> meta = synthesize("/tmp/drowsy-doc-cohort", cfg)
+    >>> sorted(meta["files"])[:2]
+    ['01M_1.edf', '01M_1_annotations.edf']
+    """
+    validate(cfg)
+    progress = ensure(progress)
+    dest = Path(dest)
+    if not force:
+        meta = existing_cohort(dest, cfg)
+        if meta is not None:
+            progress.message(f"synth: cohort in {dest} is complete and matches the config (nothing generated)")
+            return meta
+    if dest.exists() and any(dest.iterdir()) and not (dest / COHORT_FILE).exists():
+        raise DataError(f"{dest}: directory exists and is not a drowsy synthetic cohort; choose another --dest")
+    s = cfg["synth"]
+    ids = subject_ids(s["subjects"], cfg["seed"])
+    subjects = [draw_subject(sid, i, s, cfg["seed"]) for i, sid in enumerate(ids)]
+    jobs = [(subj, i, trial) for i, subj in enumerate(subjects) for trial in range(1, s["trials"] + 1)]
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.parent / f".tmp-{dest.name}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    tmp.mkdir()
+    try:
+        n_jobs = min(s["n_jobs"] if s["n_jobs"] > 0 else os.cpu_count() or 1, len(jobs))
+        truths = []
+        with progress.task("synth: generating trials", total=len(jobs)) as advance:
+            results = Parallel(n_jobs=n_jobs, return_as="generator")(
+                delayed(synth_trial)(subj, i, trial, cfg, tmp) for subj, i, trial in jobs
+            )
+            for truth in results:
+                truths.append(truth)
+                advance(1)
+        files = {p.name: p.stat().st_size for p in sorted(tmp.iterdir())}
+        meta = {
+            "kind": "drowsy synthetic DDDB cohort",
+            "params_digest": digest(cohort_params(cfg)),
+            "params": cohort_params(cfg),
+            "subjects": ids,
+            "trials": s["trials"],
+            "events": int(sum(len(t["events_s"]) for t in truths)),
+            "files": files,
+        }
+        (tmp / COHORT_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        if dest.exists():
+            aside = dest.parent / f".trash-{dest.name}-{uuid.uuid4().hex[:8]}"
+            os.rename(dest, aside)
+            shutil.rmtree(aside, ignore_errors=True)
+        os.rename(tmp, dest)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    progress.message(f"synth: wrote {len(jobs)} trials ({meta['events']} drowsiness events) to {dest}")
+    return meta

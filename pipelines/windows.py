@@ -1,0 +1,97 @@
+"""Drowsy-event windows (DEW) and normal sinus rhythm windows (NSRW).
+
+Times are in seconds, windows are half-open ``[start, start + L)``.
+
+* DEW: one window per drowsiness event, aligned to it as configured (default: the
+  window ends at the button press), keeping an event only if it comes at least
+  ``dew_min_gap_s`` after the previous *kept* event.
+* NSRW: same length, from stretches with no event: each keeps ``nsrw_guard_s``
+  from every DEW and from the drowsy lead-up of every event (``[e - L - guard,
+  e + guard]``, whether the event was kept or not), so DEW ∩ NSRW = ∅ and no NSRW
+  holds an unannotated drowsy stretch right before a press. Candidates lie on a
+  ``nsrw_grid_s`` grid and are drawn reproducibly from the seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import require
+
+
+@dataclass(frozen=True)
+class Window:
+    start_s: float
+    label: int  # 1 = DEW (drowsy), 0 = NSRW
+    event_s: float  # the event a DEW belongs to; NaN for an NSRW
+
+    def end_s(self, length_s: float) -> float:
+        return self.start_s + length_s
+
+
+def validate(cfg: dict) -> None:
+    e = cfg["extract"]
+    require(e["window_s"] > 0, "extract.window_s", "positive", e["window_s"])
+    require(e["dew_align"] in ("end", "start", "center"), "extract.dew_align", "one of end, start, center", e["dew_align"])
+    require(e["dew_min_gap_s"] >= 0, "extract.dew_min_gap_s", "non-negative", e["dew_min_gap_s"])
+    require(e["nsrw_guard_s"] >= 0, "extract.nsrw_guard_s", "non-negative", e["nsrw_guard_s"])
+    require(e["nsrw_grid_s"] > 0, "extract.nsrw_grid_s", "positive", e["nsrw_grid_s"])
+    require(e["nsrw_per_dew"] >= 1, "extract.nsrw_per_dew", "at least 1", e["nsrw_per_dew"])
+    r = e["reject"]
+    require(0 < r["min_rr_s"] < r["max_rr_s"], "extract.reject.min_rr_s", "positive and below max_rr_s", r["min_rr_s"])
+    require(0 <= r["max_bad_rr_fraction"] <= 1, "extract.reject.max_bad_rr_fraction", "in [0, 1]", r["max_bad_rr_fraction"])
+
+
+def dew_start(event_s: float, length_s: float, align: str) -> float:
+    return {"end": event_s - length_s, "start": event_s, "center": event_s - length_s / 2}[align]
+
+
+def select_dews(events_s: np.ndarray, duration_s: float, length_s: float, align: str,
+                min_gap_s: float) -> tuple[list[Window], int]:
+    """Return the DEWs and how many kept events fell partly outside the recording."""
+    windows, outside, last_kept = [], 0, -np.inf
+    for e in np.sort(events_s):
+        if e - last_kept < min_gap_s:
+            continue
+        last_kept = e
+        start = dew_start(float(e), length_s, align)
+        if start < 0 or start + length_s > duration_s:
+            outside += 1
+            continue
+        windows.append(Window(round(start, 6), 1, float(e)))
+    return windows, outside
+
+
+def forbidden_intervals(events_s: np.ndarray, dews: list[Window], length_s: float, guard_s: float) -> np.ndarray:
+    spans = [(e - length_s - guard_s, e + guard_s) for e in events_s]
+    spans += [(w.start_s - guard_s, w.start_s + length_s + guard_s) for w in dews]
+    return np.array(spans, dtype=float).reshape(-1, 2)
+
+
+def nsrw_candidates(duration_s: float, length_s: float, grid_s: float, forbidden: np.ndarray) -> np.ndarray:
+    """Grid starts whose window touches no forbidden interval (open overlap test)."""
+    starts = np.arange(0.0, duration_s - length_s + 1e-9, grid_s)
+    if forbidden.size == 0:
+        return starts
+    ends = starts + length_s
+    clash = (starts[:, None] < forbidden[None, :, 1]) & (ends[:, None] > forbidden[None, :, 0])
+    return starts[~clash.any(axis=1)]
+
+
+def overlaps(a_start: float, b_start: float, length_s: float) -> bool:
+    return a_start < b_start + length_s and b_start < a_start + length_s
+
+
+def window_quality(ecg: np.ndarray, peaks: np.ndarray, sampling_rate: float, reject: dict) -> str | None:
+    """``None`` for a usable window, else the rejection reason."""
+    if ecg.size == 0 or np.nanstd(ecg) < reject["flat_mv"]:
+        return "flat_line"
+    if peaks.size < reject["min_beats"]:
+        return "too_few_beats"
+    rr = np.diff(peaks) / sampling_rate
+    bad = (rr < reject["min_rr_s"]) | (rr > reject["max_rr_s"])
+    if bad.mean() > reject["max_bad_rr_fraction"]:
+        return "impossible_rr"
+    return None
