@@ -72,7 +72,6 @@ extract:
   dew_align: end             # end: window ends at the press; start: starts at it; center
   dew_min_gap_s: 120.0       # keep an event only this long after the previous kept one
   nsrw_guard_s: 60.0         # NSRWs keep this gap from every event and from every DEW
-  nsrw_grid_s: 5.0           # candidate NSRW starts on this grid
   nsrw_per_dew: 1            # balance: NSRWs per DEW in each recording, where possible
   reject:
     min_beats: 60            # fewer beats in a window: "too_few_beats"

@@ -19,7 +19,7 @@ class RichProgress:
 
     @contextmanager
     def task(self, description: str, total: int) -> Iterator[Callable[[int], None]]:
-        if self.quiet:
+        if self.quiet or not console.is_terminal:  # bars are for people at a terminal, not logs
             yield lambda n=1: None
             return
         columns = [SpinnerColumn(), TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),

@@ -98,7 +98,8 @@ def read_edf_annotations(path: Path) -> np.ndarray:
     try:
         reader = pyedflib.EdfReader(str(path))
     except OSError as exc:
-        raise DataError(f"{path}: annotation file is not a readable EDF+ file ({exc})") from None
+        reason = str(exc).replace(str(path), "").strip(" :") or "corrupt header"
+        raise DataError(f"{path}: annotation file is not a readable EDF+ file ({reason})") from None
     try:
         onsets, _, _ = reader.readAnnotations()
     finally:
@@ -124,7 +125,8 @@ def read_edf(path: str | Path, *, sampling_rate: float = 128, ecg_channel: str |
     try:
         reader = pyedflib.EdfReader(str(path))
     except OSError as exc:
-        raise DataError(f"{path}: not a readable EDF/EDF+ file ({str(exc).strip() or 'corrupt header'})") from None
+        reason = str(exc).replace(str(path), "").strip(" :") or "corrupt header"
+        raise DataError(f"{path}: not a readable EDF/EDF+ file ({reason})") from None
     try:
         labels = [label.strip() for label in reader.getSignalLabels()]
         rates = [float(reader.getSampleFrequency(i)) for i in range(reader.signals_in_file)]

@@ -100,16 +100,13 @@ def process_recording(path: Path, cfg: dict) -> dict:
 
     kept_dews = [w for w in dews if take(w)]
     forbidden = W.forbidden_intervals(rec.events_s, dews, L_s, e["nsrw_guard_s"])
-    candidates = W.nsrw_candidates(rec.duration_s, L_s, e["nsrw_grid_s"], forbidden)
     rng = np.random.default_rng([cfg["seed"], zlib.crc32(rec.stem.encode())])
     wanted = len(kept_dews) * e["nsrw_per_dew"]
     chosen: list[float] = []
-    for start in rng.permutation(candidates):
+    for start in W.nsrw_slots(rec.duration_s, L_s, forbidden, rng):  # disjoint by construction
         if len(chosen) >= wanted:
             break
-        if any(W.overlaps(start, c, L_s) for c in chosen):
-            continue
-        if take(W.Window(round(float(start), 6), 0, float("nan"))):
+        if take(W.Window(float(start), 0, float("nan"))):
             chosen.append(float(start))
     row = {
         "recording": path.name,

@@ -8,8 +8,8 @@ Times are in seconds, windows are half-open ``[start, start + L)``.
 * NSRW: same length, from stretches with no event: each keeps ``nsrw_guard_s``
   from every DEW and from the drowsy lead-up of every event (``[e - L - guard,
   e + guard]``, whether the event was kept or not), so DEW ∩ NSRW = ∅ and no NSRW
-  holds an unannotated drowsy stretch right before a press. Candidates lie on a
-  ``nsrw_grid_s`` grid and are drawn reproducibly from the seed.
+  holds an unannotated drowsy stretch right before a press. Positions are drawn
+  reproducibly from the seed (see ``nsrw_slots``).
 """
 
 from __future__ import annotations
@@ -37,7 +37,6 @@ def validate(cfg: dict) -> None:
     require(e["dew_align"] in ("end", "start", "center"), "extract.dew_align", "one of end, start, center", e["dew_align"])
     require(e["dew_min_gap_s"] >= 0, "extract.dew_min_gap_s", "non-negative", e["dew_min_gap_s"])
     require(e["nsrw_guard_s"] >= 0, "extract.nsrw_guard_s", "non-negative", e["nsrw_guard_s"])
-    require(e["nsrw_grid_s"] > 0, "extract.nsrw_grid_s", "positive", e["nsrw_grid_s"])
     require(e["nsrw_per_dew"] >= 1, "extract.nsrw_per_dew", "at least 1", e["nsrw_per_dew"])
     r = e["reject"]
     require(0 < r["min_rr_s"] < r["max_rr_s"], "extract.reject.min_rr_s", "positive and below max_rr_s", r["min_rr_s"])
@@ -70,14 +69,36 @@ def forbidden_intervals(events_s: np.ndarray, dews: list[Window], length_s: floa
     return np.array(spans, dtype=float).reshape(-1, 2)
 
 
-def nsrw_candidates(duration_s: float, length_s: float, grid_s: float, forbidden: np.ndarray) -> np.ndarray:
-    """Grid starts whose window touches no forbidden interval (open overlap test)."""
-    starts = np.arange(0.0, duration_s - length_s + 1e-9, grid_s)
-    if forbidden.size == 0:
-        return starts
-    ends = starts + length_s
-    clash = (starts[:, None] < forbidden[None, :, 1]) & (ends[:, None] > forbidden[None, :, 0])
-    return starts[~clash.any(axis=1)]
+def free_stretches(duration_s: float, forbidden: np.ndarray) -> list[tuple[float, float]]:
+    """The parts of ``[0, duration_s]`` that no forbidden interval touches."""
+    spans = sorted((max(0.0, lo), min(duration_s, hi)) for lo, hi in forbidden if hi > 0 and lo < duration_s)
+    free, cursor = [], 0.0
+    for lo, hi in spans:
+        if lo > cursor:
+            free.append((cursor, lo))
+        cursor = max(cursor, hi)
+    if cursor < duration_s:
+        free.append((cursor, duration_s))
+    return free
+
+
+def nsrw_slots(duration_s: float, length_s: float, forbidden: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Non-overlapping candidate NSRW starts, as many as the free stretches hold, in random order.
+
+    Each free stretch of length ``F`` holds ``floor(F / L)`` windows; the slack is
+    spread between them at random, so positions vary with the seed while no room is
+    wasted (a recording yields as many NSRWs as it can, which keeps the balance).
+    """
+    starts = []
+    for a, b in free_stretches(duration_s, forbidden):
+        k = int((b - a) // length_s)
+        if k == 0:
+            continue
+        slack = (b - a) - k * length_s
+        gaps = rng.dirichlet(np.ones(k + 1)) * slack
+        placed = a + np.cumsum(gaps[:k]) + length_s * np.arange(k)
+        starts.extend(np.clip(np.round(placed, 3), a, b - length_s))  # millisecond grid, inside the stretch
+    return rng.permutation(np.asarray(starts, dtype=float))
 
 
 def overlaps(a_start: float, b_start: float, length_s: float) -> bool:
