@@ -80,3 +80,28 @@ extract:
     max_bad_rr_fraction: 0.05
     flat_mv: 0.02            # ECG std below this (mV): "flat_line"
   peak_tolerance_s: 0.05     # R-peak scoring tolerance against ground truth (synthetic data)
+
+cnm:
+  capsule_s: [40, 120]       # capsule size C in whole seconds (40 s: shortest for frequency features)
+  capsules: [2, 200]         # capsule count N
+  decimals: 2                # M must have an exact value with this many decimals
+  configs: null              # null: every candidate (66); or a list of names to sweep
+
+hrv:
+  # NeuroKit2 names; computed per capsule. Time domain: MeanNN SDNN RMSSD SDSD CVNN CVSD
+  # MedianNN MadNN MCVNN IQRNN SDRMSSD Prc20NN Prc80NN pNN50 pNN20 MinNN MaxNN HTI;
+  # frequency: ULF VLF LF HF VHF TP LFHF LFn HFn LnHF; heart rate: HR_Mean (bpm).
+  features: [HRV_MeanNN, HRV_SDNN, HRV_RMSSD, HRV_SDSD, HRV_CVNN, HRV_CVSD, HRV_MedianNN, HRV_MadNN,
+             HRV_MCVNN, HRV_IQRNN, HRV_SDRMSSD, HRV_Prc20NN, HRV_Prc80NN, HRV_pNN50, HRV_pNN20,
+             HRV_MinNN, HRV_MaxNN, HRV_HTI, HRV_LF, HRV_HF, HRV_VHF, HRV_TP, HRV_LFHF, HRV_LFn,
+             HRV_HFn, HRV_LnHF, HR_Mean]
+  # neurokit2.hrv_frequency defaults
+  interpolation_rate: 100    # Hz, RR series resampled (quadratic spline) before the PSD
+  psd_method: welch
+  normalize: true            # PSD divided by its maximum (NeuroKit2's default)
+  bands:
+    ulf: [0.0, 0.0033]
+    vlf: [0.0033, 0.04]
+    lf: [0.04, 0.15]
+    hf: [0.15, 0.4]
+    vhf: [0.4, 0.5]

@@ -1,0 +1,337 @@
+"""HRV features per capsule, defined by (and tested against) NeuroKit2.
+
+``hrv_features(peaks, sampling_rate)`` computes one segment; ``hrv_capsules(peaks,
+sampling_rate, starts, length)`` is the fast path over many capsules of one
+window, and ``hrv_batch`` over many windows at once (what the sweep uses).
+
+Definition
+----------
+A capsule ``[start, start + length)`` holds the R-peaks ``p`` with
+``start <= p < start + length``; its RR intervals (ms) are the differences of
+consecutive peaks inside it — exactly what NeuroKit2 computes when handed those
+peaks. Each feature equals ``neurokit2.hrv_time`` / ``neurokit2.hrv_frequency``
+with their default arguments on the same peaks (relative tolerance 1e-9 time
+domain, 1e-6 frequency domain; ``tests/test_hrv.py``):
+
+* time domain: NaN-aware moments of the padded ``capsules x beats`` RR matrix,
+  vectorised across capsules;
+* frequency domain: the RR series is resampled at ``interpolation_rate`` Hz with
+  the same quadratic spline (``scipy.interpolate.make_interp_spline(k=2)``, which
+  is what ``interp1d(kind="quadratic")`` builds), then Welch's PSD with
+  NeuroKit2's window rule (``nperseg = N / 2``, ``nfft = 2 nperseg``, Hann,
+  50 % overlap), normalised by its maximum, integrated per band with the
+  trapezoid rule. Capsules whose resampled series have the same length are
+  transformed together (one batched FFT).
+
+A capsule with too few beats gives NaN where NeuroKit2 cannot compute the
+feature: fewer than 2 peaks, every feature; 2 or 3 peaks, every frequency feature
+(the quadratic spline needs 3 intervals; with a single interval NeuroKit2 reports
+``HRV_TP = 0``, and so do we); SDNN needs 2 intervals, SDSD 3.
+``HR_Mean`` (not a NeuroKit2 HRV index) is the mean instantaneous heart rate
+``60000 / RR`` in beats per minute.
+"""
+
+from __future__ import annotations
+
+import warnings
+from functools import lru_cache
+
+import numpy as np
+import pandas as pd
+from scipy import signal as sps
+from scipy.interpolate import make_interp_spline
+
+from .errors import ConfigError
+
+TIME_FEATURES = ["HRV_MeanNN", "HRV_SDNN", "HRV_RMSSD", "HRV_SDSD", "HRV_CVNN", "HRV_CVSD", "HRV_MedianNN",
+                 "HRV_MadNN", "HRV_MCVNN", "HRV_IQRNN", "HRV_SDRMSSD", "HRV_Prc20NN", "HRV_Prc80NN",
+                 "HRV_pNN50", "HRV_pNN20", "HRV_MinNN", "HRV_MaxNN", "HRV_HTI"]
+FREQ_FEATURES = ["HRV_ULF", "HRV_VLF", "HRV_LF", "HRV_HF", "HRV_VHF", "HRV_TP", "HRV_LFHF", "HRV_LFn",
+                 "HRV_HFn", "HRV_LnHF"]
+OTHER_FEATURES = ["HR_Mean"]
+ALL_FEATURES = TIME_FEATURES + FREQ_FEATURES + OTHER_FEATURES
+BAND_NAMES = ["ulf", "vlf", "lf", "hf", "vhf"]
+MAD_CONSTANT = 1.4826  # neurokit2.mad's default (consistent with the normal sd)
+
+DEFAULT_OPTIONS = {
+    "interpolation_rate": 100,
+    "psd_method": "welch",
+    "normalize": True,
+    "bands": {"ulf": [0.0, 0.0033], "vlf": [0.0033, 0.04], "lf": [0.04, 0.15], "hf": [0.15, 0.4], "vhf": [0.4, 0.5]},
+}
+
+
+def options_from_config(cfg: dict) -> dict:
+    h = cfg["hrv"]
+    validate_features(h["features"])
+    if h["psd_method"] != "welch":
+        raise ConfigError(f"config key 'hrv.psd_method' must be 'welch' (the batched engine), got {h['psd_method']!r}")
+    if h["interpolation_rate"] <= 0:
+        raise ConfigError(f"config key 'hrv.interpolation_rate' must be positive, got {h['interpolation_rate']!r}")
+    return {k: h[k] for k in ("interpolation_rate", "psd_method", "normalize", "bands")}
+
+
+def validate_features(features: list[str]) -> None:
+    unknown = [f for f in features if f not in ALL_FEATURES]
+    if unknown:
+        raise ConfigError(f"config key 'hrv.features': unknown feature(s) {', '.join(unknown)} "
+                          f"(known: {', '.join(ALL_FEATURES)})")
+    if not features:
+        raise ConfigError("config key 'hrv.features' must list at least one feature")
+
+
+# --------------------------------------------------------------------------- time domain
+def _padded_rr(peak_lists: list[np.ndarray], sampling_rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """RR intervals (ms) of each capsule in a NaN-padded matrix, and their counts."""
+    counts = np.array([max(len(p) - 1, 0) for p in peak_lists], dtype=np.int64)
+    width = max(int(counts.max(initial=0)), 1)
+    rr = np.full((len(peak_lists), width), np.nan)
+    for i, p in enumerate(peak_lists):
+        if counts[i]:
+            rr[i, : counts[i]] = np.diff(p) / sampling_rate * 1000
+    return rr, counts
+
+
+def _time_domain(rr: np.ndarray, n: np.ndarray, sampling_rate: float) -> dict[str, np.ndarray]:
+    with warnings.catch_warnings(), np.errstate(invalid="ignore", divide="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        d = rr[:, 1:] - rr[:, :-1]  # NaN beyond each capsule's last interval
+        nd = np.maximum(n - 1, 0)
+        out = {"HRV_MeanNN": np.nanmean(rr, axis=1)}
+        out["HRV_SDNN"] = np.where(n >= 2, np.nanstd(rr, axis=1, ddof=1), np.nan)
+        out["HRV_RMSSD"] = np.sqrt(np.nanmean(d ** 2, axis=1)) if d.shape[1] else np.full(len(n), np.nan)
+        out["HRV_SDSD"] = np.where(nd >= 2, np.nanstd(d, axis=1, ddof=1), np.nan) if d.shape[1] else np.full(len(n), np.nan)
+        out["HRV_CVNN"] = out["HRV_SDNN"] / out["HRV_MeanNN"]
+        out["HRV_CVSD"] = out["HRV_RMSSD"] / out["HRV_MeanNN"]
+        med = np.nanmedian(rr, axis=1)
+        out["HRV_MedianNN"] = med
+        out["HRV_MadNN"] = np.nanmedian(np.abs(rr - med[:, None]), axis=1) * MAD_CONSTANT
+        out["HRV_MCVNN"] = out["HRV_MadNN"] / med
+        p20, p25, p75, p80 = _row_percentiles(rr, n, [20, 25, 75, 80])
+        out["HRV_IQRNN"] = p75 - p25
+        out["HRV_SDRMSSD"] = out["HRV_SDNN"] / out["HRV_RMSSD"]
+        out["HRV_Prc20NN"], out["HRV_Prc80NN"] = p20, p80
+        absd = np.abs(d)
+        out["HRV_pNN50"] = np.sum(absd > 50, axis=1) / (nd + 1) * 100
+        out["HRV_pNN20"] = np.sum(absd > 20, axis=1) / (nd + 1) * 100
+        out["HRV_MinNN"] = np.nanmin(rr, axis=1)
+        out["HRV_MaxNN"] = np.nanmax(rr, axis=1)
+        out["HRV_HTI"] = _hti(rr, n, sampling_rate)
+        out["HR_Mean"] = np.nanmean(60000.0 / rr, axis=1)
+    return out
+
+
+def _row_percentiles(rr: np.ndarray, n: np.ndarray, qs: list[float]) -> list[np.ndarray]:
+    """``np.nanpercentile(..., axis=1)`` (linear rule) for a NaN-right-padded matrix."""
+    srt = np.sort(rr, axis=1)  # NaN sort last
+    rows = np.arange(len(n))
+    out = []
+    for q in qs:
+        pos = (q / 100.0) * np.maximum(n - 1, 0)
+        lo = np.floor(pos).astype(np.int64)
+        hi = np.minimum(lo + 1, np.maximum(n - 1, 0))
+        frac = pos - lo
+        a, b = srt[rows, lo], srt[rows, hi]
+        diff = b - a
+        val = np.where(frac >= 0.5, b - diff * (1 - frac), a + diff * frac)  # numpy's _lerp
+        out.append(np.where(n >= 1, val, np.nan))
+    return out
+
+
+def _hti(rr: np.ndarray, n: np.ndarray, sampling_rate: float) -> np.ndarray:
+    """HRV triangular index with ``np.histogram``'s bin rule (bins of 1/128 s from 0)."""
+    binsize = (1 / 128) * 1000
+    out = np.full(len(n), np.nan)
+    for i in np.flatnonzero(n >= 1):
+        x = rr[i, : n[i]]
+        edges = np.arange(0, np.max(x) + binsize, binsize)
+        idx = np.searchsorted(edges, x, side="right") - 1
+        idx[x == edges[-1]] = len(edges) - 2  # the last bin is closed on the right
+        idx = idx[(idx >= 0) & (x <= edges[-1])]
+        out[i] = n[i] / np.bincount(idx).max()
+    return out
+
+
+# --------------------------------------------------------------------------- frequency domain
+def _resampled(rr: np.ndarray, rate: float) -> np.ndarray:
+    """RR (ms) on a uniform grid, as neurokit2.intervals_process(interpolate=True)."""
+    t = np.nancumsum(rr / 1000)
+    x_new = np.arange(start=t[0], stop=t[-1] + 1 / rate, step=1 / rate)
+    spline = make_interp_spline(t, rr, k=2, check_finite=False)
+    y = spline(x_new)
+    y[x_new < t[0]] = rr[0]
+    y[x_new > t[-1]] = rr[-1]
+    return y
+
+
+def _welch_params(n_samples: int, rate: float) -> tuple[float, int]:
+    """NeuroKit2's Welch window rule: (min_frequency, nperseg) for a series of n samples."""
+    min_frequency = (2 * rate) / (n_samples / 2)
+    nperseg = int((2 / min_frequency) * rate)
+    if nperseg > n_samples / 2:
+        nperseg = int(n_samples / 2)
+    return min_frequency, nperseg
+
+
+def _welch_full(x: np.ndarray, rate: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
+    """The reference: scipy.signal.welch exactly as NeuroKit2 calls it."""
+    return sps.welch(x, fs=rate, scaling="density", detrend=False, nfft=int(nperseg * 2), average="mean",
+                     nperseg=nperseg, window="hann", axis=-1)
+
+
+@lru_cache(maxsize=64)
+def _dft_basis(nperseg: int, k_max: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hann window and the cos/sin DFT matrix (nperseg x bins) for nfft = 2 nperseg.
+
+    Cached: capsules of one configuration share a handful of segment lengths.
+    """
+    nfft = 2 * nperseg
+    win = sps.get_window("hann", nperseg)
+    m, k = np.arange(nperseg), np.arange(k_max + 1)
+    phase = (2 * np.pi / nfft) * ((m[:, None] * k[None, :]) % nfft)
+    return win, np.cos(phase), np.sin(phase)
+
+
+def _welch_low(x: np.ndarray, rate: float, nperseg: int, f_max: float):
+    """Welch PSD at the bins up to ``f_max`` only, by a direct DFT (one matrix product).
+
+    Identical to ``_welch_full`` on those bins (same segments, window, scaling and
+    one-sided doubling), at a fraction of the cost when ``2·nperseg`` is an awkward
+    FFT size. Also returns, per series, an upper bound on the power of every bin
+    above ``f_max`` (Parseval: the energy those bins can hold), so the caller knows
+    whether the global maximum that NeuroKit2 normalises by lies among the low bins.
+    """
+    nfft = 2 * nperseg
+    noverlap = nperseg // 2
+    hop = nperseg - noverlap
+    n_seg = (x.shape[1] - noverlap) // hop
+    k_max = min(int(np.floor(f_max * nfft / rate)), nfft // 2 - 1)
+    win, cos, sin = _dft_basis(nperseg, k_max)
+    scale = 1.0 / (rate * np.sum(win ** 2))
+    idx = hop * np.arange(n_seg)[:, None] + np.arange(nperseg)[None, :]
+    segs = x[:, idx] * win  # series x segments x nperseg
+    re = segs @ cos
+    im = segs @ sin
+    mag2 = re ** 2 + im ** 2  # series x segments x bins
+    k = np.arange(k_max + 1)
+    doubled = mag2.copy()
+    doubled[..., 1:] *= 2
+    low_energy = doubled.sum(axis=-1)
+    total_energy = nfft * np.sum(segs ** 2, axis=-1)
+    power = scale * doubled.mean(axis=1)
+    high_bound = scale * np.clip(total_energy - low_energy, 0, None).mean(axis=1)
+    freq = k * rate / nfft
+    return freq, power, high_bound
+
+
+def _welch_bands(batch: np.ndarray, rate: float, options: dict) -> np.ndarray:
+    """Band powers (capsules x 5) of equal-length resampled RR series."""
+    n_samples = batch.shape[1]
+    x = batch - batch.mean(axis=1, keepdims=True)
+    min_frequency, nperseg = _welch_params(n_samples, rate)
+    bands = options["bands"]
+    max_frequency = max(b[1] for b in bands.values())
+    freq, power, high_bound = _welch_low(x, rate, nperseg, max_frequency)
+    peak = power.max(axis=1)
+    unsure = ~(peak >= high_bound * (1 + 1e-9))  # the global maximum may lie above f_max
+    if options["normalize"]:
+        if unsure.any():
+            f_full, p_full = _welch_full(x[unsure], rate, nperseg)
+            peak = peak.copy()
+            peak[unsure] = p_full.max(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            power = power / peak[:, None]
+    lowest = min(b[0] for b in bands.values())
+    keep = (freq >= min_frequency) & (freq <= max_frequency) & (freq >= lowest)
+    freq, power = freq[keep], power[:, keep]
+    out = np.empty((batch.shape[0], len(BAND_NAMES)))
+    for j, name in enumerate(BAND_NAMES):
+        lo, hi = bands[name]
+        where = (freq >= lo) & (freq < hi)
+        p = np.trapezoid(power[:, where], x=freq[where], axis=1) if where.any() else np.zeros(batch.shape[0])
+        out[:, j] = np.where(p == 0.0, np.nan, p)
+    return out
+
+
+def _frequency_domain(rr: np.ndarray, n: np.ndarray, options: dict) -> dict[str, np.ndarray]:
+    rate = float(options["interpolation_rate"])
+    bands = np.full((len(n), len(BAND_NAMES)), np.nan)
+    series: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for i in np.flatnonzero(n >= 3):
+        y = _resampled(rr[i, : n[i]], rate)
+        series.setdefault(y.size, []).append((i, y))
+    for length, items in series.items():
+        if length < 2:
+            continue
+        idx = np.array([i for i, _ in items])
+        bands[idx] = _welch_bands(np.stack([y for _, y in items]), rate, options)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = {f"HRV_{name.upper()}": bands[:, j] for j, name in enumerate(BAND_NAMES)}
+        # NeuroKit2 returns TP = 0 (a sum of NaN band powers) for a single interval, and
+        # raises (so NaN here) for two intervals, which the quadratic spline cannot fit
+        computed = np.isin(np.arange(len(n)), [i for items in series.values() for i, _ in items]) | (n == 1)
+        tp = np.where(computed, np.nansum(bands, axis=1), np.nan)
+        out["HRV_TP"] = tp
+        out["HRV_LFHF"] = out["HRV_LF"] / out["HRV_HF"]
+        out["HRV_LFn"] = out["HRV_LF"] / tp
+        out["HRV_HFn"] = out["HRV_HF"] / tp
+        out["HRV_LnHF"] = np.log(out["HRV_HF"])
+    return out
+
+
+# --------------------------------------------------------------------------- public API
+def _compute(peak_lists: list[np.ndarray], sampling_rate: float, features: list[str], options: dict) -> np.ndarray:
+    validate_features(features)
+    rr, n = _padded_rr(peak_lists, sampling_rate)
+    values: dict[str, np.ndarray] = {}
+    if any(f in TIME_FEATURES or f in OTHER_FEATURES for f in features):
+        values.update(_time_domain(rr, n, sampling_rate))
+    if any(f in FREQ_FEATURES for f in features):
+        values.update(_frequency_domain(rr, n, options))
+    out = np.column_stack([values[f] for f in features]).astype(np.float64)
+    out[n < 1] = np.nan  # fewer than two peaks: nothing is defined
+    return out
+
+
+def capsule_peaks(peaks: np.ndarray, starts: np.ndarray, length: int) -> list[np.ndarray]:
+    """The R-peaks inside each capsule ``[start, start + length)`` (sorted ``peaks``)."""
+    lo = np.searchsorted(peaks, starts, side="left")
+    hi = np.searchsorted(peaks, np.asarray(starts) + length, side="left")
+    return [peaks[a:b] for a, b in zip(lo, hi)]
+
+
+def hrv_features(peaks, sampling_rate: float, features: list[str] | None = None,
+                 options: dict | None = None) -> dict[str, float]:
+    """HRV features of one segment from its R-peak sample indices.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> peaks = np.cumsum(np.r_[0, 100 + 6 * np.sin(np.arange(80))]).astype(int)
+    >>> round(hrv_features(peaks, sampling_rate=128)["HRV_MeanNN"], 1)
+    781.5
+    """
+    features = list(features or ALL_FEATURES)
+    row = _compute([np.asarray(peaks, dtype=np.int64)], sampling_rate, features, options or DEFAULT_OPTIONS)[0]
+    return dict(zip(features, row.tolist()))
+
+
+def hrv_capsules(peaks, sampling_rate: float, starts, length: int, features: list[str] | None = None,
+                 options: dict | None = None) -> pd.DataFrame:
+    """One row of HRV features per capsule ``[start, start + length)`` of one window."""
+    features = list(features or ALL_FEATURES)
+    lists = capsule_peaks(np.asarray(peaks, dtype=np.int64), np.asarray(starts), length)
+    values = _compute(lists, sampling_rate, features, options or DEFAULT_OPTIONS)
+    df = pd.DataFrame(values, columns=features)
+    df.insert(0, "capsule_start", np.asarray(starts))
+    return df
+
+
+def hrv_batch(window_peaks: list[np.ndarray], sampling_rate: float, starts: np.ndarray, length: int,
+              features: list[str], options: dict) -> np.ndarray:
+    """Features of every capsule of every window: ``windows x N x F`` float32."""
+    lists = []
+    for p in window_peaks:
+        lists.extend(capsule_peaks(np.asarray(p, dtype=np.int64), starts, length))
+    values = _compute(lists, sampling_rate, features, options)
+    return values.reshape(len(window_peaks), len(starts), len(features)).astype(np.float32)
