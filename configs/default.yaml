@@ -85,7 +85,11 @@ cnm:
   capsule_s: [40, 120]       # capsule size C in whole seconds (40 s: shortest for frequency features)
   capsules: [2, 200]         # capsule count N
   decimals: 2                # M must have an exact value with this many decimals
-  configs: null              # null: every candidate (66); or a list of names to sweep
+  # the configurations a sweep runs: null = every candidate (66, paper.yaml); the default
+  # profile runs the 13 the paper names (a reduced grid that keeps `make all` short)
+  configs: [C5120_N6_M60, C5120_N9_M75, C5120_N11_M80, C6144_N6_M70, C6144_N7_M75, C6144_N151_M99,
+            C6400_N5_M65, C6400_N6_M72, C7680_N6_M80, C9600_N13_M95, C9600_N61_M99, C10240_N2_M50,
+            C12800_N21_M99]
 
 hrv:
   # NeuroKit2 names; computed per capsule. Time domain: MeanNN SDNN RMSSD SDSD CVNN CVSD
@@ -105,3 +109,18 @@ hrv:
     lf: [0.04, 0.15]
     hf: [0.15, 0.4]
     vhf: [0.4, 0.5]
+
+sweep:
+  n_jobs: 0                  # 0: all cores
+  backend: loky              # loky | threading | dask
+  scheduler: null            # tcp://HOST:PORT of a Dask cluster (backend dask); null: a local cluster
+  window_batch: 64           # windows per task (configuration x batch of windows)
+  connect_timeout_s: 10.0    # how long to wait for a Dask scheduler
+
+features:
+  cnm: C6400_N6_M72          # the configuration `drowsy features` ranks by default (the paper's)
+  folds: 5                   # subject-grouped folds
+  rf_trees: 200
+  permutation_repeats: 5
+  rfe_step: 1
+  top_k: null                # null: the model stage uses every feature; k: the k best by mean rank

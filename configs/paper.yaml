@@ -3,3 +3,5 @@ synth:
   subjects: 10
   trials: 2
   minutes: 120.0
+cnm:
+  configs: null              # all 66 candidate configurations

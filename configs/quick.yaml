@@ -6,3 +6,5 @@ synth:
   trials: 1
   minutes: 40.0
   events_per_hour: [6.0, 9.0]
+cnm:
+  configs: [C6400_N6_M72, C10240_N2_M50, C5120_N11_M80]

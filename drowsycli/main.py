@@ -205,6 +205,67 @@ def extract(
     out.print(f"artefact: {art.path}")
 
 
+@app.command("sweep-configs")
+@guarded
+def sweep_configs(
+    ctx: typer.Context,
+    list_only: bool = typer.Option(False, "--list", help="Print the CNM configurations and stop."),
+    configs: Optional[str] = typer.Option(None, "--configs", help="Comma-separated names (default: cnm.configs)."),
+    all_configs: bool = typer.Option(False, "--all", help="Every candidate configuration."),
+    n_jobs: Optional[int] = typer.Option(None, "--n-jobs", help="Parallel workers (default: all cores)."),
+    backend: Optional[str] = typer.Option(None, "--backend", help="loky | threading | dask."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler, tcp://HOST:PORT."),
+    data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: see extract)."),
+    force: bool = typer.Option(False, help="Recompute the HRV features even on a cache hit."),
+) -> None:
+    """Enumerate CNM capsule configurations and compute HRV features for every capsule."""
+    from pipelines.cnm import by_name
+    from pipelines.features import sweep_table
+    from pipelines.pipeline import hrv_stage
+
+    st: State = ctx.obj
+    over: dict = {"sweep": {k: v for k, v in {"n_jobs": n_jobs, "backend": backend, "scheduler": scheduler}.items()
+                            if v is not None}}
+    if scheduler and backend is None:
+        over["sweep"]["backend"] = "dask"
+    if configs:
+        over["cnm"] = {"configs": [c.strip() for c in configs.split(",") if c.strip()]}
+    if all_configs:
+        over["cnm"] = {"configs": None}
+    cfg = st.config(over)
+    if configs:
+        by_name(cfg["cnm"]["configs"], cfg)  # unknown names fail before any work
+    if list_only:
+        table = sweep_table(cfg)
+        out.print(table.to_string(index=False, formatters={"C_s": "{:.0f}".format, "M": "{:.2f}".format,
+                                                           "step": "{:.2f}".format}))
+        out.print(f"{len(table)} configuration(s)")
+        return
+    arts = hrv_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
+    n_caps = sum(a.summary["shape"][0] * a.summary["shape"][1] for a in arts.values())
+    out.print(f"hrv: {len(arts)} configuration(s), {n_caps:,} capsules -> {st.store().root / 'hrv'}")
+
+
+@app.command()
+@guarded
+def features(
+    ctx: typer.Context,
+    cnm: Optional[str] = typer.Option(None, "--cnm", help="Configuration to rank (default: features.cnm)."),
+    top_k: Optional[int] = typer.Option(None, "--top-k", help="Select the k best features for the model stage."),
+    data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: see extract)."),
+    force: bool = typer.Option(False, help="Recompute even on a cache hit."),
+) -> None:
+    """Rank HRV features (RFE, mutual information, random forest, permutation) with subject-grouped CV."""
+    from pipelines.pipeline import features_stage
+
+    st: State = ctx.obj
+    cfg = st.config({"features": {"top_k": top_k}} if top_k is not None else None)
+    art = features_stage(cfg, st.store(), cnm, data_dir, force=force, progress=st.progress)
+    s = art.summary
+    out.print(f"features ({s['cnm']}): top {', '.join(n.replace('HRV_', '') for n in s['top_features'][:6])}")
+    out.print(f"table: {art.path / 'ranking.md'}; figure: {art.path / 'ranking.png'}")
+
+
 # ----------------------------------------------------------------------------- cache
 @cache_app.command("list")
 @guarded

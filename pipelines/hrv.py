@@ -205,7 +205,7 @@ def _welch_low(x: np.ndarray, rate: float, nperseg: int, f_max: float):
     noverlap = nperseg // 2
     hop = nperseg - noverlap
     n_seg = (x.shape[1] - noverlap) // hop
-    k_max = min(int(np.floor(f_max * nfft / rate)), nfft // 2 - 1)
+    k_max = min(int(np.floor(f_max * nfft / rate)) + 1, nfft // 2 - 1)  # one spare bin: the filter decides
     win, cos, sin = _dft_basis(nperseg, k_max)
     scale = 1.0 / (rate * np.sum(win ** 2))
     idx = hop * np.arange(n_seg)[:, None] + np.arange(nperseg)[None, :]
@@ -220,7 +220,7 @@ def _welch_low(x: np.ndarray, rate: float, nperseg: int, f_max: float):
     total_energy = nfft * np.sum(segs ** 2, axis=-1)
     power = scale * doubled.mean(axis=1)
     high_bound = scale * np.clip(total_energy - low_energy, 0, None).mean(axis=1)
-    freq = k * rate / nfft
+    freq = np.fft.rfftfreq(nfft, 1 / rate)[: k_max + 1]  # scipy's grid, bit for bit (band edges are ties)
     return freq, power, high_bound
 
 
