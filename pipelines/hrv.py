@@ -16,8 +16,8 @@ domain, 1e-6 frequency domain; ``tests/test_hrv.py``):
 * time domain: NaN-aware moments of the padded ``capsules x beats`` RR matrix,
   vectorised across capsules;
 * frequency domain: the RR series is resampled at ``interpolation_rate`` Hz with
-  the same quadratic spline (``scipy.interpolate.make_interp_spline(k=2)``, which
-  is what ``interp1d(kind="quadratic")`` builds), then Welch's PSD with
+  the same quadratic spline as ``interp1d(kind="quadratic")`` (scipy's
+  ``make_interp_spline(k=2)``, solved here for many capsules at once), then Welch's PSD with
   NeuroKit2's window rule (``nperseg = N / 2``, ``nfft = 2 nperseg``, Hann,
   50 % overlap), normalised by its maximum, integrated per band with the
   trapezoid rule. Capsules whose resampled series have the same length are
@@ -39,7 +39,6 @@ from functools import lru_cache
 import numpy as np
 import pandas as pd
 from scipy import signal as sps
-from scipy.interpolate import make_interp_spline
 
 from .errors import ConfigError
 
@@ -153,15 +152,106 @@ def _hti(rr: np.ndarray, n: np.ndarray, sampling_rate: float) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------- frequency domain
-def _resampled(rr: np.ndarray, rate: float) -> np.ndarray:
-    """RR (ms) on a uniform grid, as neurokit2.intervals_process(interpolate=True)."""
-    t = np.nancumsum(rr / 1000)
-    x_new = np.arange(start=t[0], stop=t[-1] + 1 / rate, step=1 / rate)
-    spline = make_interp_spline(t, rr, k=2, check_finite=False)
-    y = spline(x_new)
-    y[x_new < t[0]] = rr[0]
-    y[x_new > t[-1]] = rr[-1]
-    return y
+def _quadratic_spline(X: np.ndarray, Y: np.ndarray):
+    """Batched ``scipy.interpolate.make_interp_spline(x, y, k=2)`` as piecewise polynomials.
+
+    The same interpolant (knots at the midpoints of the sites, minus the first and
+    last, triple end knots: scipy's ``_not_a_knot`` for even k), solved for a whole
+    batch of capsules with the same number of intervals at once: the collocation
+    system is tridiagonal once the end coefficients (the end values) are known, so
+    a vectorised Thomas sweep replaces one banded solve per capsule.
+
+    X, Y: (G, n) strictly increasing sites and values, n >= 3.
+    Returns breaks (G, n-1) and coefficients c0, c1, c2 (G, n-2) with
+    p(x) = (c0*u + c1)*u + c2, u = x - breaks[:, j] on [breaks[j], breaks[j+1]).
+    """
+    G, n = X.shape
+    mid = (X[:, 1:] + X[:, :-1]) / 2
+    T = np.concatenate([np.repeat(X[:, :1], 3, axis=1), mid[:, 1:-1], np.repeat(X[:, -1:], 3, axis=1)], axis=1)
+    # interval index m for each data site: x0 -> 2 (value c0), x1 -> 2, x_i (2..n-3) -> i+1, x_{n-2} -> n-1
+    def basis(x, m):
+        t = lambda o: T[:, m + o] if np.ndim(m) == 0 else np.take_along_axis(T, m + o, axis=1)
+        tm, tm1, tmm1, tm2 = t(0), t(1), t(-1), t(2)
+        left1, right1 = x - tm, tm1 - x
+        left2, right2 = x - tmm1, tm2 - x
+        h = tm1 - tm
+        n1a, n1b = right1 / h, left1 / h
+        d1, d2 = tm1 - tmm1, tm2 - tm
+        return right1 / d1 * n1a, left2 / d1 * n1a + right2 / d2 * n1b, left1 / d2 * n1b
+    if n == 3:
+        m = np.full((G, 3), 2)
+    else:
+        m = np.concatenate([np.full((G, 2), 2), np.arange(2, n - 2)[None, :].repeat(G, 0) + 1,
+                            np.full((G, 1), n - 1), np.full((G, 1), n - 1)], axis=1)
+    # rows 1..n-2 carry three nonzeros at columns m-2, m-1, m
+    A, B, C = basis(X, m)  # each (G, n): coefficient of c[m-2], c[m-1], c[m]
+    c = np.zeros((G, n))
+    c[:, 0] = Y[:, 0]
+    c[:, -1] = Y[:, -1]
+    if n == 3:
+        # row 1: A c0 + B c1 + C c2 = y1
+        c[:, 1] = (Y[:, 1] - A[:, 1] * c[:, 0] - C[:, 1] * c[:, 2]) / B[:, 1]
+    else:
+        # unknowns c1..c_{n-2}; row i (1..n-2) -> columns (m_i-2, m_i-1, m_i)
+        # row 1: cols 0,1,2 ; rows 2..n-3: cols i-1,i,i+1 ; row n-2: cols n-3,n-2,n-1
+        k = n - 2
+        sub = np.zeros((G, k)); dia = np.zeros((G, k)); sup = np.zeros((G, k)); rhs = Y[:, 1:n - 1].copy()
+        # row 1 (index 0)
+        rhs[:, 0] -= A[:, 1] * c[:, 0]; dia[:, 0] = B[:, 1]; sup[:, 0] = C[:, 1]
+        for i in range(2, n - 2):
+            r = i - 1
+            sub[:, r] = A[:, i]; dia[:, r] = B[:, i]; sup[:, r] = C[:, i]
+        r = n - 3  # row n-2
+        sub[:, r] = A[:, n - 2]; dia[:, r] = B[:, n - 2]; rhs[:, r] -= C[:, n - 2] * c[:, -1]
+        # Thomas algorithm, vectorised over the batch
+        cp = np.zeros((G, k)); dp = np.zeros((G, k))
+        cp[:, 0] = sup[:, 0] / dia[:, 0]; dp[:, 0] = rhs[:, 0] / dia[:, 0]
+        for r in range(1, k):
+            den = dia[:, r] - sub[:, r] * cp[:, r - 1]
+            cp[:, r] = sup[:, r] / den
+            dp[:, r] = (rhs[:, r] - sub[:, r] * dp[:, r - 1]) / den
+        sol = np.zeros((G, k)); sol[:, -1] = dp[:, -1]
+        for r in range(k - 2, -1, -1):
+            sol[:, r] = dp[:, r] - cp[:, r] * sol[:, r + 1]
+        c[:, 1:n - 1] = sol
+    # piecewise polynomial on intervals [T_m, T_{m+1}), m = 2..n-1
+    ms = np.arange(2, n)
+    breaks = T[:, 2:n + 1]
+    h = breaks[:, 1:] - breaks[:, :-1]
+    vals = []
+    for frac in (0.0, 0.5, 1.0):
+        x = breaks[:, :-1] + frac * h
+        a, b, cc = basis(x, np.broadcast_to(ms, (G, n - 2)))
+        vals.append(a * c[:, ms - 2] + b * c[:, ms - 1] + cc * c[:, ms])
+    s0, s1, s2 = vals
+    c2 = s0
+    c1 = (4 * s1 - 3 * s0 - s2) / h
+    c0 = 2 * (s0 - 2 * s1 + s2) / h ** 2
+    return breaks, c0, c1, c2
+
+
+
+def _resample_batch(rr: np.ndarray, rate: float) -> list[np.ndarray]:
+    """RR series (G x n, ms) on a uniform grid each, as neurokit2.intervals_process.
+
+    Grid ``np.arange(t[0], t[-1] + 1/rate, 1/rate)`` with ``t = nancumsum(rr/1000)``,
+    quadratic spline inside, ``interp1d``'s fill value (the last interval) beyond.
+    """
+    t = np.nancumsum(rr / 1000, axis=1)
+    breaks, c0, c1, c2 = _quadratic_spline(t, rr)
+    grids = [np.arange(start=ti[0], stop=ti[-1] + 1 / rate, step=1 / rate) for ti in t]
+    lengths = np.array([g.size for g in grids])
+    xs = np.concatenate(grids)
+    # points of each capsule per interval (a point on a break belongs to the right interval;
+    # both pieces agree there, the spline being C1)
+    counts = np.stack([np.diff(np.concatenate(([0], np.searchsorted(g, b[1:-1], side="left"), [g.size])))
+                       for g, b in zip(grids, breaks)])
+    flat = counts.ravel()
+    u = xs - np.repeat(breaks[:, :-1].ravel(), flat)
+    y = (np.repeat(c0.ravel(), flat) * u + np.repeat(c1.ravel(), flat)) * u + np.repeat(c2.ravel(), flat)
+    beyond = xs > np.repeat(t[:, -1], lengths)
+    y[beyond] = np.repeat(rr[:, -1], lengths)[beyond]
+    return np.split(y, np.cumsum(lengths)[:-1])
 
 
 def _welch_params(n_samples: int, rate: float) -> tuple[float, int]:
@@ -179,17 +269,21 @@ def _welch_full(x: np.ndarray, rate: float, nperseg: int) -> tuple[np.ndarray, n
                      nperseg=nperseg, window="hann", axis=-1)
 
 
-@lru_cache(maxsize=64)
+@lru_cache(maxsize=192)
 def _dft_basis(nperseg: int, k_max: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Hann window and the cos/sin DFT matrix (nperseg x bins) for nfft = 2 nperseg.
+    """Hann window and the [cos | sin] DFT matrix (nperseg x 2 bins) for nfft = 2 nperseg.
 
-    Cached: capsules of one configuration share a handful of segment lengths.
+    Built from one table of ``nfft`` angles indexed by ``m·k mod nfft`` (exact
+    integer phases), and cached: capsules of one configuration share a handful of
+    segment lengths.
     """
     nfft = 2 * nperseg
     win = sps.get_window("hann", nperseg)
+    angles = (2 * np.pi / nfft) * np.arange(nfft)
+    cos_t, sin_t = np.cos(angles), np.sin(angles)
     m, k = np.arange(nperseg), np.arange(k_max + 1)
-    phase = (2 * np.pi / nfft) * ((m[:, None] * k[None, :]) % nfft)
-    return win, np.cos(phase), np.sin(phase)
+    phase = (m[:, None] * k[None, :]) % nfft
+    return win, np.ascontiguousarray(np.hstack([cos_t[phase], sin_t[phase]]))
 
 
 def _welch_low(x: np.ndarray, rate: float, nperseg: int, f_max: float):
@@ -206,18 +300,21 @@ def _welch_low(x: np.ndarray, rate: float, nperseg: int, f_max: float):
     hop = nperseg - noverlap
     n_seg = (x.shape[1] - noverlap) // hop
     k_max = min(int(np.floor(f_max * nfft / rate)) + 1, nfft // 2 - 1)  # one spare bin: the filter decides
-    win, cos, sin = _dft_basis(nperseg, k_max)
+    win, basis = _dft_basis(nperseg, k_max)
     scale = 1.0 / (rate * np.sum(win ** 2))
-    idx = hop * np.arange(n_seg)[:, None] + np.arange(nperseg)[None, :]
-    segs = x[:, idx] * win  # series x segments x nperseg
-    re = segs @ cos
-    im = segs @ sin
-    mag2 = re ** 2 + im ** 2  # series x segments x bins
+    x = np.ascontiguousarray(x)
+    views = np.lib.stride_tricks.as_strided(  # segments as views, no copy before the window
+        x, shape=(x.shape[0], n_seg, nperseg), strides=(x.strides[0], hop * x.strides[1], x.strides[1]),
+        writeable=False)
+    segs = (views * win).reshape(-1, nperseg)  # (series·segments) x nperseg
+    z = segs @ basis  # one BLAS call: [Re | Im] of every segment at every low bin
+    n_bins = k_max + 1
+    mag2 = (z[:, :n_bins] ** 2 + z[:, n_bins:] ** 2).reshape(x.shape[0], n_seg, n_bins)
     k = np.arange(k_max + 1)
     doubled = mag2.copy()
     doubled[..., 1:] *= 2
     low_energy = doubled.sum(axis=-1)
-    total_energy = nfft * np.sum(segs ** 2, axis=-1)
+    total_energy = nfft * np.einsum("ij,ij->i", segs, segs).reshape(x.shape[0], n_seg)
     power = scale * doubled.mean(axis=1)
     high_bound = scale * np.clip(total_energy - low_energy, 0, None).mean(axis=1)
     freq = np.fft.rfftfreq(nfft, 1 / rate)[: k_max + 1]  # scipy's grid, bit for bit (band edges are ties)
@@ -257,9 +354,13 @@ def _frequency_domain(rr: np.ndarray, n: np.ndarray, options: dict) -> dict[str,
     rate = float(options["interpolation_rate"])
     bands = np.full((len(n), len(BAND_NAMES)), np.nan)
     series: dict[int, list[tuple[int, np.ndarray]]] = {}
-    for i in np.flatnonzero(n >= 3):
-        y = _resampled(rr[i, : n[i]], rate)
-        series.setdefault(y.size, []).append((i, y))
+    eligible = np.flatnonzero(n >= 3)
+    for n_rr in np.unique(n[eligible]):
+        members = eligible[n[eligible] == n_rr]
+        for a in range(0, members.size, 256):  # bounded memory for long capsules
+            chunk = members[a:a + 256]
+            for i, y in zip(chunk, _resample_batch(rr[chunk, :n_rr], rate)):
+                series.setdefault(y.size, []).append((i, y))
     for length, items in series.items():
         if length < 2:
             continue
