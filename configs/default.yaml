@@ -8,6 +8,7 @@ paths:
   data_dir: null             # null: the downloaded DDDB if present, else the synthetic cohort
   dddb_dir: data/dddb        # where `drowsy download` puts the real database
   synth_dir: data/dddb-synth # where `drowsy synth` writes the synthetic cohort
+  results_dir: results       # human-facing tables and figures (copies of artefact files)
 
 download:
   # Public deposit of the Drivers Drowsiness Database (CC0): Zenodo record 8284057,
@@ -124,3 +125,37 @@ features:
   permutation_repeats: 5
   rfe_step: 1
   top_k: null                # null: the model stage uses every feature; k: the k best by mean rank
+
+detect:
+  protocol: subject          # which protocol selects the final detector: subject | paper (both are always reported)
+  folds: 5
+  test_size: 0.2             # hold-out fraction (of windows, or of subjects under the subject protocol)
+  val_fraction: 0.15         # inner validation split for early stopping
+  nan_policy: impute         # impute (training median) | drop (windows with any NaN)
+  features: null             # null: every HRV feature computed; or a list (e.g. from `drowsy features --top-k`)
+  max_epochs: 100
+  patience: 10               # early stopping: epochs without a better validation loss
+  threshold: 0.5
+  device: auto               # auto: CUDA when present, else CPU
+  n_jobs: 0                  # 0: all cores (one torch thread per worker)
+  phase1_batch_size: 0       # phase 1 batch size: 0 = full-batch epochs (fast on small data); null = each model's
+  benchmark_models: [rnn, lstm, gru, cnn_lstm, ae_lstm]
+  tie_break: [accuracy, longer_sequence]   # after mean F1: accuracy, roc_auc, brier, longer_sequence
+  models:
+    # the paper's final detector: 3 x 40 Elman units, dropout 0.25, L2 0.28 on the dense layer, Adam 0.002, batch 48
+    rnn: {units: 40, layers: 3, dropout: 0.25, l2: 0.28, lr: 0.002, batch_size: 48}
+    lstm: {units: 40, layers: 1, dropout: 0.25, l2: 0.28, lr: 0.001, batch_size: 64}
+    gru: {units: 100, layers: 2, dropout: 0.2, l2: 0.28, lr: 0.002, batch_size: 64}
+    cnn_lstm: {units: 40, layers: 1, dropout: 0.25, l2: 0.28, lr: 0.002, batch_size: 48, filters: 32, kernel: 3}
+    ae_lstm: {units: 40, layers: 1, dropout: 0.25, l2: 0.28, lr: 0.002, batch_size: 48, ae_weight: 0.5}
+  search:
+    top_k: 2                 # configurations (by phase-1 best F1) searched; 0: no search
+    models: [rnn, lstm, gru]
+    strategy: random         # random (budget candidates) | grid
+    budget: 4
+    space:
+      units: [40, 50, 100, 150]
+      layers: [1, 2, 3]
+      dropout: [0.15, 0.2, 0.25]
+      lr: [0.001, 0.002]
+      batch_size: [48, 64, 80]

@@ -5,3 +5,12 @@ synth:
   minutes: 120.0
 cnm:
   configs: null              # all 66 candidate configurations
+detect:
+  phase1_batch_size: null    # every model trains with its own batch size
+  models:
+    # Table "best configurations" of the paper (C6400_N6_M72 rows; C10240_N2_M50 in comments)
+    rnn: {units: 40, layers: 3, dropout: 0.25, l2: 0.28, lr: 0.002, batch_size: 48}    # C10240: 150, 2, 0.15, 0.002, 80
+    lstm: {units: 40, layers: 1, dropout: 0.25, l2: 0.28, lr: 0.001, batch_size: 64}   # C10240: 100, 1, 0.20, 0.001, 80
+    gru: {units: 100, layers: 2, dropout: 0.2, l2: 0.28, lr: 0.002, batch_size: 64}    # C10240: 50, 2, 0.25, 0.002, 64
+  search:
+    strategy: grid           # the full grid: 216 settings per model and configuration

@@ -8,3 +8,14 @@ synth:
   events_per_hour: [6.0, 9.0]
 cnm:
   configs: [C6400_N6_M72, C10240_N2_M50, C5120_N11_M80]
+detect:
+  folds: 3
+  max_epochs: 8
+  patience: 3
+  search:
+    top_k: 1
+    models: [rnn]
+    budget: 2
+features:
+  rf_trees: 50
+  permutation_repeats: 2

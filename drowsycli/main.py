@@ -216,12 +216,13 @@ def sweep_configs(
     backend: Optional[str] = typer.Option(None, "--backend", help="loky | threading | dask."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler, tcp://HOST:PORT."),
     data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: see extract)."),
-    force: bool = typer.Option(False, help="Recompute the HRV features even on a cache hit."),
+    hrv_only: bool = typer.Option(False, "--hrv-only", help="Stop after the HRV features (no models)."),
+    force: bool = typer.Option(False, help="Recompute even on a cache hit."),
 ) -> None:
-    """Enumerate CNM capsule configurations and compute HRV features for every capsule."""
+    """CNM configurations -> HRV features for every capsule -> five models cross-validated -> final detector."""
     from pipelines.cnm import by_name
     from pipelines.features import sweep_table
-    from pipelines.pipeline import hrv_stage
+    from pipelines.pipeline import detector_stage, export_results, hrv_stage
 
     st: State = ctx.obj
     over: dict = {"sweep": {k: v for k, v in {"n_jobs": n_jobs, "backend": backend, "scheduler": scheduler}.items()
@@ -244,6 +245,80 @@ def sweep_configs(
     arts = hrv_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
     n_caps = sum(a.summary["shape"][0] * a.summary["shape"][1] for a in arts.values())
     out.print(f"hrv: {len(arts)} configuration(s), {n_caps:,} capsules -> {st.store().root / 'hrv'}")
+    if hrv_only:
+        return
+    _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress))
+
+
+def _report_detector(cfg: dict, st: "State", det) -> None:
+    from pipelines.pipeline import export_results
+
+    bench = st.store().latest("benchmark")
+    sel = bench.summary["selection"] if bench else {}
+    results = export_results(cfg, [a for a in (bench, det) if a is not None],
+                             ["cv_table.csv", "cv_table.md", "best_configurations.md", "selection.json",
+                              "confusion_matrix.png", "roc_pr.png"])
+    s = det.summary
+    h = s["holdout"]
+    if sel:
+        out.print(f"selected: {sel['model'].upper()} + {sel['cnm']} ({sel['why']})")
+    out.print(f"detector hold-out ({s['protocol']} protocol, {s['n_holdout']} windows): accuracy {h['accuracy']:.3f}, "
+              f"F1 {h['f1']:.3f}, ROC-AUC {h['roc_auc']:.3f}; confusion {s['confusion_matrix']}")
+    out.print(f"tables and figures: {results}/; detector artefact: {det.path}")
+
+
+@app.command("train-detector")
+@guarded
+def train_detector(
+    ctx: typer.Context,
+    data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: see extract)."),
+    force: bool = typer.Option(False, help="Retrain even on a cache hit."),
+) -> None:
+    """Train the selected (model, configuration) on all non-test windows and save the detector."""
+    from pipelines.pipeline import detector_stage
+
+    st: State = ctx.obj
+    cfg = st.config()
+    _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress))
+
+
+@app.command()
+@guarded
+def detect(
+    ctx: typer.Context,
+    recording: Path = typer.Argument(..., help="An EDF/EDF+ recording or a WFDB record."),
+    overlap: float = typer.Option(0.9, "--overlap", help="Window overlap M' of the sliding inference."),
+    detector: Optional[Path] = typer.Option(None, "--detector", help="Detector artefact directory (default: latest)."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Where the timeline goes (default: results/)."),
+    ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
+) -> None:
+    """Drowsiness timeline θ(t) of a whole recording (CSV + PNG) with the final detector."""
+    from pipelines.cache import Artifact
+    from pipelines.detect.final import Detector, detect_recording, plot_timeline
+    from pipelines.pipeline import detector_stage
+
+    st: State = ctx.obj
+    cfg = st.config({"data": {"ecg_channel": ecg_channel}} if ecg_channel else None)
+    if detector is not None:
+        problem = st.store().verify(detector)
+        if problem:
+            raise DrowsyError(f"{detector}: not a valid detector artefact ({problem})")
+        import json as _json
+
+        art = Artifact("detector", detector.name, detector, _json.loads((detector / "manifest.json").read_text()))
+    else:
+        art = st.store().latest("detector") or detector_stage(cfg, st.store(), progress=st.progress)
+    det = Detector(art)
+    timeline, rec = detect_recording(recording, det, cfg, overlap=overlap, progress=st.progress)
+    target = out_dir or Path(cfg["paths"]["results_dir"])
+    target.mkdir(parents=True, exist_ok=True)
+    csv = target / f"{rec.stem}_timeline.csv"
+    timeline.to_csv(csv, index=False)
+    png = target / f"{rec.stem}_timeline.png"
+    plot_timeline(timeline, rec.events_s, det.meta["threshold"], png,
+                  f"{rec.stem}: {det.meta['model'].upper()} + {det.meta['cnm']['name']}, overlap {overlap:g}")
+    out.print(f"detect: {len(timeline)} windows over {rec.duration_s / 60:.1f} min, "
+              f"{timeline.decision.mean() * 100:.1f} % flagged drowsy -> {csv}, {png}")
 
 
 @app.command()

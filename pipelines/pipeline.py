@@ -34,3 +34,37 @@ def features_stage(cfg: dict, store: ArtifactStore, cnm_name: str | None = None,
     ext = extract_stage(cfg, store, data_dir, progress=progress)
     hrv_art = sweep(cfg, store, ext, config, progress=progress)[name]
     return rank(cfg, store, hrv_art, force=force, progress=progress)
+
+
+def benchmark_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False,
+                    progress: Progress | None = None):
+    """HRV sweep -> phase 1 -> phase 2 -> selection; returns (hrv artefacts, benchmark artefact)."""
+    from .detect.benchmark import benchmark
+
+    hrv_arts = hrv_stage(cfg, store, data_dir, progress=progress)
+    return hrv_arts, benchmark(cfg, store, hrv_arts, force=force, progress=progress)
+
+
+def detector_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False,
+                   progress: Progress | None = None) -> Artifact:
+    """The final detector of the selected (model, configuration), training upstream stages if needed."""
+    from .detect.final import train_detector
+
+    hrv_arts, bench = benchmark_stage(cfg, store, data_dir, progress=progress)
+    selection = bench.summary["selection"]
+    return train_detector(cfg, store, hrv_arts[selection["cnm"]], selection, force=force, progress=progress)
+
+
+def export_results(cfg: dict, arts: list[Artifact], names: list[str]) -> Path:
+    """Copy the human-facing files of stage artefacts into ``paths.results_dir``."""
+    import shutil
+
+    out = Path(cfg["paths"]["results_dir"])
+    out.mkdir(parents=True, exist_ok=True)
+    for art in arts:
+        for name in names:
+            if name in art.manifest["files"]:
+                tmp = out / f".{name}.tmp"
+                shutil.copyfile(art.path / name, tmp)
+                tmp.replace(out / name)
+    return out

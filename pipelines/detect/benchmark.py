@@ -1,0 +1,372 @@
+"""``drowsy sweep-configs``: every CNM configuration x the five models, both protocols, then a
+hyperparameter search on the best configurations, then the selection of the final
+(model, configuration).
+
+Phase 1 is cached per configuration (stage ``cv``), so an interrupted benchmark
+resumes with the configurations it had not finished; phase 2 (stage ``search``)
+and the tables (stage ``benchmark``) are cached on top. Work runs in parallel over
+(configuration, model, protocol, fold) with joblib, one torch thread per worker.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from joblib import Parallel, delayed
+
+from ..cache import Artifact, ArtifactStore
+from ..config import digest, require
+from ..errors import DataError
+from ..features import load_features
+from ..progress import Progress, ensure
+from .models import MODELS, validate_hparams
+from .protocol import PROTOCOLS, Plan, make_plan, metrics
+
+METRICS = ["accuracy", "f1", "precision", "recall", "roc_auc", "brier"]
+LABEL = {"rnn": "RNN", "lstm": "LSTM", "gru": "GRU", "cnn_lstm": "CNN-LSTM", "ae_lstm": "AE-LSTM"}
+
+
+def validate(cfg: dict) -> None:
+    d = cfg["detect"]
+    require(d["protocol"] in PROTOCOLS, "detect.protocol", f"one of {', '.join(PROTOCOLS)}", d["protocol"])
+    require(d["folds"] >= 2, "detect.folds", "at least 2", d["folds"])
+    require(0 < d["test_size"] < 1, "detect.test_size", "in (0, 1)", d["test_size"])
+    require(0 < d["val_fraction"] < 1, "detect.val_fraction", "in (0, 1)", d["val_fraction"])
+    require(d["nan_policy"] in ("impute", "drop"), "detect.nan_policy", "impute or drop", d["nan_policy"])
+    require(d["max_epochs"] >= 1, "detect.max_epochs", "at least 1", d["max_epochs"])
+    require(d["patience"] >= 1, "detect.patience", "at least 1", d["patience"])
+    for m in d["benchmark_models"]:
+        require(m in MODELS, "detect.benchmark_models", f"models from {', '.join(MODELS)}", m)
+    for name, hp in d["models"].items():
+        validate_hparams(name, hp, f"detect.models.{name}")
+    s = d["search"]
+    require(s["strategy"] in ("grid", "random"), "detect.search.strategy", "grid or random", s["strategy"])
+    for key, values in s["space"].items():
+        require(isinstance(values, list) and len(values) > 0, f"detect.search.space.{key}", "a non-empty list", values)
+    for m in s["models"]:
+        require(m in MODELS, "detect.search.models", f"models from {', '.join(MODELS)}", m)
+
+
+def device(cfg: dict) -> str:
+    import torch
+
+    want = cfg["detect"]["device"]
+    if want == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    return want
+
+
+# --------------------------------------------------------------------------- data
+def window_data(hrv_art: Artifact, cfg: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, pd.DataFrame, list[str]]:
+    """(X, y, groups, windows, features) after the configured feature subset and NaN policy."""
+    X, names, rows = load_features(hrv_art)
+    wanted = cfg["detect"]["features"]
+    if wanted:
+        missing = [f for f in wanted if f not in names]
+        if missing:
+            raise DataError(f"{hrv_art.path}: features {', '.join(missing)} (detect.features) were not computed")
+        cols = [names.index(f) for f in wanted]
+        X, names = X[:, :, cols], list(wanted)
+    if np.all(np.isnan(X)):
+        raise DataError(f"configuration {hrv_art.manifest['params']['cnm']}: every feature is NaN "
+                        "(capsules too short for any feature?)")
+    if cfg["detect"]["nan_policy"] == "drop":
+        keep = ~np.isnan(X).any(axis=(1, 2))
+        X, rows = X[keep], rows[keep].reset_index(drop=True)
+    if len(rows) < 10 or rows.label.nunique() < 2:
+        raise DataError(f"configuration {hrv_art.manifest['params']['cnm']}: too few usable windows "
+                        f"({len(rows)}) for cross-validation")
+    return X, rows.label.to_numpy(), rows.subject.astype(str).to_numpy(), rows, names
+
+
+def plans(y: np.ndarray, groups: np.ndarray, cfg: dict) -> dict[str, Plan]:
+    d = cfg["detect"]
+    return {p: make_plan(y, groups, p, folds=d["folds"], test_size=d["test_size"], val_fraction=d["val_fraction"],
+                         seed=cfg["seed"]) for p in PROTOCOLS}
+
+
+# --------------------------------------------------------------------------- one fit
+def fit_fold(X: np.ndarray, y: np.ndarray, model: str, hp: dict, train, val, test, holdout, settings: dict,
+             seed: int) -> dict:
+    """Fit on ``train`` (early stopping on ``val``); score ``test``; predict ``holdout``."""
+    import torch
+
+    from .training import SequenceScaler, fit_model, predict_proba
+
+    torch.set_num_threads(1)
+    scaler = SequenceScaler.fit(X[train])
+    net, hist = fit_model(model, hp, scaler.transform(X[train]), y[train], scaler.transform(X[val]), y[val],
+                          max_epochs=settings["max_epochs"], patience=settings["patience"], seed=seed,
+                          device=settings["device"])
+    p_test = predict_proba(net, scaler.transform(X[test]), settings["device"])
+    p_hold = predict_proba(net, scaler.transform(X[holdout]), settings["device"])
+    return {"test": metrics(y[test], p_test, settings["threshold"]), "holdout_prob": p_hold,
+            "epochs": hist["epochs"]}
+
+
+def _settings(cfg: dict) -> dict:
+    d = cfg["detect"]
+    return {"max_epochs": d["max_epochs"], "patience": d["patience"], "threshold": d["threshold"],
+            "device": device(cfg)}
+
+
+def _parallel(cfg: dict):
+    n = cfg["detect"]["n_jobs"] or os.cpu_count() or 1
+    if device(cfg) == "cuda":
+        n = 1
+    return Parallel(n_jobs=n, return_as="generator")
+
+
+def summarise_fits(y: np.ndarray, plan: Plan, fits: list[dict], threshold: float) -> dict:
+    fold_metrics = pd.DataFrame([f["test"] for f in fits])
+    out = {f"{m}_mean": float(fold_metrics[m].mean()) for m in METRICS}
+    out.update({f"{m}_std": float(fold_metrics[m].std(ddof=0)) for m in METRICS})
+    ensemble = np.mean([f["holdout_prob"] for f in fits], axis=0)
+    out.update({f"holdout_{m}": v for m, v in metrics(y[plan.holdout], ensemble, threshold).items()})
+    out["epochs_mean"] = float(np.mean([f["epochs"] for f in fits]))
+    return out
+
+
+def model_hparams(cfg: dict, model: str, phase1: bool) -> dict:
+    hp = dict(cfg["detect"]["models"][model])
+    if phase1 and cfg["detect"]["phase1_batch_size"] is not None:
+        hp["batch_size"] = cfg["detect"]["phase1_batch_size"]
+    return hp
+
+
+# --------------------------------------------------------------------------- phase 1
+def phase1(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, force: bool = False,
+           progress: Progress | None = None) -> dict[str, Artifact]:
+    """Every configuration x benchmark model x protocol x fold (default settings); one artefact per config."""
+    validate(cfg)
+    progress = ensure(progress)
+    models = cfg["detect"]["benchmark_models"]
+    params = {"detect": {k: cfg["detect"][k] for k in ("protocol", "folds", "test_size", "val_fraction",
+                                                      "nan_policy", "max_epochs", "patience", "threshold",
+                                                      "phase1_batch_size", "features")},
+              "models": {m: model_hparams(cfg, m, True) for m in models}, "seed": cfg["seed"]}
+    done, pending = {}, []
+    for name, art in hrv_arts.items():
+        hit = None if force else store.load("cv", store.key("cv", params, {"hrv": art.key}), progress)
+        if hit is not None:
+            done[name] = hit
+        else:
+            pending.append(name)
+    if done:
+        progress.message(f"cv: {len(done)} configuration(s) cached, {len(pending)} to fit")
+    settings = _settings(cfg)
+    for name in pending:
+        X, y, groups, rows, feats = window_data(hrv_arts[name], cfg)
+        pl = plans(y, groups, cfg)
+        tasks = [(m, p, f) for m in models for p in PROTOCOLS for f in range(len(pl[p].folds))]
+        results = {}
+        with progress.task(f"cv {name}: {len(tasks)} fits", total=len(tasks)) as advance:
+            gen = _parallel(cfg)(
+                delayed(fit_fold)(X, y, m, model_hparams(cfg, m, True), pl[p].folds[f].train, pl[p].folds[f].val,
+                                  pl[p].folds[f].test, pl[p].holdout, settings, cfg["seed"] + 1000 * f)
+                for m, p, f in tasks)
+            for task, res in zip(tasks, gen):
+                results[task] = res
+                advance(1)
+
+        def build(tmp: Path, name=name, y=y, pl=pl, results=results, feats=feats, rows=rows) -> dict:
+            fold_rows, summary = [], {}
+            for m in models:
+                for p in PROTOCOLS:
+                    fits = [results[(m, p, f)] for f in range(len(pl[p].folds))]
+                    for f, r in enumerate(fits):
+                        fold_rows.append({"cnm": name, "model": m, "protocol": p, "fold": f, "epochs": r["epochs"],
+                                          **r["test"]})
+                    summary[f"{m}/{p}"] = summarise_fits(y, pl[p], fits, settings["threshold"])
+            pd.DataFrame(fold_rows).round(6).to_csv(tmp / "folds.csv", index=False)
+            (tmp / "splits.json").write_text(json.dumps(
+                {p: {"holdout": rows.window_id.iloc[pl[p].holdout].tolist(),
+                     "folds": [{"train": rows.window_id.iloc[fo.train].tolist(),
+                                "val": rows.window_id.iloc[fo.val].tolist(),
+                                "test": rows.window_id.iloc[fo.test].tolist()} for fo in pl[p].folds]}
+                 for p in PROTOCOLS}) + "\n")
+            return {"cnm": name, "n_windows": int(len(y)), "features": feats,
+                    "results": {k: {m: round(v, 6) for m, v in s.items()} for k, s in summary.items()}}
+
+        done[name] = store.publish("cv", params, {"hrv": hrv_arts[name].key}, build, force=force, progress=progress)
+    return {n: done[n] for n in hrv_arts}
+
+
+# --------------------------------------------------------------------------- phase 2
+def candidates(cfg: dict) -> list[dict]:
+    s = cfg["detect"]["search"]
+    keys = sorted(s["space"])
+    grid = [dict(zip(keys, combo)) for combo in itertools.product(*(s["space"][k] for k in keys))]
+    if s["strategy"] == "grid" or s["budget"] >= len(grid):
+        return grid
+    rng = np.random.default_rng([cfg["seed"], 4242])
+    return [grid[i] for i in sorted(rng.choice(len(grid), size=s["budget"], replace=False))]
+
+
+def best_of(results: dict, protocol: str, metric: str = "f1") -> float:
+    return max(v[f"{metric}_mean"] for k, v in results.items() if k.endswith(f"/{protocol}"))
+
+
+def phase2(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], cv_arts: dict[str, Artifact], *,
+           force: bool = False, progress: Progress | None = None) -> Artifact:
+    """Hyperparameter search on the top-k configurations for the search models (selection protocol)."""
+    progress = ensure(progress)
+    d, s = cfg["detect"], cfg["detect"]["search"]
+    protocol = d["protocol"]
+    ranked = sorted(cv_arts, key=lambda n: (-best_of(cv_arts[n].summary["results"], protocol), n))
+    top = ranked[: s["top_k"]]
+    cands = candidates(cfg)
+    params = {"top": top, "candidates": cands, "models": s["models"], "protocol": protocol, "seed": cfg["seed"],
+              "base": {m: d["models"][m] for m in s["models"]},
+              "detect": {k: d[k] for k in ("folds", "test_size", "val_fraction", "nan_policy", "max_epochs",
+                                           "patience", "threshold", "features")}}
+    inputs = {n: cv_arts[n].key for n in top}
+    settings = _settings(cfg)
+
+    def build(tmp: Path) -> dict:
+        rows = []
+        for name in top:
+            X, y, groups, _, _ = window_data(hrv_arts[name], cfg)
+            plan = plans(y, groups, cfg)[protocol]
+            tasks = [(m, c, f) for m in s["models"] for c in range(len(cands)) for f in range(len(plan.folds))]
+            hps = {(m, c): {**d["models"][m], **cands[c]} for m in s["models"] for c in range(len(cands))}
+            fits: dict = {}
+            with progress.task(f"search {name}: {len(tasks)} fits", total=len(tasks)) as advance:
+                gen = _parallel(cfg)(
+                    delayed(fit_fold)(X, y, m, hps[(m, c)], plan.folds[f].train, plan.folds[f].val,
+                                      plan.folds[f].test, plan.holdout, settings, cfg["seed"] + 1000 * f)
+                    for m, c, f in tasks)
+                for task, res in zip(tasks, gen):
+                    fits[task] = res
+                    advance(1)
+            for m in s["models"]:
+                for c in range(len(cands)):
+                    summ = summarise_fits(y, plan, [fits[(m, c, f)] for f in range(len(plan.folds))],
+                                          settings["threshold"])
+                    rows.append({"cnm": name, "model": m, "candidate": c, **cands[c],
+                                 **{k: round(v, 6) for k, v in summ.items()}})
+        table = pd.DataFrame(rows)
+        table.to_csv(tmp / "search.csv", index=False)
+        best = table.sort_values(["f1_mean", "accuracy_mean"], ascending=False).groupby(
+            ["cnm", "model"], sort=True).head(1).sort_values(["model", "cnm"])
+        best.to_csv(tmp / "best.csv", index=False)
+        return {"top_configurations": top, "candidates": len(cands), "protocol": protocol,
+                "best": best.to_dict(orient="records")}
+
+    return store.publish("search", params, inputs, build, force=force, progress=progress)
+
+
+# --------------------------------------------------------------------------- selection and tables
+def select(cfg: dict, cv_arts: dict[str, Artifact], search_art: Artifact | None) -> dict:
+    """The (model, configuration, hyperparameters) with the highest mean CV F1 under the protocol."""
+    protocol = cfg["detect"]["protocol"]
+    rows = []
+    for name, art in cv_arts.items():
+        n_caps = int(name.split("_N")[1].split("_")[0])
+        for key, res in art.summary["results"].items():
+            m, p = key.split("/")
+            if p == protocol:
+                rows.append({"cnm": name, "model": m, "hparams": model_hparams(cfg, m, False), "N": n_caps,
+                             "source": "phase 1 (default settings)", **res})
+    if search_art is not None:
+        for b in search_art.summary["best"]:
+            hp = {**cfg["detect"]["models"][b["model"]],
+                  **{k: b[k] for k in cfg["detect"]["search"]["space"]}}
+            rows.append({"cnm": b["cnm"], "model": b["model"], "hparams": hp,
+                         "N": int(b["cnm"].split("_N")[1].split("_")[0]), "source": "phase 2 (tuned)",
+                         **{k: v for k, v in b.items() if k.endswith("_mean") or k.endswith("_std")
+                            or k.startswith("holdout_")}})
+    table = pd.DataFrame(rows)
+    keys, ascending = ["f1_mean"], [False]
+    for tb in cfg["detect"]["tie_break"]:
+        col = {"accuracy": "accuracy_mean", "roc_auc": "roc_auc_mean", "brier": "brier_mean",
+               "longer_sequence": "N"}[tb]
+        keys.append(col)
+        ascending.append(tb == "brier")
+    best = table.sort_values(keys + ["cnm", "model"], ascending=ascending + [True, True]).iloc[0]
+    why = (f"highest mean CV F1 under the {protocol} protocol ({best.f1_mean:.3f} ± {best.f1_std:.3f}); "
+           f"ties broken by {', '.join(cfg['detect']['tie_break']) or 'name'}; {best.source}")
+    hp = {k: (v.item() if hasattr(v, "item") else v) for k, v in dict(best.hparams).items()}
+    return {"cnm": best.cnm, "model": best.model, "hparams": hp, "protocol": protocol, "why": why,
+            "cv_f1_mean": float(best.f1_mean), "cv_accuracy_mean": float(best.accuracy_mean)}
+
+
+def cv_table(cv_arts: dict[str, Artifact], models: list[str]) -> pd.DataFrame:
+    rows = []
+    for name, art in cv_arts.items():
+        res = art.summary["results"]
+        for p in PROTOCOLS:
+            base = res[f"rnn/{p}"] if f"rnn/{p}" in res else res[f"{models[0]}/{p}"]
+            row = {"cnm": name, "protocol": p, "RNN_accuracy": base["accuracy_mean"], "RNN_f1": base["f1_mean"]}
+            for m in models:
+                if m == "rnn":
+                    continue
+                row[f"{LABEL[m]}_d_accuracy"] = res[f"{m}/{p}"]["accuracy_mean"] - base["accuracy_mean"]
+                row[f"{LABEL[m]}_d_f1"] = res[f"{m}/{p}"]["f1_mean"] - base["f1_mean"]
+            rows.append(row)
+    table = pd.DataFrame(rows)
+    return table.sort_values(["protocol", "RNN_accuracy"], ascending=[True, False]).reset_index(drop=True)
+
+
+def cv_markdown(table: pd.DataFrame) -> str:
+    out = ["# Cross-validated accuracy and F1 per CNM configuration", "",
+           "RNN: mean over folds; other models: difference from the RNN (positive = better).", ""]
+    for p in PROTOCOLS:
+        sub = table[table.protocol == p].drop(columns="protocol")
+        title = {"paper": "Paper protocol (stratified windows; a subject may be in training and test)",
+                 "subject": "Subject-independent protocol (no subject in both training and test)"}[p]
+        out += [f"## {title}", "", "| " + " | ".join(sub.columns) + " |", "|---" * len(sub.columns) + "|"]
+        for _, r in sub.iterrows():
+            cells = [r.cnm] + [f"{r[c]:+.3f}" if "_d_" in c else f"{r[c]:.3f}" for c in sub.columns[1:]]
+            out.append("| " + " | ".join(cells) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def best_configurations_markdown(search_art: Artifact | None, selection: dict) -> str:
+    out = ["# Best configurations after the hyperparameter search", ""]
+    if search_art is None:
+        out.append("No search was run (detect.search.top_k = 0).")
+    else:
+        s = search_art.summary
+        out += [f"Search ({s['protocol']} protocol) over the top {len(s['top_configurations'])} configurations, "
+                f"{s['candidates']} candidate settings per model.", "",
+                "| Model | Configuration | Units | Dropout | Layers | Learning rate | Batch size | Accuracy | F1 |",
+                "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+        for b in s["best"]:
+            out.append(f"| {LABEL[b['model']]} | {b['cnm']} | {b['units']} | {b['dropout']} | {b['layers']} | "
+                       f"{b['lr']} | {b['batch_size']} | {b['accuracy_mean']:.4f} | {b['f1_mean']:.4f} |")
+    out += ["", f"**Selected:** {LABEL[selection['model']]} + {selection['cnm']} — {selection['why']}.", ""]
+    return "\n".join(out)
+
+
+def benchmark(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, force: bool = False,
+              progress: Progress | None = None) -> Artifact:
+    """Phase 1, phase 2 and the selection; publishes the tables (stage ``benchmark``)."""
+    validate(cfg)
+    progress = ensure(progress)
+    cv_arts = phase1(cfg, store, hrv_arts, force=force, progress=progress)
+    search_art = None
+    if cfg["detect"]["search"]["top_k"] > 0:
+        search_art = phase2(cfg, store, hrv_arts, cv_arts, force=force, progress=progress)
+    inputs = {f"cv:{n}": a.key for n, a in cv_arts.items()}
+    if search_art is not None:
+        inputs["search"] = search_art.key
+    params = {"protocol": cfg["detect"]["protocol"], "tie_break": cfg["detect"]["tie_break"],
+              "models": cfg["detect"]["models"], "benchmark_models": cfg["detect"]["benchmark_models"]}
+
+    def build(tmp: Path) -> dict:
+        table = cv_table(cv_arts, cfg["detect"]["benchmark_models"])
+        table.round(6).to_csv(tmp / "cv_table.csv", index=False)
+        (tmp / "cv_table.md").write_text(cv_markdown(table))
+        selection = select(cfg, cv_arts, search_art)
+        (tmp / "best_configurations.md").write_text(best_configurations_markdown(search_art, selection))
+        (tmp / "selection.json").write_text(json.dumps(selection, indent=2, sort_keys=True) + "\n")
+        return {"selection": selection, "configurations": len(cv_arts), "digest": digest(table.round(6).values.tolist())}
+
+    return store.publish("benchmark", params, inputs, build, force=force, progress=progress)

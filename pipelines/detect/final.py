@@ -1,0 +1,198 @@
+"""The final detector (``drowsy train-detector``) and detection over a whole recording
+(``drowsy detect``).
+
+The detector artefact holds ``model.pt`` (a ``state_dict``, loaded with
+``torch.load(weights_only=True)``) and ``detector.json``: model name and
+hyperparameters, feature list, CNM configuration, scaler statistics, decision
+threshold and hold-out metrics. Nothing is unpickled.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..cache import Artifact, ArtifactStore
+from ..config import require
+from ..errors import DataError, DrowsyError
+from ..progress import Progress, ensure
+from .benchmark import _settings, window_data
+from .models import build_model
+from .protocol import _inner_split, make_plan, metrics
+
+
+def train_detector(cfg: dict, store: ArtifactStore, hrv_art: Artifact, selection: dict, *,
+                   force: bool = False, progress: Progress | None = None) -> Artifact:
+    """Train the selected model on every non-test window; evaluate on the hold-out set."""
+    import torch
+
+    from .training import SequenceScaler, fit_model, predict_proba
+
+    progress = ensure(progress)
+    d = cfg["detect"]
+    params = {"selection": selection, "detect": {k: d[k] for k in ("folds", "test_size", "val_fraction",
+                                                                  "nan_policy", "max_epochs", "patience",
+                                                                  "threshold", "features")}, "seed": cfg["seed"]}
+
+    def build(tmp: Path) -> dict:
+        torch.set_num_threads(max(1, torch.get_num_threads()))
+        X, y, groups, rows, feats = window_data(hrv_art, cfg)
+        plan = make_plan(y, groups, selection["protocol"], folds=d["folds"], test_size=d["test_size"],
+                         val_fraction=d["val_fraction"], seed=cfg["seed"])
+        rest = np.setdiff1d(np.arange(len(y)), plan.holdout)
+        train, val = _inner_split(rest, y, groups, selection["protocol"], d["val_fraction"], cfg["seed"] + 99)
+        scaler = SequenceScaler.fit(X[train])
+        settings = _settings(cfg)
+        net, hist = fit_model(selection["model"], selection["hparams"], scaler.transform(X[train]), y[train],
+                              scaler.transform(X[val]), y[val], max_epochs=d["max_epochs"], patience=d["patience"],
+                              seed=cfg["seed"], device=settings["device"])
+        prob = predict_proba(net, scaler.transform(X[plan.holdout]), settings["device"])
+        y_hold = y[plan.holdout]
+        scores = metrics(y_hold, prob, d["threshold"])
+        torch.save({k: v.cpu() for k, v in net.state_dict().items()}, tmp / "model.pt")
+        info = json.loads(hrv_art.file("features.json").read_text())
+        meta = {"model": selection["model"], "hparams": selection["hparams"], "features": feats,
+                "cnm": {"name": info["cnm"], "C": info["C"], "N": info["N"], "M": info["M"],
+                        "capsule_starts": info["capsule_starts"]},
+                "sampling_rate": cfg["data"]["sampling_rate"], "window_s": cfg["extract"]["window_s"],
+                "hrv_options": hrv_art.manifest["params"]["options"], "threshold": d["threshold"],
+                "scaler": scaler.to_dict(), "protocol": selection["protocol"], "holdout_metrics": scores,
+                "n_train": int(len(train)), "n_val": int(len(val)), "n_holdout": int(len(y_hold)),
+                "epochs": hist["epochs"]}
+        (tmp / "detector.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        pd.DataFrame({"window_id": rows.window_id.iloc[plan.holdout].to_numpy(), "label": y_hold,
+                      "probability": np.round(prob, 6)}).to_csv(tmp / "holdout_predictions.csv", index=False)
+        cm = plot_holdout(y_hold, prob, d["threshold"], tmp, f"{selection['model'].upper()} + {info['cnm']}")
+        return {"model": selection["model"], "cnm": info["cnm"], "holdout": {k: round(v, 4) for k, v in scores.items()},
+                "confusion_matrix": cm, "n_holdout": int(len(y_hold)), "protocol": selection["protocol"]}
+
+    return store.publish("detector", params, {"hrv": hrv_art.key}, build, force=force, progress=progress)
+
+
+def plot_holdout(y: np.ndarray, prob: np.ndarray, threshold: float, out: Path, title: str) -> list[list[int]]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from sklearn.metrics import auc, confusion_matrix, precision_recall_curve, roc_curve
+
+    pred = (prob >= threshold).astype(int)
+    cm = confusion_matrix(y, pred, labels=[0, 1])
+    fig, ax = plt.subplots(figsize=(4.2, 3.8))
+    ax.imshow(cm, cmap="Blues")
+    for i in range(2):
+        for j in range(2):
+            ax.text(j, i, str(cm[i, j]), ha="center", va="center", fontsize=14,
+                    color="white" if cm[i, j] > cm.max() / 2 else "black")
+    ax.set_xticks([0, 1], ["NSRW", "DEW"])
+    ax.set_yticks([0, 1], ["NSRW", "DEW"])
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    ax.set_title(f"hold-out confusion matrix\n{title}", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "confusion_matrix.png", dpi=120, metadata={"Software": None})
+    plt.close(fig)
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
+    if len(np.unique(y)) == 2:
+        fpr, tpr, _ = roc_curve(y, prob)
+        axes[0].plot(fpr, tpr, label=f"AUC {auc(fpr, tpr):.3f}")
+        prec, rec, _ = precision_recall_curve(y, prob)
+        axes[1].plot(rec, prec, label=f"AP area {auc(rec, prec):.3f}")
+    axes[0].plot([0, 1], [0, 1], "k--", lw=0.8)
+    axes[0].set(xlabel="false positive rate", ylabel="true positive rate", title="ROC (hold-out)")
+    axes[1].set(xlabel="recall", ylabel="precision", title="precision-recall (hold-out)")
+    for a in axes:
+        a.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out / "roc_pr.png", dpi=120, metadata={"Software": None})
+    plt.close(fig)
+    return cm.tolist()
+
+
+class Detector:
+    """A loaded detector: features, scaler, network, threshold."""
+
+    def __init__(self, art: Artifact):
+        import torch
+
+        self.meta = json.loads(art.file("detector.json").read_text())
+        for key in ("model", "hparams", "features", "cnm", "scaler", "threshold", "sampling_rate"):
+            if key not in self.meta:
+                raise DrowsyError(f"{art.path}: detector.json lacks '{key}' (not a drowsy detector artefact)")
+        from .training import SequenceScaler
+
+        self.scaler = SequenceScaler.from_dict(self.meta["scaler"])
+        if len(self.scaler.mean) != len(self.meta["features"]):
+            raise DrowsyError(f"{art.path}: detector feature set mismatch: scaler has {len(self.scaler.mean)} "
+                              f"features, the feature list {len(self.meta['features'])}")
+        self.net = build_model(self.meta["model"], len(self.meta["features"]), self.meta["hparams"])
+        state = torch.load(art.file("model.pt"), map_location="cpu", weights_only=True)
+        try:
+            self.net.load_state_dict(state)
+        except RuntimeError as exc:
+            raise DrowsyError(f"{art.path}: model.pt does not fit the {self.meta['model']} network described in "
+                              f"detector.json ({str(exc).splitlines()[0]})") from None
+        self.net.eval()
+
+    def check_features(self, features: list[str], source: str) -> None:
+        if list(features) != list(self.meta["features"]):
+            raise DrowsyError(f"{source}: features {', '.join(features)} do not match the detector's "
+                              f"({', '.join(self.meta['features'])}): detector artefact from another feature set")
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        from .training import predict_proba
+
+        return predict_proba(self.net, self.scaler.transform(X))
+
+
+def detect_recording(path: str | Path, detector: Detector, cfg: dict, *, overlap: float,
+                     progress: Progress | None = None) -> pd.DataFrame:
+    """Slide 2-minute windows over a whole recording; returns the drowsiness timeline θ(t)."""
+    from .. import hrv
+    from ..data import read_recording
+    from ..extract import detect_rpeaks
+
+    require(0 <= overlap < 1, "--overlap", "in [0, 1)", overlap)
+    meta = detector.meta
+    fs = float(meta["sampling_rate"])
+    rec = read_recording(path, sampling_rate=fs, ecg_channel=cfg["data"]["ecg_channel"])
+    L = int(round(meta["window_s"] * fs))
+    if rec.ecg.size < L:
+        raise DataError(f"{path}: recording is {rec.duration_s:.0f} s long, shorter than one "
+                        f"{meta['window_s']:.0f} s window")
+    e = cfg["extract"]
+    _, peaks = detect_rpeaks(rec.ecg, fs, e["clean_method"], e["peak_method"], e["correct_peaks"])
+    stride = max(1, int(round(L * (1 - overlap))))
+    starts = np.arange(0, rec.ecg.size - L + 1, stride)
+    offsets = np.asarray(meta["cnm"]["capsule_starts"], dtype=np.int64)
+    capsule_starts = starts[:, None] + offsets[None, :]
+    unique, inverse = np.unique(capsule_starts, return_inverse=True)  # overlapping windows share capsules
+    table = hrv.hrv_capsules(peaks, fs, unique, int(meta["cnm"]["C"]), meta["features"], meta["hrv_options"])
+    values = table[meta["features"]].to_numpy()
+    X = values[inverse.reshape(capsule_starts.shape)].astype(np.float32)
+    prob = detector.predict(X)
+    return pd.DataFrame({"time_s": np.round((starts + L) / fs, 3), "window_start_s": np.round(starts / fs, 3),
+                         "probability": np.round(prob, 6),
+                         "decision": (prob >= meta["threshold"]).astype(int)}), rec
+
+
+def plot_timeline(timeline: pd.DataFrame, events_s: np.ndarray, threshold: float, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(11, 3.2))
+    ax.plot(timeline.time_s / 60, timeline.probability, lw=1, label="P(drowsy)")
+    ax.fill_between(timeline.time_s / 60, 0, timeline.decision, step="mid", alpha=0.15, label="detected drowsy")
+    ax.axhline(threshold, color="k", lw=0.7, ls="--")
+    for i, e in enumerate(events_s):
+        ax.axvline(e / 60, color="tab:red", lw=0.8, alpha=0.8, label="button press" if i == 0 else None)
+    ax.set(xlabel="time (min)", ylabel="P(drowsy)", ylim=(0, 1.02), title=title)
+    ax.legend(loc="upper left", ncols=3, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)

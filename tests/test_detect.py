@@ -1,0 +1,204 @@
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from conftest import tiny_config
+from pipelines.cache import ArtifactStore
+from pipelines.cnm import by_name
+from pipelines.config import load_config
+from pipelines.detect import models as M
+from pipelines.detect.benchmark import benchmark, fit_fold, plans, validate, window_data
+from pipelines.detect.final import Detector, detect_recording, train_detector
+from pipelines.detect.protocol import PROTOCOLS, make_plan
+from pipelines.errors import ConfigError, DataError, DrowsyError
+from pipelines.extract import extract
+from pipelines.features import sweep
+from pipelines.synth import synthesize
+
+
+def detect_cfg(**detect):
+    cfg = tiny_config(subjects=6, minutes=40.0, events_per_hour=[8.0, 10.0])
+    d = {"folds": 3, "max_epochs": 3, "patience": 2, "n_jobs": 2, "search": {"top_k": 0}}
+    d.update(detect)
+    cfg["detect"] = {**cfg["detect"], **{k: v for k, v in d.items() if k != "search"},
+                     "search": {**cfg["detect"]["search"], **d["search"]}}
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    root = tmp_path_factory.mktemp("detect")
+    cfg = detect_cfg()
+    synthesize(root / "cohort", cfg)
+    store = ArtifactStore(root / "art")
+    ext = extract(cfg, store, root / "cohort")
+    hrv_arts = sweep(cfg, store, ext, by_name(["C6400_N6_M72", "C10240_N2_M50"], cfg))
+    return cfg, store, hrv_arts, root
+
+
+@pytest.mark.parametrize("name", M.MODELS)
+def test_each_model_trains_a_couple_of_epochs(world, name):
+    cfg, _, hrv_arts, _ = world
+    X, y, groups, _, _ = window_data(hrv_arts["C6400_N6_M72"], cfg)
+    plan = plans(y, groups, cfg)["paper"]
+    fold = plan.folds[0]
+    hp = cfg["detect"]["models"][name]
+    settings = {"max_epochs": 2, "patience": 2, "threshold": 0.5, "device": "cpu"}
+    res = fit_fold(X, y, name, hp, fold.train, fold.val, fold.test, plan.holdout, settings, seed=1)
+    assert res["epochs"] == 2
+    assert set(res["test"]) == {"accuracy", "f1", "precision", "recall", "roc_auc", "brier"}
+    p = res["holdout_prob"]
+    assert p.shape == (len(plan.holdout),) and np.all((p >= 0) & (p <= 1))
+    again = fit_fold(X, y, name, hp, fold.train, fold.val, fold.test, plan.holdout, settings, seed=1)
+    assert np.array_equal(again["holdout_prob"], p)  # same seed, same numbers
+
+
+def test_architectures_match_their_description():
+    hp = {"units": 40, "layers": 3, "dropout": 0.25, "l2": 0.28, "lr": 0.002, "batch_size": 48}
+    rnn = M.build_model("rnn", 27, hp)
+    assert isinstance(rnn.rnn, torch.nn.RNN) and rnn.rnn.num_layers == 3 and rnn.rnn.hidden_size == 40
+    assert rnn.rnn.dropout == 0.25 and rnn.head.in_features == 40
+    assert float(M.l2_penalty(rnn).detach()) == pytest.approx(float((rnn.head.weight.detach() ** 2).sum()))
+    ae = M.build_model("ae_lstm", 27, {**hp, "ae_weight": 0.5})
+    logit, recon = ae(torch.zeros(4, 6, 27))
+    assert logit.shape == (4,) and recon.shape == (4, 6, 27)
+    cnn = M.build_model("cnn_lstm", 27, {**hp, "filters": 16, "kernel": 3})
+    assert cnn(torch.zeros(5, 2, 27))[0].shape == (5,)  # "same" padding works for N = 2
+
+
+def test_protocols_keep_training_and_test_apart(world):
+    cfg, _, hrv_arts, _ = world
+    _, y, groups, rows, _ = window_data(hrv_arts["C6400_N6_M72"], cfg)
+    for protocol in PROTOCOLS:
+        plan = make_plan(y, groups, protocol, folds=3, test_size=0.2, val_fraction=0.15, seed=0)
+        for fold in plan.folds:
+            parts = [set(fold.train), set(fold.val), set(fold.test), set(plan.holdout)]
+            for i in range(4):
+                for j in range(i + 1, 4):
+                    assert not parts[i] & parts[j], f"{protocol}: a window leaks between splits"
+            if protocol == "subject":
+                seen = set(groups[fold.train]) | set(groups[fold.val])
+                assert not seen & set(groups[fold.test]), "a subject is in training and test"
+                assert not seen & set(groups[plan.holdout]), "a subject is in training and the hold-out set"
+        tested = np.concatenate([f.test for f in plan.folds])
+        assert np.array_equal(np.sort(tested), np.setdiff1d(np.arange(len(y)), plan.holdout))
+
+
+@pytest.fixture(scope="module")
+def trained(world):
+    cfg, store, hrv_arts, _ = world
+    bench = benchmark(cfg, store, hrv_arts)
+    sel = bench.summary["selection"]
+    cfg_final = dict(cfg, detect=dict(cfg["detect"], max_epochs=40, patience=8))
+    det = train_detector(cfg_final, store, hrv_arts[sel["cnm"]], sel)
+    return cfg_final, store, bench, det
+
+
+def test_benchmark_tables_and_selection(trained):
+    cfg, store, bench, _ = trained
+    table = pd.read_csv(bench.file("cv_table.csv"))
+    assert set(table.protocol) == set(PROTOCOLS) and len(table) == 4
+    assert {"RNN_accuracy", "RNN_f1", "LSTM_d_accuracy", "AE-LSTM_d_f1"} <= set(table.columns)
+    for p in PROTOCOLS:
+        assert table[table.protocol == p].RNN_accuracy.is_monotonic_decreasing
+    sel = json.loads(bench.file("selection.json").read_text())
+    assert sel["protocol"] == "subject" and "highest mean CV F1" in sel["why"]
+    cv = store.latest("cv")
+    splits = json.loads(cv.file("splits.json").read_text())
+    windows = pd.read_csv(next(iter(store.list("hrv")))["path"] / "windows.csv").set_index("window_id")
+    for fold in splits["subject"]["folds"]:
+        train_subjects = set(windows.loc[fold["train"] + fold["val"], "subject"])
+        assert not train_subjects & set(windows.loc[fold["test"], "subject"])
+
+
+def test_detector_round_trips_through_its_artifact(trained):
+    cfg, store, _, det_art = trained
+    det = Detector(det_art)
+    meta = det.meta
+    hrv_art = [a for a in store.list("hrv") if json.loads((a["path"] / "features.json").read_text())["cnm"]
+               == meta["cnm"]["name"]][0]
+    from pipelines.cache import Artifact
+
+    art = store.load("hrv", hrv_art["key"])
+    X, _, _, rows, feats = window_data(art, cfg)
+    saved = pd.read_csv(det_art.file("holdout_predictions.csv"))
+    index = rows.reset_index().set_index("window_id").loc[saved.window_id, "index"].to_numpy()
+    assert np.allclose(det.predict(X[index]), saved.probability, atol=1e-6)
+    reloaded = Detector(store.load("detector", det_art.key))
+    assert np.array_equal(reloaded.predict(X[:20]), det.predict(X[:20]))
+    det.check_features(feats, "test")
+    with pytest.raises(DrowsyError, match="another feature set"):
+        det.check_features(feats[::-1], "hrv artefact")
+
+
+def test_detect_scores_drowsy_windows_higher(trained, world):
+    cfg, _, _, det_art = trained
+    root = world[3]
+    det = Detector(det_art)
+    path = root / "cohort" / "01F_1.edf"
+    timeline, rec = detect_recording(path, det, cfg, overlap=0.9)
+    assert timeline.time_s.diff().dropna().round(3).unique().tolist() == [12.0]
+    ends = timeline.time_s.to_numpy()
+    near = np.zeros(len(ends), bool)
+    far = np.ones(len(ends), bool)
+    for e in rec.events_s:
+        near |= (ends >= e - 20) & (ends <= e + 5)
+        far &= np.abs(ends - e) > 240
+    assert near.sum() >= 3 and far.sum() >= 3
+    assert timeline.probability[near].mean() > timeline.probability[far].mean()
+
+
+def test_detect_rejects_a_recording_shorter_than_one_window(trained, tmp_path):
+    from test_data import sine_ecg, write_edf
+
+    cfg, _, _, det_art = trained
+    write_edf(tmp_path / "s_1.edf", [sine_ecg(128, 90)], ["ECG"], 128, events=[10.0])
+    with pytest.raises(DataError, match="shorter than one 120 s window"):
+        detect_recording(tmp_path / "s_1.edf", Detector(det_art), cfg, overlap=0.9)
+
+
+def test_detector_from_another_feature_set_is_refused(trained, tmp_path):
+    import shutil
+
+    from pipelines.cache import Artifact
+
+    _, _, _, det_art = trained
+    bad = tmp_path / "det"
+    shutil.copytree(det_art.path, bad)
+    meta = json.loads((bad / "detector.json").read_text())
+    meta["features"] = meta["features"][:-1]
+    (bad / "detector.json").write_text(json.dumps(meta))
+    art = Artifact("detector", "x", bad, {"files": {"detector.json": {}, "model.pt": {}}})
+    with pytest.raises(DrowsyError, match="feature set mismatch"):
+        Detector(art)
+
+
+def test_all_nan_configuration_is_rejected(world, tmp_path):
+    cfg, _, hrv_arts, _ = world
+    store = ArtifactStore(tmp_path)
+    src = hrv_arts["C10240_N2_M50"]
+
+    def build(tmp):
+        X = np.load(src.file("X.npy"))
+        np.save(tmp / "X.npy", np.full_like(X, np.nan))
+        for name in ("features.json", "windows.csv"):
+            (tmp / name).write_text((src.path / name).read_text())
+        return {}
+
+    art = store.publish("hrv", {"cnm": "C10240_N2_M50"}, {}, build)
+    with pytest.raises(DataError, match="every feature is NaN"):
+        window_data(art, cfg)
+
+
+@pytest.mark.parametrize("key, value, needle", [
+    ("dropout", -0.1, "detect.models.rnn.dropout"),
+    ("units", 0, "detect.models.rnn.units"),
+    ("lr", 0.0, "detect.models.rnn.lr"),
+])
+def test_invalid_hyperparameters_name_the_key(key, value, needle):
+    cfg = load_config(None, {"detect": {"models": {"rnn": {key: value}}}})
+    with pytest.raises(ConfigError, match=needle):
+        validate(cfg)
