@@ -159,3 +159,79 @@ detect:
       dropout: [0.15, 0.2, 0.25]
       lr: [0.001, 0.002]
       batch_size: [48, 64, 80]
+
+sim:
+  dt: 0.05                   # s, simulation step (CARLA's usual fixed step)
+  decision_every: 1          # simulation steps per agent decision (policy frequency = 1 / (dt * this))
+  episode_s: 30.0            # truncation (the paper's 30-s brake test)
+  # Ego: a mid-size passenger car (VW Golf VIII class: ~1,400 kg, Cd 0.28, A 2.2 m2, ~110 kW;
+  # rolling resistance 0.012 and air density 1.225 kg/m3 as in Rajamani, Vehicle Dynamics and Control, 2012, ch. 4)
+  vehicle:
+    mass_kg: 1400.0
+    drag_coefficient: 0.28
+    frontal_area_m2: 2.2
+    air_density: 1.225
+    rolling_resistance: 0.012
+    max_tractive_force_n: 4500.0   # full throttle at low speed (~3.2 m/s2)
+    max_power_w: 110000.0          # tractive force is capped by power / speed
+    max_brake_force_n: 14000.0     # full pressure (> mu m g on dry asphalt: the tyres limit it)
+    throttle_lag_s: 0.3            # first-order actuator lags
+    brake_lag_s: 0.15
+    length_m: 4.3
+  road:
+    mu: 0.9                  # tyre-road friction: dry 0.9, wet 0.6, snow 0.3
+    gravity: 9.81
+  scenario:
+    kinds: [start_from_rest, cruise, gentle_decel, hard_decel, emergency_stop, stop_and_go]
+    weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    initial_gap_m: [12.0, 40.0]
+    lead_speed_mps: [8.0, 20.0]      # cruise speed of the lead
+    lead_throttle: [0.3, 1.0]        # lead acceleration as a fraction of its 2.5 m/s2 maximum
+    lead_max_accel: 2.5
+    gentle_decel: [1.0, 2.5]         # m/s2
+    hard_decel: [4.0, 6.0]
+    emergency_decel: [7.0, 8.5]      # capped by mu g
+    event_time_s: [8.0, 20.0]        # when the lead starts braking
+  radar:
+    mode: noisy              # noisy | ideal (ground truth, for ablations)
+    range_m: 100.0
+    horizontal_fov_deg: 30.0
+    vertical_fov_deg: 30.0
+    pitch_deg: 2.0
+    height_m: 0.5            # mounting height above the road
+    points_per_second: 1000
+    lead_hit_fraction: 0.5   # share of the points per step that land on the lead (when in view)
+    depth_noise_m: 0.15
+    azimuth_noise_deg: 0.3
+    altitude_noise_deg: 0.3
+    velocity_noise_mps: 0.15
+    clutter_road: 6          # road returns per step (on the ground, static)
+    clutter_roadside: 8      # guard-rail / roadside reflections per step (static, off-lane)
+    clutter_spurious: 2      # uniformly spurious points per step
+    lead_width_m: 1.8
+    lead_height_m: 1.4
+    lane_half_width_m: 1.75
+    dbscan_eps: 1.0          # m
+    dbscan_min_samples: 3
+  drowsiness:
+    delay_s: 0.5             # reaction delay while drowsy (paper: the shortest drowsy reaction time)
+    impairment_from: detected    # detected: delay follows the detector (paper) | true: follows the truth
+    source: scripted         # scripted | timeline
+    scripted: markov         # off | on | markov
+    p_on: 0.02               # per-second rate of falling drowsy (markov)
+    p_off: 0.05              # per-second rate of recovering
+    start_drowsy: 0.5        # probability of starting an episode drowsy (markov)
+  reward:
+    collision: 500.0         # alpha
+    pressure_change: 1.0     # beta, per unit |delta brake pressure|
+    unsafe_distance: 2.0     # kappa, per step with d < d_min
+    safe_distance: 2.0       # delta, per step with d_min <= d <= d_max
+    smooth_braking: 0.5      # epsilon, per step of braking with |delta p| <= smooth_threshold while closing
+    smooth_threshold: 0.3
+    d_min_floor_m: 5.0       # d_min = max(floor, headway * v)
+    headway_s: 2.0
+    buffer_m: 10.0           # d_max = d_min + buffer
+    start_bonus: 0.5         # shaping: throttle from standstill while the gap is open
+    idle_penalty: 0.5        # shaping: standing still (or braking at standstill) while the gap is open
+    completion_bonus: 100.0  # reaching the end of the episode without a collision
+  keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance

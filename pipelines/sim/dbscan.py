@@ -1,0 +1,135 @@
+"""DBSCAN for the radar's small point sets, compiled with numba, exactly like sklearn.
+
+sklearn's algorithm (``sklearn.cluster._dbscan_inner``): points within ``eps``
+(inclusive, Euclidean; the point itself counts) are neighbours; a point with at
+least ``min_samples`` neighbours is a core point; scanning points in index order,
+each unlabelled core point seeds a new cluster that grows breadth-first through
+core points' neighbourhoods, labelling every reached point (border points go to
+the first cluster that reaches them). This is that algorithm, compiled, so the
+labels are sklearn's exactly (``tests/test_sim.py`` compares them on many random
+sets). ``cluster_batch`` runs it over a batch of point sets (numba: a 50-point set
+costs microseconds, where ``sklearn.cluster.DBSCAN`` costs ~1.5 ms per call).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def dbscan_labels(points: np.ndarray, valid: np.ndarray, eps: float, min_samples: int) -> np.ndarray:
+    """Labels (0, 1, ... in sklearn's order; -1 noise or invalid) of one point set (P x D)."""
+    n = points.shape[0]
+    labels = np.empty(n, dtype=np.int64)
+    _dbscan_into(points, valid, eps, min_samples, np.empty((n, n), dtype=np.bool_), np.empty(n, dtype=np.int64),
+                 labels, np.empty(n, dtype=np.int64))
+    return labels
+
+
+@njit(cache=True)
+def _dbscan_into(points, valid, eps, min_samples, nb, count, labels, stack) -> int:
+    """sklearn's DBSCAN into preallocated buffers; returns the number of clusters."""
+    n, dim = points.shape
+    eps2 = eps * eps
+    nb[:, :] = False
+    count[:] = 0
+    for i in range(n):
+        if not valid[i]:
+            continue
+        for j in range(n):
+            if not valid[j]:
+                continue
+            d2 = 0.0
+            for k in range(dim):
+                diff = points[i, k] - points[j, k]
+                d2 += diff * diff
+            if d2 <= eps2:
+                nb[i, j] = True
+                count[i] += 1
+    labels[:] = -1
+    label = 0
+    for i in range(n):
+        if labels[i] != -1 or count[i] < min_samples or not valid[i]:
+            continue
+        top = 0
+        labels[i] = label
+        stack[top] = i
+        top += 1
+        while top > 0:
+            top -= 1
+            p = stack[top]
+            if count[p] < min_samples:
+                continue
+            for q in range(n):
+                if nb[p, q] and labels[q] == -1:
+                    labels[q] = label
+                    stack[top] = q
+                    top += 1
+        label += 1
+    return label
+
+
+@njit(cache=True)
+def cluster_batch(points: np.ndarray, radial_v: np.ndarray, valid: np.ndarray, eps: float, min_samples: int,
+                  lane_half_width: float, min_height: float, nothing: float):
+    """Lead estimate per point set: (d_rel, v_rel, seen) from the lead clusters' centroids.
+
+    A cluster is the lead's when its centroid is inside the lane and above the road;
+    the estimate is the mean of those centroids (forward distance, radial velocity).
+    A set with a single valid detection uses it directly (no clustering).
+    """
+    B, P, _ = points.shape
+    d_rel = np.full(B, nothing)
+    v_rel = np.zeros(B)
+    seen = np.zeros(B, dtype=np.bool_)
+    nb = np.empty((P, P), dtype=np.bool_)
+    count = np.empty(P, dtype=np.int64)
+    labels = np.empty(P, dtype=np.int64)
+    stack = np.empty(P, dtype=np.int64)
+    sx, sy, sz, sv, cnt = np.empty(P), np.empty(P), np.empty(P), np.empty(P), np.empty(P)
+    for b in range(B):
+        n_valid = 0
+        last = -1
+        for i in range(P):
+            if valid[b, i]:
+                n_valid += 1
+                last = i
+        if n_valid == 1:
+            if abs(points[b, last, 1]) <= lane_half_width and points[b, last, 2] >= min_height:
+                d_rel[b], v_rel[b], seen[b] = points[b, last, 0], radial_v[b, last], True
+            continue
+        k = _dbscan_into(points[b], valid[b], eps, min_samples, nb, count, labels, stack)
+        if k <= 0:
+            continue
+        sx[:k] = 0.0
+        sy[:k] = 0.0
+        sz[:k] = 0.0
+        sv[:k] = 0.0
+        cnt[:k] = 0.0
+        for i in range(P):
+            c = labels[i]
+            if c >= 0:
+                sx[c] += points[b, i, 0]
+                sy[c] += points[b, i, 1]
+                sz[c] += points[b, i, 2]
+                sv[c] += radial_v[b, i]
+                cnt[c] += 1
+        acc_x, acc_v, n_lead = 0.0, 0.0, 0
+        for c in range(k):
+            if abs(sy[c] / cnt[c]) <= lane_half_width and sz[c] / cnt[c] >= min_height:
+                acc_x += sx[c] / cnt[c]
+                acc_v += sv[c] / cnt[c]
+                n_lead += 1
+        if n_lead > 0:
+            d_rel[b], v_rel[b], seen[b] = acc_x / n_lead, acc_v / n_lead, True
+    return d_rel, v_rel, seen
+
+
+def canonical(labels: np.ndarray) -> tuple:
+    """A partition independent of label names: clusters as sorted tuples of point indices, and the noise."""
+    groups = {}
+    for i, lab in enumerate(labels):
+        if lab >= 0:
+            groups.setdefault(int(lab), []).append(i)
+    return tuple(sorted(tuple(g) for g in groups.values())), tuple(i for i, lab in enumerate(labels) if lab < 0)

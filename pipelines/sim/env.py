@@ -1,0 +1,146 @@
+"""Gymnasium interfaces: a single-scenario ``gymnasium.Env`` and a batched ``VectorEnv``.
+
+Both run the same ``BatchedSimulator`` (the single env is a batch of one), so they
+agree step for step when their random streams agree (``radar: ideal``, or the same
+scenario and noise seeds). Scenarios come from a counter of scenario seeds, so a
+run is reproducible and a scenario can be replayed from its seed alone.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from ..config import load_config, merge
+from .core import OBS_SCALE, REWARD_TERMS, BatchedSimulator, make_episode
+from .scenarios import draw_scenario
+
+ThetaProvider = Callable[[int], "tuple[np.ndarray, np.ndarray]"]
+
+OBS_LOW = np.array([0.0, 0.0, 0.0, -60.0, 0.0]) / OBS_SCALE
+OBS_HIGH = np.array([80.0, 5.0, 200.0, 60.0, 1.0]) / OBS_SCALE
+
+
+def default_config() -> dict:
+    """The ``sim`` defaults of configs/default.yaml (with every other section)."""
+    return load_config(None)
+
+
+def _config(config: dict | None) -> dict:
+    base = default_config()
+    if not config:
+        return base
+    return merge(base, config if "sim" in config or "seed" in config else {"sim": config}, "env config")
+
+
+def observation_space() -> spaces.Box:
+    return spaces.Box(OBS_LOW.astype(np.float32), OBS_HIGH.astype(np.float32), dtype=np.float32)
+
+
+class LongitudinalBrakingEnv(gym.Env):
+    """``drowsy/LongitudinalBraking-v0``: follow a lead vehicle with six throttle/brake actions.
+
+    ``config``: overrides of the ``sim`` section (or a whole drowsy config).
+    ``theta_provider(scenario_seed) -> (detected, true)`` replaces the scripted drowsiness.
+    ``options={"scenario_seed": k}`` in ``reset`` replays scenario ``k``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: dict | None = None, theta_provider: ThetaProvider | None = None,
+                 scenario_kinds: list[str] | None = None):
+        self.cfg = _config(config)
+        self.sim = BatchedSimulator(self.cfg, 1)
+        self.theta_provider = theta_provider
+        self.kinds = scenario_kinds
+        self.observation_space = observation_space()
+        self.action_space = spaces.Discrete(6)
+        self._next_seed = 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._next_seed = int(seed)
+            self.sim.rng = np.random.default_rng([int(seed), 31337])
+        sc_seed = int((options or {}).get("scenario_seed", self._next_seed))
+        self._next_seed = sc_seed + 1
+        scenario = draw_scenario(sc_seed, self.cfg, self.kinds)
+        theta = self.theta_provider(sc_seed) if self.theta_provider else None
+        self.sim.reset_slot(0, make_episode(scenario, self.cfg, theta))
+        return self.sim.observe()[0], {"scenario": scenario.to_dict()}
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.sim.step(np.array([int(action)]))
+        flat = {k: (v[0].item() if hasattr(v[0], "item") else v[0]) for k, v in info.items() if k != "reward_terms"}
+        flat["reward_terms"] = {k: float(v[0]) for k, v in info["reward_terms"].items()}
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), flat
+
+
+class VectorLongitudinalEnv(VectorEnv):
+    """B scenarios at once, vectorised in numpy, with same-step autoreset.
+
+    When an episode ends, its slot is reset in the same ``step`` call: the returned
+    observation is the new episode's first one and ``info["final_obs"]`` /
+    ``info["final_info"]`` carry the finished episode's last observation and
+    statistics (``episode_return``, ``episode_length``, ``collision``,
+    ``ego_distance``, ``lead_distance``, ``scenario_seed``).
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs: int, config: dict | None = None, theta_provider: ThetaProvider | None = None,
+                 scenario_kinds: list[str] | None = None, seed: int = 0):
+        self.cfg = _config(config)
+        self.num_envs = num_envs
+        self.sim = BatchedSimulator(self.cfg, num_envs, seed)
+        self.theta_provider = theta_provider
+        self.kinds = scenario_kinds
+        self.single_observation_space = observation_space()
+        self.single_action_space = spaces.Discrete(6)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
+        self._next_seed = seed
+        self.slot_seed = np.zeros(num_envs, dtype=np.int64)
+        self.returns = np.zeros(num_envs)
+        self.lengths = np.zeros(num_envs, dtype=np.int64)
+
+    def _reset_slot(self, i: int) -> None:  # the caller senses the reset slots together
+        sc_seed = self._next_seed
+        self._next_seed += 1
+        self.slot_seed[i] = sc_seed
+        theta = self.theta_provider(sc_seed) if self.theta_provider else None
+        self.sim.reset_slot(i, make_episode(draw_scenario(sc_seed, self.cfg, self.kinds), self.cfg, theta),
+                            sense=False)
+        self.returns[i], self.lengths[i] = 0.0, 0
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._next_seed = int(seed)
+            self.sim.rng = np.random.default_rng([int(seed), 31337])
+        for i in range(self.num_envs):
+            self._reset_slot(i)
+        self.sim.sense(np.arange(self.num_envs))
+        return self.sim.observe(), {"scenario_seed": self.slot_seed.copy()}
+
+    def step(self, actions):
+        obs, reward, terminated, truncated, info = self.sim.step(np.asarray(actions))
+        self.returns += reward
+        self.lengths += 1
+        done = terminated | truncated
+        if done.any():
+            final = {"episode_return": self.returns[done].copy(), "episode_length": self.lengths[done].copy(),
+                     "collision": terminated[done].copy(), "ego_distance": info["ego_distance"][done],
+                     "lead_distance": info["lead_distance"][done], "scenario_seed": self.slot_seed[done].copy(),
+                     "index": np.flatnonzero(done)}
+            info["final_obs"] = obs[done].copy()
+            info["final_info"] = final
+            for i in np.flatnonzero(done):
+                self._reset_slot(int(i))
+            self.sim.sense(np.flatnonzero(done))
+            obs = self.sim.observe()
+        info["done"] = done
+        return obs, reward, terminated, truncated, info
