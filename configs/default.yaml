@@ -235,3 +235,42 @@ sim:
     idle_penalty: 0.5        # shaping: standing still (or braking at standstill) while the gap is open
     completion_bonus: 100.0  # reaching the end of the episode without a collision
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
+
+agent:
+  algos: [dqn, double, dueling, dd-dqn]   # what `train-agent --algo all` trains
+  episodes: 500
+  seeds: [0]                 # several seeds: the comparison figure shows their mean and band
+  num_envs: 16               # scenarios stepped at once (the batched simulator)
+  gamma: 0.9                 # paper
+  lr: 0.0005
+  batch_size: 128
+  buffer_size: 1000000       # paper: 10^6 transitions, FIFO
+  # The paper starts learning "once the buffer holds 10^6 transitions" but its curves improve
+  # within 500 episodes (~300k steps): learning must start far earlier. See README.
+  learning_starts: 5000
+  train_every: 1             # vector steps between gradient updates
+  gradient_steps: 1          # updates per train_every
+  target_sync: 1000          # gradient updates between hard target-network copies
+  loss: mse                  # mse (paper) | huber
+  epsilon_start: 1.0
+  epsilon_end: 0.02
+  epsilon_decay_episodes: 250   # linear decay over these episodes (after the guided phase)
+  guided_episodes: 50        # paper: guided exploration for the first 50 episodes
+  guided_prob: 0.8           # ... choosing full acceleration (action 5) with probability 0.8
+  shared_layers: [128, 256, 128]
+  stream_layers: [128, 64]
+  grad_clip: 10.0
+  checkpoint_every: 100      # episodes
+  drowsiness: scripted       # scripted (sim.drowsiness) | detector (timelines of the final detector)
+  smoothing: 10              # moving window of the reward curves (paper: current + 9 preceding)
+
+evaluate:
+  scenarios: 1000
+  policies: [dd-dqn, dqn, double, dueling, idm, rule]
+  detector_overlap: 0.9      # M' of the sliding inference that produces the timelines
+  hard_fraction_min: 0.3     # the scenario mix must hold at least this share of hard decelerations + emergency stops
+  batch: 500                 # scenarios simulated at once
+  robustness: false          # run the robustness studies (paper.yaml: true)
+  delays_s: [0.5, 1.0, 1.5, 2.0]
+  frictions: {dry: 0.9, wet: 0.6, snow: 0.3}
+  heldout_kinds: [stop_and_go]   # lead profiles held out from training in the held-out study

@@ -341,6 +341,41 @@ def features(
     out.print(f"table: {art.path / 'ranking.md'}; figure: {art.path / 'ranking.png'}")
 
 
+@app.command("train-agent")
+@guarded
+def train_agent(
+    ctx: typer.Context,
+    algo: str = typer.Option("dd-dqn", "--algo", help="dqn | double | dueling | dd-dqn | all."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes per run (default: agent.episodes)."),
+    drowsiness: Optional[str] = typer.Option(None, "--drowsiness", help="detector | scripted."),
+    seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds (default: agent.seeds)."),
+    resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its checkpoint."),
+    force: bool = typer.Option(False, help="Retrain (or resume despite a changed config)."),
+) -> None:
+    """Train DQN, Double-DQN, Dueling-DQN and/or DD-DQN on the simulator."""
+    from pipelines.pipeline import agents_stage, export_results
+
+    st: State = ctx.obj
+    over: dict = {"agent": {}}
+    if episodes is not None:
+        over["agent"]["episodes"] = episodes
+    if drowsiness is not None:
+        over["agent"]["drowsiness"] = drowsiness
+    if seeds:
+        over["agent"]["seeds"] = [int(x) for x in seeds.split(",")]
+    cfg = st.config(over)
+    algos = cfg["agent"]["algos"] if algo == "all" else [algo]
+    runs, comp = agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress)
+    for (a, sd), art in runs.items():
+        s = art.summary
+        out.print(f"{a} (seed {sd}): {s['episodes']} episodes, final mean10 return {s['final_return_mean10']:.1f}, "
+                  f"min10 {s['final_return_min10']:.1f}, collisions in the last 100: {s['collisions_last100']}")
+    if comp is not None:
+        results = export_results(cfg, [comp], ["training_comparison.png", "training_curves.csv"])
+        out.print(f"order by mean return (last 50 episodes): {', '.join(comp.summary['order_by_mean_return_last50'])}; "
+                  f"figure: {results / 'training_comparison.png'}")
+
+
 # ----------------------------------------------------------------------------- cache
 @cache_app.command("list")
 @guarded

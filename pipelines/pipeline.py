@@ -68,3 +68,101 @@ def export_results(cfg: dict, arts: list[Artifact], names: list[str]) -> Path:
                 shutil.copyfile(art.path / name, tmp)
                 tmp.replace(out / name)
     return out
+
+
+def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress: Progress | None = None) -> Artifact:
+    """Drowsiness timelines of the final detector over the recordings of its hold-out windows."""
+    import pandas as pd
+
+    from .data import list_recordings
+    from .detect.final import Detector, detect_recording
+    from .extract import resolve_data_dir
+
+    det_art = detector_stage(cfg, store, data_dir, progress=progress)
+    held = pd.read_csv(det_art.file("holdout_predictions.csv"))
+    stems = sorted({"_".join(w.split("_")[:2]) for w in held.window_id})
+    data_path = resolve_data_dir(cfg, data_dir, progress)
+    files = [p for p in list_recordings(data_path) if p.stem in stems]
+    overlap = cfg["evaluate"]["detector_overlap"]
+
+    def build(tmp: Path) -> dict:
+        det = Detector(det_art)
+        rows = []
+        for path in files:
+            tl, rec = detect_recording(path, det, cfg, overlap=overlap)
+            ends = tl.time_s.to_numpy()
+            truth = np.zeros(len(tl), dtype=int)
+            for e in rec.events_s:
+                truth |= (ends >= e - cfg["extract"]["window_s"]) & (ends <= e)
+            tl.assign(truth=truth).to_csv(tmp / f"{rec.stem}.csv", index=False)
+            (tmp / f"{rec.stem}.events.json").write_text(json.dumps([float(e) for e in rec.events_s]))
+            rows.append({"recording": rec.stem, "windows": len(tl), "flagged": float(tl.decision.mean())})
+        return {"recordings": rows, "overlap": overlap}
+
+    import json
+
+    import numpy as np
+
+    return store.publish("timelines", {"overlap": overlap}, {"detector": det_art.key}, build, progress=progress)
+
+
+def theta_provider(cfg: dict, timelines: Artifact):
+    """Episode drowsiness from the detector's timelines: DEW segments (ending at a button press:
+    truly drowsy) and NSRW segments (far from any press: truly alert), half each, drawn from the
+    scenario seed, so a scenario replays with the same signal."""
+    import json
+
+    import numpy as np
+    import pandas as pd
+
+    from .sim.drowsiness import from_timeline
+
+    s = cfg["sim"]
+    step_s = s["dt"] * s["decision_every"]
+    n = int(round(s["episode_s"] / step_s))
+    pool = {"drowsy": [], "alert": []}
+    for name in sorted(timelines.manifest["files"]):
+        if not name.endswith(".csv"):
+            continue
+        tl = pd.read_csv(timelines.path / name)
+        events = json.loads((timelines.path / name.replace(".csv", ".events.json")).read_text())
+        t0, t1 = tl.time_s.min(), tl.time_s.max()
+        for e in events:
+            if t0 <= e - s["episode_s"] and e <= t1:
+                pool["drowsy"].append((tl, e - s["episode_s"]))
+        for o in np.arange(t0, t1 - s["episode_s"], s["episode_s"]):
+            if all(abs(o - e) > 300 and abs(o + s["episode_s"] - e) > 300 for e in events):
+                pool["alert"].append((tl, float(o)))
+    if not pool["drowsy"] or not pool["alert"]:
+        from .errors import DataError
+
+        raise DataError(f"{timelines.path}: timelines hold no usable drowsy/alert segments for episodes")
+
+    def provider(seed: int, condition: str | None = None):
+        rng = np.random.default_rng([seed, 4711])
+        cond = condition or ("drowsy" if rng.uniform() < 0.5 else "alert")
+        tl, offset = pool[cond][int(rng.integers(len(pool[cond])))]
+        detected, _ = from_timeline(tl, offset, n, step_s, source=str(timelines.path))
+        return detected, np.full(n, 1 if cond == "drowsy" else 0, dtype=np.int8)
+
+    provider.pool_sizes = {k: len(v) for k, v in pool.items()}
+    return provider
+
+
+def agents_stage(cfg: dict, store: ArtifactStore, algos: list[str], *, resume: bool = False, force: bool = False,
+                 data_dir=None, progress: Progress | None = None):
+    """Train every (algo, seed); with several algorithms, also the comparison figure."""
+    from .agents.stage import comparison, train_one, validate
+
+    validate(cfg, algos)
+    provider, key = None, "scripted"
+    if cfg["agent"]["drowsiness"] == "detector":
+        tls = timelines_stage(cfg, store, data_dir, progress=progress)
+        provider, key = theta_provider(cfg, tls), f"detector:{tls.key}"
+    runs = {}
+    for algo in algos:
+        for seed in cfg["agent"]["seeds"]:
+            runs[(algo, seed)] = train_one(cfg, store, algo, seed, resume=resume, force=force,
+                                           theta_provider=provider, theta_key=key, progress=progress)
+    comp = comparison(cfg, store, runs, progress=progress) if len(algos) > 1 else None
+    return runs, comp

@@ -1,0 +1,1 @@
+"""The DQN family (DQN, Double-DQN, Dueling-DQN, DD-DQN) and the ``train-agent`` stage."""

@@ -1,0 +1,245 @@
+"""``drowsy train-agent``: train the DQN family on the batched simulator, with checkpoints,
+exact resume, the paper's comparison figure and the exported policy artefact.
+
+Checkpoints (every ``agent.checkpoint_every`` episodes) hold the networks, the
+optimiser, the replay memory and its position, the simulator's complete state and
+every random generator, under ``<artifacts>/agent/.checkpoints/<key>/`` (outside the
+atomic build directory, so they survive a killed run). ``--resume`` continues from
+the last one and reaches the same result as an uninterrupted run with the same seed;
+a checkpoint written under another configuration is refused, naming the keys that
+differ, unless ``--force``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from ..cache import Artifact, ArtifactStore
+from ..config import digest, require
+from ..errors import DrowsyError
+from ..progress import Progress, ensure
+from .dqn import ALGOS, Agent, DQNConfig, config_dict, train
+
+STAGE = "agent"
+SIM_ARRAYS = ["t", "ego_x", "ego_v", "lead_x", "thr", "brk", "prev_brake_cmd", "lead_start", "prev_action",
+              "history", "lead_v", "theta_det", "theta_true", "d_rel", "v_rel"]
+
+
+def validate(cfg: dict, algos: list[str]) -> None:
+    for a in algos:
+        require(a in ALGOS, "--algo", f"one of {', '.join(ALGOS)} or all", a)
+    ag = cfg["agent"]
+    require(ag["episodes"] >= 1, "agent.episodes", "at least 1", ag["episodes"])
+    require(ag["num_envs"] >= 1, "agent.num_envs", "at least 1", ag["num_envs"])
+    require(0 <= ag["gamma"] <= 1, "agent.gamma", "in [0, 1]", ag["gamma"])
+    require(ag["loss"] in ("mse", "huber"), "agent.loss", "mse or huber", ag["loss"])
+    require(ag["buffer_size"] >= ag["batch_size"], "agent.buffer_size", "at least the batch size", ag["buffer_size"])
+    require(ag["drowsiness"] in ("scripted", "detector"), "agent.drowsiness", "scripted or detector", ag["drowsiness"])
+
+
+# --------------------------------------------------------------------------- checkpoints
+def _np_state(gen: np.random.Generator) -> str:
+    return json.dumps(gen.bit_generator.state)
+
+
+def _set_np_state(gen: np.random.Generator, s: str) -> None:
+    gen.bit_generator.state = json.loads(s)
+
+
+def snapshot(agent: Agent, env, state: dict, params_digest: str, params: dict) -> dict:
+    sim = env.sim
+    return {
+        "params_digest": params_digest, "params_json": json.dumps(params, sort_keys=True, default=str),
+        "online": agent.online.state_dict(), "target": agent.target.state_dict(), "opt": agent.opt.state_dict(),
+        "buffer": agent.buffer.state_dict(), "updates": agent.updates, "agent_rng": _np_state(agent.rng),
+        "torch_rng": torch.get_rng_state(), "sim": {k: torch.from_numpy(np.asarray(getattr(sim, k)).copy())
+                                                   for k in SIM_ARRAYS},
+        "sim_rng": _np_state(sim.rng), "env_next_seed": env._next_seed,
+        "env_slot_seed": torch.from_numpy(env.slot_seed.copy()), "env_returns": torch.from_numpy(env.returns.copy()),
+        "env_lengths": torch.from_numpy(env.lengths.copy()),
+        "state": {"obs": torch.from_numpy(state["obs"].copy()), "episodes": state["episodes"],
+                  "steps": state["steps"], "below": torch.from_numpy(state["below"].copy()),
+                  "last_loss": state["last_loss"], "next_checkpoint": state["next_checkpoint"],
+                  "log_json": json.dumps(state["log"])},
+    }
+
+
+def restore(agent: Agent, env, ck: dict) -> dict:
+    agent.online.load_state_dict(ck["online"])
+    agent.target.load_state_dict(ck["target"])
+    agent.opt.load_state_dict(ck["opt"])
+    agent.buffer.load_state_dict(ck["buffer"])
+    agent.updates = int(ck["updates"])
+    _set_np_state(agent.rng, ck["agent_rng"])
+    torch.set_rng_state(ck["torch_rng"])
+    for k in SIM_ARRAYS:
+        setattr(env.sim, k, ck["sim"][k].numpy().copy())
+    _set_np_state(env.sim.rng, ck["sim_rng"])
+    env._next_seed = int(ck["env_next_seed"])
+    env.slot_seed, env.returns, env.lengths = (ck[k].numpy().copy() for k in ("env_slot_seed", "env_returns",
+                                                                            "env_lengths"))
+    s = ck["state"]
+    return {"obs": s["obs"].numpy().copy(), "episodes": int(s["episodes"]), "steps": int(s["steps"]),
+            "below": s["below"].numpy().copy(), "last_loss": float(s["last_loss"]),
+            "next_checkpoint": int(s["next_checkpoint"]), "log": json.loads(s["log_json"]),
+            "t0": time.perf_counter()}
+
+
+def _differing(a: dict, b: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k in sorted(set(a) | set(b)):
+        va, vb = a.get(k), b.get(k)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            out += _differing(va, vb, f"{prefix}{k}.")
+        elif va != vb:
+            out.append(f"{prefix}{k}")
+    return out
+
+
+# --------------------------------------------------------------------------- one run
+def make_env(cfg: dict, c: DQNConfig, theta_provider=None):
+    from ..sim.env import VectorLongitudinalEnv
+
+    return VectorLongitudinalEnv(c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed)
+
+
+def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: bool = False, force: bool = False,
+              theta_provider=None, theta_key: str = "scripted", progress: Progress | None = None) -> Artifact:
+    progress = ensure(progress)
+    c = DQNConfig.from_config(cfg, algo, seed)
+    params = {"algo": algo, "seed": seed, "dqn": config_dict(c), "sim": cfg["sim"], "drowsiness": theta_key,
+              "checkpoint_every": cfg["agent"]["checkpoint_every"]}
+    key = store.key(STAGE, params, {})
+    ck_dir = store.root / STAGE / ".checkpoints" / key
+    ck_file = ck_dir / "checkpoint.pt"
+
+    def build(tmp: Path) -> dict:
+        torch.set_num_threads(1)
+        agent, env = Agent(c), make_env(cfg, c, theta_provider)
+        state = None
+        if resume and ck_file.exists():
+            ck = torch.load(ck_file, weights_only=True)
+            if ck["params_digest"] != digest(params) and not force:
+                old = json.loads(ck["params_json"])
+                raise DrowsyError(f"{ck_file}: checkpoint was written with another configuration (differs in "
+                                  f"{', '.join(_differing(old, json.loads(json.dumps(params, default=str)))[:8])}); "
+                                  "use --force to start over")
+            state = restore(agent, env, ck)
+            progress.message(f"train-agent {algo}: resuming at episode {state['episodes']}")
+
+        def save(st):
+            ck_dir.mkdir(parents=True, exist_ok=True)
+            part = ck_dir / "checkpoint.pt.tmp"
+            torch.save(snapshot(agent, env, st, digest(params), params), part)
+            part.replace(ck_file)
+
+        with progress.task(f"train-agent {algo} (seed {seed})", total=c.episodes) as advance:
+            if state is not None:
+                advance(state["episodes"])
+            state = train(agent, env, episodes=c.episodes, state=state, on_episode=lambda row: advance(1),
+                          checkpoint=save, checkpoint_every=cfg["agent"]["checkpoint_every"])
+        log = pd.DataFrame(state["log"])
+        w = cfg["agent"]["smoothing"]
+        log["return_mean10"] = log["return"].rolling(w, min_periods=1).mean().round(4)
+        log["return_min10"] = log["return"].rolling(w, min_periods=1).min().round(4)
+        log.drop(columns=["steps_per_s"]).to_csv(tmp / "log.csv", index=False)  # wall-clock rates are not data
+        torch.save({k: v.cpu() for k, v in agent.online.state_dict().items()}, tmp / "policy.pt")
+        (tmp / "policy.json").write_text(json.dumps({
+            "algo": algo, "double": c.double, "dueling": c.dueling, "shared_layers": c.shared_layers,
+            "stream_layers": c.stream_layers, "n_obs": 5, "n_actions": 6, "seed": seed,
+            "episodes": c.episodes}, indent=2, sort_keys=True) + "\n")
+        last = log.tail(100)
+        return {"algo": algo, "seed": seed, "episodes": int(len(log)), "steps": int(state["steps"]),
+                "final_return_mean10": float(log["return_mean10"].iloc[-1]),
+                "final_return_min10": float(log["return_min10"].iloc[-1]),
+                "collisions_last100": int(last.collision.sum()), "kept_up_last100": int(last.kept_up.sum())}
+
+    art = store.publish(STAGE, params, {}, build, force=force and not resume, progress=progress)
+    return art
+
+
+def load_policy(art_or_dir) -> tuple[torch.nn.Module, dict]:
+    """The exported policy (online Q-network) and its description; checks the spaces."""
+    from ..sim.env import observation_space
+    from .dqn import QNetwork
+
+    path = Path(getattr(art_or_dir, "path", art_or_dir))
+    meta_file, weights = path / "policy.json", path / "policy.pt"
+    if not meta_file.is_file() or not weights.is_file():
+        raise DrowsyError(f"{path}: not a policy artefact (needs policy.json and policy.pt)")
+    meta = json.loads(meta_file.read_text())
+    if meta.get("n_obs") != observation_space().shape[0] or meta.get("n_actions") != 6:
+        raise DrowsyError(f"{path}: checkpoint is for observations of size {meta.get('n_obs')} and "
+                          f"{meta.get('n_actions')} actions; the environment has "
+                          f"{observation_space().shape[0]} and 6")
+    net = QNetwork(meta["n_obs"], meta["n_actions"], meta["shared_layers"], meta["stream_layers"], meta["dueling"])
+    try:
+        net.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
+    except RuntimeError as exc:
+        raise DrowsyError(f"{weights}: weights do not match the network in policy.json "
+                          f"({str(exc).splitlines()[0]})") from None
+    net.eval()
+    return net, meta
+
+
+class GreedyPolicy:
+    def __init__(self, net):
+        self.net = net
+
+    def __call__(self, obs):
+        with torch.no_grad():
+            return self.net(torch.as_tensor(np.atleast_2d(obs), dtype=torch.float32)).argmax(1).numpy()
+
+
+# --------------------------------------------------------------------------- comparison
+def comparison(cfg: dict, store: ArtifactStore, runs: dict[tuple[str, int], Artifact], *,
+               progress: Progress | None = None) -> Artifact:
+    """The paper's training figure: min and mean episode reward (10-episode moving window) per algorithm."""
+    params = {"runs": sorted(f"{a}/{s}" for a, s in runs), "smoothing": cfg["agent"]["smoothing"]}
+    inputs = {f"{a}/{s}": art.key for (a, s), art in runs.items()}
+
+    def build(tmp: Path) -> dict:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        rows = []
+        for (algo, seed), art in sorted(runs.items()):
+            log = pd.read_csv(art.file("log.csv"))
+            rows.append(log.assign(algo=algo, seed=seed)[["algo", "seed", "episode", "return", "return_mean10",
+                                                          "return_min10", "collision"]])
+        curves = pd.concat(rows)
+        curves.to_csv(tmp / "training_curves.csv", index=False)
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharex=True)
+        summary = {}
+        for algo in dict.fromkeys(curves.algo):
+            sub = curves[curves.algo == algo]
+            for ax, col, title in ((axes[0], "return_min10", "minimum reward"), (axes[1], "return_mean10",
+                                                                                 "average reward")):
+                piv = sub.pivot_table(index="episode", columns="seed", values=col)
+                m, sd = piv.mean(axis=1), piv.std(axis=1).fillna(0)
+                ax.plot(m.index, m, label=algo.upper() if algo != "dd-dqn" else "DD-DQN", lw=1.2)
+                if piv.shape[1] > 1:
+                    ax.fill_between(m.index, m - sd, m + sd, alpha=0.2)
+                ax.set(title=f"{title} (10-episode moving window)", xlabel="episode", ylabel="episode reward")
+            last = sub.groupby("seed").tail(50)
+            summary[algo] = {"mean_return_last50": round(float(last["return"].mean()), 2),
+                             "min10_last": round(float(sub.groupby("seed").tail(1).return_min10.mean()), 2),
+                             "collisions_last50": int(last.collision.sum())}
+        for ax in axes:
+            ax.legend()
+            ax.grid(alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(tmp / "training_comparison.png", dpi=120, metadata={"Software": None})
+        plt.close(fig)
+        ranking = sorted(summary, key=lambda a: -summary[a]["mean_return_last50"])
+        return {"algorithms": summary, "order_by_mean_return_last50": ranking}
+
+    return store.publish("agent-comparison", params, inputs, build, progress=progress)
