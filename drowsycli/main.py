@@ -376,6 +376,69 @@ def train_agent(
                   f"figure: {results / 'training_comparison.png'}")
 
 
+@app.command()
+@guarded
+def evaluate(
+    ctx: typer.Context,
+    scenarios: Optional[int] = typer.Option(None, "--scenarios", help="Scenarios (default: evaluate.scenarios)."),
+    policies: Optional[str] = typer.Option(None, "--policies", help="Comma-separated: dd-dqn,dqn,double,dueling,idm,rule."),
+    robustness: bool = typer.Option(False, "--robustness", help="Also run the robustness studies."),
+    force: bool = typer.Option(False, help="Recompute even on a cache hit."),
+) -> None:
+    """Paired drowsy / alert evaluation: success (two definitions), safety metrics, figures."""
+    from pipelines.pipeline import evaluate_stage, export_results
+
+    st: State = ctx.obj
+    cfg = st.config({"evaluate": {"robustness": True}} if robustness else None)
+    names = [p.strip() for p in policies.split(",")] if policies else cfg["evaluate"]["policies"]
+    art = evaluate_stage(cfg, st.store(), names, scenarios or cfg["evaluate"]["scenarios"], force=force,
+                         progress=st.progress)
+    files = ["evaluation.csv", "evaluation.md", "evaluation_summary.csv", "evaluation_paired.csv",
+             "vehicle_dynamics.png", "drowsiness_impact.png", "robustness.csv", "robustness_delay_s.png",
+             "robustness_impairment_from.png", "robustness_road.png"]
+    results = export_results(cfg, [art], files)
+    for row in art.summary["table"]:
+        out.print(f"{row['policy']:>9s} {row['condition']:>6s}: success {row['success_paper']:.3f} (paper def.), "
+                  f"{row['success_ours']:.3f} (ours) {row['success_ours_ci']}; below d_min "
+                  f"{row['time_below_dmin_total_s']:.1f} s total; return mean {row['return_mean']:.0f}")
+    out.print(f"tables and figures: {results}/evaluation.md")
+
+
+@app.command()
+@guarded
+def simulate(
+    ctx: typer.Context,
+    policy: str = typer.Option("idm", "--policy", help="idm | constant | random | a policy artefact directory."),
+    scenarios: int = typer.Option(4, "--scenarios", help="How many scenarios."),
+    drowsy: str = typer.Option("on", "--drowsy", help="on | off | detector."),
+    out_dir: Optional[Path] = typer.Option(None, "--out", help="Where the PNGs go (default: results/simulate)."),
+) -> None:
+    """Roll out a policy in the simulator: one PNG per scenario and a summary."""
+    from pipelines.simulate import simulate as run
+
+    st: State = ctx.obj
+    cfg = st.config()
+    target = out_dir or Path(cfg["paths"]["results_dir"]) / "simulate"
+    summary = run(cfg, st.store(), policy, scenarios, drowsy, target, progress=st.progress)
+    out.print(f"simulate {policy} ({drowsy}): {summary['collisions']} collision(s) in {scenarios} scenarios, "
+              f"{summary['time_below_dmin_s']:.1f} s below d_min; radar error d_rel bias {summary['radar_bias_m']:+.3f} m "
+              f"RMS {summary['radar_rms_m']:.3f} m, v_rel RMS {summary['radar_rms_mps']:.3f} m/s -> {target}")
+
+
+@app.command()
+@guarded
+def report(ctx: typer.Context) -> None:
+    """Collect the latest artefact of every stage into results/report.md and results/report.html."""
+    from pipelines.report import build_report
+
+    st: State = ctx.obj
+    cfg = st.config()
+    md, html, missing = build_report(cfg, st.store(), config_path=st.config_path)
+    if missing:
+        out.print("missing stages (listed in the report): " + ", ".join(missing))
+    out.print(f"report: {md} and {html}")
+
+
 # ----------------------------------------------------------------------------- cache
 @cache_app.command("list")
 @guarded

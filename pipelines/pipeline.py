@@ -166,3 +166,19 @@ def agents_stage(cfg: dict, store: ArtifactStore, algos: list[str], *, resume: b
                                            theta_provider=provider, theta_key=key, progress=progress)
     comp = comparison(cfg, store, runs, progress=progress) if len(algos) > 1 else None
     return runs, comp
+
+
+def evaluate_stage(cfg: dict, store: ArtifactStore, policies: list[str], n_scenarios: int, *, data_dir=None,
+                   force: bool = False, progress: Progress | None = None) -> Artifact:
+    """Train (or reuse) the agents the policies need, then the paired evaluation."""
+    from .agents.dqn import ALGOS
+    from .evaluate import evaluate
+
+    algos = [p for p in policies if p in ALGOS]
+    runs, _ = agents_stage(cfg, store, algos, data_dir=data_dir, progress=progress) if algos else ({}, None)
+    agent_runs = {a: runs[(a, cfg["agent"]["seeds"][0])] for a in algos}
+    provider, key = None, "scripted"
+    if cfg["agent"]["drowsiness"] == "detector":
+        tls = timelines_stage(cfg, store, data_dir, progress=progress)
+        provider, key = theta_provider(cfg, tls), f"detector:{tls.key}"
+    return evaluate(cfg, store, policies, agent_runs, n_scenarios, provider, key, force=force, progress=progress)

@@ -1,0 +1,101 @@
+"""``drowsy simulate``: rollouts of one policy, a PNG per scenario, a summary."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .cache import ArtifactStore
+from .errors import DrowsyError
+from .progress import Progress, ensure
+from .sim.controllers import ConstantPolicy, IDMController, RandomPolicy
+from .sim.core import BatchedSimulator, make_episode
+from .sim.drowsiness import scripted
+from .sim.scenarios import draw_scenario
+
+
+def make_policy(name: str, cfg: dict):
+    if name == "idm":
+        return IDMController(cfg)
+    if name == "constant":
+        return ConstantPolicy(5)
+    if name == "random":
+        return RandomPolicy(cfg["seed"])
+    if Path(name).is_dir():
+        from .agents.stage import GreedyPolicy, load_policy
+
+        return GreedyPolicy(load_policy(Path(name))[0])
+    raise DrowsyError(f"--policy {name!r}: expected idm, constant, random or a policy artefact directory")
+
+
+def simulate(cfg: dict, store: ArtifactStore, policy: str, n: int, drowsy: str, out: Path,
+             progress: Progress | None = None) -> dict:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    progress = ensure(progress)
+    pol = make_policy(policy, cfg)
+    provider = None
+    if drowsy == "detector":
+        from .pipeline import theta_provider, timelines_stage
+
+        provider = theta_provider(cfg, timelines_stage(cfg, store, progress=progress))
+    elif drowsy not in ("on", "off"):
+        raise DrowsyError(f"--drowsy {drowsy!r}: expected on, off or detector")
+    s = cfg["sim"]
+    step_s = s["dt"] * s["decision_every"]
+    sim = BatchedSimulator(cfg, n, seed=cfg["seed"])
+    seeds = [cfg["seed"] * 1000 + i for i in range(n)]
+    for i, sd in enumerate(seeds):
+        theta = provider(sd, "drowsy") if provider else scripted(drowsy, sim.n_decisions, np.random.default_rng(sd),
+                                                                  s["drowsiness"], step_s)
+        sim.reset_slot(i, make_episode(draw_scenario(sd, cfg), cfg, theta), sense=False)
+    sim.sense(np.arange(n))
+    obs, alive = sim.observe(), np.ones(n, bool)
+    keys = ["ego_speed", "lead_speed", "gap", "d_min", "d_max", "throttle", "brake", "theta_detected", "d_rel", "v_rel"]
+    tr = {k: [] for k in keys}
+    collisions = np.zeros(n, bool)
+    for _ in range(sim.n_decisions):
+        obs, r, term, trunc, info = sim.step(pol(obs))
+        for k in keys:
+            tr[k].append(np.where(alive, info[k], np.nan))
+        collisions |= alive & term
+        alive &= ~(term | trunc)
+        if not alive.any():
+            break
+    tr = {k: np.array(v) for k, v in tr.items()}
+    out.mkdir(parents=True, exist_ok=True)
+    t = np.arange(tr["gap"].shape[0]) * step_s
+    for i, sd in enumerate(seeds):
+        sc = draw_scenario(sd, cfg)
+        fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+        axes[0].plot(t, tr["ego_speed"][:, i], label="ego")
+        axes[0].plot(t, tr["lead_speed"][:, i], label="lead")
+        axes[0].set_ylabel("speed (m/s)")
+        axes[1].plot(t, tr["gap"][:, i], label="gap (true)")
+        axes[1].plot(t, tr["d_rel"][:, i], ".", ms=1.5, label="d_rel (radar)")
+        axes[1].fill_between(t, tr["d_min"][:, i], tr["d_max"][:, i], alpha=0.2, color="green", label="[d_min, d_max]")
+        axes[1].set_ylabel("distance (m)")
+        axes[2].plot(t, tr["throttle"][:, i], label="throttle")
+        axes[2].plot(t, tr["brake"][:, i], label="brake")
+        axes[2].set(ylabel="command (0-1)", xlabel="time (s)")
+        for ax in axes:
+            ax.fill_between(t, 0, 1, where=np.nan_to_num(tr["theta_detected"][:, i]) > 0.5,
+                            transform=ax.get_xaxis_transform(), color="orange", alpha=0.15)
+            ax.legend(fontsize=8, loc="upper right")
+        axes[0].set_title(f"{policy}, scenario {sd} ({sc.kind}), drowsy {drowsy}"
+                          + (" — COLLISION" if collisions[i] else ""))
+        fig.tight_layout()
+        fig.savefig(out / f"scenario_{sd}.png", dpi=100, metadata={"Software": None})
+        plt.close(fig)
+    seen = ~np.isnan(tr["gap"]) & (tr["gap"] < s["radar"]["range_m"]) & (tr["d_rel"] < s["radar"]["range_m"])
+    err = (tr["d_rel"] - tr["gap"])[seen]
+    verr = (tr["v_rel"] - (tr["lead_speed"] - tr["ego_speed"]))[seen]
+    below = np.nansum(tr["gap"] < tr["d_min"]) * step_s
+    return {"collisions": int(collisions.sum()), "time_below_dmin_s": float(below),
+            "radar_bias_m": float(err.mean()) if err.size else 0.0,
+            "radar_rms_m": float(np.sqrt(np.mean(err ** 2))) if err.size else 0.0,
+            "radar_rms_mps": float(np.sqrt(np.mean(verr ** 2))) if verr.size else 0.0}

@@ -1,0 +1,143 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from pipelines.agents.dqn import ALGOS, Agent, DQNConfig, QNetwork, ReplayBuffer, td_target, train
+from pipelines.agents.stage import load_policy, restore, snapshot, train_one, validate
+from pipelines.cache import ArtifactStore
+from pipelines.config import load_config
+from pipelines.errors import ConfigError, DrowsyError
+from pipelines.sim.env import VectorLongitudinalEnv
+
+
+class Table(torch.nn.Module):
+    """A 'network' that returns fixed Q-values per row."""
+
+    def __init__(self, q):
+        super().__init__()
+        self.q = torch.tensor(q, dtype=torch.float32)
+
+    def forward(self, obs):
+        return self.q
+
+
+def test_double_and_plain_targets_on_a_hand_built_batch():
+    online = Table([[1.0, 5.0, 2.0], [0.0, 0.0, 9.0]])
+    target = Table([[4.0, 3.0, 8.0], [1.0, 2.0, 7.0]])
+    r, done = torch.tensor([1.0, 2.0]), torch.tensor([0.0, 1.0])
+    nxt = torch.zeros(2, 5)
+    # DQN: r + γ max_a Q_target(s', a) = 1 + 0.9 * 8 ; terminal: 2
+    assert td_target(r, done, nxt, online, target, 0.9, double=False).tolist() == pytest.approx([8.2, 2.0])
+    # Double: argmax of the online net picks action 1 -> Q_target = 3 -> 1 + 0.9 * 3
+    assert td_target(r, done, nxt, online, target, 0.9, double=True).tolist() == pytest.approx([3.7, 2.0])
+
+
+def test_dueling_aggregation_subtracts_the_mean_advantage():
+    net = QNetwork(5, 6, [16, 32, 16], [16, 8], dueling=True)
+    obs = torch.randn(7, 5)
+    z = net.trunk(obs)
+    v, a = net.value(z), net.advantage(z)
+    q = net(obs)
+    assert torch.allclose(q, v + a - a.mean(dim=1, keepdim=True), atol=1e-6)
+    assert torch.allclose(q.mean(dim=1, keepdim=True), v, atol=1e-5)  # mean Q equals V
+    plain = QNetwork(5, 6, [128, 256, 128], [128, 64], dueling=False)
+    assert [m.out_features for m in plain.trunk if isinstance(m, torch.nn.Linear)] == [128, 256, 128]
+    assert not hasattr(plain, "value")
+
+
+def test_guided_exploration_picks_full_throttle_about_80_percent():
+    c = DQNConfig(guided_episodes=50, guided_prob=0.8, epsilon_start=1.0, buffer_size=10, batch_size=2)
+    agent = Agent(c)
+    obs = np.random.default_rng(0).normal(size=(20000, 5)).astype(np.float32)
+    guided = (agent.act(obs, episodes_done=10) == 5).mean()
+    assert guided == pytest.approx(0.8 + 0.2 / 6, abs=0.015)  # 0.8 guided + uniform random otherwise
+    after = (agent.act(obs, episodes_done=400) == 5).mean()
+    assert after < 0.7  # standard epsilon-greedy afterwards
+
+
+def test_replay_memory_is_fifo():
+    buf = ReplayBuffer(5, 2)
+    for k in range(7):
+        buf.add(np.full((1, 2), k), np.array([k]), np.array([k]), np.full((1, 2), k), np.array([0.0]))
+    assert len(buf) == 5 and sorted(buf.action.tolist()) == [2, 3, 4, 5, 6]  # 0 and 1 evicted first
+
+
+def small_cfg(**agent):
+    a = {"num_envs": 4, "learning_starts": 200, "batch_size": 32, "buffer_size": 20000, "target_sync": 50,
+         "guided_episodes": 4, "epsilon_decay_episodes": 8, "shared_layers": [32, 64, 32], "stream_layers": [32, 16]}
+    a.update(agent)
+    return load_config(None, {"agent": a})
+
+
+class Stop(Exception):
+    pass
+
+
+def test_resume_equals_uninterrupted(tmp_path):
+    cfg = small_cfg()
+    c = DQNConfig.from_config(cfg, "dd-dqn", 3)
+    torch.manual_seed(0)
+    a1 = Agent(c)
+    full = train(a1, VectorLongitudinalEnv(c.num_envs, cfg, seed=3), episodes=10)
+    saved = {}
+
+    def checkpoint(state):
+        torch.save(snapshot(agent, env, state, "d", {}), tmp_path / "ck.pt")
+        saved["episodes"] = state["episodes"]
+        raise Stop
+
+    agent, env = Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=3)
+    with pytest.raises(Stop):
+        train(agent, env, episodes=10, checkpoint=checkpoint, checkpoint_every=5)
+    agent, env = Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=99)  # fresh objects, other seed
+    state = restore(agent, env, torch.load(tmp_path / "ck.pt", weights_only=True))
+    assert state["episodes"] == saved["episodes"] >= 5
+    resumed = train(agent, env, episodes=10, state=state)
+    strip = lambda log: [{k: v for k, v in r.items() if k != "steps_per_s"} for r in log]
+    assert strip(resumed["log"]) == strip(full["log"])
+    for k, v in a1.online.state_dict().items():
+        assert torch.equal(v, agent.online.state_dict()[k])
+
+
+def test_quick_dd_dqn_learns(tmp_path):
+    cfg = load_config(None, {"agent": {"num_envs": 16, "learning_starts": 2000, "guided_episodes": 20,
+                                       "epsilon_decay_episodes": 40}})
+    c = DQNConfig.from_config(cfg, "dd-dqn", 0)
+    torch.manual_seed(0)
+    state = train(Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=0), episodes=96)
+    ret = np.array([r["return"] for r in state["log"]])
+    assert ret[-16:].mean() > ret[:16].mean() + 100, (ret[:16].mean(), ret[-16:].mean())
+
+
+def test_train_one_exports_a_loadable_policy_and_refuses_changed_resume(tmp_path):
+    cfg = small_cfg(episodes=6, checkpoint_every=3)
+    store = ArtifactStore(tmp_path)
+    art = train_one(cfg, store, "dueling", 0)
+    net, meta = load_policy(art)
+    assert meta["dueling"] and not meta["double"]
+    assert net(torch.zeros(1, 5)).shape == (1, 6)
+    ck = next((tmp_path / "agent" / ".checkpoints").glob("*/checkpoint.pt"))
+    other = small_cfg(episodes=6, checkpoint_every=3, lr=0.01)
+    # same key path is derived from params, so a changed config finds no checkpoint of its own;
+    # point it at this one to check the refusal
+    ck_new = tmp_path / "agent" / ".checkpoints" / store.key("agent", {
+        "algo": "dueling", "seed": 0, "dqn": __import__("pipelines.agents.dqn", fromlist=["x"]).config_dict(
+            DQNConfig.from_config(other, "dueling", 0)), "sim": other["sim"], "drowsiness": "scripted",
+        "checkpoint_every": 3}, {}) / "checkpoint.pt"
+    ck_new.parent.mkdir(parents=True)
+    ck_new.write_bytes(ck.read_bytes())
+    with pytest.raises(DrowsyError, match=r"another configuration \(differs in dqn.lr"):
+        train_one(other, store, "dueling", 0, resume=True)
+
+
+def test_bad_algorithm_and_incompatible_policy(tmp_path):
+    with pytest.raises(ConfigError, match="--algo"):
+        validate(load_config(None), ["ddqn-plus"])
+    (tmp_path / "policy.json").write_text(json.dumps({"n_obs": 7, "n_actions": 6, "shared_layers": [8],
+                                                       "stream_layers": [8], "dueling": True}))
+    torch.save({}, tmp_path / "policy.pt")
+    with pytest.raises(DrowsyError, match="observations of size 7"):
+        load_policy(tmp_path)
+    assert set(ALGOS) == {"dqn", "double", "dueling", "dd-dqn"}
