@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 CONFIG ?= configs/default.yaml
 DROWSY := $(BIN)/drowsy --config $(CONFIG)
 
-.PHONY: all quick test venv clean
+.PHONY: all quick paper test venv clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -15,16 +15,27 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# The pipeline on the embedded default: synthetic DDDB cohort -> extract.
+# The whole pipeline on the embedded default (the synthetic DDDB cohort unless data/dddb holds
+# the real one): extract -> sweep-configs (HRV, benchmark, detector) -> train-agent (all four)
+# -> evaluate -> report. Every stage is cached: a second run is all cache hits.
 all: $(STAMP)
 	$(DROWSY) extract
-	$(DROWSY) cache list
+	$(DROWSY) sweep-configs
+	$(DROWSY) features
+	$(DROWSY) train-agent --algo all
+	$(DROWSY) evaluate $(EVALUATE_FLAGS)
+	$(DROWSY) report
 
 quick: $(STAMP)
 	$(MAKE) all CONFIG=configs/quick.yaml
 
+# Full fidelity: all 66 configurations, the full hyperparameter grid, 500 episodes x 4
+# algorithms, 1000 scenarios and the robustness studies (hours on 2 cores; see README).
+paper: $(STAMP)
+	$(MAKE) all CONFIG=configs/paper.yaml EVALUATE_FLAGS=--robustness
+
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -p no:cacheprovider
 
 clean:
-	rm -rf artifacts
+	rm -rf artifacts results

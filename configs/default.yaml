@@ -152,7 +152,8 @@ detect:
     top_k: 2                 # configurations (by phase-1 best F1) searched; 0: no search
     models: [rnn, lstm, gru]
     strategy: random         # random (budget candidates) | grid
-    budget: 4
+    budget: 2
+    max_epochs: 40           # per search fit (phase 1 and the final detector use detect.max_epochs)
     space:
       units: [40, 50, 100, 150]
       layers: [1, 2, 3]
@@ -231,9 +232,11 @@ sim:
     d_min_floor_m: 5.0       # d_min = max(floor, headway * v)
     headway_s: 2.0
     buffer_m: 10.0           # d_max = d_min + buffer
-    start_bonus: 0.5         # shaping: throttle from standstill while the gap is open
-    idle_penalty: 0.5        # shaping: standing still (or braking at standstill) while the gap is open
+    start_bonus: 0.5         # shaping: throttle from standstill while the gap is open and the lead moves
+    idle_penalty: 0.5        # shaping: standing still while the gap is open and the lead moves
     completion_bonus: 100.0  # reaching the end of the episode without a collision
+    lagging: 1.0             # beyond the paper: per step more than lagging_margin_m behind d_max of a moving lead
+    lagging_margin_m: 10.0   # (0 gives the paper's reward; without it the agent learns to hang back)
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:
@@ -242,7 +245,7 @@ agent:
   seeds: [0]                 # several seeds: the comparison figure shows their mean and band
   num_envs: 16               # scenarios stepped at once (the batched simulator)
   gamma: 0.9                 # paper
-  lr: 0.0005
+  lr: 0.001
   batch_size: 128
   buffer_size: 1000000       # paper: 10^6 transitions, FIFO
   # The paper starts learning "once the buffer holds 10^6 transitions" but its curves improve
@@ -250,11 +253,11 @@ agent:
   learning_starts: 5000
   train_every: 1             # vector steps between gradient updates
   gradient_steps: 1          # updates per train_every
-  target_sync: 1000          # gradient updates between hard target-network copies
-  loss: mse                  # mse (paper) | huber
+  target_sync: 500           # gradient updates between hard target-network copies
+  loss: huber                # huber (default: robust to the -500 collision targets) | mse (paper)
   epsilon_start: 1.0
   epsilon_end: 0.02
-  epsilon_decay_episodes: 250   # linear decay over these episodes (after the guided phase)
+  epsilon_decay_episodes: 200   # linear decay over these episodes (after the guided phase)
   guided_episodes: 50        # paper: guided exploration for the first 50 episodes
   guided_prob: 0.8           # ... choosing full acceleration (action 5) with probability 0.8
   shared_layers: [128, 256, 128]

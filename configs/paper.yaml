@@ -1,4 +1,7 @@
 # paper profile: the full reproduction (`make paper`). Only changes are listed.
+sim:
+  reward:
+    lagging: 0.0             # the paper's reward exactly (no keep-up term)
 synth:
   subjects: 10
   trials: 2
@@ -14,3 +17,8 @@ detect:
     gru: {units: 100, layers: 2, dropout: 0.2, l2: 0.28, lr: 0.002, batch_size: 64}    # C10240: 50, 2, 0.25, 0.002, 64
   search:
     strategy: grid           # the full grid: 216 settings per model and configuration
+    max_epochs: 100
+agent:
+  loss: mse                  # the paper's loss
+evaluate:
+  robustness: true

@@ -16,6 +16,18 @@ detect:
     top_k: 1
     models: [rnn]
     budget: 2
+    max_epochs: 8
 features:
   rf_trees: 50
   permutation_repeats: 2
+agent:
+  episodes: 40
+  num_envs: 8
+  learning_starts: 1000
+  guided_episodes: 10
+  epsilon_decay_episodes: 20
+  checkpoint_every: 20
+  drowsiness: detector
+evaluate:
+  scenarios: 60
+  batch: 60

@@ -46,6 +46,7 @@ def validate(cfg: dict) -> None:
         validate_hparams(name, hp, f"detect.models.{name}")
     s = d["search"]
     require(s["strategy"] in ("grid", "random"), "detect.search.strategy", "grid or random", s["strategy"])
+    require(s["max_epochs"] >= 1, "detect.search.max_epochs", "at least 1", s["max_epochs"])
     for key, values in s["space"].items():
         require(isinstance(values, list) and len(values) > 0, f"detect.search.space.{key}", "a non-empty list", values)
     for m in s["models"]:
@@ -226,7 +227,8 @@ def phase2(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], cv_ar
               "detect": {k: d[k] for k in ("folds", "test_size", "val_fraction", "nan_policy", "max_epochs",
                                            "patience", "threshold", "features")}}
     inputs = {n: cv_arts[n].key for n in top}
-    settings = _settings(cfg)
+    settings = dict(_settings(cfg), max_epochs=s["max_epochs"])
+    params["max_epochs"] = s["max_epochs"]
 
     def build(tmp: Path) -> dict:
         rows = []

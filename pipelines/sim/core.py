@@ -28,7 +28,7 @@ ACTIONS = np.array([[0.0, 1.0], [0.0, 0.7], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0], 
 ACTION_NAMES = ["brake 1.0", "brake 0.7", "brake 0.4", "brake 0.2", "coast", "full throttle"]
 COAST = 4
 REWARD_TERMS = ["collision", "pressure_change", "unsafe_distance", "safe_distance", "smooth_braking",
-                "start", "completion"]
+                "start", "lagging", "completion"]
 OBS_SCALE = np.array([30.0, 5.0, 100.0, 30.0, 1.0])
 
 
@@ -51,7 +51,7 @@ def validate(cfg: dict) -> None:
     require(s["drowsiness"]["impairment_from"] in ("detected", "true"), "sim.drowsiness.impairment_from",
             "detected or true", s["drowsiness"]["impairment_from"])
     require(s["radar"]["mode"] in ("noisy", "ideal"), "sim.radar.mode", "noisy or ideal", s["radar"]["mode"])
-    for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty"):
+    for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty", "lagging"):
         require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)",
                 s["reward"][key])
 
@@ -174,7 +174,8 @@ class BatchedSimulator:
         d_max = d_min + rw["buffer_m"]
         dp = np.abs(brk_cmd - self.prev_brake_cmd)
         closing = lead_v - v < 0
-        open_gap = (v < 0.5) & (gap > d_max)
+        # start shaping only while the lead is moving away: never a push towards a stopped lead
+        open_gap = (v < 0.5) & (gap > d_max) & (lead_v > 0.5)
         terms = {
             "collision": -rw["collision"] * collided,
             "pressure_change": -rw["pressure_change"] * dp,
@@ -182,6 +183,8 @@ class BatchedSimulator:
             "safe_distance": rw["safe_distance"] * ((gap >= d_min) & (gap <= d_max)),
             "smooth_braking": rw["smooth_braking"] * ((brk_cmd > 0) & (dp <= rw["smooth_threshold"]) & closing),
             "start": np.where(open_gap, np.where(thr_cmd > 0, rw["start_bonus"], -rw["idle_penalty"]), 0.0),
+            # beyond the paper (0 disables it): falling behind a moving lead is not "safe", it is not following
+            "lagging": -rw["lagging"] * ((gap > d_max + rw["lagging_margin_m"]) & (lead_v > 0.5)),
         }
         truncated = (self.t >= self.n_decisions) & ~collided
         terms["completion"] = rw["completion_bonus"] * truncated

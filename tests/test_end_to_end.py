@@ -1,0 +1,69 @@
+"""The whole pipeline through the CLI on a still smaller slice of the quick profile:
+synth -> extract -> sweep-configs -> features -> train-agent --algo all -> evaluate ->
+report, then a second pass that must be all cache hits."""
+
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from conftest import ROOT
+
+
+@pytest.mark.slow
+def test_quick_pipeline_end_to_end(tmp_path):
+    profile = yaml.safe_load((ROOT / "configs" / "quick.yaml").read_text())
+    profile["paths"] = {"synth_dir": str(tmp_path / "cohort"), "results_dir": str(tmp_path / "results"),
+                        "dddb_dir": str(tmp_path / "no-dddb")}
+    profile["synth"].update({"subjects": 4, "minutes": 30.0, "events_per_hour": [8.0, 10.0]})
+    profile["cnm"] = {"configs": ["C6400_N6_M72", "C10240_N2_M50"]}
+    profile["detect"].update({"max_epochs": 4, "benchmark_models": ["rnn", "lstm", "gru", "cnn_lstm", "ae_lstm"]})
+    profile["agent"].update({"episodes": 12, "checkpoint_every": 6, "learning_starts": 500})
+    profile["evaluate"] = {"scenarios": 24, "batch": 24}
+    cfg = tmp_path / "e2e.yaml"
+    cfg.write_text(yaml.safe_dump(profile))
+    base = [sys.executable, "-m", "drowsycli.main", "--config", str(cfg), "--artifacts", str(tmp_path / "art")]
+    steps = [["extract"], ["sweep-configs"], ["features"], ["train-agent", "--algo", "all"], ["evaluate"], ["report"]]
+    for step in steps:
+        res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600)
+        assert res.returncode == 0, (step, res.stdout[-2000:], res.stderr[-2000:])
+    results = tmp_path / "results"
+    for name in ("cv_table.md", "best_configurations.md", "confusion_matrix.png", "training_comparison.png",
+                 "evaluation.md", "evaluation.csv", "vehicle_dynamics.png", "drowsiness_impact.png", "report.md",
+                 "report.html"):
+        assert (results / name).is_file(), name
+    report = (results / "report.md").read_text()
+    assert "Missing" not in report and "Selected" in report
+    html = (results / "report.html").read_text()
+    assert "data:image/png;base64," in html and "http" not in html.split("<body>")[1][:200]
+    for step in steps[:-1]:  # second pass: nothing recomputed
+        res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600)
+        assert res.returncode == 0 and " built " not in res.stderr, (step, res.stderr[-1500:])
+
+
+def test_report_lists_missing_stages(tmp_path):
+    from pipelines.cache import ArtifactStore
+    from pipelines.config import load_config
+    from pipelines.report import build_report
+
+    cfg = load_config(None, {"paths": {"results_dir": str(tmp_path / "r")}})
+    md, html, missing = build_report(cfg, ArtifactStore(tmp_path / "empty"))
+    assert set(missing) == {"extract", "features", "benchmark", "detector", "agent-comparison", "evaluate"}
+    assert "Run `drowsy evaluate`" in md.read_text()
+
+
+def test_evaluate_rejects_unknown_policy_and_thin_hard_mix(tmp_path):
+    from pipelines.cache import ArtifactStore
+    from pipelines.config import load_config
+    from pipelines.errors import DrowsyError
+    from pipelines.evaluate import evaluate, wilson
+
+    cfg = load_config(None)
+    with pytest.raises(DrowsyError, match="unknown policy 'ppo'"):
+        evaluate(cfg, ArtifactStore(tmp_path), ["ppo"], {}, 10)
+    thin = load_config(None, {"sim": {"scenario": {"weights": [1.0, 1.0, 1.0, 0.0, 0.0, 1.0]}}})
+    with pytest.raises(DrowsyError, match="hard decelerations"):
+        evaluate(thin, ArtifactStore(tmp_path), ["idm"], {}, 50)
+    lo, hi = wilson(999, 1000)
+    assert lo == pytest.approx(0.9944, abs=1e-3) and hi == pytest.approx(0.9998, abs=1e-3)
