@@ -264,7 +264,7 @@ agent:
   stream_layers: [128, 64]
   grad_clip: 10.0
   checkpoint_every: 100      # episodes
-  drowsiness: scripted       # scripted (sim.drowsiness) | detector (timelines of the final detector)
+  drowsiness: detector       # detector (timelines of the final detector, the default) | scripted (sim.drowsiness)
   smoothing: 10              # moving window of the reward curves (paper: current + 9 preceding)
 
 evaluate:

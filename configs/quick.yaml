@@ -27,7 +27,7 @@ agent:
   guided_episodes: 10
   epsilon_decay_episodes: 20
   checkpoint_every: 20
-  drowsiness: detector
+
 evaluate:
   scenarios: 60
   batch: 60

@@ -186,3 +186,12 @@ def test_scenarios_replay_from_their_seed():
     assert draw_scenario(42, cfg) == draw_scenario(42, cfg)
     kinds = {draw_scenario(s, cfg).kind for s in range(200)}
     assert kinds == set(cfg["sim"]["scenario"]["kinds"])
+
+
+def test_stable_baselines3_trains_on_the_env_unchanged():
+    sb3 = pytest.importorskip("stable_baselines3")
+    env = gymnasium.make("pipelines.sim:drowsy/LongitudinalBraking-v0")
+    model = sb3.DQN("MlpPolicy", env, learning_starts=100, buffer_size=1000, batch_size=32, seed=0, verbose=0)
+    model.learn(total_timesteps=400)
+    action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(int(action))
