@@ -179,11 +179,14 @@ class ArtifactStore:
         *,
         force: bool = False,
         progress: Progress | None = None,
+        started: float | None = None,
     ) -> Artifact:
         """Return the cached artefact or build it atomically.
 
         ``build(tmpdir)`` writes the stage's files into ``tmpdir`` and returns the
-        summary dictionary. It runs only on a miss (or with ``force``).
+        summary dictionary. It runs only on a miss (or with ``force``). ``started``
+        (a ``time.perf_counter()`` value) dates work done before ``build`` was called,
+        so the manifest's ``seconds`` covers it.
         """
         progress = ensure(progress)
         key = self.key(stage, params, inputs)
@@ -203,7 +206,7 @@ class ArtifactStore:
             tmp = final.parent / f".tmp-{key}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
             tmp.mkdir(parents=True)
             try:
-                t0 = time.perf_counter()
+                t0 = started if started is not None else time.perf_counter()
                 summary = build(tmp)
                 seconds = time.perf_counter() - t0
                 write_json(tmp / SUMMARY, summary)

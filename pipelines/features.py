@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -120,23 +121,29 @@ def sweep(cfg: dict, store: ArtifactStore, extract_art: Artifact, configs: list[
     chunks = [(i, slice(a, min(a + batch, len(peaks)))) for i, c in enumerate(pending)
               for a in range(0, len(peaks), batch)]
     per_config = {i: [] for i in range(len(pending))}
+    started = {i: None for i in range(len(pending))}
     n_chunks = {i: sum(1 for j, _ in chunks if j == i) for i in range(len(pending))}
     total = int(sum(len(peaks) * c.N for c in pending))
     with execution(cfg) as n_workers, progress.task(f"hrv: {len(pending)} configurations", total=total) as advance:
         tasks = (delayed(_task)(peaks[sl], fs, pending[i].starts(), pending[i].C, features, options)
                  for i, sl in chunks)
         results = Parallel(return_as="generator")(tasks)
+        last = time.perf_counter()
         for (i, sl), values in zip(chunks, results):
+            if started[i] is None:
+                started[i] = last
             per_config[i].append(values)
             advance(values.shape[0] * values.shape[1])
             if len(per_config[i]) == n_chunks[i]:
                 c = pending[i]
                 X = np.concatenate(per_config.pop(i), axis=0)
-                done[c.name] = _publish(store, cfg, c, inputs, meta, X, features, force, progress)
+                done[c.name] = _publish(store, cfg, c, inputs, meta, X, features, force, progress, started[i])
+                last = time.perf_counter()
     return {c.name: done[c.name] for c in configs}
 
 
-def _publish(store, cfg, config: CNM, inputs, meta: pd.DataFrame, X: np.ndarray, features, force, progress):
+def _publish(store, cfg, config: CNM, inputs, meta: pd.DataFrame, X: np.ndarray, features, force, progress,
+             started=None):
     def build(tmp: Path) -> dict:
         np.save(tmp / "X.npy", X.astype(np.float32))
         nan = np.isnan(X)
@@ -150,7 +157,7 @@ def _publish(store, cfg, config: CNM, inputs, meta: pd.DataFrame, X: np.ndarray,
                 "nan_per_feature": {f: int(nan[..., j].sum()) for j, f in enumerate(features)},
                 "windows_with_nan": int((rows.n_nan > 0).sum())}
 
-    return store.publish(STAGE, stage_params(cfg, config), inputs, build, force=force, progress=None)
+    return store.publish(STAGE, stage_params(cfg, config), inputs, build, force=force, progress=None, started=started)
 
 
 def load_features(art: Artifact) -> tuple[np.ndarray, list[str], pd.DataFrame]:

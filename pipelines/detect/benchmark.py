@@ -13,6 +13,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -162,6 +163,7 @@ def phase1(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, fo
         progress.message(f"cv: {len(done)} configuration(s) cached, {len(pending)} to fit")
     settings = _settings(cfg)
     for name in pending:
+        t_start = time.perf_counter()
         X, y, groups, rows, feats = window_data(hrv_arts[name], cfg)
         pl = plans(y, groups, cfg)
         tasks = [(m, p, f) for m in models for p in PROTOCOLS for f in range(len(pl[p].folds))]
@@ -194,7 +196,8 @@ def phase1(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, fo
             return {"cnm": name, "n_windows": int(len(y)), "features": feats,
                     "results": {k: {m: round(v, 6) for m, v in s.items()} for k, s in summary.items()}}
 
-        done[name] = store.publish("cv", params, {"hrv": hrv_arts[name].key}, build, force=force, progress=progress)
+        done[name] = store.publish("cv", params, {"hrv": hrv_arts[name].key}, build, force=force, progress=progress,
+                                   started=t_start)
     return {n: done[n] for n in hrv_arts}
 
 
