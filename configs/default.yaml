@@ -135,7 +135,8 @@ detect:
   features: null             # null: every HRV feature computed; or a list (e.g. from `drowsy features --top-k`)
   max_epochs: 100
   patience: 10               # early stopping: epochs without a better validation loss
-  threshold: 0.5
+  threshold: 0.5            # decision threshold of the cross-validation metrics
+  tune_threshold: true       # final detector: the threshold with the best F1 on its validation split
   device: auto               # auto: CUDA when present, else CPU
   n_jobs: 0                  # 0: all cores (one torch thread per worker)
   phase1_batch_size: 0       # phase 1 batch size: 0 = full-batch epochs (fast on small data); null = each model's

@@ -202,3 +202,13 @@ def test_invalid_hyperparameters_name_the_key(key, value, needle):
     cfg = load_config(None, {"detect": {"models": {"rnn": {key: value}}}})
     with pytest.raises(ConfigError, match=needle):
         validate(cfg)
+
+
+def test_threshold_is_tuned_on_validation_only():
+    from pipelines.detect.final import tune_threshold
+
+    y = np.array([0, 0, 0, 1, 1, 1])
+    prob = np.array([0.55, 0.6, 0.62, 0.8, 0.9, 0.95])
+    t = tune_threshold(y, prob, 0.5)
+    assert 0.62 < t <= 0.8  # separates the classes, which 0.5 does not
+    assert tune_threshold(np.ones(4, int), prob[:4], 0.5) == 0.5

@@ -35,7 +35,8 @@ def train_detector(cfg: dict, store: ArtifactStore, hrv_art: Artifact, selection
     d = cfg["detect"]
     params = {"selection": selection, "detect": {k: d[k] for k in ("folds", "test_size", "val_fraction",
                                                                   "nan_policy", "max_epochs", "patience",
-                                                                  "threshold", "features")}, "seed": cfg["seed"]}
+                                                                  "threshold", "tune_threshold", "features")},
+              "seed": cfg["seed"]}
 
     def build(tmp: Path) -> dict:
         torch.set_num_threads(max(1, torch.get_num_threads()))
@@ -49,27 +50,44 @@ def train_detector(cfg: dict, store: ArtifactStore, hrv_art: Artifact, selection
         net, hist = fit_model(selection["model"], selection["hparams"], scaler.transform(X[train]), y[train],
                               scaler.transform(X[val]), y[val], max_epochs=d["max_epochs"], patience=d["patience"],
                               seed=cfg["seed"], device=settings["device"])
+        threshold = d["threshold"]
+        if d["tune_threshold"]:
+            threshold = tune_threshold(y[val], predict_proba(net, scaler.transform(X[val]), settings["device"]),
+                                       d["threshold"])
         prob = predict_proba(net, scaler.transform(X[plan.holdout]), settings["device"])
         y_hold = y[plan.holdout]
-        scores = metrics(y_hold, prob, d["threshold"])
+        scores = metrics(y_hold, prob, threshold)
         torch.save({k: v.cpu() for k, v in net.state_dict().items()}, tmp / "model.pt")
         info = json.loads(hrv_art.file("features.json").read_text())
         meta = {"model": selection["model"], "hparams": selection["hparams"], "features": feats,
                 "cnm": {"name": info["cnm"], "C": info["C"], "N": info["N"], "M": info["M"],
                         "capsule_starts": info["capsule_starts"]},
                 "sampling_rate": cfg["data"]["sampling_rate"], "window_s": cfg["extract"]["window_s"],
-                "hrv_options": hrv_art.manifest["params"]["options"], "threshold": d["threshold"],
+                "hrv_options": hrv_art.manifest["params"]["options"], "threshold": threshold,
                 "scaler": scaler.to_dict(), "protocol": selection["protocol"], "holdout_metrics": scores,
                 "n_train": int(len(train)), "n_val": int(len(val)), "n_holdout": int(len(y_hold)),
                 "epochs": hist["epochs"]}
         (tmp / "detector.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
         pd.DataFrame({"window_id": rows.window_id.iloc[plan.holdout].to_numpy(), "label": y_hold,
                       "probability": np.round(prob, 6)}).to_csv(tmp / "holdout_predictions.csv", index=False)
-        cm = plot_holdout(y_hold, prob, d["threshold"], tmp, f"{selection['model'].upper()} + {info['cnm']}")
-        return {"model": selection["model"], "cnm": info["cnm"], "holdout": {k: round(v, 4) for k, v in scores.items()},
+        cm = plot_holdout(y_hold, prob, threshold, tmp, f"{selection['model'].upper()} + {info['cnm']}")
+        return {"model": selection["model"], "cnm": info["cnm"], "threshold": round(float(threshold), 4),
+                "holdout": {k: round(v, 4) for k, v in scores.items()},
                 "confusion_matrix": cm, "n_holdout": int(len(y_hold)), "protocol": selection["protocol"]}
 
     return store.publish("detector", params, {"hrv": hrv_art.key}, build, force=force, progress=progress)
+
+
+def tune_threshold(y: np.ndarray, prob: np.ndarray, default: float) -> float:
+    """The decision threshold with the best F1 on the validation split (never the test set);
+    ties go to the one nearest ``default``. Returns ``default`` when the split has one class."""
+    from sklearn.metrics import f1_score
+
+    if len(np.unique(y)) < 2:
+        return float(default)
+    candidates = np.unique(np.round(prob, 4))
+    scores = [(f1_score(y, (prob >= c).astype(int), zero_division=0), -abs(c - default), c) for c in candidates]
+    return float(max(scores)[2])
 
 
 def plot_holdout(y: np.ndarray, prob: np.ndarray, threshold: float, out: Path, title: str) -> list[list[int]]:
