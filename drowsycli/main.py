@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import functools
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
@@ -222,7 +221,7 @@ def sweep_configs(
     """CNM configurations -> HRV features for every capsule -> five models cross-validated -> final detector."""
     from pipelines.cnm import by_name
     from pipelines.features import sweep_table
-    from pipelines.pipeline import detector_stage, export_results, hrv_stage
+    from pipelines.pipeline import detector_stage, hrv_stage
 
     st: State = ctx.obj
     over: dict = {"sweep": {k: v for k, v in {"n_jobs": n_jobs, "backend": backend, "scheduler": scheduler}.items()

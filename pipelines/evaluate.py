@@ -11,7 +11,6 @@ start line cannot score.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -318,8 +317,6 @@ def evaluate(cfg: dict, store: ArtifactStore, policies: list[str], agent_runs: d
 
 def robustness(cfg: dict, policies: dict, seeds: list[int], provider, out: Path, progress) -> dict:
     """Delay sweep, impairment from truth vs detector, road friction, held-out lead profiles."""
-    import copy
-
     import matplotlib
 
     matplotlib.use("Agg")

@@ -30,7 +30,6 @@ from joblib import Parallel, delayed
 
 from . import windows as W
 from .cache import Artifact, ArtifactStore, file_sha256
-from .config import require
 from .data import list_recordings, read_recording
 from .errors import DataError
 from .progress import Progress, ensure

@@ -29,7 +29,7 @@ from . import hrv
 from .cache import Artifact, ArtifactStore
 from .cnm import CNM, selected
 from .config import require
-from .errors import ConfigError, DataError, DrowsyError
+from .errors import DataError, DrowsyError
 from .extract import load_windows
 from .progress import Progress, ensure
 
@@ -99,8 +99,6 @@ def sweep(cfg: dict, store: ArtifactStore, extract_art: Artifact, configs: list[
     progress = ensure(progress)
     configs = configs if configs is not None else selected(cfg)
     meta, _, peaks = load_windows(extract_art)
-    if any(len(p) == 0 for p in peaks) and len(peaks):
-        pass  # windows with no peaks are legal (their capsules are NaN); extract rejects most of them
     fs = float(cfg["data"]["sampling_rate"])
     inputs = {"extract": extract_art.key}
     done: dict[str, Artifact] = {}
@@ -124,7 +122,7 @@ def sweep(cfg: dict, store: ArtifactStore, extract_art: Artifact, configs: list[
     started = {i: None for i in range(len(pending))}
     n_chunks = {i: sum(1 for j, _ in chunks if j == i) for i in range(len(pending))}
     total = int(sum(len(peaks) * c.N for c in pending))
-    with execution(cfg) as n_workers, progress.task(f"hrv: {len(pending)} configurations", total=total) as advance:
+    with execution(cfg), progress.task(f"hrv: {len(pending)} configurations", total=total) as advance:
         tasks = (delayed(_task)(peaks[sl], fs, pending[i].starts(), pending[i].C, features, options)
                  for i, sl in chunks)
         results = Parallel(return_as="generator")(tasks)

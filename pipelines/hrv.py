@@ -310,7 +310,6 @@ def _welch_low(x: np.ndarray, rate: float, nperseg: int, f_max: float):
     z = segs @ basis  # one BLAS call: [Re | Im] of every segment at every low bin
     n_bins = k_max + 1
     mag2 = (z[:, :n_bins] ** 2 + z[:, n_bins:] ** 2).reshape(x.shape[0], n_seg, n_bins)
-    k = np.arange(k_max + 1)
     doubled = mag2.copy()
     doubled[..., 1:] *= 2
     low_energy = doubled.sum(axis=-1)

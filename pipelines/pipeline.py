@@ -3,7 +3,10 @@ of it, so ``drowsy <stage>`` always works on a fresh artefact root."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+
+import numpy as np
 
 from .cache import Artifact, ArtifactStore
 from .progress import Progress
@@ -98,10 +101,6 @@ def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress:
             (tmp / f"{rec.stem}.events.json").write_text(json.dumps([float(e) for e in rec.events_s]))
             rows.append({"recording": rec.stem, "windows": len(tl), "flagged": float(tl.decision.mean())})
         return {"recordings": rows, "overlap": overlap}
-
-    import json
-
-    import numpy as np
 
     return store.publish("timelines", {"overlap": overlap}, {"detector": det_art.key}, build, progress=progress)
 

@@ -50,7 +50,6 @@ def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: d
     from sklearn.inspection import permutation_importance
     from sklearn.linear_model import LogisticRegression
     from sklearn.model_selection import GroupKFold
-    from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
     validate(cfg)

@@ -4,7 +4,6 @@ self-contained HTML page (figures embedded as base64, no network needed to view)
 from __future__ import annotations
 
 import base64
-import json
 import shutil
 from pathlib import Path
 

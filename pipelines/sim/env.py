@@ -16,7 +16,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ..config import load_config, merge
-from .core import OBS_SCALE, REWARD_TERMS, BatchedSimulator, make_episode
+from .core import OBS_SCALE, BatchedSimulator, make_episode
 from .scenarios import draw_scenario
 
 ThetaProvider = Callable[[int], "tuple[np.ndarray, np.ndarray]"]
