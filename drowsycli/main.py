@@ -292,19 +292,13 @@ def detect(
     ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
 ) -> None:
     """Drowsiness timeline θ(t) of a whole recording (CSV + PNG) with the final detector."""
-    from pipelines.cache import Artifact
     from pipelines.detect.final import Detector, detect_recording, plot_timeline
     from pipelines.pipeline import detector_stage
 
     st: State = ctx.obj
     cfg = st.config({"data": {"ecg_channel": ecg_channel}} if ecg_channel else None)
     if detector is not None:
-        problem = st.store().verify(detector)
-        if problem:
-            raise DrowsyError(f"{detector}: not a valid detector artefact ({problem})")
-        import json as _json
-
-        art = Artifact("detector", detector.name, detector, _json.loads((detector / "manifest.json").read_text()))
+        art = st.store().load_path(detector, "detector")
     else:
         art = st.store().latest("detector") or detector_stage(cfg, st.store(), progress=st.progress)
     det = Detector(art)

@@ -150,6 +150,17 @@ class ArtifactStore:
             return None
         return Artifact(stage, key, path, json.loads((path / MANIFEST).read_text()), cached=True)
 
+    def load_path(self, path: str | Path, stage: str) -> Artifact:
+        """A verified artefact from its directory (``--detector DIR``); refuses a damaged one or another stage's."""
+        path = Path(path)
+        problem = self.verify(path)
+        if problem is not None:
+            raise CacheError(f"{path}: not a valid {stage} artefact ({problem})")
+        manifest = json.loads((path / MANIFEST).read_text())
+        if manifest.get("stage") != stage:
+            raise CacheError(f"{path}: a {manifest.get('stage')!r} artefact, expected {stage!r}")
+        return Artifact(stage, path.name, path, manifest, cached=True)
+
     def latest(self, stage: str) -> Artifact | None:
         """The most recently created valid artefact of ``stage`` (for reports and ``detect``)."""
         best = None

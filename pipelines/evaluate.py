@@ -20,7 +20,7 @@ from .cache import Artifact, ArtifactStore
 from .errors import DrowsyError
 from .progress import Progress, ensure
 from .sim.controllers import IDMController, SlowDownWhenDrowsy
-from .sim.core import BatchedSimulator, make_episode
+from .sim.core import start_batch
 from .sim.scenarios import draw_scenario
 
 STAGE = "evaluate"
@@ -47,21 +47,10 @@ def scenario_seeds(cfg: dict, n: int) -> list[int]:
 def run_episodes(cfg: dict, policy, seeds: list[int], condition: str, provider, kinds=None,
                  keep_traces: int = 0) -> tuple[list[dict], dict]:
     """Simulate ``seeds`` (batched) under ``condition``; per-episode metrics and a few traces."""
-    from .sim.drowsiness import scripted
-
     s = cfg["sim"]
     step_s = s["dt"] * s["decision_every"]
-    sim = BatchedSimulator(cfg, len(seeds), seed=seeds[0])
+    sim = start_batch(cfg, seeds, condition, provider, kinds)
     n = sim.n_decisions
-    for i, sd in enumerate(seeds):
-        sc = draw_scenario(sd, cfg, kinds)
-        if provider is not None:
-            theta = provider(sd, condition)
-        else:
-            theta = scripted("on" if condition == "drowsy" else "off", n, np.random.default_rng(sd), s["drowsiness"],
-                             step_s)
-        sim.reset_slot(i, make_episode(sc, cfg, theta), sense=False)
-    sim.sense(np.arange(len(seeds)))
     B = len(seeds)
     alive = np.ones(B, bool)
     keys = ["ego_speed", "lead_speed", "gap", "throttle", "brake", "d_min", "theta_detected", "theta_true"]

@@ -10,8 +10,7 @@ from .cache import ArtifactStore
 from .errors import DrowsyError
 from .progress import Progress, ensure
 from .sim.controllers import ConstantPolicy, IDMController, RandomPolicy
-from .sim.core import BatchedSimulator, make_episode
-from .sim.drowsiness import scripted
+from .sim.core import start_batch
 from .sim.scenarios import draw_scenario
 
 
@@ -47,13 +46,9 @@ def simulate(cfg: dict, store: ArtifactStore, policy: str, n: int, drowsy: str, 
         raise DrowsyError(f"--drowsy {drowsy!r}: expected on, off or detector")
     s = cfg["sim"]
     step_s = s["dt"] * s["decision_every"]
-    sim = BatchedSimulator(cfg, n, seed=cfg["seed"])
     seeds = [cfg["seed"] * 1000 + i for i in range(n)]
-    for i, sd in enumerate(seeds):
-        theta = provider(sd, "drowsy") if provider else scripted(drowsy, sim.n_decisions, np.random.default_rng(sd),
-                                                                  s["drowsiness"], step_s)
-        sim.reset_slot(i, make_episode(draw_scenario(sd, cfg), cfg, theta), sense=False)
-    sim.sense(np.arange(n))
+    condition = "alert" if drowsy == "off" else "drowsy"
+    sim = start_batch(cfg, seeds, condition, provider, sim_seed=cfg["seed"])
     obs, alive = sim.observe(), np.ones(n, bool)
     keys = ["ego_speed", "lead_speed", "gap", "d_min", "d_max", "throttle", "brake", "theta_detected", "d_rel", "v_rel"]
     tr = {k: [] for k in keys}

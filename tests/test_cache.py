@@ -158,3 +158,16 @@ def test_two_processes_same_stage_build_once(tmp_path):
     assert paths[0] == paths[1]
     assert (tmp_path / "builds.log").read_text().count("build") == 1
     assert ArtifactStore(tmp_path / "art").verify(Path(paths[0])) is None
+
+
+def test_load_path_verifies_stage_and_integrity(tmp_path):
+    from pipelines.errors import CacheError
+
+    store, calls = ArtifactStore(tmp_path), []
+    art = store.publish("demo", {}, {}, build_arrays(calls))
+    assert store.load_path(art.path, "demo").key == art.key
+    with pytest.raises(CacheError, match="expected 'detector'"):
+        store.load_path(art.path, "detector")
+    (art.path / "data.npy").write_bytes(b"x")
+    with pytest.raises(CacheError, match="not a valid demo artefact"):
+        store.load_path(art.path, "demo")

@@ -214,3 +214,24 @@ def make_episode(scenario: Scenario, cfg: dict, theta: tuple[np.ndarray, np.ndar
         rng = rng or np.random.default_rng([scenario.seed, 999])
         theta = scripted(s["drowsiness"]["scripted"], n_dec, rng, s["drowsiness"], step_s)
     return Episode(scenario, lead_v, np.asarray(theta[0], np.int8), np.asarray(theta[1], np.int8))
+
+
+def start_batch(cfg: dict, seeds: list[int], condition: str, provider=None, kinds: list[str] | None = None,
+                sim_seed: int | None = None) -> BatchedSimulator:
+    """A simulator playing scenarios ``seeds``, drowsy or alert: θ from ``provider(seed, condition)``
+    (detector timelines) or, without one, scripted on / off."""
+    from .drowsiness import scripted
+    from .scenarios import draw_scenario
+
+    s = cfg["sim"]
+    step_s = s["dt"] * s["decision_every"]
+    sim = BatchedSimulator(cfg, len(seeds), seed=seeds[0] if sim_seed is None else sim_seed)
+    for i, sd in enumerate(seeds):
+        if provider is not None:
+            theta = provider(sd, condition)
+        else:
+            theta = scripted("on" if condition == "drowsy" else "off", sim.n_decisions, np.random.default_rng(sd),
+                             s["drowsiness"], step_s)
+        sim.reset_slot(i, make_episode(draw_scenario(sd, cfg, kinds), cfg, theta), sense=False)
+    sim.sense(np.arange(len(seeds)))
+    return sim
