@@ -44,6 +44,30 @@ def ours(cfg, steps: int) -> float:
     return state["steps"] / (time.perf_counter() - t0)
 
 
+def update_ceiling(cfg, n: int = 300) -> float:
+    """Env-steps/s if simulating and acting cost nothing: one DD-DQN gradient update per step.
+
+    The DD-DQN update is dense float32 work (online forward + backward on the batch, two more
+    forwards on the next states for the Double target, dueling streams): this bounds any trainer
+    with the same network, batch and update ratio, whatever its overhead.
+    """
+    import numpy as np
+
+    c = DQNConfig.from_config(cfg, "dd-dqn", 0)
+    agent = Agent(c)
+    rng = np.random.default_rng(0)
+    k = 5000
+    agent.buffer.add(rng.normal(size=(k, 5)).astype(np.float32), rng.integers(0, 6, k),
+                     rng.normal(size=k).astype(np.float32), rng.normal(size=(k, 5)).astype(np.float32),
+                     np.zeros(k, np.float32))
+    for _ in range(20):
+        agent.update()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        agent.update()
+    return n / (time.perf_counter() - t0)
+
+
 def sb3(cfg, steps: int) -> float:
     from stable_baselines3 import DQN
 
@@ -69,6 +93,8 @@ def main() -> None:
     print(f"{args.steps} environment steps, learning from step 2000, one update per environment step")
     print(f"stable-baselines3 DQN   {b:9.0f} env-steps/s")
     print(f"ours (DD-DQN, batched)  {a:9.0f} env-steps/s   ratio {a / b:.2f}x")
+    ceiling = update_ceiling(cfg)
+    print(f"ceiling: DD-DQN updates alone {ceiling:9.0f} /s   = at most {ceiling / b:.2f}x SB3 at one update per step")
 
 
 if __name__ == "__main__":

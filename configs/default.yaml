@@ -238,6 +238,7 @@ sim:
     completion_bonus: 100.0  # reaching the end of the episode without a collision
     lagging: 1.0             # beyond the paper: per step more than lagging_margin_m behind d_max of a moving lead
     lagging_margin_m: 10.0   # (0 gives the paper's reward; without it the agent learns to hang back)
+    catch_up: 1.0            # beyond the paper: per metre of gap beyond d_max closed in a step (0: paper)
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:

@@ -1,7 +1,8 @@
 # paper profile: the full reproduction (`make paper`). Only changes are listed.
 sim:
   reward:
-    lagging: 0.0             # the paper's reward exactly (no keep-up term)
+    lagging: 0.0             # the paper's reward exactly (no keep-up terms)
+    catch_up: 0.0
 synth:
   subjects: 10
   trials: 2

@@ -195,3 +195,23 @@ def test_stable_baselines3_trains_on_the_env_unchanged():
     model.learn(total_timesteps=400)
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(int(action))
+
+
+def test_catch_up_pays_the_metres_of_excess_gap_closed_and_zero_disables_it():
+    cfg = cfg_with(reward={"catch_up": 2.0})
+    env = VectorLongitudinalEnv(16, cfg, seed=5)
+    env.reset(seed=5)
+    rng = np.random.default_rng(2)
+    prev = None
+    for _ in range(200):
+        _, _, term, trunc, info = env.step(rng.integers(0, 6, 16))
+        excess = np.maximum(info["gap"] - info["d_max"], 0.0)
+        if prev is not None:
+            same = ~(term | trunc) & ~done_before
+            got = info["reward_terms"]["catch_up"][same]
+            assert np.allclose(got, 2.0 * (prev - excess)[same])
+        prev, done_before = excess, term | trunc
+    assert (info["reward_terms"]["catch_up"] != 0).any()
+    off = VectorLongitudinalEnv(4, cfg_with(reward={"catch_up": 0.0}), seed=5)
+    off.reset(seed=5)
+    assert not off.step(np.full(4, 5))[4]["reward_terms"]["catch_up"].any()

@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..config import require
 from .radar import sense
@@ -28,8 +29,9 @@ ACTIONS = np.array([[0.0, 1.0], [0.0, 0.7], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0], 
 ACTION_NAMES = ["brake 1.0", "brake 0.7", "brake 0.4", "brake 0.2", "coast", "full throttle"]
 COAST = 4
 REWARD_TERMS = ["collision", "pressure_change", "unsafe_distance", "safe_distance", "smooth_braking",
-                "start", "lagging", "completion"]
+                "start", "lagging", "catch_up", "completion"]
 OBS_SCALE = np.array([30.0, 5.0, 100.0, 30.0, 1.0])
+PHASES = np.array(["acceleration", "braking", "following"])
 
 
 def validate(cfg: dict) -> None:
@@ -51,6 +53,7 @@ def validate(cfg: dict) -> None:
     require(s["drowsiness"]["impairment_from"] in ("detected", "true"), "sim.drowsiness.impairment_from",
             "detected or true", s["drowsiness"]["impairment_from"])
     require(s["radar"]["mode"] in ("noisy", "ideal"), "sim.radar.mode", "noisy or ideal", s["radar"]["mode"])
+    require(s["reward"]["catch_up"] >= 0, "sim.reward.catch_up", "non-negative", s["reward"]["catch_up"])
     for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty", "lagging"):
         require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)",
                 s["reward"][key])
@@ -82,10 +85,19 @@ class BatchedSimulator:
         v = s["vehicle"]
         self.a_thr = 1 - np.exp(-self.dt / v["throttle_lag_s"]) if v["throttle_lag_s"] > 0 else 1.0
         self.a_brk = 1 - np.exp(-self.dt / v["brake_lag_s"]) if v["brake_lag_s"] > 0 else 1.0
+        road, rw = s["road"], s["reward"]
+        self._vehicle = np.array([v["mass_kg"], v["max_tractive_force_n"], v["max_power_w"], v["max_brake_force_n"],
+                                  0.5 * v["air_density"] * v["drag_coefficient"] * v["frontal_area_m2"],
+                                  v["rolling_resistance"], road["mu"] * road["gravity"], road["gravity"]], dtype=float)
+        self._reward = np.array([rw[k] for k in ("d_min_floor_m", "headway_s", "buffer_m", "collision",
+                                                 "pressure_change", "unsafe_distance", "safe_distance",
+                                                 "smooth_braking", "smooth_threshold", "start_bonus", "idle_penalty",
+                                                 "lagging", "lagging_margin_m", "catch_up", "completion_bonus")],
+                                dtype=float)
         z = np.zeros(batch)
         self.t = np.zeros(batch, dtype=np.int64)
         self.ego_x, self.ego_v, self.lead_x, self.thr, self.brk = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
-        self.prev_brake_cmd, self.lead_start = z.copy(), z.copy()
+        self.prev_brake_cmd, self.lead_start, self.prev_excess = z.copy(), z.copy(), z.copy()
         self.prev_action = np.full(batch, COAST, dtype=np.int64)
         self.history = np.full((batch, self.delay + 1), COAST, dtype=np.int64)
         self.lead_v = np.zeros((batch, self.n_sim + 1))
@@ -103,6 +115,7 @@ class BatchedSimulator:
         self.lead_x[i] = episode.scenario.initial_gap_m + self.cfg["sim"]["vehicle"]["length_m"]
         self.lead_start[i] = self.lead_x[i]
         self.prev_brake_cmd[i] = 0.0
+        self.prev_excess[i] = self._excess(self.lead_x[i] - self.cfg["sim"]["vehicle"]["length_m"], 0.0)
         self.prev_action[i] = COAST
         self.history[i] = COAST
         self.lead_v[i] = episode.lead_v
@@ -110,6 +123,11 @@ class BatchedSimulator:
         self.theta_true[i] = episode.theta_true
         if sense:
             self.sense(np.array([i]))
+
+    def _excess(self, gap, v):
+        """How far the gap lies beyond d_max (0 inside or below the band)."""
+        rw = self.cfg["sim"]["reward"]
+        return np.maximum(gap - (np.maximum(rw["d_min_floor_m"], rw["headway_s"] * v) + rw["buffer_m"]), 0.0)
 
     def gap(self) -> np.ndarray:
         return self.lead_x - self.ego_x - self.cfg["sim"]["vehicle"]["length_m"]
@@ -136,69 +154,91 @@ class BatchedSimulator:
     # ------------------------------------------------------------------ step
     def step(self, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
         s = self.cfg["sim"]
-        veh, road, rw = s["vehicle"], s["road"], s["reward"]
         chosen = np.asarray(chosen, dtype=np.int64)
         det, true = self.theta()
-        impaired = (true if s["drowsiness"]["impairment_from"] == "true" else det).astype(bool)
-        self.history = np.roll(self.history, 1, axis=1)
-        self.history[:, 0] = chosen
-        executed = np.where(impaired, self.history[:, self.delay], chosen)
-        thr_cmd, brk_cmd = ACTIONS[executed, 0], ACTIONS[executed, 1]
-        m, g, mu = veh["mass_kg"], road["gravity"], road["mu"]
-        collided = np.zeros(self.B, dtype=bool)
-        for _ in range(self.k):
-            self.thr += (thr_cmd - self.thr) * self.a_thr
-            self.brk += (brk_cmd - self.brk) * self.a_brk
-            v = self.ego_v
-            f_trac = np.minimum(self.thr * np.minimum(veh["max_tractive_force_n"], veh["max_power_w"] / np.maximum(v, 0.1)),
-                                mu * m * g)
-            f_brake = np.minimum(self.brk * veh["max_brake_force_n"], mu * m * g)
-            f_res = 0.5 * veh["air_density"] * veh["drag_coefficient"] * veh["frontal_area_m2"] * v * v \
-                + veh["rolling_resistance"] * m * g * (v > 0)
-            a = (f_trac - f_brake - f_res) / m
-            a = np.where((v <= 0) & (a < 0), 0.0, a)  # no reversing
-            v_new = np.maximum(v + a * self.dt, 0.0)
-            self.ego_x = self.ego_x + 0.5 * (v + v_new) * self.dt
-            self.ego_v = v_new
-            step_idx = np.minimum(self.t * self.k + _ + 1, self.n_sim)
-            rows = np.arange(self.B)
-            lv0 = self.lead_v[rows, step_idx - 1]
-            lv1 = self.lead_v[rows, step_idx]
-            self.lead_x = self.lead_x + 0.5 * (lv0 + lv1) * self.dt
-            collided |= self.gap() <= 0
-        self.t += 1
-        gap = self.gap()
-        v = self.ego_v
-        lead_v = self._lead_speed()
-        d_min = np.maximum(rw["d_min_floor_m"], rw["headway_s"] * v)
-        d_max = d_min + rw["buffer_m"]
-        dp = np.abs(brk_cmd - self.prev_brake_cmd)
-        closing = lead_v - v < 0
-        # start shaping only while the lead is moving away: never a push towards a stopped lead
-        open_gap = (v < 0.5) & (gap > d_max) & (lead_v > 0.5)
-        terms = {
-            "collision": -rw["collision"] * collided,
-            "pressure_change": -rw["pressure_change"] * dp,
-            "unsafe_distance": -rw["unsafe_distance"] * (gap < d_min),
-            "safe_distance": rw["safe_distance"] * ((gap >= d_min) & (gap <= d_max)),
-            "smooth_braking": rw["smooth_braking"] * ((brk_cmd > 0) & (dp <= rw["smooth_threshold"]) & closing),
-            "start": np.where(open_gap, np.where(thr_cmd > 0, rw["start_bonus"], -rw["idle_penalty"]), 0.0),
-            # beyond the paper (0 disables it): falling behind a moving lead is not "safe", it is not following
-            "lagging": -rw["lagging"] * ((gap > d_max + rw["lagging_margin_m"]) & (lead_v > 0.5)),
-        }
-        truncated = (self.t >= self.n_decisions) & ~collided
-        terms["completion"] = rw["completion_bonus"] * truncated
+        impaired = (true if s["drowsiness"]["impairment_from"] == "true" else det).astype(np.bool_)
+        executed, collided, truncated, gap, lead_v, d_min, d_max, terms = _advance(
+            chosen, impaired, self.history, self.delay, self.t, self.k, self.n_sim, self.n_decisions, self.dt,
+            self.a_thr, self.a_brk, self._vehicle, self._reward, self.lead_v, self.thr, self.brk, self.ego_x,
+            self.ego_v, self.lead_x, self.prev_brake_cmd, self.prev_excess, self.cfg["sim"]["vehicle"]["length_m"])
+        terms = dict(zip(REWARD_TERMS, terms))
         reward = sum(terms.values())
-        phase = np.where(thr_cmd > 0, "acceleration", np.where(brk_cmd > 0, "braking", "following"))
-        self.prev_brake_cmd = brk_cmd
+        thr_cmd, brk_cmd = ACTIONS[executed, 0], ACTIONS[executed, 1]
+        phase = PHASES[np.where(thr_cmd > 0, 0, np.where(brk_cmd > 0, 1, 2))]
         self.prev_action = chosen
         self.sense(np.arange(self.B))
         info = {"reward_terms": terms, "phase": phase, "theta_true": true, "theta_detected": det,
-                "executed_action": executed, "chosen_action": chosen, "gap": gap, "ego_speed": v.copy(),
+                "executed_action": executed, "chosen_action": chosen, "gap": gap, "ego_speed": self.ego_v.copy(),
                 "lead_speed": lead_v, "throttle": thr_cmd, "brake": brk_cmd, "d_min": d_min, "d_max": d_max,
                 "ego_distance": self.ego_x.copy(), "lead_distance": self.lead_x - self.lead_start,
                 "d_rel": self.d_rel.copy(), "v_rel": self.v_rel.copy()}
         return self.observe(), reward.astype(np.float64), collided, truncated, info
+
+
+@njit(cache=True)
+def _advance(chosen, impaired, history, delay, t, k, n_sim, n_decisions, dt, a_thr, a_brk, veh, rw, lead_v_all,
+             thr, brk, ego_x, ego_v, lead_x, prev_brake_cmd, prev_excess, length):
+    """One decision step of every slot, in place: the FIFO of decisions, ``k`` simulation steps of
+    the dynamics and the reward terms (rows in ``REWARD_TERMS`` order)."""
+    m, fmax, pmax, fbmax, rho_cda, crr, mu_g, grav = veh[0], veh[1], veh[2], veh[3], veh[4], veh[5], veh[6], veh[7]
+    B = chosen.shape[0]
+    executed = np.empty(B, np.int64)
+    collided = np.zeros(B, np.bool_)
+    truncated = np.zeros(B, np.bool_)
+    gap, lead_v, d_min, d_max = np.empty(B), np.empty(B), np.empty(B), np.empty(B)
+    terms = np.zeros((9, B))
+    for b in range(B):
+        for j in range(delay, 0, -1):  # FIFO of decisions: column j holds the choice j steps ago
+            history[b, j] = history[b, j - 1]
+        history[b, 0] = chosen[b]
+        ex = history[b, delay] if impaired[b] else chosen[b]
+        executed[b] = ex
+        thr_cmd, brk_cmd = ACTIONS[ex, 0], ACTIONS[ex, 1]
+        hit = False
+        for j in range(k):
+            thr[b] += (thr_cmd - thr[b]) * a_thr
+            brk[b] += (brk_cmd - brk[b]) * a_brk
+            v = ego_v[b]
+            f_trac = min(thr[b] * min(fmax, pmax / max(v, 0.1)), mu_g * m)
+            f_brake = min(brk[b] * fbmax, mu_g * m)
+            f_res = rho_cda * v * v + (crr * m * grav if v > 0 else 0.0)
+            acc = (f_trac - f_brake - f_res) / m
+            if v <= 0 and acc < 0:  # no reversing
+                acc = 0.0
+            v_new = max(v + acc * dt, 0.0)
+            ego_x[b] += 0.5 * (v + v_new) * dt
+            ego_v[b] = v_new
+            idx = min(t[b] * k + j + 1, n_sim)
+            lead_x[b] += 0.5 * (lead_v_all[b, idx - 1] + lead_v_all[b, idx]) * dt
+            hit = hit or (lead_x[b] - ego_x[b] - length <= 0)
+        t[b] += 1
+        v = ego_v[b]
+        g = lead_x[b] - ego_x[b] - length
+        lv = lead_v_all[b, min(t[b] * k, n_sim)]
+        lo = max(rw[0], rw[1] * v)
+        hi = lo + rw[2]
+        excess = max(g - hi, 0.0)
+        dp = abs(brk_cmd - prev_brake_cmd[b])
+        trunc = t[b] >= n_decisions and not hit
+        terms[0, b] = -rw[3] * hit
+        terms[1, b] = -rw[4] * dp
+        terms[2, b] = -rw[5] * (g < lo)
+        terms[3, b] = rw[6] * (lo <= g <= hi)
+        terms[4, b] = rw[7] * (brk_cmd > 0 and dp <= rw[8] and lv - v < 0)
+        # start shaping only while the lead is moving away: never a push towards a stopped lead
+        if v < 0.5 and g > hi and lv > 0.5:
+            terms[5, b] = rw[9] if thr_cmd > 0 else -rw[10]
+        # beyond the paper (0 disables it): falling behind a moving lead is not "safe", it is not following
+        terms[6, b] = -rw[11] * (g > hi + rw[12] and lv > 0.5)
+        # beyond the paper (0 disables it): metres of excess gap (beyond d_max) closed this step.
+        # With gamma = 0.9 (0.5 s of horizon at 20 Hz) a flat lagging penalty cannot tell the agent
+        # that throttle now shortens the gap seconds later; this term pays for it immediately.
+        terms[7, b] = rw[13] * (prev_excess[b] - excess)
+        terms[8, b] = rw[14] * trunc
+        prev_brake_cmd[b] = brk_cmd
+        prev_excess[b] = excess
+        collided[b], truncated[b], gap[b], lead_v[b], d_min[b], d_max[b] = hit, trunc, g, lv, lo, hi
+    return executed, collided, truncated, gap, lead_v, d_min, d_max, terms
 
 
 def make_episode(scenario: Scenario, cfg: dict, theta: tuple[np.ndarray, np.ndarray] | None = None,

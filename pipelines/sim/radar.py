@@ -20,6 +20,7 @@ of its points ``v_rel``. With no lead cluster the estimate reads "nothing ahead"
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .dbscan import cluster_batch
 
@@ -33,50 +34,82 @@ def radar_counts(r: dict, dt: float) -> tuple[int, int]:
 def sense(gap: np.ndarray, v_ego: np.ndarray, v_lead: np.ndarray, rng: np.random.Generator, r: dict,
           dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(d_rel, v_rel, lead_seen) estimates for a batch of B vehicles."""
-    B = gap.shape[0]
     rel_v = v_lead - v_ego
     in_view = (gap > 0) & (gap <= r["range_m"])
     if r["mode"] == "ideal":
         return np.where(in_view, gap, r["range_m"]), np.where(in_view, rel_v, 0.0), in_view
-    n_lead, n_clutter = radar_counts(r, dt)
-    h = r["height_m"]
-    # lead rear: a plane at the gap, width x height; z measured from the road
-    ly = rng.uniform(-r["lead_width_m"] / 2, r["lead_width_m"] / 2, (B, n_lead))
-    lz = rng.uniform(0.3, r["lead_height_m"], (B, n_lead))
-    lx = np.broadcast_to(gap[:, None], (B, n_lead))
-    lvel = np.broadcast_to(rel_v[:, None], (B, n_lead))
-    # clutter, static world: radial velocity -v_ego (projected)
-    nr, ns, nsp = r["clutter_road"], r["clutter_roadside"], r["clutter_spurious"]
-    cx = np.concatenate([rng.uniform(3, r["range_m"], (B, nr)), rng.uniform(2, 60, (B, ns)),
-                         rng.uniform(1, r["range_m"], (B, nsp))], axis=1)
-    side = np.where(rng.uniform(size=(B, ns)) < 0.5, -1.0, 1.0)
-    cy = np.concatenate([rng.uniform(-r["lane_half_width_m"] * 2, r["lane_half_width_m"] * 2, (B, nr)),
-                         side * (r["lane_half_width_m"] + rng.uniform(1.0, 4.0, (B, ns))),
-                         rng.uniform(-15, 15, (B, nsp))], axis=1)
-    cz = np.concatenate([np.zeros((B, nr)), rng.uniform(0.0, 1.0, (B, ns)), rng.uniform(0, 3, (B, nsp))], axis=1)
-    cvel = np.concatenate([np.broadcast_to(-v_ego[:, None], (B, nr + ns)),
-                           rng.uniform(-30, 30, (B, nsp))], axis=1)
-    x = np.concatenate([lx, cx], axis=1)
-    y = np.concatenate([ly, cy], axis=1)
-    z = np.concatenate([lz, cz], axis=1) - h  # relative to the sensor
-    vel = np.concatenate([lvel, cvel], axis=1)
-    # spherical measurement with noise (the sensor's own frame, pitched up)
-    depth = np.sqrt(x * x + y * y + z * z)
-    az = np.arctan2(y, x)
-    alt = np.arctan2(z, np.hypot(x, y)) - np.deg2rad(r["pitch_deg"])
-    P = x.shape[1]
-    depth = depth + rng.normal(0, r["depth_noise_m"], (B, P))
-    az = az + np.deg2rad(rng.normal(0, r["azimuth_noise_deg"], (B, P)))
-    alt = alt + np.deg2rad(rng.normal(0, r["altitude_noise_deg"], (B, P)))
-    vr = vel * np.cos(az) * np.cos(alt) + rng.normal(0, r["velocity_noise_mps"], (B, P))
-    valid = (depth > 0.5) & (depth <= r["range_m"]) & (np.abs(np.rad2deg(az)) <= r["horizontal_fov_deg"] / 2) \
-        & (np.abs(np.rad2deg(alt)) <= r["vertical_fov_deg"] / 2)
-    valid[:, :n_lead] &= in_view[:, None]
-    # back to Cartesian, z from the road again
-    alt_w = alt + np.deg2rad(r["pitch_deg"])
-    px = depth * np.cos(alt_w) * np.cos(az)
-    py = depth * np.cos(alt_w) * np.sin(az)
-    pz = depth * np.sin(alt_w) + h
-    pts = np.stack([px, py, pz], axis=-1)
+    pts, vr, valid = detections(gap, v_ego, rel_v, in_view, rng, r, dt)
     return cluster_batch(pts, vr, valid, r["dbscan_eps"], r["dbscan_min_samples"], r["lane_half_width_m"], 0.3,
                          float(r["range_m"]))
+
+
+def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: dict, dt: float):
+    """One step of radar returns for B vehicles: points (B x P x 3, Cartesian, z from the road),
+    radial velocities (B x P) and which returns are real detections (B x P).
+
+    All randomness of the step comes from two draws (uniforms and standard normals) so that a
+    single vehicle costs two generator calls; the geometry runs compiled (``_synthesize``).
+    """
+    B = gap.shape[0]
+    n_lead, _ = radar_counts(r, dt)
+    nr, ns, nsp = r["clutter_road"], r["clutter_roadside"], r["clutter_spurious"]
+    u = rng.random((B, 2 * n_lead + 2 * nr + 4 * ns + 4 * nsp))
+    g = rng.standard_normal((B, n_lead + nr + ns + nsp, 4))
+    geom = np.array([r["range_m"], r["lead_width_m"], r["lead_height_m"], r["lane_half_width_m"], r["height_m"],
+                     np.deg2rad(r["pitch_deg"]), np.deg2rad(r["horizontal_fov_deg"]) / 2,
+                     np.deg2rad(r["vertical_fov_deg"]) / 2, r["depth_noise_m"], np.deg2rad(r["azimuth_noise_deg"]),
+                     np.deg2rad(r["altitude_noise_deg"]), r["velocity_noise_mps"]])
+    return _synthesize(np.asarray(gap, np.float64), np.asarray(v_ego, np.float64), np.asarray(rel_v, np.float64),
+                       in_view, u, g, n_lead, nr, ns, nsp, geom)
+
+
+@njit(cache=True)
+def _synthesize(gap, v_ego, rel_v, in_view, u, g, n_lead, nr, ns, nsp, geom):
+    rng_m, lead_w, lead_h, lane, h, pitch, hfov, vfov, sd_depth, sd_az, sd_alt, sd_vel = (
+        geom[0], geom[1], geom[2], geom[3], geom[4], geom[5], geom[6], geom[7], geom[8], geom[9], geom[10], geom[11])
+    B = gap.shape[0]
+    P = n_lead + nr + ns + nsp
+    pts = np.empty((B, P, 3))
+    vr = np.empty((B, P))
+    valid = np.empty((B, P), dtype=np.bool_)
+    for b in range(B):
+        k = 0  # next uniform
+        for i in range(P):
+            if i < n_lead:  # the lead's rear: a plane at the gap, width x height, z from the road
+                x = gap[b]
+                y = -lead_w / 2 + lead_w * u[b, k]
+                z = 0.3 + (lead_h - 0.3) * u[b, k + 1]
+                vel = rel_v[b]
+                k += 2
+            elif i < n_lead + nr:  # road returns: on the ground, static
+                x = 3.0 + (rng_m - 3.0) * u[b, k]
+                y = -2 * lane + 4 * lane * u[b, k + 1]
+                z = 0.0
+                vel = -v_ego[b]
+                k += 2
+            elif i < n_lead + nr + ns:  # roadside reflections: static, outside the lane
+                x = 2.0 + 58.0 * u[b, k]
+                side = -1.0 if u[b, k + 1] < 0.5 else 1.0
+                y = side * (lane + 1.0 + 3.0 * u[b, k + 2])
+                z = u[b, k + 3]
+                vel = -v_ego[b]
+                k += 4
+            else:  # spurious
+                x = 1.0 + (rng_m - 1.0) * u[b, k]
+                y = -15.0 + 30.0 * u[b, k + 1]
+                z = 3.0 * u[b, k + 2]
+                vel = -30.0 + 60.0 * u[b, k + 3]
+                k += 4
+            z -= h  # relative to the sensor
+            # spherical measurement with noise, in the sensor's own (pitched-up) frame
+            depth = np.sqrt(x * x + y * y + z * z) + sd_depth * g[b, i, 0]
+            az = np.arctan2(y, x) + sd_az * g[b, i, 1]
+            alt = np.arctan2(z, np.sqrt(x * x + y * y)) - pitch + sd_alt * g[b, i, 2]
+            vr[b, i] = vel * np.cos(az) * np.cos(alt) + sd_vel * g[b, i, 3]
+            valid[b, i] = (depth > 0.5) and (depth <= rng_m) and (abs(az) <= hfov) and (abs(alt) <= vfov) \
+                and (i >= n_lead or in_view[b])
+            alt_w = alt + pitch  # back to Cartesian, z from the road again
+            pts[b, i, 0] = depth * np.cos(alt_w) * np.cos(az)
+            pts[b, i, 1] = depth * np.cos(alt_w) * np.sin(az)
+            pts[b, i, 2] = depth * np.sin(alt_w) + h
+    return pts, vr, valid
