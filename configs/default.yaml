@@ -238,7 +238,7 @@ sim:
     completion_bonus: 100.0  # reaching the end of the episode without a collision
     lagging: 1.0             # beyond the paper: per step more than lagging_margin_m behind d_max of a moving lead
     lagging_margin_m: 10.0   # (0 gives the paper's reward; without it the agent learns to hang back)
-    catch_up: 1.0            # beyond the paper: per metre of gap beyond d_max closed in a step (0: paper)
+    catch_up: 2.0            # beyond the paper: per metre of gap beyond d_max closed in a step (0: paper)
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:
@@ -266,6 +266,14 @@ agent:
   stream_layers: [128, 64]
   grad_clip: 10.0
   checkpoint_every: 100      # episodes
+  # Policy selection (beyond the paper; select_every 0 exports the last network): from episode
+  # select_after on, every select_every episodes the greedy policy plays select_scenarios
+  # validation scenarios (drowsy and alert each; seeds the evaluation never uses) and the best
+  # snapshot by success, then mean return, is the exported policy. DQN's greedy policy swings
+  # from one snapshot to the next; this picks a good one without touching the test scenarios.
+  select_every: 25
+  select_after: 250
+  select_scenarios: 200
   drowsiness: detector       # detector (timelines of the final detector, the default) | scripted (sim.drowsiness)
   smoothing: 10              # moving window of the reward curves (paper: current + 9 preceding)
 

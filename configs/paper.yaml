@@ -21,5 +21,6 @@ detect:
     max_epochs: 100
 agent:
   loss: mse                  # the paper's loss
+  select_every: 0            # the paper exports its last network
 evaluate:
   robustness: true

@@ -27,6 +27,9 @@ agent:
   guided_episodes: 10
   epsilon_decay_episodes: 20
   checkpoint_every: 20
+  select_after: 20
+  select_every: 10
+  select_scenarios: 20
 
 evaluate:
   scenarios: 60

@@ -25,6 +25,7 @@ from .sim.scenarios import draw_scenario
 
 STAGE = "evaluate"
 EVAL_SEED_OFFSET = 10_000_000
+VALIDATION_SEED_OFFSET = 20_000_000
 BASELINES = ["idm", "idm-aware", "rule"]
 PAPER = {"success_paper": 0.999, "mean_following_distance_m": (22.89, 22.90), "mean_brake": (0.28, 0.25),
          "return_mean": 1220, "return_median": 1217, "time_below_dmin_total_s": 0.9}
@@ -42,6 +43,11 @@ def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
 
 def scenario_seeds(cfg: dict, n: int) -> list[int]:
     return [EVAL_SEED_OFFSET + cfg["seed"] * 100_000 + i for i in range(n)]
+
+
+def validation_seeds(cfg: dict, n: int) -> list[int]:
+    """Scenarios for choosing among training snapshots: never trained on, never evaluated on."""
+    return [VALIDATION_SEED_OFFSET + cfg["seed"] * 100_000 + i for i in range(n)]
 
 
 def run_episodes(cfg: dict, policy, seeds: list[int], condition: str, provider, kinds=None,

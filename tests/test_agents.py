@@ -78,27 +78,58 @@ class Stop(Exception):
 def test_resume_equals_uninterrupted(tmp_path):
     cfg = small_cfg()
     c = DQNConfig.from_config(cfg, "dd-dqn", 3)
+
+    def selector(agent, best):  # what train_one's selection keeps: when it ran and on which weights
+        def select(state):
+            w = float(sum(v.double().sum() for v in agent.online.state_dict().values()))
+            best["trace"].append({"episode": state["episodes"], "weights_sum": w})
+        return select
+
+    fresh_best = lambda: {"episode": None, "score": None, "trace": [], "weights": None}
     torch.manual_seed(0)
-    a1 = Agent(c)
-    full = train(a1, VectorLongitudinalEnv(c.num_envs, cfg, seed=3), episodes=10)
+    a1, best1 = Agent(c), fresh_best()
+    full = train(a1, VectorLongitudinalEnv(c.num_envs, cfg, seed=3), episodes=10, select=selector(a1, best1),
+                 select_every=2, select_after=4)
     saved = {}
 
     def checkpoint(state):
-        torch.save(snapshot(agent, env, state, "d", {}), tmp_path / "ck.pt")
+        torch.save(snapshot(agent, env, state, "d", {}, best), tmp_path / "ck.pt")
         saved["episodes"] = state["episodes"]
         raise Stop
 
-    agent, env = Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=3)
+    agent, env, best = Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=3), fresh_best()
     with pytest.raises(Stop):
-        train(agent, env, episodes=10, checkpoint=checkpoint, checkpoint_every=5)
-    agent, env = Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=99)  # fresh objects, other seed
-    state = restore(agent, env, torch.load(tmp_path / "ck.pt", weights_only=True))
-    assert state["episodes"] == saved["episodes"] >= 5
-    resumed = train(agent, env, episodes=10, state=state)
+        train(agent, env, episodes=10, checkpoint=checkpoint, checkpoint_every=5, select=selector(agent, best),
+              select_every=2, select_after=4)
+    agent, env, best = Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=99), fresh_best()  # fresh, other seed
+    state = restore(agent, env, torch.load(tmp_path / "ck.pt", weights_only=True), best)
+    assert state["episodes"] == saved["episodes"] >= 5 and best["trace"]
+    resumed = train(agent, env, episodes=10, state=state, select=selector(agent, best), select_every=2,
+                    select_after=4)
     strip = lambda log: [{k: v for k, v in r.items() if k != "steps_per_s"} for r in log]
     assert strip(resumed["log"]) == strip(full["log"])
+    assert best["trace"] == best1["trace"] and best1["trace"][0]["episode"] >= 4
     for k, v in a1.online.state_dict().items():
         assert torch.equal(v, agent.online.state_dict()[k])
+
+
+def test_exported_policy_is_the_validation_best_snapshot(tmp_path):
+    from pipelines.agents.stage import validation_score
+    from pipelines.evaluate import validation_seeds
+
+    cfg = small_cfg(episodes=16, select_after=8, select_every=2, select_scenarios=6, learning_starts=300)
+    art = train_one(cfg, ArtifactStore(tmp_path), "dd-dqn", 0)
+    import pandas as pd
+
+    sel = pd.read_csv(art.file("selection.csv"))  # at the first step with >= 8, >= 10, ... finished episodes
+    assert sel.episode.iloc[0] >= 8 and sel.episode.is_monotonic_increasing and len(sel) >= 3
+    net, meta = load_policy(art)
+    again = validation_score(cfg, net, validation_seeds(cfg, 6))
+    best = sel.sort_values(["val_success", "val_return"], ascending=False).iloc[0]
+    assert meta["selected_episode"] == art.summary["selected_episode"] == int(best.episode)
+    assert again == pytest.approx((best.val_success, best.val_return))
+    assert not set(validation_seeds(cfg, 6)) & set(__import__("pipelines.evaluate", fromlist=["x"]).scenario_seeds(
+        cfg, 1000))
 
 
 def test_quick_dd_dqn_learns(tmp_path):
@@ -125,7 +156,8 @@ def test_train_one_exports_a_loadable_policy_and_refuses_changed_resume(tmp_path
     ck_new = tmp_path / "agent" / ".checkpoints" / store.key("agent", {
         "algo": "dueling", "seed": 0, "dqn": __import__("pipelines.agents.dqn", fromlist=["x"]).config_dict(
             DQNConfig.from_config(other, "dueling", 0)), "sim": other["sim"], "drowsiness": "scripted",
-        "checkpoint_every": 3}, {}) / "checkpoint.pt"
+        "checkpoint_every": 3, "selection": {k: other["agent"][k] for k in ("select_every", "select_after",
+                                                                            "select_scenarios")}}, {}) / "checkpoint.pt"
     ck_new.parent.mkdir(parents=True)
     ck_new.write_bytes(ck.read_bytes())
     with pytest.raises(DrowsyError, match=r"another configuration \(differs in dqn.lr"):

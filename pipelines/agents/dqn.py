@@ -188,17 +188,21 @@ class Agent:
 
 
 def train(agent: Agent, env, *, episodes: int, state: dict | None = None, on_episode=None,
-          checkpoint=None, checkpoint_every: int = 0) -> dict:
+          checkpoint=None, checkpoint_every: int = 0, select=None, select_every: int = 0,
+          select_after: int = 0) -> dict:
     """Run until ``episodes`` episodes have finished; returns the training state (logs included).
 
     ``state`` (from a checkpoint) continues an interrupted run exactly; ``checkpoint(state)``
-    is called at every ``checkpoint_every``-th finished episode.
+    is called at every ``checkpoint_every``-th finished episode; ``select(state)`` (policy
+    selection on validation scenarios) at episode ``select_after`` and every ``select_every``
+    after it, before the checkpoint of the same step.
     """
     c = agent.c
     if state is None:
         obs, _ = env.reset(seed=c.seed)
         state = {"obs": obs, "episodes": 0, "steps": 0, "log": [], "below": np.zeros(env.num_envs),
-                 "last_loss": float("nan"), "t0": time.perf_counter(), "next_checkpoint": checkpoint_every}
+                 "last_loss": float("nan"), "t0": time.perf_counter(), "next_checkpoint": checkpoint_every,
+                 "next_select": select_after}
     obs = state["obs"]
     while state["episodes"] < episodes:
         actions = agent.act(obs, state["episodes"])
@@ -233,6 +237,9 @@ def train(agent: Agent, env, *, episodes: int, state: dict | None = None, on_epi
                     on_episode(row)
         obs = next_obs
         state["obs"] = obs
+        if select and select_every and state["episodes"] >= state["next_select"]:
+            state["next_select"] += select_every
+            select(state)
         if checkpoint and checkpoint_every and state["episodes"] >= state["next_checkpoint"]:
             state["next_checkpoint"] += checkpoint_every
             checkpoint(state)

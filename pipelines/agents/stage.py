@@ -24,11 +24,12 @@ from ..cache import Artifact, ArtifactStore
 from ..config import digest, require
 from ..errors import DrowsyError
 from ..progress import Progress, ensure
+from ..evaluate import validation_seeds
 from .dqn import ALGOS, Agent, DQNConfig, config_dict, train
 
 STAGE = "agent"
-SIM_ARRAYS = ["t", "ego_x", "ego_v", "lead_x", "thr", "brk", "prev_brake_cmd", "lead_start", "prev_action",
-              "history", "lead_v", "theta_det", "theta_true", "d_rel", "v_rel"]
+SIM_ARRAYS = ["t", "ego_x", "ego_v", "lead_x", "thr", "brk", "prev_brake_cmd", "prev_excess", "lead_start",
+              "prev_action", "history", "lead_v", "theta_det", "theta_true", "d_rel", "v_rel"]
 
 
 def validate(cfg: dict, algos: list[str]) -> None:
@@ -41,6 +42,10 @@ def validate(cfg: dict, algos: list[str]) -> None:
     require(ag["loss"] in ("mse", "huber"), "agent.loss", "mse or huber", ag["loss"])
     require(ag["buffer_size"] >= ag["batch_size"], "agent.buffer_size", "at least the batch size", ag["buffer_size"])
     require(ag["drowsiness"] in ("scripted", "detector"), "agent.drowsiness", "scripted or detector", ag["drowsiness"])
+    for key in ("select_every", "select_after"):
+        require(ag[key] >= 0, f"agent.{key}", "non-negative (episodes)", ag[key])
+    require(ag["select_scenarios"] >= 1 or not ag["select_every"], "agent.select_scenarios",
+            "at least 1 when agent.select_every is set", ag["select_scenarios"])
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -52,9 +57,11 @@ def _set_np_state(gen: np.random.Generator, s: str) -> None:
     gen.bit_generator.state = json.loads(s)
 
 
-def snapshot(agent: Agent, env, state: dict, params_digest: str, params: dict) -> dict:
+def snapshot(agent: Agent, env, state: dict, params_digest: str, params: dict, best: dict) -> dict:
     sim = env.sim
     return {
+        "best_json": json.dumps({k: v for k, v in best.items() if k != "weights"}),
+        "best_weights": best["weights"] or {},
         "params_digest": params_digest, "params_json": json.dumps(params, sort_keys=True, default=str),
         "online": agent.online.state_dict(), "target": agent.target.state_dict(), "opt": agent.opt.state_dict(),
         "buffer": agent.buffer.state_dict(), "updates": agent.updates, "agent_rng": _np_state(agent.rng),
@@ -66,11 +73,13 @@ def snapshot(agent: Agent, env, state: dict, params_digest: str, params: dict) -
         "state": {"obs": torch.from_numpy(state["obs"].copy()), "episodes": state["episodes"],
                   "steps": state["steps"], "below": torch.from_numpy(state["below"].copy()),
                   "last_loss": state["last_loss"], "next_checkpoint": state["next_checkpoint"],
+                  "next_select": state["next_select"],
                   "log_json": json.dumps(state["log"])},
     }
 
 
-def restore(agent: Agent, env, ck: dict) -> dict:
+def restore(agent: Agent, env, ck: dict, best: dict) -> dict:
+    best.update(json.loads(ck["best_json"]), weights=ck["best_weights"] or None)
     agent.online.load_state_dict(ck["online"])
     agent.target.load_state_dict(ck["target"])
     agent.opt.load_state_dict(ck["opt"])
@@ -87,7 +96,8 @@ def restore(agent: Agent, env, ck: dict) -> dict:
     s = ck["state"]
     return {"obs": s["obs"].numpy().copy(), "episodes": int(s["episodes"]), "steps": int(s["steps"]),
             "below": s["below"].numpy().copy(), "last_loss": float(s["last_loss"]),
-            "next_checkpoint": int(s["next_checkpoint"]), "log": json.loads(s["log_json"]),
+            "next_checkpoint": int(s["next_checkpoint"]), "next_select": int(s["next_select"]),
+            "log": json.loads(s["log_json"]),
             "t0": time.perf_counter()}
 
 
@@ -113,8 +123,10 @@ def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: 
               theta_provider=None, theta_key: str = "scripted", progress: Progress | None = None) -> Artifact:
     progress = ensure(progress)
     c = DQNConfig.from_config(cfg, algo, seed)
+    ag = cfg["agent"]
+    selection = {k: ag[k] for k in ("select_every", "select_after", "select_scenarios")}
     params = {"algo": algo, "seed": seed, "dqn": config_dict(c), "sim": cfg["sim"], "drowsiness": theta_key,
-              "checkpoint_every": cfg["agent"]["checkpoint_every"]}
+              "checkpoint_every": ag["checkpoint_every"], "selection": selection}
     key = store.key(STAGE, params, {})
     ck_dir = store.root / STAGE / ".checkpoints" / key
     ck_file = ck_dir / "checkpoint.pt"
@@ -122,6 +134,7 @@ def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: 
     def build(tmp: Path) -> dict:
         torch.set_num_threads(1)
         agent, env = Agent(c), make_env(cfg, c, theta_provider)
+        best = {"episode": None, "score": None, "trace": [], "weights": None}
         state = None
         if resume and ck_file.exists():
             ck = torch.load(ck_file, weights_only=True)
@@ -130,35 +143,54 @@ def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: 
                 raise DrowsyError(f"{ck_file}: checkpoint was written with another configuration (differs in "
                                   f"{', '.join(_differing(old, json.loads(json.dumps(params, default=str)))[:8])}); "
                                   "use --force to start over")
-            state = restore(agent, env, ck)
+            state = restore(agent, env, ck, best)
             progress.message(f"train-agent {algo}: resuming at episode {state['episodes']}")
 
         def save(st):
             ck_dir.mkdir(parents=True, exist_ok=True)
             part = ck_dir / "checkpoint.pt.tmp"
-            torch.save(snapshot(agent, env, st, digest(params), params), part)
+            torch.save(snapshot(agent, env, st, digest(params), params, best), part)
             part.replace(ck_file)
+
+        val_seeds = validation_seeds(cfg, selection["select_scenarios"])
+
+        def select(st):
+            success, ret = validation_score(cfg, agent.online, val_seeds, theta_provider)
+            best["trace"].append({"episode": st["episodes"], "val_success": success, "val_return": ret})
+            if best["score"] is None or [success, ret] > best["score"]:
+                best.update(episode=st["episodes"], score=[success, ret],
+                            weights={k: v.detach().clone() for k, v in agent.online.state_dict().items()})
 
         with progress.task(f"train-agent {algo} (seed {seed})", total=c.episodes) as advance:
             if state is not None:
                 advance(state["episodes"])
             state = train(agent, env, episodes=c.episodes, state=state, on_episode=lambda row: advance(1),
-                          checkpoint=save, checkpoint_every=cfg["agent"]["checkpoint_every"])
+                          checkpoint=save, checkpoint_every=ag["checkpoint_every"],
+                          select=select if selection["select_every"] else None,
+                          select_every=selection["select_every"], select_after=selection["select_after"])
         log = pd.DataFrame(state["log"])
         w = cfg["agent"]["smoothing"]
         log["return_mean10"] = log["return"].rolling(w, min_periods=1).mean().round(4)
         log["return_min10"] = log["return"].rolling(w, min_periods=1).min().round(4)
         log.drop(columns=["steps_per_s"]).to_csv(tmp / "log.csv", index=False)  # wall-clock rates are not data
-        torch.save({k: v.cpu() for k, v in agent.online.state_dict().items()}, tmp / "policy.pt")
+        # the exported policy: the snapshot that did best on the validation scenarios (the last one
+        # when selection is off or never ran)
+        weights = best["weights"] or agent.online.state_dict()
+        torch.save({k: v.cpu() for k, v in weights.items()}, tmp / "policy.pt")
+        if best["trace"]:
+            pd.DataFrame(best["trace"]).to_csv(tmp / "selection.csv", index=False)
         (tmp / "policy.json").write_text(json.dumps({
             "algo": algo, "double": c.double, "dueling": c.dueling, "shared_layers": c.shared_layers,
             "stream_layers": c.stream_layers, "n_obs": 5, "n_actions": 6, "seed": seed,
-            "episodes": c.episodes}, indent=2, sort_keys=True) + "\n")
+            "episodes": c.episodes, "selected_episode": best["episode"] or int(len(log))}, indent=2,
+            sort_keys=True) + "\n")
         last = log.tail(100)
         return {"algo": algo, "seed": seed, "episodes": int(len(log)), "steps": int(state["steps"]),
                 "final_return_mean10": float(log["return_mean10"].iloc[-1]),
                 "final_return_min10": float(log["return_min10"].iloc[-1]),
-                "collisions_last100": int(last.collision.sum()), "kept_up_last100": int(last.kept_up.sum())}
+                "collisions_last100": int(last.collision.sum()), "kept_up_last100": int(last.kept_up.sum()),
+                "selected_episode": best["episode"] or int(len(log)),
+                "selected_val_success": best["score"][0] if best["score"] else None}
 
     art = store.publish(STAGE, params, {}, build, force=force and not resume, progress=progress)
     return art
@@ -186,6 +218,18 @@ def load_policy(art_or_dir) -> tuple[torch.nn.Module, dict]:
                           f"({str(exc).splitlines()[0]})") from None
     net.eval()
     return net, meta
+
+
+def validation_score(cfg: dict, net: torch.nn.Module, seeds: list[int], theta_provider=None) -> tuple[float, float]:
+    """(success, mean return) of the greedy policy over ``seeds``, drowsy and alert each: the
+    evaluation's own metrics (no collision and keeping up), on scenarios the evaluation never uses."""
+    from ..evaluate import run_episodes
+
+    rows = []
+    for condition in ("drowsy", "alert"):
+        rows += run_episodes(cfg, GreedyPolicy(net), seeds, condition, theta_provider)[0]
+    return (round(float(np.mean([r["success_ours"] for r in rows])), 6),
+            round(float(np.mean([r["return"] for r in rows])), 4))
 
 
 class GreedyPolicy:
