@@ -38,6 +38,7 @@ from functools import lru_cache
 
 import numpy as np
 import pandas as pd
+from numba import njit
 from scipy import signal as sps
 
 from .errors import ConfigError
@@ -236,22 +237,43 @@ def _resample_batch(rr: np.ndarray, rate: float) -> list[np.ndarray]:
 
     Grid ``np.arange(t[0], t[-1] + 1/rate, 1/rate)`` with ``t = nancumsum(rr/1000)``,
     quadratic spline inside, ``interp1d``'s fill value (the last interval) beyond.
+    The grid is evaluated compiled (``_eval_on_grid``), never materialised per piece.
     """
     t = np.nancumsum(rr / 1000, axis=1)
     breaks, c0, c1, c2 = _quadratic_spline(t, rr)
-    grids = [np.arange(start=ti[0], stop=ti[-1] + 1 / rate, step=1 / rate) for ti in t]
-    lengths = np.array([g.size for g in grids])
-    xs = np.concatenate(grids)
-    # points of each capsule per interval (a point on a break belongs to the right interval;
-    # both pieces agree there, the spline being C1)
-    counts = np.stack([np.diff(np.concatenate(([0], np.searchsorted(g, b[1:-1], side="left"), [g.size])))
-                       for g, b in zip(grids, breaks)])
-    flat = counts.ravel()
-    u = xs - np.repeat(breaks[:, :-1].ravel(), flat)
-    y = (np.repeat(c0.ravel(), flat) * u + np.repeat(c1.ravel(), flat)) * u + np.repeat(c2.ravel(), flat)
-    beyond = xs > np.repeat(t[:, -1], lengths)
-    y[beyond] = np.repeat(rr[:, -1], lengths)[beyond]
-    return np.split(y, np.cumsum(lengths)[:-1])
+    step = 1 / rate
+    # np.arange's length rule, for every capsule at once
+    lengths = np.ceil((t[:, -1] + step - t[:, 0]) / step).astype(np.int64)
+    offsets = np.concatenate(([0], np.cumsum(lengths)))
+    y = _eval_on_grid(t, rr, breaks, c0, c1, c2, step, offsets)
+    return np.split(y, offsets[1:-1])
+
+
+@njit(cache=True)
+def _eval_on_grid(t, rr, breaks, c0, c1, c2, step, offsets):
+    """The piecewise quadratic of each row on np.arange(t0, t_last + step, step), flat.
+
+    Grid values as np.arange computes them (``t0 + i*delta``, ``delta = (t0 + step) - t0``);
+    a point on a break belongs to the right piece (the spline is C1: both agree there).
+    """
+    G = t.shape[0]
+    n_pieces = c0.shape[1]
+    out = np.empty(offsets[-1])
+    for g in range(G):
+        t0 = t[g, 0]
+        delta = (t0 + step) - t0
+        last_t, last_rr = t[g, t.shape[1] - 1], rr[g, rr.shape[1] - 1]
+        j = 0
+        for i in range(offsets[g + 1] - offsets[g]):
+            x = t0 if i == 0 else (t0 + step if i == 1 else t0 + i * delta)
+            if x > last_t:
+                out[offsets[g] + i] = last_rr
+                continue
+            while j < n_pieces - 1 and x >= breaks[g, j + 1]:
+                j += 1
+            u = x - breaks[g, j]
+            out[offsets[g] + i] = (c0[g, j] * u + c1[g, j]) * u + c2[g, j]
+    return out
 
 
 def _welch_params(n_samples: int, rate: float) -> tuple[float, int]:
