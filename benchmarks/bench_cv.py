@@ -49,17 +49,27 @@ def main() -> None:
 
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    for f, fo in enumerate(folds):
-        fit_fold(X, y, "rnn", dict(hp, batch_size=48), fo.train, fo.val, fo.test, plan.holdout, settings, f)
+    slow = [fit_fold(X, y, "rnn", dict(hp, batch_size=48), fo.train, fo.val, fo.test, plan.holdout, settings, f)
+            for f, fo in enumerate(folds)]
     straight = len(folds) / (time.perf_counter() - t0) * 60
-    t0 = time.perf_counter()
     n_jobs = os.cpu_count() or 1
-    list(Parallel(n_jobs=n_jobs)(delayed(fit_fold)(X, y, "rnn", dict(hp, batch_size=0), fo.train, fo.val, fo.test,
-                                                   plan.holdout, settings, f) for f, fo in enumerate(folds)))
+    # phase 1 keeps one worker pool for its hundreds of fits: start it (processes, imports) before
+    # the clock, as it is started once there, so the rate below is the steady-state one
+    list(Parallel(n_jobs=n_jobs)(delayed(_warm)() for _ in range(n_jobs)))
+    t0 = time.perf_counter()
+    fast = list(Parallel(n_jobs=n_jobs)(delayed(fit_fold)(X, y, "rnn", dict(hp, batch_size=0), fo.train, fo.val,
+                                                          fo.test, plan.holdout, settings, f)
+                                        for f, fo in enumerate(folds)))
     ours = len(folds) / (time.perf_counter() - t0) * 60
+    acc = lambda fits: sum(f["test"]["accuracy"] for f in fits) / len(fits)
     print(f"{len(folds)} folds of RNN 3x40 on {len(y)} windows, <= {args.epochs} epochs")
-    print(f"straightforward (mini-batch 48, sequential)  {straight:8.1f} fits/min")
-    print(f"ours (full-batch epochs, {n_jobs} workers)         {ours:8.1f} fits/min   ratio {ours / straight:.1f}x")
+    print(f"straightforward (mini-batch 48, sequential)  {straight:8.1f} fits/min   test accuracy {acc(slow):.3f}")
+    print(f"ours (full-batch epochs, {n_jobs} workers)         {ours:8.1f} fits/min   test accuracy {acc(fast):.3f}"
+          f"   ratio {ours / straight:.1f}x")
+
+
+def _warm() -> None:
+    import torch  # noqa: F401
 
 
 if __name__ == "__main__":

@@ -1,0 +1,61 @@
+"""How much the DD-DQN result depends on the training seed: train one agent per seed with the
+default profile (cached in ``artifacts/agent`` like ``drowsy train-agent``) and evaluate each
+on the same 1000 fresh scenarios, drowsy and alert, with the detector's drowsiness.
+
+The pipeline's headline numbers come from ``agent.seeds[0]`` only; this prints the spread
+across seeds so that one lucky seed is not mistaken for the method.
+
+Run: ``.venv/bin/python benchmarks/agent_seeds.py [--seeds 0 1 2] [--scenarios 1000]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from pipelines.agents.stage import GreedyPolicy, load_policy, train_one  # noqa: E402
+from pipelines.cache import ArtifactStore  # noqa: E402
+from pipelines.config import load_config  # noqa: E402
+from pipelines.evaluate import run_episodes, scenario_seeds, wilson  # noqa: E402
+from pipelines.pipeline import theta_provider, timelines_stage  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    ap.add_argument("--scenarios", type=int, default=1000)
+    ap.add_argument("--algo", default="dd-dqn")
+    ap.add_argument("--artifacts", default="artifacts")
+    args = ap.parse_args()
+    cfg = load_config(None)
+    store = ArtifactStore(args.artifacts)
+    tls = timelines_stage(cfg, store)
+    provider, key = theta_provider(cfg, tls), f"detector:{tls.key}"
+    seeds = scenario_seeds(cfg, args.scenarios)
+    rows = []
+    for seed in args.seeds:
+        art = train_one(cfg, store, args.algo, seed, theta_provider=provider, theta_key=key)
+        policy = GreedyPolicy(load_policy(art)[0])
+        for cond in ("drowsy", "alert"):
+            d = pd.DataFrame(run_episodes(cfg, policy, seeds, cond, provider)[0])
+            k = int(d.success_ours.sum())
+            lo, hi = wilson(k, len(d))
+            rows.append({"seed": seed, "condition": cond, "success_ours": k / len(d), "ci95": f"[{lo:.3f}, {hi:.3f}]",
+                         "collisions": int(d.collision.sum()), "not_kept_up": int((~d.kept_up).sum()),
+                         "selected_episode": art.summary.get("selected_episode")})
+    table = pd.DataFrame(rows)
+    print(f"{args.algo}, default profile, {args.scenarios} evaluation scenarios per condition")
+    print(table.to_string(index=False))
+    for cond in ("drowsy", "alert"):
+        s = table[table.condition == cond].success_ours
+        print(f"{cond:6s}: mean success {np.mean(s):.4f}, min {np.min(s):.4f} over {len(s)} seeds")
+
+
+if __name__ == "__main__":
+    main()
