@@ -95,7 +95,7 @@ def main() -> None:
             t0 = time.perf_counter()
             arts = sweep(all_cfg, ArtifactStore(tmp), art, configs)
             dt = time.perf_counter() - t0
-        n_caps = sum(a.summary["shape"][0] * a.summary["shape"][1] for a in arts.values())
+            n_caps = sum(a.summary["shape"][0] * a.summary["shape"][1] for a in arts.values())
         print(f"full sweep: {len(configs)} configurations, {n_caps:,} capsules, {dt:.1f} s on "
               f"{os.cpu_count()} cores ({n_caps / dt:,.0f} capsules/s; target 300 s: {300 / dt:.2f}x)")
 
