@@ -374,24 +374,27 @@ def _welch_bands(batch: np.ndarray, rate: float, options: dict) -> np.ndarray:
 def _frequency_domain(rr: np.ndarray, n: np.ndarray, options: dict) -> dict[str, np.ndarray]:
     rate = float(options["interpolation_rate"])
     bands = np.full((len(n), len(BAND_NAMES)), np.nan)
-    series: dict[int, list[tuple[int, np.ndarray]]] = {}
+    computed = n == 1
     eligible = np.flatnonzero(n >= 3)
     for n_rr in np.unique(n[eligible]):
         members = eligible[n[eligible] == n_rr]
-        for a in range(0, members.size, 256):  # bounded memory for long capsules
+        # a chunk's resampled series are spectrum-analysed before the next chunk is resampled:
+        # memory stays at a few MB however many capsules a task holds (long windows x N = 200
+        # would otherwise hold hundreds of MB of 100-Hz series per worker)
+        for a in range(0, members.size, 256):
             chunk = members[a:a + 256]
-            for i, y in zip(chunk, _resample_batch(rr[chunk, :n_rr], rate)):
-                series.setdefault(y.size, []).append((i, y))
-    for length, items in series.items():
-        if length < 2:
-            continue
-        idx = np.array([i for i, _ in items])
-        bands[idx] = _welch_bands(np.stack([y for _, y in items]), rate, options)
+            series = _resample_batch(rr[chunk, :n_rr], rate)
+            lengths = np.array([y.size for y in series])
+            computed[chunk] = True
+            for length in np.unique(lengths):
+                if length < 2:
+                    continue
+                pick = np.flatnonzero(lengths == length)
+                bands[chunk[pick]] = _welch_bands(np.stack([series[j] for j in pick]), rate, options)
     with np.errstate(invalid="ignore", divide="ignore"):
         out = {f"HRV_{name.upper()}": bands[:, j] for j, name in enumerate(BAND_NAMES)}
         # NeuroKit2 returns TP = 0 (a sum of NaN band powers) for a single interval, and
         # raises (so NaN here) for two intervals, which the quadratic spline cannot fit
-        computed = np.isin(np.arange(len(n)), [i for items in series.values() for i, _ in items]) | (n == 1)
         tp = np.where(computed, np.nansum(bands, axis=1), np.nan)
         out["HRV_TP"] = tp
         out["HRV_LFHF"] = out["HRV_LF"] / out["HRV_HF"]
