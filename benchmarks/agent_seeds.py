@@ -5,7 +5,8 @@ on the same 1000 fresh scenarios, drowsy and alert, with the detector's drowsine
 The pipeline's headline numbers come from ``agent.seeds[0]`` only; this prints the spread
 across seeds so that one lucky seed is not mistaken for the method.
 
-Run: ``.venv/bin/python benchmarks/agent_seeds.py [--seeds 0 1 2] [--scenarios 1000]``
+Run: ``.venv/bin/python benchmarks/agent_seeds.py [--seeds 0 1 2] [--scenarios 1000]
+[--set agent.gamma=0.95 ...]`` (``--set`` overrides a config key, the value read as YAML).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+import yaml  # noqa: E402
 
 from pipelines.agents.stage import GreedyPolicy, load_policy, train_one  # noqa: E402
 from pipelines.cache import ArtifactStore  # noqa: E402
@@ -32,8 +34,17 @@ def main() -> None:
     ap.add_argument("--scenarios", type=int, default=1000)
     ap.add_argument("--algo", default="dd-dqn")
     ap.add_argument("--artifacts", default="artifacts")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
     args = ap.parse_args()
-    cfg = load_config(None)
+    overrides: dict = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        *parents, leaf = key.split(".")
+        node = overrides
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = yaml.safe_load(value)
+    cfg = load_config(None, overrides)
     store = ArtifactStore(args.artifacts)
     tls = timelines_stage(cfg, store)
     provider, key = theta_provider(cfg, tls), f"detector:{tls.key}"
@@ -50,7 +61,8 @@ def main() -> None:
                          "collisions": int(d.collision.sum()), "not_kept_up": int((~d.kept_up).sum()),
                          "selected_episode": art.summary.get("selected_episode")})
     table = pd.DataFrame(rows)
-    print(f"{args.algo}, default profile, {args.scenarios} evaluation scenarios per condition")
+    print(f"{args.algo}, default profile{' with ' + ', '.join(args.set) if args.set else ''}, "
+          f"{args.scenarios} evaluation scenarios per condition")
     print(table.to_string(index=False))
     for cond in ("drowsy", "alert"):
         s = table[table.condition == cond].success_ours
