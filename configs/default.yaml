@@ -246,7 +246,11 @@ agent:
   episodes: 500
   seeds: [0]                 # several seeds: the comparison figure shows their mean and band
   num_envs: 16               # scenarios stepped at once (the batched simulator)
-  gamma: 0.9                 # paper
+  # paper: 0.9. At 20 decisions/s that looks ~10 decisions (0.5 s) ahead, no further than the
+  # drowsy delay itself: a brake chosen now acts after the horizon has mostly decayed. 0.95
+  # (~1 s): across training seeds 0-2, no collision in 6,000 evaluation episodes, where 0.9
+  # had 17 (benchmarks/agent_seeds.py; README). paper.yaml restores 0.9.
+  gamma: 0.95
   lr: 0.001
   batch_size: 128
   buffer_size: 1000000       # paper: 10^6 transitions, FIFO

@@ -21,6 +21,7 @@ detect:
     max_epochs: 100
 agent:
   loss: mse                  # the paper's loss
+  gamma: 0.9                 # the paper's discount
   select_every: 0            # the paper exports its last network
 evaluate:
   robustness: true
