@@ -371,26 +371,38 @@ def _welch_bands(batch: np.ndarray, rate: float, options: dict) -> np.ndarray:
     return out
 
 
+_SERIES_BUDGET = 1 << 24  # resampled samples held before their spectra are computed (128 MB)
+
+
 def _frequency_domain(rr: np.ndarray, n: np.ndarray, options: dict) -> dict[str, np.ndarray]:
     rate = float(options["interpolation_rate"])
     bands = np.full((len(n), len(BAND_NAMES)), np.nan)
     computed = n == 1
+    pending: dict[int, list[tuple[int, np.ndarray]]] = {}  # resampled series by length
+    held = 0
+
+    def flush():
+        for length, items in pending.items():
+            if length >= 2:
+                idx = np.array([i for i, _ in items])
+                bands[idx] = _welch_bands(np.stack([y for _, y in items]), rate, options)
+        pending.clear()
+
     eligible = np.flatnonzero(n >= 3)
     for n_rr in np.unique(n[eligible]):
         members = eligible[n[eligible] == n_rr]
-        # a chunk's resampled series are spectrum-analysed before the next chunk is resampled:
-        # memory stays at a few MB however many capsules a task holds (long windows x N = 200
-        # would otherwise hold hundreds of MB of 100-Hz series per worker)
         for a in range(0, members.size, 256):
             chunk = members[a:a + 256]
-            series = _resample_batch(rr[chunk, :n_rr], rate)
-            lengths = np.array([y.size for y in series])
+            for i, y in zip(chunk, _resample_batch(rr[chunk, :n_rr], rate)):
+                pending.setdefault(y.size, []).append((i, y))
+                held += y.size
             computed[chunk] = True
-            for length in np.unique(lengths):
-                if length < 2:
-                    continue
-                pick = np.flatnonzero(lengths == length)
-                bands[chunk[pick]] = _welch_bands(np.stack([series[j] for j in pick]), rate, options)
+            # spectra in batches as large as the budget allows (few, large BLAS products), but
+            # memory bounded: long windows x N = 200 would otherwise hold hundreds of MB per task
+            if held >= _SERIES_BUDGET:
+                flush()
+                held = 0
+    flush()
     with np.errstate(invalid="ignore", divide="ignore"):
         out = {f"HRV_{name.upper()}": bands[:, j] for j, name in enumerate(BAND_NAMES)}
         # NeuroKit2 returns TP = 0 (a sum of NaN band powers) for a single interval, and
