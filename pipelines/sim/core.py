@@ -231,7 +231,7 @@ def _advance(chosen, impaired, history, delay, t, k, n_sim, n_decisions, dt, a_t
         # beyond the paper (0 disables it): falling behind a moving lead is not "safe", it is not following
         terms[6, b] = -rw[11] * (g > hi + rw[12] and lv > 0.5)
         # beyond the paper (0 disables it): metres of excess gap (beyond d_max) closed this step.
-        # With gamma = 0.9 (0.5 s of horizon at 20 Hz) a flat lagging penalty cannot tell the agent
+        # With gamma 0.9-0.95 (0.5-1 s of horizon at 20 Hz) a flat lagging penalty cannot tell the agent
         # that throttle now shortens the gap seconds later; this term pays for it immediately.
         terms[7, b] = rw[13] * (prev_excess[b] - excess)
         terms[8, b] = rw[14] * trunc
