@@ -1,6 +1,8 @@
 """How much the DD-DQN result depends on the training seed: train one agent per seed with the
 default profile (cached in ``artifacts/agent`` like ``drowsy train-agent``) and evaluate each
-on the same 1000 fresh scenarios, drowsy and alert, with the detector's drowsiness.
+on the same 1000 *tuning* scenarios (a stream of their own: never trained on, never used for
+policy selection, never evaluated on), drowsy and alert, with the detector's drowsiness from the
+training subjects. Every tuning study (γ, reward weights) runs here, never on evaluation seeds.
 
 The pipeline's headline numbers come from ``agent.seeds[0]`` only; this prints the spread
 across seeds so that one lucky seed is not mistaken for the method.
@@ -21,11 +23,14 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import yaml  # noqa: E402
 
-from pipelines.agents.stage import GreedyPolicy, load_policy, train_one  # noqa: E402
+from pipelines.agents.policy import greedy_from  # noqa: E402
+from pipelines.agents.stage import train_one  # noqa: E402
 from pipelines.cache import ArtifactStore  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
-from pipelines.evaluate import run_episodes, scenario_seeds, wilson  # noqa: E402
-from pipelines.pipeline import theta_provider, timelines_stage  # noqa: E402
+from pipelines.pipeline import drowsiness_source  # noqa: E402
+from pipelines.rollout import run_episodes  # noqa: E402
+from pipelines.seeds import scenario_ids  # noqa: E402
+from pipelines.stats import wilson  # noqa: E402
 
 
 def main() -> None:
@@ -46,13 +51,12 @@ def main() -> None:
         node[leaf] = yaml.safe_load(value)
     cfg = load_config(None, overrides)
     store = ArtifactStore(args.artifacts)
-    tls = timelines_stage(cfg, store)
-    provider, key = theta_provider(cfg, tls), f"detector:{tls.key}"
-    seeds = scenario_seeds(cfg, args.scenarios)
+    provider, key = drowsiness_source(cfg, store, cfg["agent"]["drowsiness"], "train")
+    seeds = scenario_ids("tuning", cfg["seed"], args.scenarios)
     rows = []
     for seed in args.seeds:
         art = train_one(cfg, store, args.algo, seed, theta_provider=provider, theta_key=key)
-        policy = GreedyPolicy(load_policy(art)[0])
+        policy = greedy_from(art)
         for cond in ("drowsy", "alert"):
             d = pd.DataFrame(run_episodes(cfg, policy, seeds, cond, provider)[0])
             k = int(d.success_ours.sum())
@@ -62,7 +66,7 @@ def main() -> None:
                          "selected_episode": art.summary.get("selected_episode")})
     table = pd.DataFrame(rows)
     print(f"{args.algo}, default profile{' with ' + ', '.join(args.set) if args.set else ''}, "
-          f"{args.scenarios} evaluation scenarios per condition")
+          f"{args.scenarios} tuning scenarios per condition (training mix)")
     print(table.to_string(index=False))
     for cond in ("drowsy", "alert"):
         s = table[table.condition == cond].success_ours

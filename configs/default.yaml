@@ -184,8 +184,15 @@ sim:
     mu: 0.9                  # tyre-road friction: dry 0.9, wet 0.6, snow 0.3
     gravity: 9.81
   scenario:
-    kinds: [start_from_rest, cruise, gentle_decel, hard_decel, emergency_stop, stop_and_go]
-    weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    # The training mix: every kind with its weight (agents train on both suites; policy
+    # selection uses validation seeds of the same mix). `drowsy evaluate --suite` picks a suite.
+    kinds: [start_from_rest, cruise, gentle_decel, hard_decel, emergency_stop, stop_and_go,
+            highway_stop, cut_in, low_friction_stop]
+    weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0]
+    suites:
+      paper: [start_from_rest, cruise, gentle_decel, hard_decel, emergency_stop, stop_and_go]
+      stress: [highway_stop, cut_in, low_friction_stop]
+    # --- paper suite: the ego starts from rest behind a random gap
     initial_gap_m: [12.0, 40.0]
     lead_speed_mps: [8.0, 20.0]      # cruise speed of the lead
     lead_throttle: [0.3, 1.0]        # lead acceleration as a fraction of its 2.5 m/s2 maximum
@@ -194,6 +201,33 @@ sim:
     hard_decel: [4.0, 6.0]
     emergency_decel: [7.0, 8.5]      # capped by mu g
     event_time_s: [8.0, 20.0]        # when the lead starts braking
+    speed_limit_mps: 20.0            # IDM's desired speed in the paper suite
+    # --- stress suite: the ego follows at the lead's speed, gap = headway x speed; at the event a
+    # new vehicle becomes the lead. The stops are a stopped vehicle revealed when the lead cuts out
+    # (a lead braking at the ego's own mu g cannot make a 0.5 s delay decide against a 2 s headway).
+    # Ranges tuned with benchmarks/stress_feasibility.py (scripted theta = truth) until
+    # idm-aware survives >= 99.9 % drowsy and alert, and delay-unaware IDM survives >= 99.5 %
+    # alert but <= 97 % drowsy (README, "Stress suite").
+    highway_stop:
+      speed_mps: [27.0, 32.0]
+      headway_s: [1.6, 2.3]
+      reveal_fraction: [1.0, 1.1]    # the stopped vehicle stands at this x the gap at the event
+      event_time_s: [6.0, 14.0]
+      speed_limit_margin_mps: 12.0   # speed limit = lead speed + this (IDM's desired speed)
+    cut_in:
+      speed_mps: [23.0, 30.0]
+      headway_s: [1.6, 2.3]
+      gap_fraction: [0.27, 0.4]      # the vehicle enters at this fraction of the current gap
+      slower_mps: [9.0, 14.0]        # ... this much slower than the lead it hides
+      event_time_s: [6.0, 14.0]
+      speed_limit_margin_mps: 12.0
+    low_friction_stop:
+      mu: [0.6, 0.3]                 # wet, snow (the ego's braking limit is mu g)
+      speed_mps: [[18.0, 22.0], [9.0, 11.0]]   # one range per surface
+      headway_s: [1.6, 2.3]
+      reveal_fraction: [1.0, 1.1]
+      event_time_s: [6.0, 14.0]
+      speed_limit_margin_mps: 12.0
   radar:
     mode: noisy              # noisy | ideal (ground truth, for ablations)
     range_m: 100.0
@@ -217,7 +251,7 @@ sim:
     dbscan_min_samples: 3
   drowsiness:
     delay_s: 0.5             # reaction delay while drowsy (paper: the shortest drowsy reaction time)
-    impairment_from: detected    # detected: delay follows the detector (paper) | true: follows the truth
+    impairment_from: "true"      # true: the delay follows the driver's real state (default) | detected: the detector (paper)
     source: scripted         # scripted | timeline
     scripted: markov         # off | on | markov
     p_on: 0.02               # per-second rate of falling drowsy (markov)
@@ -242,9 +276,14 @@ sim:
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:
-  algos: [dqn, double, dueling, dd-dqn]   # what `train-agent --algo all` trains
+  # what `train-agent --algo all` trains; dd-dqn-blind is the θ ablation (DD-DQN observing θ = 0)
+  algos: [dqn, double, dueling, dd-dqn, dd-dqn-blind]
   episodes: 500
-  seeds: [0]                 # several seeds: the comparison figure shows their mean and band
+  seeds: [0]                 # training seeds of every algorithm without an entry in algo_seeds
+  # per-algorithm seeds: evaluate reports each seed and their mean with a 95 % interval, the
+  # comparison figure the mean with its band. 3 DD-DQN seeds (not 5) keep `make all` under an
+  # hour on 2 cores until seeds train together (the batched-seed issue).
+  algo_seeds: {dd-dqn: [0, 1, 2], dd-dqn-blind: [0, 1, 2]}
   num_envs: 16               # scenarios stepped at once (the batched simulator)
   # paper: 0.9. At 20 decisions/s that looks ~10 decisions (0.5 s) ahead, no further than the
   # drowsy delay itself: a brake chosen now acts after the horizon has mostly decayed. 0.95
@@ -281,13 +320,30 @@ agent:
   drowsiness: detector       # detector (timelines of the final detector, the default) | scripted (sim.drowsiness)
   smoothing: 10              # moving window of the reward curves (paper: current + 9 preceding)
 
+baselines:
+  # Rule-based references (Treiber, Hennecke & Helbing 2000 IDM on the radar estimate; desired
+  # speed = the scenario's speed limit). idm ignores theta; idm-aware lengthens its time headway
+  # by the drowsy delay plus aware_margin_s, and its minimum gap by aware_min_gap_m, while
+  # theta = 1; rule is idm-aware that also slows to rule_speed_factor of the limit.
+  headway_s: 2.0
+  min_gap_m: 5.0
+  max_accel: 2.0
+  comfortable_decel: 2.5
+  aware_margin_s: 0.5
+  aware_min_gap_m: 2.0
+  rule_speed_factor: 0.6
+
 evaluate:
   scenarios: 1000
-  policies: [dd-dqn, dqn, double, dueling, idm, rule]
+  policies: [dd-dqn, dd-dqn-blind, dqn, double, dueling, idm, idm-aware, rule]
+  suite: all                 # paper | stress | all (both, reported side by side)
+  drowsiness: detector       # detector (DEW / NSRW timelines of the final detector) | scripted (θ = truth)
   detector_overlap: 0.9      # M' of the sliding inference that produces the timelines
   hard_fraction_min: 0.3     # the scenario mix must hold at least this share of hard decelerations + emergency stops
   batch: 500                 # scenarios simulated at once
-  robustness: false          # run the robustness studies (paper.yaml: true)
-  delays_s: [0.5, 1.0, 1.5, 2.0]
+  phase_speed_tolerance_mps: 0.5   # |v_ego - v_lead| below this counts as 'following' (paper's v_rel ~ 0)
+  robustness: true           # delay sweep, impairment source and road friction (drowsy condition)
+  robustness_suites: [stress, paper]
+  robustness_scenarios: 200  # evaluation scenarios per setting, suite and policy (first training seed)
+  delays_s: [0.0, 0.25, 0.5, 0.75, 1.0, 1.5]
   frictions: {dry: 0.9, wet: 0.6, snow: 0.3}
-  heldout_kinds: [stop_and_go]   # lead profiles held out from training in the held-out study

@@ -30,7 +30,10 @@ agent:
   select_after: 20
   select_every: 10
   select_scenarios: 20
+  algo_seeds: {dd-dqn: [0, 1], dd-dqn-blind: [0]}
 
 evaluate:
   scenarios: 60
   batch: 60
+  robustness_scenarios: 20
+  delays_s: [0.0, 0.5, 1.0]

@@ -338,10 +338,11 @@ def features(
 @guarded
 def train_agent(
     ctx: typer.Context,
-    algo: str = typer.Option("dd-dqn", "--algo", help="dqn | double | dueling | dd-dqn | all."),
+    algo: str = typer.Option("dd-dqn", "--algo", help="dqn | double | dueling | dd-dqn | dd-dqn-blind | all."),
     episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes per run (default: agent.episodes)."),
     drowsiness: Optional[str] = typer.Option(None, "--drowsiness", help="detector | scripted."),
-    seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds (default: agent.seeds)."),
+    seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds (default: agent.seeds / "
+                                        "agent.algo_seeds)."),
     resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its checkpoint."),
     force: bool = typer.Option(False, help="Retrain (or resume despite a changed config)."),
 ) -> None:
@@ -354,10 +355,12 @@ def train_agent(
         over["agent"]["episodes"] = episodes
     if drowsiness is not None:
         over["agent"]["drowsiness"] = drowsiness
-    if seeds:
-        over["agent"]["seeds"] = [int(x) for x in seeds.split(",")]
     cfg = st.config(over)
     algos = cfg["agent"]["algos"] if algo == "all" else [algo]
+    if seeds:
+        parsed = _seed_list(seeds)
+        cfg = st.config(dict(over, agent=dict(over["agent"], seeds=parsed, algo_seeds={a: parsed for a in algos
+                                                                                      if a in _algos()})))
     runs, comp = agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress)
     for (a, sd), art in runs.items():
         s = art.summary
@@ -374,24 +377,35 @@ def train_agent(
 def evaluate(
     ctx: typer.Context,
     scenarios: Optional[int] = typer.Option(None, "--scenarios", help="Scenarios (default: evaluate.scenarios)."),
-    policies: Optional[str] = typer.Option(None, "--policies", help="Comma-separated: dd-dqn,dqn,double,dueling,idm,rule."),
-    robustness: bool = typer.Option(False, "--robustness", help="Also run the robustness studies."),
+    policies: Optional[str] = typer.Option(None, "--policies", help="Comma-separated: dd-dqn,dd-dqn-blind,dqn,double,"
+                                           "dueling,idm,idm-aware,rule (default: evaluate.policies)."),
+    robustness: Optional[bool] = typer.Option(None, "--robustness/--no-robustness",
+                                              help="Run the robustness studies (default: evaluate.robustness)."),
+    suite: Optional[str] = typer.Option(None, "--suite", help="paper | stress | all (default: evaluate.suite)."),
+    drowsiness: Optional[str] = typer.Option(None, "--drowsiness",
+                                             help="detector | scripted (θ = truth; default: evaluate.drowsiness)."),
     force: bool = typer.Option(False, help="Recompute even on a cache hit."),
 ) -> None:
     """Paired drowsy / alert evaluation: success (two definitions), safety metrics, figures."""
     from pipelines.pipeline import evaluate_stage, export_results
 
     st: State = ctx.obj
-    cfg = st.config({"evaluate": {"robustness": True}} if robustness else None)
+    over: dict = {}
+    if robustness is not None:
+        over["robustness"] = robustness
+    if drowsiness is not None:
+        over["drowsiness"] = drowsiness
+    cfg = st.config({"evaluate": over} if over else None)
     names = [p.strip() for p in policies.split(",")] if policies else cfg["evaluate"]["policies"]
-    art = evaluate_stage(cfg, st.store(), names, scenarios or cfg["evaluate"]["scenarios"], force=force,
-                         progress=st.progress)
+    n = cfg["evaluate"]["scenarios"] if scenarios is None else scenarios
+    art = evaluate_stage(cfg, st.store(), names, n, suite=suite, force=force, progress=st.progress)
     files = ["evaluation.csv", "evaluation.md", "evaluation_summary.csv", "evaluation_paired.csv",
+             "evaluation_families.csv", "evaluation_seeds.csv", "evaluation_ablation.csv",
              "vehicle_dynamics.png", "drowsiness_impact.png", "robustness.csv", "robustness_delay_s.png",
-             "robustness_impairment_from.png", "robustness_road.png"]
+             "robustness_impairment_from.png", "robustness_road_mu.png"]
     results = export_results(cfg, [art], files)
     for row in art.summary["table"]:
-        out.print(f"{row['policy']:>9s} {row['condition']:>6s}: success {row['success_paper']:.3f} (paper def.), "
+        out.print(f"{row['suite']:>6s} {row['policy']:>12s} {row['condition']:>6s}: success {row['success_paper']:.3f} (paper def.), "
                   f"{row['success_ours']:.3f} (ours) {row['success_ours_ci']}; below d_min "
                   f"{row['time_below_dmin_total_s']:.1f} s total; return mean {row['return_mean']:.0f}")
     out.print(f"tables and figures: {results}/evaluation.md")
@@ -401,7 +415,8 @@ def evaluate(
 @guarded
 def simulate(
     ctx: typer.Context,
-    policy: str = typer.Option("idm", "--policy", help="idm | constant | random | a policy artefact directory."),
+    policy: str = typer.Option("idm", "--policy", help="idm | idm-aware | rule | constant | random | a policy "
+                               "artefact directory."),
     scenarios: int = typer.Option(4, "--scenarios", help="How many scenarios."),
     drowsy: str = typer.Option("on", "--drowsy", help="on | off | detector."),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Where the PNGs go (default: results/simulate)."),
@@ -456,6 +471,25 @@ def cache_clear(ctx: typer.Context, stage: Optional[str] = typer.Argument(None, 
     st: State = ctx.obj
     n = st.store().clear(stage)
     out.print(f"removed {n} artefact(s)" + (f" of stage {stage}" if stage else ""))
+
+
+def _seed_list(text: str) -> list[int]:
+    """``--seeds 0,1,2``: distinct non-negative integers, or one clear error."""
+    from pipelines.errors import ConfigError
+
+    parts = [p.strip() for p in text.split(",")]
+    if not all(p.isdigit() for p in parts):
+        raise ConfigError(f"--seeds {text!r}: expected comma-separated non-negative integers, e.g. 0,1,2")
+    seeds = [int(p) for p in parts]
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError(f"--seeds {text!r}: a seed is listed twice")
+    return seeds
+
+
+def _algos() -> dict:
+    from pipelines.agents.dqn import ALGOS
+
+    return ALGOS
 
 
 def _size(n: int) -> str:

@@ -1,12 +1,19 @@
 """``drowsy evaluate``: paired drowsy / alert evaluation of braking policies on fresh scenarios.
 
-Scenarios are drawn once from the seed (seeds far from those seen in training). Each
-runs twice per policy: drowsy (θ from the detector's timeline over a DEW segment, or
-scripted "on") and alert (an NSRW segment, or scripted "off"), so the two conditions
-are matched pairs. Success has two definitions: the paper's (no collision within
-the episode) and ours, which also needs the ego to keep up (distance travelled at
-least ``sim.keep_up_fraction`` of the lead's), so a policy that never leaves the
-start line cannot score.
+Scenarios come from the evaluation stream (``pipelines/seeds.py``), which nothing else
+uses. Each runs twice per policy and training seed: drowsy (a DEW segment of the
+detector's timeline: the driver is truly drowsy, θ is what the detector said) and alert
+(an NSRW segment), so the two conditions are matched pairs. With
+``sim.drowsiness.impairment_from: true`` the executed action is delayed whenever the
+driver is truly drowsy, whatever θ says; ``--drowsiness scripted`` sets θ to the truth
+(no detector errors), the setting of the feasibility check.
+
+Both suites are reported (``--suite paper|stress|all``), per family. Success has two
+definitions: the paper's (no collision within the episode) and ours, which also needs
+the ego to keep up (distance travelled at least ``sim.keep_up_fraction`` of the lead's).
+Learned agents are reported per training seed and across seeds (mean and 95 % t
+interval); the θ ablation (``dd-dqn-blind``) is compared with DD-DQN and IDM by paired
+McNemar tests on success and Wilcoxon tests on time below d_min.
 """
 
 from __future__ import annotations
@@ -18,124 +25,83 @@ import pandas as pd
 
 from .cache import Artifact, ArtifactStore
 from .errors import DrowsyError
+from .plotting import pyplot
 from .progress import Progress, ensure
-from .sim.controllers import IDMController, SlowDownWhenDrowsy
-from .sim.core import start_batch
-from .sim.scenarios import draw_scenario
+from .rollout import evaluation_seeds, run_episodes
+from .sim.controllers import BASELINES, make_baseline
+from .sim.scenarios import draw_scenario, suite_kinds
+from .stats import mcnemar, t_interval, wilson
 
 STAGE = "evaluate"
-EVAL_SEED_OFFSET = 10_000_000
-VALIDATION_SEED_OFFSET = 20_000_000
-BASELINES = ["idm", "idm-aware", "rule"]
+SUITES = ["paper", "stress"]
 PAPER = {"success_paper": 0.999, "mean_following_distance_m": (22.89, 22.90), "mean_brake": (0.28, 0.25),
          "return_mean": 1220, "return_median": 1217, "time_below_dmin_total_s": 0.9}
 
 
-def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    if n == 0:
-        return (float("nan"), float("nan"))
-    p = k / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return centre - half, centre + half
+def validate(cfg: dict, suite: str, n_scenarios: int) -> None:
+    """The evaluation's settings and arguments, before any work."""
+    from .config import require
+    from .sim.core import validate as validate_sim
+
+    validate_sim(cfg)
+    e = cfg["evaluate"]
+    suites_for(suite)
+    require(n_scenarios >= 1, "--scenarios / evaluate.scenarios", "at least 1", n_scenarios)
+    require(e["batch"] >= 1, "evaluate.batch", "at least 1", e["batch"])
+    require(e["drowsiness"] in ("detector", "scripted"), "evaluate.drowsiness / --drowsiness",
+            "detector or scripted", e["drowsiness"])
+    require(e["phase_speed_tolerance_mps"] >= 0, "evaluate.phase_speed_tolerance_mps", "non-negative",
+            e["phase_speed_tolerance_mps"])
+    require(set(e["robustness_suites"]) <= set(SUITES), "evaluate.robustness_suites", f"names among {SUITES}",
+            e["robustness_suites"])
+    require(e["robustness_scenarios"] >= 1, "evaluate.robustness_scenarios", "at least 1", e["robustness_scenarios"])
+    step = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
+    for d in e["delays_s"]:
+        require(d >= 0 and abs(d / step - round(d / step)) < 1e-9, "evaluate.delays_s",
+                f"non-negative multiples of the decision step ({step:g} s)", e["delays_s"])
+    require(all(0 < m <= 1.5 for m in e["frictions"].values()), "evaluate.frictions", "friction coefficients in "
+            "(0, 1.5]", e["frictions"])
 
 
-def scenario_seeds(cfg: dict, n: int) -> list[int]:
-    return [EVAL_SEED_OFFSET + cfg["seed"] * 100_000 + i for i in range(n)]
+def suites_for(suite: str) -> list[str]:
+    if suite not in SUITES + ["all"]:
+        raise DrowsyError(f"--suite {suite!r}: expected paper, stress or all")
+    return SUITES if suite == "all" else [suite]
 
 
-def validation_seeds(cfg: dict, n: int) -> list[int]:
-    """Scenarios for choosing among training snapshots: never trained on, never evaluated on."""
-    return [VALIDATION_SEED_OFFSET + cfg["seed"] * 100_000 + i for i in range(n)]
-
-
-def run_episodes(cfg: dict, policy, seeds: list[int], condition: str, provider, kinds=None,
-                 keep_traces: int = 0) -> tuple[list[dict], dict]:
-    """Simulate ``seeds`` (batched) under ``condition``; per-episode metrics and a few traces."""
-    s = cfg["sim"]
-    step_s = s["dt"] * s["decision_every"]
-    sim = start_batch(cfg, seeds, condition, provider, kinds)
-    n = sim.n_decisions
-    B = len(seeds)
-    alive = np.ones(B, bool)
-    keys = ["ego_speed", "lead_speed", "gap", "throttle", "brake", "d_min", "theta_detected", "theta_true"]
-    tr = {k: np.full((n, B), np.nan) for k in keys}
-    ret, collided, phase = np.zeros(B), np.zeros(B, bool), np.zeros((n, B), dtype="<U12")
-    ego_d, lead_d = np.zeros(B), np.zeros(B)
-    obs = sim.observe()
-    for t in range(n):
-        act = policy(obs)
-        obs, r, term, trunc, info = sim.step(act)
-        for k in keys:
-            tr[k][t] = np.where(alive, info[k], np.nan)
-        phase[t] = np.where(alive, info["phase"], "")
-        ret += np.where(alive, r, 0.0)
-        ego_d = np.where(alive, info["ego_distance"], ego_d)
-        lead_d = np.where(alive, info["lead_distance"], lead_d)
-        collided |= alive & term
-        alive &= ~(term | trunc)
-        if not alive.any():
-            break
-    rows = []
-    for i, sd in enumerate(seeds):
-        gap, v, lv = tr["gap"][:, i], tr["ego_speed"][:, i], tr["lead_speed"][:, i]
-        ok = ~np.isnan(gap)
-        closing = (v - lv)[ok]
-        ttc = np.where(closing > 0.1, gap[ok] / np.maximum(closing, 1e-9), np.inf)
-        acc = np.diff(v[ok]) / step_s
-        jerk = np.diff(acc) / step_s if acc.size > 1 else np.zeros(1)
-        brake = tr["brake"][ok, i]
-        ph = phase[ok, i]
-        sc = draw_scenario(sd, cfg, kinds)
-        kept = bool(ego_d[i] >= s["keep_up_fraction"] * lead_d[i])
-        rows.append({"scenario_id": sd, "kind": sc.kind, "condition": condition, "collision": bool(collided[i]),
-                     "success_paper": not collided[i], "kept_up": kept, "success_ours": (not collided[i]) and kept,
-                     "return": round(float(ret[i]), 4),
-                     "time_below_dmin_s": round(float(np.sum(gap[ok] < tr["d_min"][ok, i]) * step_s), 3),
-                     "mean_following_distance_m": round(float(np.mean(gap[ok])), 4),
-                     "mean_brake": round(float(np.mean(brake)), 4),
-                     "mean_throttle": round(float(np.mean(tr["throttle"][ok, i])), 4),
-                     "acceleration_s": round(float(np.sum(ph == "acceleration") * step_s), 3),
-                     "braking_s": round(float(np.sum(ph == "braking") * step_s), 3),
-                     "following_s": round(float(np.sum(ph == "following") * step_s), 3),
-                     "min_ttc_s": round(float(min(ttc.min(), 99.0)), 4),
-                     "rms_jerk": round(float(np.sqrt(np.mean(jerk ** 2))), 4),
-                     "brake_changes": round(float(np.abs(np.diff(brake)).sum()), 4),
-                     "drowsy_detected_fraction": round(float(np.nanmean(tr["theta_detected"][ok, i])), 4),
-                     "ego_distance_m": round(float(ego_d[i]), 3), "lead_distance_m": round(float(lead_d[i]), 3)})
-    traces = {k: v[:, :keep_traces] for k, v in tr.items()} if keep_traces else {}
-    return rows, traces
-
-
-def resolve_policies(cfg: dict, store: ArtifactStore, names: list[str], agent_runs: dict) -> dict:
-    from .agents.stage import GreedyPolicy, load_policy
+def resolve_policies(cfg: dict, names: list[str], agent_runs: dict) -> dict:
+    """{name: {training seed (-1 for rule-based): policy}}."""
+    from .agents.policy import greedy_from
 
     out = {}
     for name in names:
-        if name == "idm":
-            out[name] = IDMController(cfg)
-        elif name == "idm-aware":
-            out[name] = IDMController(cfg, aware=True)
-        elif name == "rule":
-            out[name] = SlowDownWhenDrowsy(cfg)
+        if name in BASELINES:
+            out[name] = {-1: make_baseline(name, cfg)}
         elif name in agent_runs:
-            out[name] = GreedyPolicy(load_policy(agent_runs[name])[0])
+            out[name] = {seed: greedy_from(art) for seed, art in agent_runs[name].items()}
         elif Path(name).is_dir():
-            out[name] = GreedyPolicy(load_policy(Path(name))[0])
+            out[name] = {-1: greedy_from(Path(name))}
         else:
-            raise DrowsyError(f"unknown policy '{name}' (expected dqn, double, dueling, dd-dqn, idm, idm-aware, "
-                              "rule or a policy artefact directory)")
+            raise DrowsyError(f"unknown policy '{name}' (expected one of {', '.join(known_policies(cfg))} "
+                              "or a policy artefact directory)")
     return out
 
 
-def summarise(df: pd.DataFrame) -> pd.DataFrame:
+def known_policies(cfg: dict) -> list[str]:
+    from .agents.dqn import ALGOS
+
+    return list(ALGOS) + BASELINES
+
+
+def summarise(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Per (suite, policy, condition), pooled over training seeds; paired drowsy - alert tests."""
     from scipy.stats import wilcoxon
 
     rows = []
-    for (pol, cond), g in df.groupby(["policy", "condition"], sort=False):
+    for (suite, pol, cond), g in df.groupby(["suite", "policy", "condition"], sort=False):
         n = len(g)
-        row = {"policy": pol, "condition": cond, "episodes": n}
+        row = {"suite": suite, "policy": pol, "condition": cond, "episodes": n,
+               "seeds": int(g.agent_seed.nunique())}
         for col in ("success_paper", "success_ours"):
             k = int(g[col].sum())
             lo, hi = wilson(k, n)
@@ -149,58 +115,146 @@ def summarise(df: pd.DataFrame) -> pd.DataFrame:
                     "acceleration_s": round(g.acceleration_s.mean(), 2), "braking_s": round(g.braking_s.mean(), 2),
                     "following_s": round(g.following_s.mean(), 2), "min_ttc_median_s": round(g.min_ttc_s.median(), 2),
                     "min_ttc_p5_s": round(g.min_ttc_s.quantile(0.05), 2), "rms_jerk": round(g.rms_jerk.mean(), 3),
-                    "brake_changes": round(g.brake_changes.mean(), 3)})
+                    "brake_changes": round(g.brake_changes.mean(), 3),
+                    "drowsy_detected_fraction": round(g.drowsy_detected_fraction.mean(), 3)})
         rows.append(row)
-    table = pd.DataFrame(rows)
     paired = []
-    for pol, g in df.groupby("policy", sort=False):
-        d = g[g.condition == "drowsy"].set_index("scenario_id")
-        a = g[g.condition == "alert"].set_index("scenario_id").loc[d.index]
+    for (suite, pol), g in df.groupby(["suite", "policy"], sort=False):
+        d = g[g.condition == "drowsy"].set_index(["scenario_id", "agent_seed"])
+        a = g[g.condition == "alert"].set_index(["scenario_id", "agent_seed"]).loc[d.index]
         for col in ("return", "time_below_dmin_s", "mean_following_distance_m", "mean_brake", "acceleration_s"):
             diff = d[col] - a[col]
             try:
                 p = float(wilcoxon(d[col], a[col]).pvalue) if np.any(diff != 0) else 1.0
             except ValueError:
                 p = float("nan")
-            paired.append({"policy": pol, "metric": col, "drowsy_minus_alert_mean": round(float(diff.mean()), 4),
-                           "wilcoxon_p": p})
-    return table, pd.DataFrame(paired)
+            paired.append({"suite": suite, "policy": pol, "metric": col,
+                           "drowsy_minus_alert_mean": round(float(diff.mean()), 4), "wilcoxon_p": p})
+    return pd.DataFrame(rows), pd.DataFrame(paired)
 
 
-def markdown(table: pd.DataFrame, paired: pd.DataFrame, mix: dict, n: int, source: str) -> str:
-    cols = ["policy", "condition", "success_paper", "success_paper_ci", "success_ours", "success_ours_ci",
-            "collisions", "time_below_dmin_total_s", "mean_following_distance_m", "mean_brake", "return_mean",
-            "return_median", "acceleration_s", "min_ttc_p5_s"]
-    out = [f"# Evaluation: {n} scenarios x 2 conditions per policy", "",
-           f"Drowsiness: {source}. Scenario mix: " + ", ".join(f"{k} {v:.1%}" for k, v in mix.items()), "",
-           "success_paper = no collision within 30 s; success_ours = no collision *and* kept up with the lead "
-           "(95 % Wilson intervals).", "", "| " + " | ".join(cols) + " | paper (DD-DQN) |",
-           "|" + "---|" * (len(cols) + 1)]
-    for _, r in table.iterrows():
-        paper = ""
-        if r.policy == "dd-dqn":
-            i = 0 if r.condition == "drowsy" else 1
-            paper = (f"success 99.9 %, following {PAPER['mean_following_distance_m'][i]} m, brake "
-                     f"{PAPER['mean_brake'][i]}, return mean/median 1220/1217, 0.9 s below d_min in 30,000 s")
-        cells = [f"{r[c]:.3f}" if isinstance(r[c], float) else str(r[c]) for c in cols]
-        out.append("| " + " | ".join(cells) + f" | {paper} |")
-    out += ["", "## Paired drowsy - alert differences (Wilcoxon signed-rank)", "",
-            "| policy | metric | mean difference | p |", "|---|---|---:|---:|"]
+def per_family(df: pd.DataFrame) -> pd.DataFrame:
+    g = df.groupby(["suite", "kind", "policy", "condition"], sort=False)
+    out = g.agg(episodes=("collision", "size"), success_paper=("success_paper", "mean"),
+                success_ours=("success_ours", "mean"), collisions=("collision", "sum"),
+                time_below_dmin_mean_s=("time_below_dmin_s", "mean")).reset_index()
+    return out.round({"success_paper": 4, "success_ours": 4, "time_below_dmin_mean_s": 3})
+
+
+def across_seeds(df: pd.DataFrame) -> pd.DataFrame:
+    """Learned agents: per-seed results and their mean with a 95 % t interval across seeds."""
+    rows = []
+    learned = df[df.agent_seed >= 0]
+    for (suite, pol, cond), g in learned.groupby(["suite", "policy", "condition"], sort=False):
+        per_seed = g.groupby("agent_seed").agg(success_paper=("success_paper", "mean"),
+                                               success_ours=("success_ours", "mean"),
+                                               time_below_dmin_s=("time_below_dmin_s", "mean"),
+                                               ret=("return", "mean"))
+        row = {"suite": suite, "policy": pol, "condition": cond, "seeds": len(per_seed)}
+        for col in ("success_paper", "success_ours", "time_below_dmin_s", "ret"):
+            m, lo, hi = t_interval(per_seed[col])
+            name = "return" if col == "ret" else col
+            row[f"{name}_mean"], row[f"{name}_ci_low"], row[f"{name}_ci_high"] = round(m, 4), round(lo, 4), round(hi, 4)
+        row["per_seed_success_paper"] = " / ".join(f"{v:.3f}" for v in per_seed.success_paper)
+        row["per_seed_success_ours"] = " / ".join(f"{v:.3f}" for v in per_seed.success_ours)
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def ablation(df: pd.DataFrame, agent: str = "dd-dqn", blind: str = "dd-dqn-blind",
+             references: tuple[str, ...] = ("dd-dqn-blind", "idm", "idm-aware")) -> pd.DataFrame:
+    """The paper's thesis on the stress suite, drowsy condition: does seeing θ help? Paired per
+    (scenario, training seed) against the blind agent, per scenario against rule-based ones."""
+    from scipy.stats import wilcoxon
+
+    sub = df[(df.suite == "stress") & (df.condition == "drowsy")]
+    if agent not in set(sub.policy):
+        return pd.DataFrame()
+    a = sub[sub.policy == agent]
+    rows = []
+    for ref in references:
+        r = sub[sub.policy == ref]
+        if r.empty:
+            continue
+        on = ["scenario_id", "agent_seed"] if ref == blind else ["scenario_id"]
+        m = a.merge(r, on=on, suffixes=("", "_ref"))
+        for kind in ["all"] + sorted(set(m.kind)):
+            mm = m if kind == "all" else m[m.kind == kind]
+            n01, n10, p = mcnemar(mm.success_paper, mm.success_paper_ref)
+            diff = mm.time_below_dmin_s - mm.time_below_dmin_s_ref
+            try:
+                pw = float(wilcoxon(mm.time_below_dmin_s, mm.time_below_dmin_s_ref).pvalue) if np.any(diff != 0) else 1.0
+            except ValueError:
+                pw = float("nan")
+            rows.append({"agent": agent, "reference": ref, "family": kind, "pairs": len(mm),
+                         "agent_success": round(float(mm.success_paper.mean()), 4),
+                         "reference_success": round(float(mm.success_paper_ref.mean()), 4),
+                         "agent_only_success": n01, "reference_only_success": n10, "mcnemar_p": p,
+                         "below_dmin_diff_mean_s": round(float(diff.mean()), 3), "wilcoxon_p": pw})
+    return pd.DataFrame(rows)
+
+
+def _md_table(df: pd.DataFrame, cols: list[str]) -> list[str]:
+    out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in df.iterrows():
+        out.append("| " + " | ".join(f"{r[c]:.3g}" if isinstance(r[c], float) and c.endswith("_p") else
+                                     (f"{r[c]:.3f}" if isinstance(r[c], float) else str(r[c])) for c in cols) + " |")
+    return out
+
+
+def markdown(table, paired, families, seeds_table, abl, mix: dict, n: int, source: str, impairment: str,
+             robust: pd.DataFrame | None) -> str:
+    cols = ["policy", "condition", "seeds", "success_paper", "success_paper_ci", "success_ours", "success_ours_ci",
+            "collisions", "time_below_dmin_mean_s", "mean_following_distance_m", "mean_brake", "return_mean",
+            "acceleration_s", "braking_s", "following_s", "min_ttc_p5_s"]
+    out = [f"# Evaluation: {n} scenarios per suite x 2 conditions per policy and training seed", "",
+           f"Drowsiness: {source}; the reaction delay follows {impairment}.", "",
+           "success_paper = no collision within the episode; success_ours = no collision *and* kept up with the "
+           "lead (95 % Wilson intervals over all episodes of all training seeds). Phases (s per episode) follow "
+           "the paper's rules on the true relative speed and gap.", ""]
+    for suite in dict.fromkeys(table.suite):
+        out += [f"## Suite `{suite}`", "", "Mix: " + ", ".join(f"{k} {v:.1%}" for k, v in mix[suite].items()), ""]
+        t = table[table.suite == suite]
+        out += _md_table(t, cols) + [""]
+        if suite == "paper":
+            out += ["Paper (DD-DQN): success 99.9 %, following 22.89 / 22.90 m, brake 0.28 / 0.25 (drowsy / alert), "
+                    "return mean/median 1220/1217, 0.9 s below d_min in 30,000 s.", ""]
+        f = families[families.suite == suite]
+        piv = f.pivot_table(index=["policy", "condition"], columns="kind", values="success_paper", sort=False)
+        out += [f"### Success (paper definition) per family, suite `{suite}`", "",
+                "| policy | condition | " + " | ".join(piv.columns) + " |", "|" + "---|" * (len(piv.columns) + 2)]
+        for (pol, cond), r in piv.iterrows():
+            out.append(f"| {pol} | {cond} | " + " | ".join(f"{v:.3f}" for v in r) + " |")
+        out.append("")
+    if not seeds_table.empty:
+        out += ["## Learned agents across training seeds (mean, 95 % t interval)", ""]
+        out += _md_table(seeds_table, ["suite", "policy", "condition", "seeds", "success_paper_mean",
+                                       "success_paper_ci_low", "success_paper_ci_high", "per_seed_success_paper",
+                                       "per_seed_success_ours", "time_below_dmin_s_mean", "return_mean"]) + [""]
+    if not abl.empty:
+        out += ["## Does seeing θ help? Stress suite, drowsy condition", "",
+                "Paired McNemar (exact) on success, Wilcoxon on time below d_min; `agent_only_success` counts pairs "
+                "the agent survived and the reference did not.", ""]
+        out += _md_table(abl, ["reference", "family", "pairs", "agent_success", "reference_success",
+                               "agent_only_success", "reference_only_success", "mcnemar_p", "below_dmin_diff_mean_s",
+                               "wilcoxon_p"]) + [""]
+    out += ["## Paired drowsy - alert differences (Wilcoxon signed-rank)", "",
+            "| suite | policy | metric | mean difference | p |", "|---|---|---|---:|---:|"]
     for _, r in paired.iterrows():
-        out.append(f"| {r.policy} | {r.metric} | {r.drowsy_minus_alert_mean:+.4f} | {r.wilcoxon_p:.3g} |")
+        out.append(f"| {r.suite} | {r.policy} | {r.metric} | {r.drowsy_minus_alert_mean:+.4f} | {r.wilcoxon_p:.3g} |")
+    if robust is not None and not robust.empty:
+        out += ["", "## Robustness (drowsy condition)", ""]
+        out += _md_table(robust, ["suite", "study", "value", "policy", "success_paper", "success_ours",
+                                  "time_below_dmin_s"])
     return "\n".join(out) + "\n"
 
 
 def plot_dynamics(traces: dict, path: Path, step_s: float, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     for cond, color in (("alert", "tab:blue"), ("drowsy", "tab:orange")):
         tr = traces.get(cond)
-        if not tr:
+        if not tr or tr["ego_speed"].shape[1] == 0:
             continue
         t = np.arange(tr["ego_speed"].shape[0]) * step_s
         v = tr["ego_speed"]
@@ -227,16 +281,13 @@ def plot_dynamics(traces: dict, path: Path, step_s: float, title: str) -> None:
 
 
 def plot_pair(alert: dict, drowsy: dict, path: Path, step_s: float, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
-    for ax, tr, name in ((axes[0], alert, "(a) alert"), (axes[1], drowsy, "(b) drowsy")):
+    for ax, tr, name in ((axes[0], alert, "(a) alert driver"), (axes[1], drowsy, "(b) drowsy driver")):
         t = np.arange(tr["ego_speed"].shape[0]) * step_s
         ax.plot(t, tr["ego_speed"], label="ego speed (m/s)")
         ax.plot(t, tr["lead_speed"], label="lead speed (m/s)")
+        ax.plot(t, np.clip(tr["gap"], 0, None) / 4, "k:", lw=0.8, label="gap / 4 (m)")
         ax2 = ax.twinx()
         ax2.plot(t, tr["throttle"], "g-", lw=0.8, label="throttle")
         ax2.plot(t, tr["brake"], "r-", lw=0.8, label="brake")
@@ -244,7 +295,7 @@ def plot_pair(alert: dict, drowsy: dict, path: Path, step_s: float, title: str) 
         ax2.set_ylabel("command (0-1)")
         th = np.nan_to_num(tr["theta_detected"]) > 0.5
         ax.fill_between(t, 0, 1, where=th, transform=ax.get_xaxis_transform(), color="orange", alpha=0.15,
-                        label="drowsy (detected)")
+                        label="θ = 1 (detector)")
         ax.set(ylabel="speed (m/s)", title=f"{name} — {title}")
         ax.legend(loc="upper left", fontsize=8)
         ax2.legend(loc="upper right", fontsize=8)
@@ -254,107 +305,147 @@ def plot_pair(alert: dict, drowsy: dict, path: Path, step_s: float, title: str) 
     plt.close(fig)
 
 
+def check_policies(cfg: dict, policies: list[str]) -> None:
+    """Policy names are checked before any upstream work."""
+    known = known_policies(cfg)
+    for name in policies:
+        if name not in known and not Path(name).is_dir():
+            raise DrowsyError(f"--policies: unknown policy '{name}' (expected one of {', '.join(known)} "
+                              "or a policy artefact directory)")
+
+
 def evaluate(cfg: dict, store: ArtifactStore, policies: list[str], agent_runs: dict, n_scenarios: int,
-             provider=None, provider_key: str = "scripted", *, force: bool = False,
+             provider=None, provider_key: str = "scripted", *, suite: str = "all", force: bool = False,
              progress: Progress | None = None) -> Artifact:
     progress = ensure(progress)
-    seeds = scenario_seeds(cfg, n_scenarios)
-    kinds = pd.Series([draw_scenario(s, cfg).kind for s in seeds]).value_counts(normalize=True).to_dict()
-    hard = kinds.get("hard_decel", 0) + kinds.get("emergency_stop", 0)
-    if hard < cfg["evaluate"]["hard_fraction_min"]:
-        raise DrowsyError(f"scenario mix has {hard:.1%} hard decelerations + emergency stops, below "
-                          f"evaluate.hard_fraction_min ({cfg['evaluate']['hard_fraction_min']:.0%}); "
-                          "raise their sim.scenario.weights")
-    resolved = resolve_policies(cfg, store, policies, agent_runs)
-    params = {"policies": policies, "n": n_scenarios, "sim": cfg["sim"], "drowsiness": provider_key,
-              "seed": cfg["seed"], "robustness": cfg["evaluate"]["robustness"]}
-    inputs = {p: agent_runs[p].key for p in policies if p in agent_runs}
+    suites = suites_for(suite)
+    seeds = evaluation_seeds(cfg, n_scenarios)
+    mix = {}
+    for su in suites:
+        kinds = suite_kinds(cfg, su)
+        mix[su] = pd.Series([draw_scenario(s, cfg, kinds).kind for s in seeds]).value_counts(normalize=True).to_dict()
+    paper_hard = 0.0
+    if "paper" in suites:
+        paper_hard = mix["paper"].get("hard_decel", 0) + mix["paper"].get("emergency_stop", 0)
+        if paper_hard < cfg["evaluate"]["hard_fraction_min"]:
+            raise DrowsyError(f"scenario mix has {paper_hard:.1%} hard decelerations + emergency stops, below "
+                              f"evaluate.hard_fraction_min ({cfg['evaluate']['hard_fraction_min']:.0%}); "
+                              "raise their sim.scenario.weights")
+    resolved = resolve_policies(cfg, policies, agent_runs)
+    params = {"policies": policies, "n": n_scenarios, "suites": suites, "sim": cfg["sim"],
+              "baselines": cfg["baselines"], "evaluate": cfg["evaluate"], "drowsiness": provider_key,
+              "seed": cfg["seed"]}
+    inputs = {f"{p}/{s}": art.key for p in policies if p in agent_runs for s, art in agent_runs[p].items()}
     step_s = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
     batch = cfg["evaluate"]["batch"]
+    impairment = ("the driver's true state" if cfg["sim"]["drowsiness"]["impairment_from"] == "true"
+                  else "the detector's θ (paper)")
 
     def build(tmp: Path) -> dict:
         rows, dyn = [], {}
-        with progress.task(f"evaluate: {len(policies)} policies x {n_scenarios} x 2", total=len(policies) * 2) as adv:
-            for name, pol in resolved.items():
-                for cond in ("drowsy", "alert"):
-                    for a in range(0, len(seeds), batch):
-                        part, traces = run_episodes(cfg, pol, seeds[a:a + batch], cond, provider,
-                                                    keep_traces=batch if a == 0 else 0)
-                        rows += [dict(r, policy=name) for r in part]
-                        if a == 0 and name == policies[0]:
-                            dyn[cond] = traces
-                    adv(1)
+        total = sum(len(v) for v in resolved.values()) * 2 * len(suites)
+        with progress.task(f"evaluate: {len(policies)} policies x {n_scenarios} x 2 x {len(suites)} suite(s)",
+                           total=total) as adv:
+            for su in suites:
+                kinds = suite_kinds(cfg, su)
+                for name, by_seed in resolved.items():
+                    for agent_seed, pol in by_seed.items():
+                        for cond in ("drowsy", "alert"):
+                            for a in range(0, len(seeds), batch):
+                                first = a == 0 and name == policies[0] and agent_seed == min(by_seed)
+                                part, traces = run_episodes(cfg, pol, seeds[a:a + batch], cond, provider, kinds,
+                                                            keep_traces=batch if first else 0)
+                                rows += [dict(r, policy=name, agent_seed=agent_seed, suite=su) for r in part]
+                                if first:
+                                    dyn[(su, cond)] = traces
+                            adv(1)
         df = pd.DataFrame(rows)
         df.to_csv(tmp / "evaluation.csv", index=False)
         table, paired = summarise(df)
+        families, seeds_table, abl = per_family(df), across_seeds(df), ablation(df)
         table.to_csv(tmp / "evaluation_summary.csv", index=False)
         paired.to_csv(tmp / "evaluation_paired.csv", index=False)
-        source = "detector timelines (DEW / NSRW segments)" if provider is not None else "scripted on / off"
-        (tmp / "evaluation.md").write_text(markdown(table, paired, kinds, n_scenarios, source))
-        first = df[df.policy == policies[0]]
-        ok = (first[first.condition == "drowsy"].success_paper.to_numpy()[:batch] &
-              first[first.condition == "alert"].success_paper.to_numpy()[:batch])
-        successful = {c: {k: v[:, ok[: v.shape[1]]] for k, v in dyn[c].items()} for c in dyn}
-        plot_dynamics(successful, tmp / "vehicle_dynamics.png", step_s,
-                      f"{policies[0]}: successful episodes, mean ± std (gap: min-max)")
-        drowsy_frac = first[first.condition == "drowsy"].drowsy_detected_fraction.to_numpy()[:batch]
-        pick = int(np.argmax(drowsy_frac * ok[: drowsy_frac.size])) if ok.any() else 0
-        plot_pair({k: v[:, pick] for k, v in dyn["alert"].items()}, {k: v[:, pick] for k, v in dyn["drowsy"].items()},
-                  tmp / "drowsiness_impact.png", step_s, f"{policies[0]}, scenario {seeds[pick]}")
-        summary = {"scenarios": n_scenarios, "mix": kinds, "hard_fraction": hard, "drowsiness": source,
-                   "table": table.to_dict(orient="records")}
+        families.to_csv(tmp / "evaluation_families.csv", index=False)
+        seeds_table.to_csv(tmp / "evaluation_seeds.csv", index=False)
+        abl.to_csv(tmp / "evaluation_ablation.csv", index=False)
+        source = ("detector timelines (DEW segments: drowsy driver, NSRW segments: alert driver)"
+                  if provider is not None else "scripted (θ = the driver's true state)")
+        robust = None
         if cfg["evaluate"]["robustness"]:
-            summary["robustness"] = robustness(cfg, resolved, seeds, provider, tmp, progress)
+            robust = robustness(cfg, {k: v[min(v)] for k, v in resolved.items()}, provider, tmp, progress)
+        (tmp / "evaluation.md").write_text(markdown(table, paired, families, seeds_table, abl, mix, n_scenarios,
+                                                    source, impairment, robust))
+        _figures(df, dyn, policies[0], seeds[:batch], suites, tmp, step_s)
+        summary = {"scenarios": n_scenarios, "suites": suites, "mix": mix, "paper_hard_fraction": paper_hard,
+                   "drowsiness": source, "impairment": impairment, "table": table.to_dict(orient="records"),
+                   "ablation": abl.to_dict(orient="records")}
         return summary
 
     return store.publish(STAGE, params, inputs, build, force=force, progress=progress)
 
 
-def robustness(cfg: dict, policies: dict, seeds: list[int], provider, out: Path, progress) -> dict:
-    """Delay sweep, impairment from truth vs detector, road friction, held-out lead profiles."""
-    import matplotlib
+def _figures(df, dyn, first_policy, shown_seeds, suites, tmp: Path, step_s: float) -> None:
+    """Dynamics of the first policy's successful episodes; one drowsy / alert pair that differs."""
+    su = "stress" if "stress" in suites else suites[0]
+    first = df[(df.policy == first_policy) & (df.suite == su) & (df.agent_seed == df[df.policy == first_policy]
+                                                                  .agent_seed.min())]
+    d = first[first.condition == "drowsy"].set_index("scenario_id").loc[shown_seeds]
+    a = first[first.condition == "alert"].set_index("scenario_id").loc[shown_seeds]
+    ok = d.success_paper.to_numpy() & a.success_paper.to_numpy()
+    successful = {c: {k: v[:, ok[: v.shape[1]]] for k, v in dyn[(su, c)].items()} for c in ("drowsy", "alert")}
+    plot_dynamics(successful, tmp / "vehicle_dynamics.png", step_s,
+                  f"{first_policy}, suite {su}: successful episodes, mean ± std (gap: min-max)")
+    # the pair to show: the scenario where the drowsy run differs most from the alert one
+    # (time below d_min, then return), preferring pairs that both survived
+    score = (np.abs(d.time_below_dmin_s.to_numpy() - a.time_below_dmin_s.to_numpy()) * 1000
+             + np.abs(d["return"].to_numpy() - a["return"].to_numpy())) + ok * 1e9
+    pick = int(np.argmax(score))
+    plot_pair({k: v[:, pick] for k, v in dyn[(su, "alert")].items()},
+              {k: v[:, pick] for k, v in dyn[(su, "drowsy")].items()}, tmp / "drowsiness_impact.png", step_s,
+              f"{first_policy}, {d.kind.iloc[pick]} scenario {shown_seeds[pick]} "
+              f"(drowsy: {d.time_below_dmin_s.iloc[pick]:.2f} s below d_min, alert: "
+              f"{a.time_below_dmin_s.iloc[pick]:.2f} s)")
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
+def robustness(cfg: dict, policies: dict, provider, out: Path, progress) -> pd.DataFrame:
+    """Delay sweep, impairment from truth vs detector, road friction; drowsy condition, on
+    ``evaluate.robustness_suites`` (``evaluate.robustness_scenarios`` evaluation scenarios each)."""
     from .config import merge
 
     e = cfg["evaluate"]
     studies = {"delay_s": [({"drowsiness": {"delay_s": d}}, d) for d in e["delays_s"]],
                "impairment_from": [({"drowsiness": {"impairment_from": m}}, m) for m in ("detected", "true")],
-               "road": [({"road": {"mu": mu}}, name) for name, mu in e["frictions"].items()]}
-    results = {}
-    for study, settings in studies.items():
-        rows = []
-        for override, value in settings:
-            c = merge(cfg, {"sim": override}, "robustness")
-            for name, pol in policies.items():
-                part, _ = run_episodes(c, pol, seeds[: e["batch"]], "drowsy", provider)
-                d = pd.DataFrame(part)
-                rows.append({"study": study, "value": value, "policy": name, "success_ours": d.success_ours.mean(),
-                             "success_paper": d.success_paper.mean(), "time_below_dmin_s": d.time_below_dmin_s.mean()})
-        results[study] = rows
-    held = e["heldout_kinds"]
+               "road_mu": [({"road": {"mu": mu}}, name) for name, mu in e["frictions"].items()]}
+    seeds = evaluation_seeds(cfg, e["robustness_scenarios"])
     rows = []
-    for name, pol in policies.items():
-        part, _ = run_episodes(cfg, pol, seeds[: e["batch"]], "drowsy", provider, kinds=held)
-        d = pd.DataFrame(part)
-        rows.append({"study": "heldout_kinds", "value": ",".join(held), "policy": name,
-                     "success_ours": d.success_ours.mean(), "success_paper": d.success_paper.mean(),
-                     "time_below_dmin_s": d.time_below_dmin_s.mean()})
-    results["heldout_kinds"] = rows
-    allrows = pd.DataFrame([r for rs in results.values() for r in rs])
+    with progress.task("evaluate: robustness studies", total=sum(map(len, studies.values())) * len(
+            e["robustness_suites"])) as adv:
+        for su in e["robustness_suites"]:
+            for study, settings in studies.items():
+                for override, value in settings:
+                    c = merge(cfg, {"sim": override}, "robustness")
+                    kinds = suite_kinds(c, su)
+                    for name, pol in policies.items():
+                        d = pd.DataFrame(run_episodes(c, pol, seeds, "drowsy", provider, kinds)[0])
+                        rows.append({"suite": su, "study": study, "value": value, "policy": name,
+                                     "success_paper": round(d.success_paper.mean(), 4),
+                                     "success_ours": round(d.success_ours.mean(), 4),
+                                     "time_below_dmin_s": round(d.time_below_dmin_s.mean(), 3)})
+                    adv(1)
+    allrows = pd.DataFrame(rows)
     allrows.to_csv(out / "robustness.csv", index=False)
-    for study in ("delay_s", "impairment_from", "road"):
+    plt = pyplot()
+    for study in studies:
         sub = allrows[allrows.study == study]
-        fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
-        for name, g in sub.groupby("policy", sort=False):
-            axes[0].plot(g.value.astype(str), g.success_ours, marker="o", label=name)
-            axes[1].plot(g.value.astype(str), g.time_below_dmin_s, marker="o", label=name)
-        axes[0].set(xlabel=study, ylabel="success (ours)", title=f"success vs {study}")
+        fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+        for (su, name), g in sub.groupby(["suite", "policy"], sort=False):
+            ls = "-" if su == "stress" else "--"
+            axes[0].plot(g.value.astype(str), g.success_paper, ls, marker="o", label=f"{name} ({su})")
+            axes[1].plot(g.value.astype(str), g.time_below_dmin_s, ls, marker="o", label=f"{name} ({su})")
+        axes[0].set(xlabel=study, ylabel="success (paper definition)", title=f"drowsy: success vs {study}")
         axes[1].set(xlabel=study, ylabel="time below d_min per episode (s)", title=f"time below d_min vs {study}")
-        axes[0].legend(fontsize=8)
+        axes[0].legend(fontsize=7)
         fig.tight_layout()
         fig.savefig(out / f"robustness_{study}.png", dpi=110, metadata={"Software": None})
         plt.close(fig)
-    return {k: v for k, v in results.items()}
+    return allrows

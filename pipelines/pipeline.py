@@ -105,24 +105,37 @@ def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress:
     return store.publish("timelines", {"overlap": overlap}, {"detector": det_art.key}, build, progress=progress)
 
 
-def theta_provider(cfg: dict, timelines: Artifact):
+def theta_provider(cfg: dict, timelines: Artifact, part: str):
     """Episode drowsiness from the detector's timelines: DEW segments (ending at a button press:
-    truly drowsy) and NSRW segments (far from any press: truly alert), half each, drawn from the
-    scenario seed, so a scenario replays with the same signal."""
+    the driver is truly drowsy, θ is what the detector said) and NSRW segments (far from any
+    press: truly alert), drawn from the scenario id, so a scenario replays with the same signal.
+
+    ``part`` keeps training apart from evaluation: the timelines' subjects are split in two
+    (``train``: training and policy selection; ``evaluate``: ``drowsy evaluate`` only). With a
+    single subject the split is by recording, and ``provider.split`` says so."""
     import json
 
-    import numpy as np
     import pandas as pd
 
+    from .errors import DataError
     from .sim.drowsiness import from_timeline
 
+    if part not in ("train", "evaluate"):
+        raise ValueError(f"part must be train or evaluate, got {part!r}")
     s = cfg["sim"]
     step_s = s["dt"] * s["decision_every"]
     n = int(round(s["episode_s"] / step_s))
-    pool = {"drowsy": [], "alert": []}
-    for name in sorted(timelines.manifest["files"]):
-        if not name.endswith(".csv"):
-            continue
+    names = sorted(x for x in timelines.manifest["files"] if x.endswith(".csv"))
+    subjects = sorted({x.split("_")[0] for x in names})
+    if len(subjects) >= 2:
+        mine = set(subjects[0::2] if part == "train" else subjects[1::2])
+        names, split = [x for x in names if x.split("_")[0] in mine], "by subject"
+    elif len(names) >= 2:
+        names, split = (names[0::2] if part == "train" else names[1::2]), "by recording (one subject only)"
+    else:
+        split = "none (one recording: training and evaluation share it)"
+    pool: dict[str, list] = {"drowsy": [], "alert": []}
+    for name in names:
         tl = pd.read_csv(timelines.path / name)
         events = json.loads((timelines.path / name.replace(".csv", ".events.json")).read_text())
         t0, t1 = tl.time_s.min(), tl.time_s.max()
@@ -133,9 +146,8 @@ def theta_provider(cfg: dict, timelines: Artifact):
             if all(abs(o - e) > 300 and abs(o + s["episode_s"] - e) > 300 for e in events):
                 pool["alert"].append((tl, float(o)))
     if not pool["drowsy"] or not pool["alert"]:
-        from .errors import DataError
-
-        raise DataError(f"{timelines.path}: timelines hold no usable drowsy/alert segments for episodes")
+        raise DataError(f"{timelines.path}: timelines ({part} part) hold no usable drowsy/alert segments for "
+                        "episodes")
 
     def provider(seed: int, condition: str | None = None):
         rng = np.random.default_rng([seed, 4711])
@@ -145,22 +157,30 @@ def theta_provider(cfg: dict, timelines: Artifact):
         return detected, np.full(n, 1 if cond == "drowsy" else 0, dtype=np.int8)
 
     provider.pool_sizes = {k: len(v) for k, v in pool.items()}
+    provider.recordings = [x[:-4] for x in names]
+    provider.split = split
     return provider
+
+
+def drowsiness_source(cfg: dict, store: ArtifactStore, setting: str, part: str, data_dir=None,
+                      progress: Progress | None = None):
+    """(provider, cache-key string): detector timelines (``part`` of them) or scripted (None)."""
+    if setting != "detector":
+        return None, "scripted"
+    tls = timelines_stage(cfg, store, data_dir, progress=progress)
+    return theta_provider(cfg, tls, part), f"detector:{tls.key}:{part}"
 
 
 def agents_stage(cfg: dict, store: ArtifactStore, algos: list[str], *, resume: bool = False, force: bool = False,
                  data_dir=None, progress: Progress | None = None):
     """Train every (algo, seed); with several algorithms, also the comparison figure."""
-    from .agents.stage import comparison, train_one, validate
+    from .agents.stage import algo_seeds, comparison, train_one, validate
 
     validate(cfg, algos)
-    provider, key = None, "scripted"
-    if cfg["agent"]["drowsiness"] == "detector":
-        tls = timelines_stage(cfg, store, data_dir, progress=progress)
-        provider, key = theta_provider(cfg, tls), f"detector:{tls.key}"
+    provider, key = drowsiness_source(cfg, store, cfg["agent"]["drowsiness"], "train", data_dir, progress)
     runs = {}
     for algo in algos:
-        for seed in cfg["agent"]["seeds"]:
+        for seed in algo_seeds(cfg, algo):
             runs[(algo, seed)] = train_one(cfg, store, algo, seed, resume=resume, force=force,
                                            theta_provider=provider, theta_key=key, progress=progress)
     comp = comparison(cfg, store, runs, progress=progress) if len(algos) > 1 else None
@@ -168,16 +188,21 @@ def agents_stage(cfg: dict, store: ArtifactStore, algos: list[str], *, resume: b
 
 
 def evaluate_stage(cfg: dict, store: ArtifactStore, policies: list[str], n_scenarios: int, *, data_dir=None,
-                   force: bool = False, progress: Progress | None = None) -> Artifact:
-    """Train (or reuse) the agents the policies need, then the paired evaluation."""
+                   suite: str | None = None, force: bool = False, progress: Progress | None = None) -> Artifact:
+    """Check everything, train (or reuse) the agents the policies need, then the paired evaluation."""
     from .agents.dqn import ALGOS
-    from .evaluate import evaluate
+    from .agents.stage import validate as validate_agents
+    from .evaluate import check_policies, evaluate, validate
 
+    suite = suite or cfg["evaluate"]["suite"]
+    validate(cfg, suite, n_scenarios)
+    check_policies(cfg, policies)
     algos = [p for p in policies if p in ALGOS]
+    validate_agents(cfg, algos)
     runs, _ = agents_stage(cfg, store, algos, data_dir=data_dir, progress=progress) if algos else ({}, None)
-    agent_runs = {a: runs[(a, cfg["agent"]["seeds"][0])] for a in algos}
-    provider, key = None, "scripted"
-    if cfg["agent"]["drowsiness"] == "detector":
-        tls = timelines_stage(cfg, store, data_dir, progress=progress)
-        provider, key = theta_provider(cfg, tls), f"detector:{tls.key}"
-    return evaluate(cfg, store, policies, agent_runs, n_scenarios, provider, key, force=force, progress=progress)
+    agent_runs: dict = {}
+    for (algo, seed), art in runs.items():
+        agent_runs.setdefault(algo, {})[seed] = art
+    provider, key = drowsiness_source(cfg, store, cfg["evaluate"]["drowsiness"], "evaluate", data_dir, progress)
+    return evaluate(cfg, store, policies, agent_runs, n_scenarios, provider, key, suite=suite, force=force,
+                    progress=progress)

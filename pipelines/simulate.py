@@ -9,46 +9,43 @@ import numpy as np
 from .cache import ArtifactStore
 from .errors import DrowsyError
 from .progress import Progress, ensure
-from .sim.controllers import ConstantPolicy, IDMController, RandomPolicy
+from .seeds import scenario_ids
+from .sim.controllers import bind, make_baseline
 from .sim.core import start_batch
 from .sim.scenarios import draw_scenario
 
 
 def make_policy(name: str, cfg: dict):
-    if name == "idm":
-        return IDMController(cfg)
-    if name == "constant":
-        return ConstantPolicy(5)
-    if name == "random":
-        return RandomPolicy(cfg["seed"])
+    if name in ("idm", "idm-aware", "rule", "constant", "random"):
+        return make_baseline(name, cfg)
     if Path(name).is_dir():
-        from .agents.stage import GreedyPolicy, load_policy
+        from .agents.policy import greedy_from
 
-        return GreedyPolicy(load_policy(Path(name))[0])
-    raise DrowsyError(f"--policy {name!r}: expected idm, constant, random or a policy artefact directory")
+        return greedy_from(Path(name))
+    raise DrowsyError(f"--policy {name!r}: expected idm, idm-aware, rule, constant, random or a policy artefact "
+                      "directory")
 
 
 def simulate(cfg: dict, store: ArtifactStore, policy: str, n: int, drowsy: str, out: Path,
              progress: Progress | None = None) -> dict:
-    import matplotlib
+    from .plotting import pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     progress = ensure(progress)
     pol = make_policy(policy, cfg)
     provider = None
     if drowsy == "detector":
         from .pipeline import theta_provider, timelines_stage
 
-        provider = theta_provider(cfg, timelines_stage(cfg, store, progress=progress))
+        provider = theta_provider(cfg, timelines_stage(cfg, store, progress=progress), "train")
     elif drowsy not in ("on", "off"):
         raise DrowsyError(f"--drowsy {drowsy!r}: expected on, off or detector")
     s = cfg["sim"]
     step_s = s["dt"] * s["decision_every"]
-    seeds = [cfg["seed"] * 1000 + i for i in range(n)]
+    seeds = scenario_ids("simulate", cfg["seed"], n)
     condition = "alert" if drowsy == "off" else "drowsy"
     sim = start_batch(cfg, seeds, condition, provider, sim_seed=cfg["seed"])
+    bind(pol, sim)
     obs, alive = sim.observe(), np.ones(n, bool)
     keys = ["ego_speed", "lead_speed", "gap", "d_min", "d_max", "throttle", "brake", "theta_detected", "d_rel", "v_rel"]
     tr = {k: [] for k in keys}

@@ -5,7 +5,8 @@ import pytest
 import torch
 
 from pipelines.agents.dqn import ALGOS, Agent, DQNConfig, QNetwork, ReplayBuffer, td_target, train
-from pipelines.agents.stage import load_policy, restore, snapshot, train_one, validate
+from pipelines.agents.policy import GreedyPolicy, load_policy
+from pipelines.agents.stage import restore, snapshot, train_one, validate
 from pipelines.cache import ArtifactStore
 from pipelines.config import load_config
 from pipelines.errors import ConfigError, DrowsyError
@@ -75,6 +76,15 @@ class Stop(Exception):
     pass
 
 
+def test_torch_threads_restores_the_callers_count():
+    from pipelines.agents.stage import torch_threads
+
+    before = torch.get_num_threads()
+    with torch_threads(1):
+        assert torch.get_num_threads() == 1
+    assert torch.get_num_threads() == before
+
+
 def test_resume_equals_uninterrupted(tmp_path):
     cfg = small_cfg()
     c = DQNConfig.from_config(cfg, "dd-dqn", 3)
@@ -115,7 +125,7 @@ def test_resume_equals_uninterrupted(tmp_path):
 
 def test_exported_policy_is_the_validation_best_snapshot(tmp_path):
     from pipelines.agents.stage import validation_score
-    from pipelines.evaluate import validation_seeds
+    from pipelines.rollout import evaluation_seeds, validation_seeds
 
     cfg = small_cfg(episodes=16, select_after=8, select_every=2, select_scenarios=6, learning_starts=300)
     art = train_one(cfg, ArtifactStore(tmp_path), "dd-dqn", 0)
@@ -124,12 +134,11 @@ def test_exported_policy_is_the_validation_best_snapshot(tmp_path):
     sel = pd.read_csv(art.file("selection.csv"))  # at the first step with >= 8, >= 10, ... finished episodes
     assert sel.episode.iloc[0] >= 8 and sel.episode.is_monotonic_increasing and len(sel) >= 3
     net, meta = load_policy(art)
-    again = validation_score(cfg, net, validation_seeds(cfg, 6))
+    again = validation_score(cfg, GreedyPolicy(net), validation_seeds(cfg, 6))
     best = sel.sort_values(["val_success", "val_return"], ascending=False).iloc[0]
     assert meta["selected_episode"] == art.summary["selected_episode"] == int(best.episode)
     assert again == pytest.approx((best.val_success, best.val_return))
-    assert not set(validation_seeds(cfg, 6)) & set(__import__("pipelines.evaluate", fromlist=["x"]).scenario_seeds(
-        cfg, 1000))
+    assert not set(validation_seeds(cfg, 6)) & set(evaluation_seeds(cfg, 1000))
 
 
 def test_quick_dd_dqn_learns(tmp_path):
@@ -172,4 +181,4 @@ def test_bad_algorithm_and_incompatible_policy(tmp_path):
     torch.save({}, tmp_path / "policy.pt")
     with pytest.raises(DrowsyError, match="observations of size 7"):
         load_policy(tmp_path)
-    assert set(ALGOS) == {"dqn", "double", "dueling", "dd-dqn"}
+    assert set(ALGOS) == {"dqn", "double", "dueling", "dd-dqn", "dd-dqn-blind"}

@@ -57,12 +57,13 @@ def test_evaluate_rejects_unknown_policy_and_thin_hard_mix(tmp_path):
     from pipelines.cache import ArtifactStore
     from pipelines.config import load_config
     from pipelines.errors import DrowsyError
-    from pipelines.evaluate import evaluate, wilson
+    from pipelines.evaluate import evaluate
+    from pipelines.stats import wilson
 
     cfg = load_config(None)
     with pytest.raises(DrowsyError, match="unknown policy 'ppo'"):
         evaluate(cfg, ArtifactStore(tmp_path), ["ppo"], {}, 10)
-    thin = load_config(None, {"sim": {"scenario": {"weights": [1.0, 1.0, 1.0, 0.0, 0.0, 1.0]}}})
+    thin = load_config(None, {"sim": {"scenario": {"weights": [1.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0]}}})
     with pytest.raises(DrowsyError, match="hard decelerations"):
         evaluate(thin, ArtifactStore(tmp_path), ["idm"], {}, 50)
     lo, hi = wilson(999, 1000)

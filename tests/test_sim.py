@@ -11,6 +11,7 @@ from conftest import ROOT
 from pipelines.config import load_config
 from pipelines.errors import ConfigError, DataError
 from pipelines.sim import drowsiness
+from pipelines.seeds import scenario_id
 from pipelines.sim.controllers import IDMController
 from pipelines.sim.core import BatchedSimulator, Episode, make_episode
 from pipelines.sim.dbscan import canonical, dbscan_labels
@@ -97,7 +98,7 @@ def test_same_seed_same_trajectory_and_single_agrees_with_batched():
     batched = rollout(vec, actions[:150])
     for i in range(3):
         single = LongitudinalBrakingEnv(ideal)
-        single.reset(seed=20 + i)
+        single.reset(seed=20 + i, options={"scenario_seed": scenario_id("train", 20, i)})
         for k, (obs, r) in enumerate(rollout(single, actions[:150, i])):
             if k > 0 and np.any(vec_done[i][:k]):
                 break

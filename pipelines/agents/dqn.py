@@ -21,13 +21,16 @@ import numpy as np
 import torch
 from torch import nn
 
-ALGOS = {"dqn": (False, False), "double": (True, False), "dueling": (False, True), "dd-dqn": (True, True)}
+# (double, dueling, blind). dd-dqn-blind is the θ ablation: DD-DQN that always observes θ = 0.
+ALGOS = {"dqn": (False, False, False), "double": (True, False, False), "dueling": (False, True, False),
+         "dd-dqn": (True, True, False), "dd-dqn-blind": (True, True, True)}
 
 
 @dataclass
 class DQNConfig:
     double: bool = True
     dueling: bool = True
+    blind: bool = False
     episodes: int = 500
     num_envs: int = 16
     gamma: float = 0.9
@@ -52,9 +55,9 @@ class DQNConfig:
     @classmethod
     def from_config(cls, cfg: dict, algo: str, seed: int) -> "DQNConfig":
         a = cfg["agent"]
-        double, dueling = ALGOS[algo]
-        keys = {k for k in cls.__dataclass_fields__} - {"double", "dueling", "seed"}
-        return cls(double=double, dueling=dueling, seed=seed, **{k: a[k] for k in keys})
+        double, dueling, blind = ALGOS[algo]
+        keys = {k for k in cls.__dataclass_fields__} - {"double", "dueling", "blind", "seed"}
+        return cls(double=double, dueling=dueling, blind=blind, seed=seed, **{k: a[k] for k in keys})
 
 
 def mlp(sizes: list[int]) -> nn.Sequential:
@@ -204,6 +207,7 @@ def train(agent: Agent, env, *, episodes: int, state: dict | None = None, on_epi
                  "last_loss": float("nan"), "t0": time.perf_counter(), "next_checkpoint": checkpoint_every,
                  "next_select": select_after}
     obs = state["obs"]
+    keep_up = env.cfg["sim"]["keep_up_fraction"]
     while state["episodes"] < episodes:
         actions = agent.act(obs, state["episodes"])
         next_obs, reward, term, trunc, info = env.step(actions)
@@ -226,7 +230,7 @@ def train(agent: Agent, env, *, episodes: int, state: dict | None = None, on_epi
                 row = {"episode": state["episodes"], "return": float(fin["episode_return"][j]),
                        "length": int(fin["episode_length"][j]), "collision": bool(fin["collision"][j]),
                        "time_below_dmin_s": round(float(state["below"][i]), 3),
-                       "kept_up": bool(fin["ego_distance"][j] >= 0.8 * fin["lead_distance"][j]),
+                       "kept_up": bool(fin["ego_distance"][j] >= keep_up * fin["lead_distance"][j]),
                        "epsilon": round(agent.epsilon(state["episodes"] - 1), 4), "loss": state["last_loss"],
                        "steps": state["steps"],
                        "steps_per_s": round(state["steps"] / max(time.perf_counter() - state["t0"], 1e-9), 1),

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -23,19 +24,30 @@ import torch
 from ..cache import Artifact, ArtifactStore
 from ..config import digest, require
 from ..errors import DrowsyError
+from ..plotting import pyplot
 from ..progress import Progress, ensure
-from ..evaluate import validation_seeds
+from ..rollout import run_episodes, validation_seeds
+from ..stats import t_interval
 from .dqn import ALGOS, Agent, DQNConfig, config_dict, train
+from .policy import GreedyPolicy
 
 STAGE = "agent"
 SIM_ARRAYS = ["t", "ego_x", "ego_v", "lead_x", "thr", "brk", "prev_brake_cmd", "prev_excess", "lead_start",
-              "prev_action", "history", "lead_v", "theta_det", "theta_true", "d_rel", "v_rel"]
+              "prev_action", "history", "lead_v", "theta_det", "theta_true", "d_rel", "v_rel", "mu_g", "speed_limit",
+              "cut_step", "cut_frac"]
 
 
 def validate(cfg: dict, algos: list[str]) -> None:
     for a in algos:
         require(a in ALGOS, "--algo", f"one of {', '.join(ALGOS)} or all", a)
     ag = cfg["agent"]
+    for name, seeds in [("agent.seeds", ag["seeds"])] + [(f"agent.algo_seeds.{k}", v) for k, v in
+                                                         ag["algo_seeds"].items()]:
+        require(isinstance(seeds, list) and len(seeds) > 0 and all(isinstance(x, int) and not isinstance(x, bool)
+                                                                   and x >= 0 for x in seeds)
+                and len(set(seeds)) == len(seeds), name, "a non-empty list of distinct non-negative integers", seeds)
+    for k in ag["algo_seeds"]:
+        require(k in ALGOS, "agent.algo_seeds", f"keys among {', '.join(ALGOS)}", k)
     require(ag["episodes"] >= 1, "agent.episodes", "at least 1", ag["episodes"])
     require(ag["num_envs"] >= 1, "agent.num_envs", "at least 1", ag["num_envs"])
     require(0 <= ag["gamma"] <= 1, "agent.gamma", "in [0, 1]", ag["gamma"])
@@ -67,7 +79,7 @@ def snapshot(agent: Agent, env, state: dict, params_digest: str, params: dict, b
         "buffer": agent.buffer.state_dict(), "updates": agent.updates, "agent_rng": _np_state(agent.rng),
         "torch_rng": torch.get_rng_state(), "sim": {k: torch.from_numpy(np.asarray(getattr(sim, k)).copy())
                                                    for k in SIM_ARRAYS},
-        "sim_rng": _np_state(sim.rng), "env_next_seed": env._next_seed,
+        "sim_rng": _np_state(sim.rng), "env_next_seed": env._next_seed, "env_stream_seed": env.stream_seed,
         "env_slot_seed": torch.from_numpy(env.slot_seed.copy()), "env_returns": torch.from_numpy(env.returns.copy()),
         "env_lengths": torch.from_numpy(env.lengths.copy()),
         "state": {"obs": torch.from_numpy(state["obs"].copy()), "episodes": state["episodes"],
@@ -90,7 +102,7 @@ def restore(agent: Agent, env, ck: dict, best: dict) -> dict:
     for k in SIM_ARRAYS:
         setattr(env.sim, k, ck["sim"][k].numpy().copy())
     _set_np_state(env.sim.rng, ck["sim_rng"])
-    env._next_seed = int(ck["env_next_seed"])
+    env._next_seed, env.stream_seed = int(ck["env_next_seed"]), int(ck["env_stream_seed"])
     env.slot_seed, env.returns, env.lengths = (ck[k].numpy().copy() for k in ("env_slot_seed", "env_returns",
                                                                             "env_lengths"))
     s = ck["state"]
@@ -116,7 +128,23 @@ def _differing(a: dict, b: dict, prefix: str = "") -> list[str]:
 def make_env(cfg: dict, c: DQNConfig, theta_provider=None):
     from ..sim.env import VectorLongitudinalEnv
 
-    return VectorLongitudinalEnv(c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed)
+    return VectorLongitudinalEnv(c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed, blind=c.blind)
+
+
+@contextmanager
+def torch_threads(n: int):
+    """Use ``n`` torch threads inside the block and restore the caller's count after it."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def algo_seeds(cfg: dict, algo: str) -> list[int]:
+    """The training seeds of ``algo``: ``agent.algo_seeds[algo]`` where set, else ``agent.seeds``."""
+    return list(cfg["agent"]["algo_seeds"].get(algo) or cfg["agent"]["seeds"])
 
 
 def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: bool = False, force: bool = False,
@@ -132,7 +160,10 @@ def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: 
     ck_file = ck_dir / "checkpoint.pt"
 
     def build(tmp: Path) -> dict:
-        torch.set_num_threads(1)
+        with torch_threads(1):
+            return _train(tmp)
+
+    def _train(tmp: Path) -> dict:
         agent, env = Agent(c), make_env(cfg, c, theta_provider)
         best = {"episode": None, "score": None, "trace": [], "weights": None}
         state = None
@@ -155,7 +186,8 @@ def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: 
         val_seeds = validation_seeds(cfg, selection["select_scenarios"])
 
         def select(st):
-            success, ret = validation_score(cfg, agent.online, val_seeds, theta_provider)
+            success, ret = validation_score(cfg, GreedyPolicy(agent.online, blind=c.blind), val_seeds,
+                                            theta_provider)
             best["trace"].append({"episode": st["episodes"], "val_success": success, "val_return": ret})
             if best["score"] is None or [success, ret] > best["score"]:
                 best.update(episode=st["episodes"], score=[success, ret],
@@ -180,7 +212,7 @@ def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: 
         if best["trace"]:
             pd.DataFrame(best["trace"]).to_csv(tmp / "selection.csv", index=False)
         (tmp / "policy.json").write_text(json.dumps({
-            "algo": algo, "double": c.double, "dueling": c.dueling, "shared_layers": c.shared_layers,
+            "algo": algo, "double": c.double, "dueling": c.dueling, "blind": c.blind, "shared_layers": c.shared_layers,
             "stream_layers": c.stream_layers, "n_obs": 5, "n_actions": 6, "seed": seed,
             "episodes": c.episodes, "selected_episode": best["episode"] or int(len(log))}, indent=2,
             sort_keys=True) + "\n")
@@ -196,49 +228,14 @@ def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: 
     return art
 
 
-def load_policy(art_or_dir) -> tuple[torch.nn.Module, dict]:
-    """The exported policy (online Q-network) and its description; checks the spaces."""
-    from ..sim.env import observation_space
-    from .dqn import QNetwork
-
-    path = Path(getattr(art_or_dir, "path", art_or_dir))
-    meta_file, weights = path / "policy.json", path / "policy.pt"
-    if not meta_file.is_file() or not weights.is_file():
-        raise DrowsyError(f"{path}: not a policy artefact (needs policy.json and policy.pt)")
-    meta = json.loads(meta_file.read_text())
-    if meta.get("n_obs") != observation_space().shape[0] or meta.get("n_actions") != 6:
-        raise DrowsyError(f"{path}: checkpoint is for observations of size {meta.get('n_obs')} and "
-                          f"{meta.get('n_actions')} actions; the environment has "
-                          f"{observation_space().shape[0]} and 6")
-    net = QNetwork(meta["n_obs"], meta["n_actions"], meta["shared_layers"], meta["stream_layers"], meta["dueling"])
-    try:
-        net.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
-    except RuntimeError as exc:
-        raise DrowsyError(f"{weights}: weights do not match the network in policy.json "
-                          f"({str(exc).splitlines()[0]})") from None
-    net.eval()
-    return net, meta
-
-
-def validation_score(cfg: dict, net: torch.nn.Module, seeds: list[int], theta_provider=None) -> tuple[float, float]:
-    """(success, mean return) of the greedy policy over ``seeds``, drowsy and alert each: the
+def validation_score(cfg: dict, policy, seeds: list[int], theta_provider=None) -> tuple[float, float]:
+    """(success, mean return) of the greedy ``policy`` over ``seeds``, drowsy and alert each: the
     evaluation's own metrics (no collision and keeping up), on scenarios the evaluation never uses."""
-    from ..evaluate import run_episodes
-
     rows = []
     for condition in ("drowsy", "alert"):
-        rows += run_episodes(cfg, GreedyPolicy(net), seeds, condition, theta_provider)[0]
+        rows += run_episodes(cfg, policy, seeds, condition, theta_provider)[0]
     return (round(float(np.mean([r["success_ours"] for r in rows])), 6),
             round(float(np.mean([r["return"] for r in rows])), 4))
-
-
-class GreedyPolicy:
-    def __init__(self, net):
-        self.net = net
-
-    def __call__(self, obs):
-        with torch.no_grad():
-            return self.net(torch.as_tensor(np.atleast_2d(obs), dtype=torch.float32)).argmax(1).numpy()
 
 
 # --------------------------------------------------------------------------- comparison
@@ -249,11 +246,7 @@ def comparison(cfg: dict, store: ArtifactStore, runs: dict[tuple[str, int], Arti
     inputs = {f"{a}/{s}": art.key for (a, s), art in runs.items()}
 
     def build(tmp: Path) -> dict:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+        plt = pyplot()
         rows = []
         for (algo, seed), art in sorted(runs.items()):
             log = pd.read_csv(art.file("log.csv"))
@@ -268,10 +261,12 @@ def comparison(cfg: dict, store: ArtifactStore, runs: dict[tuple[str, int], Arti
             for ax, col, title in ((axes[0], "return_min10", "minimum reward"), (axes[1], "return_mean10",
                                                                                  "average reward")):
                 piv = sub.pivot_table(index="episode", columns="seed", values=col)
-                m, sd = piv.mean(axis=1), piv.std(axis=1).fillna(0)
-                ax.plot(m.index, m, label=algo.upper() if algo != "dd-dqn" else "DD-DQN", lw=1.2)
-                if piv.shape[1] > 1:
-                    ax.fill_between(m.index, m - sd, m + sd, alpha=0.2)
+                m = piv.mean(axis=1)
+                label = {"dd-dqn": "DD-DQN", "dd-dqn-blind": "DD-DQN (blind)"}.get(algo, algo.upper())
+                ax.plot(m.index, m, label=f"{label} ({piv.shape[1]} seed{'s' if piv.shape[1] > 1 else ''})", lw=1.2)
+                if piv.shape[1] > 1:  # 95 % t interval of the mean across training seeds
+                    band = np.array([t_interval(r.dropna())[1:] for _, r in piv.iterrows()])
+                    ax.fill_between(m.index, band[:, 0], band[:, 1], alpha=0.2)
                 ax.set(title=f"{title} (10-episode moving window)", xlabel="episode", ylabel="episode reward")
             last = sub.groupby("seed").tail(50)
             summary[algo] = {"mean_return_last50": round(float(last["return"].mean()), 2),

@@ -1,53 +1,64 @@
-"""Baseline controllers, honest references for the learned agent.
+"""Baseline controllers, honest references for the learned agent, and the one registry of
+rule-based policies that ``simulate`` and ``evaluate`` share.
 
-``IDMController``: the Intelligent Driver Model (Treiber, Hennecke & Helbing 2000)
-on the radar estimate, its acceleration mapped onto the six actions (throttle
-above ``+0.3 m/s^2``, coast near zero, otherwise the brake pressure whose
-friction-limited deceleration is closest). ``aware=True`` lengthens the time
-headway by the reaction delay while θ = 1. ``SlowDownWhenDrowsy``: IDM whose
-desired speed drops while θ = 1 (the rule-based "slow down when drowsy" policy).
+``IDMController``: the Intelligent Driver Model (Treiber, Hennecke & Helbing 2000) on the
+radar estimate, its acceleration mapped onto the six actions (throttle above
+``+0.3 m/s^2``, coast near zero, otherwise the brake pressure whose friction-limited
+deceleration is closest). Its desired speed is the scenario's speed limit and its
+friction the scenario's road (both from the simulator, ``bind``); parameters from the
+``baselines`` section. ``aware=True`` (``idm-aware``) lengthens the time headway by the
+reaction delay plus a margin, and the minimum gap, while θ = 1. ``rule``: IDM-aware
+whose desired speed also drops while θ = 1 (the rule-based "slow down when drowsy").
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .core import OBS_SCALE
+from ..errors import DrowsyError
+from .core import FULL_THROTTLE, N_ACTIONS, OBS_SCALE, COAST
 
 BRAKE_LEVELS = np.array([1.0, 0.7, 0.4, 0.2])
+BASELINES = ["idm", "idm-aware", "rule"]
 
 
 class IDMController:
-    def __init__(self, cfg: dict, *, v0: float = 20.0, headway_s: float = 2.0, s0: float = 5.0,
-                 a_max: float = 2.0, b_comf: float = 2.5, aware: bool = False, slow_factor: float = 1.0):
-        self.v0, self.T, self.s0, self.a, self.b = v0, headway_s, s0, a_max, b_comf
+    def __init__(self, cfg: dict, *, aware: bool = False, slow_factor: float = 1.0):
+        b = cfg["baselines"]
+        self.T, self.s0, self.a, self.b = b["headway_s"], b["min_gap_m"], b["max_accel"], b["comfortable_decel"]
+        self.extra_T = cfg["sim"]["drowsiness"]["delay_s"] + b["aware_margin_s"] if aware else 0.0
+        self.extra_s0 = b["aware_min_gap_m"] if aware else 0.0
         self.aware, self.slow_factor = aware, slow_factor
-        self.mu_g = cfg["sim"]["road"]["mu"] * cfg["sim"]["road"]["gravity"]
-        self.delay = cfg["sim"]["drowsiness"]["delay_s"]
+        self.v0 = np.array([cfg["sim"]["scenario"]["speed_limit_mps"]])
+        self.mu_g = np.array([cfg["sim"]["road"]["mu"] * cfg["sim"]["road"]["gravity"]])
         self.range = cfg["sim"]["radar"]["range_m"]
+
+    def bind(self, sim) -> "IDMController":
+        """Take the desired speed and road friction of the scenarios ``sim`` is playing."""
+        self.v0, self.mu_g = sim.speed_limit.copy(), sim.mu_g.copy()
+        return self
 
     def accel(self, obs: np.ndarray) -> np.ndarray:
         o = np.atleast_2d(obs) * OBS_SCALE
         v, gap, dv, theta = o[:, 0], o[:, 2], -o[:, 3], o[:, 4]
-        T = self.T + (self.delay * theta if self.aware else 0.0)
-        v0 = self.v0 * np.where(theta > 0.5, self.slow_factor, 1.0)
-        s_star = self.s0 + np.maximum(0.0, v * T + v * dv / (2 * np.sqrt(self.a * self.b)))
+        drowsy = theta > 0.5
+        T = self.T + self.extra_T * drowsy
+        s0 = self.s0 + self.extra_s0 * drowsy
+        v0 = np.broadcast_to(self.v0, v.shape) * np.where(drowsy, self.slow_factor, 1.0)
+        s_star = s0 + np.maximum(0.0, v * T + v * dv / (2 * np.sqrt(self.a * self.b)))
         free = 1 - (v / v0) ** 4
         interact = np.where(gap < self.range - 1e-6, (s_star / np.maximum(gap, 0.1)) ** 2, 0.0)
         return self.a * (free - interact)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         acc = self.accel(obs)
-        brake_idx = np.abs(BRAKE_LEVELS[None, :] * self.mu_g + acc[:, None]).argmin(axis=1)
-        return np.where(acc > 0.3, 5, np.where(acc > -0.5, 4, brake_idx)).astype(np.int64)
-
-
-def SlowDownWhenDrowsy(cfg: dict, factor: float = 0.6) -> IDMController:
-    return IDMController(cfg, aware=True, slow_factor=factor)
+        mu_g = np.broadcast_to(self.mu_g, acc.shape)
+        brake_idx = np.abs(BRAKE_LEVELS[None, :] * mu_g[:, None] + acc[:, None]).argmin(axis=1)
+        return np.where(acc > 0.3, FULL_THROTTLE, np.where(acc > -0.5, COAST, brake_idx)).astype(np.int64)
 
 
 class ConstantPolicy:
-    def __init__(self, action: int = 5):
+    def __init__(self, action: int = FULL_THROTTLE):
         self.action = action
 
     def __call__(self, obs):
@@ -59,4 +70,26 @@ class RandomPolicy:
         self.rng = np.random.default_rng(seed)
 
     def __call__(self, obs):
-        return self.rng.integers(0, 6, np.atleast_2d(obs).shape[0])
+        return self.rng.integers(0, N_ACTIONS, np.atleast_2d(obs).shape[0])
+
+
+def make_baseline(name: str, cfg: dict):
+    """The rule-based policy ``name`` (``idm``, ``idm-aware``, ``rule``, ``constant``, ``random``)."""
+    if name == "idm":
+        return IDMController(cfg)
+    if name == "idm-aware":
+        return IDMController(cfg, aware=True)
+    if name == "rule":
+        return IDMController(cfg, aware=True, slow_factor=cfg["baselines"]["rule_speed_factor"])
+    if name == "constant":
+        return ConstantPolicy(FULL_THROTTLE)
+    if name == "random":
+        return RandomPolicy(cfg["seed"])
+    raise DrowsyError(f"unknown baseline policy {name!r}")
+
+
+def bind(policy, sim):
+    """Give a policy that reads the scenario (desired speed, friction) the simulator's values."""
+    if hasattr(policy, "bind"):
+        policy.bind(sim)
+    return policy

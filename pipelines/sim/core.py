@@ -22,15 +22,19 @@ from numba import njit
 
 from ..config import require
 from .radar import sense
-from .scenarios import Scenario, lead_speed_profile
+from .scenarios import Scenario, lead_switch_step, lead_speed_profile
 
 # the six actions of the paper: (throttle, brake pressure)
 ACTIONS = np.array([[0.0, 1.0], [0.0, 0.7], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0], [1.0, 0.0]])
 ACTION_NAMES = ["brake 1.0", "brake 0.7", "brake 0.4", "brake 0.2", "coast", "full throttle"]
+FULL_THROTTLE = 5
 COAST = 4
+N_ACTIONS = len(ACTIONS)
 REWARD_TERMS = ["collision", "pressure_change", "unsafe_distance", "safe_distance", "smooth_braking",
                 "start", "lagging", "catch_up", "completion"]
 OBS_SCALE = np.array([30.0, 5.0, 100.0, 30.0, 1.0])
+OBS_NAMES = ["ego_speed", "prev_action", "d_rel", "v_rel", "theta"]
+THETA = OBS_NAMES.index("theta")  # the drowsiness column of an observation
 PHASES = np.array(["acceleration", "braking", "following"])
 
 
@@ -52,6 +56,9 @@ def validate(cfg: dict) -> None:
             f"a non-negative multiple of the decision step ({step:g} s)", delay)
     require(s["drowsiness"]["impairment_from"] in ("detected", "true"), "sim.drowsiness.impairment_from",
             "detected or true", s["drowsiness"]["impairment_from"])
+    from .scenarios import validate as validate_scenarios
+
+    validate_scenarios(cfg)
     require(s["radar"]["mode"] in ("noisy", "ideal"), "sim.radar.mode", "noisy or ideal", s["radar"]["mode"])
     require(s["reward"]["catch_up"] >= 0, "sim.reward.catch_up", "non-negative", s["reward"]["catch_up"])
     for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty", "lagging"):
@@ -98,6 +105,11 @@ class BatchedSimulator:
         self.t = np.zeros(batch, dtype=np.int64)
         self.ego_x, self.ego_v, self.lead_x, self.thr, self.brk = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
         self.prev_brake_cmd, self.lead_start, self.prev_excess = z.copy(), z.copy(), z.copy()
+        # per scenario: tyre-road friction (mu g), IDM's desired speed, the cut-in step and fraction
+        self.mu_g = np.full(batch, self._vehicle[6])
+        self.speed_limit = np.full(batch, s["scenario"]["speed_limit_mps"])
+        self.cut_step = np.full(batch, -1, dtype=np.int64)
+        self.cut_frac = z.copy()
         self.prev_action = np.full(batch, COAST, dtype=np.int64)
         self.history = np.full((batch, self.delay + 1), COAST, dtype=np.int64)
         self.lead_v = np.zeros((batch, self.n_sim + 1))
@@ -110,12 +122,16 @@ class BatchedSimulator:
     def reset_slot(self, i: int, episode: Episode, sense: bool = True) -> None:
         """Start ``episode`` in slot ``i`` (``sense=False``: the caller senses a group of slots at once)."""
         self.episodes[i] = episode
+        sc = episode.scenario
         self.t[i] = 0
-        self.ego_x[i], self.ego_v[i], self.thr[i], self.brk[i] = 0.0, 0.0, 0.0, 0.0
-        self.lead_x[i] = episode.scenario.initial_gap_m + self.cfg["sim"]["vehicle"]["length_m"]
+        self.ego_x[i], self.ego_v[i], self.thr[i], self.brk[i] = 0.0, sc.ego_speed_mps, 0.0, 0.0
+        self.lead_x[i] = sc.initial_gap_m + self.cfg["sim"]["vehicle"]["length_m"]
         self.lead_start[i] = self.lead_x[i]
         self.prev_brake_cmd[i] = 0.0
-        self.prev_excess[i] = self._excess(self.lead_x[i] - self.cfg["sim"]["vehicle"]["length_m"], 0.0)
+        self.prev_excess[i] = self._excess(sc.initial_gap_m, sc.ego_speed_mps)
+        self.mu_g[i] = sc.mu * self.cfg["sim"]["road"]["gravity"]
+        self.speed_limit[i] = sc.speed_limit_mps
+        self.cut_step[i], self.cut_frac[i] = lead_switch_step(sc, self.cfg), sc.new_lead_fraction
         self.prev_action[i] = COAST
         self.history[i] = COAST
         self.lead_v[i] = episode.lead_v
@@ -160,7 +176,8 @@ class BatchedSimulator:
         executed, collided, truncated, gap, lead_v, d_min, d_max, terms = _advance(
             chosen, impaired, self.history, self.delay, self.t, self.k, self.n_sim, self.n_decisions, self.dt,
             self.a_thr, self.a_brk, self._vehicle, self._reward, self.lead_v, self.thr, self.brk, self.ego_x,
-            self.ego_v, self.lead_x, self.prev_brake_cmd, self.prev_excess, self.cfg["sim"]["vehicle"]["length_m"])
+            self.ego_v, self.lead_x, self.prev_brake_cmd, self.prev_excess, self.cfg["sim"]["vehicle"]["length_m"],
+            self.mu_g, self.cut_step, self.cut_frac, self.lead_start)
         terms = dict(zip(REWARD_TERMS, terms))
         reward = sum(terms.values())
         thr_cmd, brk_cmd = ACTIONS[executed, 0], ACTIONS[executed, 1]
@@ -177,10 +194,11 @@ class BatchedSimulator:
 
 @njit(cache=True)
 def _advance(chosen, impaired, history, delay, t, k, n_sim, n_decisions, dt, a_thr, a_brk, veh, rw, lead_v_all,
-             thr, brk, ego_x, ego_v, lead_x, prev_brake_cmd, prev_excess, length):
+             thr, brk, ego_x, ego_v, lead_x, prev_brake_cmd, prev_excess, length, mu_g_slot, cut_step, cut_frac,
+             lead_start):
     """One decision step of every slot, in place: the FIFO of decisions, ``k`` simulation steps of
     the dynamics and the reward terms (rows in ``REWARD_TERMS`` order)."""
-    m, fmax, pmax, fbmax, rho_cda, crr, mu_g, grav = veh[0], veh[1], veh[2], veh[3], veh[4], veh[5], veh[6], veh[7]
+    m, fmax, pmax, fbmax, rho_cda, crr, grav = veh[0], veh[1], veh[2], veh[3], veh[4], veh[5], veh[7]
     B = chosen.shape[0]
     executed = np.empty(B, np.int64)
     collided = np.zeros(B, np.bool_)
@@ -195,6 +213,7 @@ def _advance(chosen, impaired, history, delay, t, k, n_sim, n_decisions, dt, a_t
         executed[b] = ex
         thr_cmd, brk_cmd = ACTIONS[ex, 0], ACTIONS[ex, 1]
         hit = False
+        mu_g = mu_g_slot[b]
         for j in range(k):
             thr[b] += (thr_cmd - thr[b]) * a_thr
             brk[b] += (brk_cmd - brk[b]) * a_brk
@@ -210,6 +229,12 @@ def _advance(chosen, impaired, history, delay, t, k, n_sim, n_decisions, dt, a_t
             ego_v[b] = v_new
             idx = min(t[b] * k + j + 1, n_sim)
             lead_x[b] += 0.5 * (lead_v_all[b, idx - 1] + lead_v_all[b, idx]) * dt
+            if idx == cut_step[b]:  # a new vehicle becomes the lead (cut-in, or revealed by a cut-out)
+                g_now = lead_x[b] - ego_x[b] - length
+                if g_now > 0:
+                    new_x = ego_x[b] + length + cut_frac[b] * g_now
+                    lead_start[b] += new_x - lead_x[b]  # lead distance stays continuous for keep-up
+                    lead_x[b] = new_x
             hit = hit or (lead_x[b] - ego_x[b] - length <= 0)
         t[b] += 1
         v = ego_v[b]

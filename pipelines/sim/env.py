@@ -16,7 +16,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ..config import load_config, merge
-from .core import OBS_SCALE, BatchedSimulator, make_episode
+from .core import OBS_SCALE, THETA, BatchedSimulator, make_episode
+from ..seeds import scenario_id
 from .scenarios import draw_scenario
 
 ThetaProvider = Callable[[int], "tuple[np.ndarray, np.ndarray]"]
@@ -93,9 +94,10 @@ class VectorLongitudinalEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, num_envs: int, config: dict | None = None, theta_provider: ThetaProvider | None = None,
-                 scenario_kinds: list[str] | None = None, seed: int = 0):
+                 scenario_kinds: list[str] | None = None, seed: int = 0, blind: bool = False):
         self.cfg = _config(config)
         self.num_envs = num_envs
+        self.blind = blind  # the θ ablation: the agent observes θ = 0 whatever the driver's state
         self.sim = BatchedSimulator(self.cfg, num_envs, seed)
         self.theta_provider = theta_provider
         self.kinds = scenario_kinds
@@ -103,13 +105,14 @@ class VectorLongitudinalEnv(VectorEnv):
         self.single_action_space = spaces.Discrete(6)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
-        self._next_seed = seed
+        self.stream_seed = seed  # training scenarios: the "train" stream of this seed (pipelines/seeds.py)
+        self._next_seed = 0  # how many scenarios have been started
         self.slot_seed = np.zeros(num_envs, dtype=np.int64)
         self.returns = np.zeros(num_envs)
         self.lengths = np.zeros(num_envs, dtype=np.int64)
 
     def _reset_slot(self, i: int) -> None:  # the caller senses the reset slots together
-        sc_seed = self._next_seed
+        sc_seed = scenario_id("train", self.stream_seed, self._next_seed)
         self._next_seed += 1
         self.slot_seed[i] = sc_seed
         theta = self.theta_provider(sc_seed) if self.theta_provider else None
@@ -119,15 +122,21 @@ class VectorLongitudinalEnv(VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
-            self._next_seed = int(seed)
+            self.stream_seed, self._next_seed = int(seed), 0
             self.sim.rng = np.random.default_rng([int(seed), 31337])
         for i in range(self.num_envs):
             self._reset_slot(i)
         self.sim.sense(np.arange(self.num_envs))
-        return self.sim.observe(), {"scenario_seed": self.slot_seed.copy()}
+        return self._mask(self.sim.observe()), {"scenario_seed": self.slot_seed.copy()}
+
+    def _mask(self, obs: np.ndarray) -> np.ndarray:
+        if self.blind:
+            obs[:, THETA] = 0.0
+        return obs
 
     def step(self, actions):
         obs, reward, terminated, truncated, info = self.sim.step(np.asarray(actions))
+        obs = self._mask(obs)
         self.returns += reward
         self.lengths += 1
         done = terminated | truncated
@@ -141,6 +150,6 @@ class VectorLongitudinalEnv(VectorEnv):
             for i in np.flatnonzero(done):
                 self._reset_slot(int(i))
             self.sim.sense(np.flatnonzero(done))
-            obs = self.sim.observe()
+            obs = self._mask(self.sim.observe())
         info["done"] = done
         return obs, reward, terminated, truncated, info

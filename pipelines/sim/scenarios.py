@@ -1,11 +1,27 @@
 """Lead-vehicle scenarios: a seed and a small spec, replayable exactly.
 
-Kinds: ``start_from_rest`` (lead pulls away with a random throttle, then cruises),
-``cruise`` (lead already at speed), ``gentle_decel`` / ``hard_decel`` (after pulling
-away, the lead slows down at a random time), ``emergency_stop`` (it brakes to a
-standstill) and ``stop_and_go`` (it stops, waits, pulls away again). The ego
-always starts from rest behind a random gap: the agent has to start, follow and
-brake, the paper's three phases.
+Two suites (``sim.scenario.suites``):
+
+* ``paper`` — the paper's "random spacing and throttle" scenarios. The ego starts from
+  rest behind a random gap (it has to start, follow and brake, the paper's three phases):
+  ``start_from_rest`` (lead pulls away with a random throttle, then cruises), ``cruise``
+  (lead already at speed), ``gentle_decel`` / ``hard_decel`` (after pulling away the lead
+  slows down at a random time), ``emergency_stop`` (it brakes to a standstill) and
+  ``stop_and_go`` (it stops, waits, pulls away again).
+* ``stress`` — families where a 0.5 s reaction delay decides a collision. The ego
+  already follows at the lead's speed, at a drawn time headway:
+  ``highway_stop`` (at highway speed the lead cuts out of the lane and reveals a stopped
+  vehicle a little beyond it), ``cut_in`` (a slower vehicle enters the lane at a fraction
+  of the gap and becomes the lead) and ``low_friction_stop`` (the same revealed stopped
+  vehicle on a wet or snowy road, where the ego's braking is friction-limited to μg).
+
+In all three the lead is *replaced* at the event time by another vehicle, at
+``new_lead_fraction`` x the current gap and ``new_lead_slower_mps`` slower than the
+lead it replaces (stopped, for the two stops); the radar picks it up through its
+DBSCAN pipeline like any lead.
+
+Each scenario carries its own road friction ``mu`` and the ``speed_limit_mps`` that a
+rule-based driver (IDM) takes as its desired speed.
 """
 
 from __future__ import annotations
@@ -14,6 +30,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 from numba import njit
+
+from ..config import require
+
+PAPER_KINDS = ["start_from_rest", "cruise", "gentle_decel", "hard_decel", "emergency_stop", "stop_and_go"]
+STRESS_KINDS = ["highway_stop", "cut_in", "low_friction_stop"]
+KIND_CODES = {k: i for i, k in enumerate(PAPER_KINDS + STRESS_KINDS)}
 
 
 @dataclass(frozen=True)
@@ -25,17 +47,78 @@ class Scenario:
     lead_throttle: float
     decel_mps2: float
     event_time_s: float
+    ego_speed_mps: float = 0.0
+    mu: float = 0.9
+    speed_limit_mps: float = 20.0
+    new_lead_fraction: float = 0.0  # stress suite: at the event a new lead appears at this fraction of the gap
+    new_lead_slower_mps: float = 0.0  # ... this much slower than the lead it replaces
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def _check_range(value, key: str, low: float = 0.0, strict: bool = False) -> None:
+    ok = (isinstance(value, list) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value)
+          and value[0] <= value[1] and (value[0] > low if strict else value[0] >= low))
+    require(ok, key, f"a range [low, high] with {'>' if strict else '>='} {low:g} <= low <= high", value)
+
+
+def validate(cfg: dict) -> None:
+    """Every family's ranges: non-empty and physically possible (no negative gap, speed or decel)."""
+    s = cfg["sim"]["scenario"]
+    known = set(KIND_CODES)
+    require(len(s["kinds"]) > 0 and set(s["kinds"]) <= known and len(set(s["kinds"])) == len(s["kinds"]),
+            "sim.scenario.kinds", f"distinct names among {', '.join(KIND_CODES)}", s["kinds"])
+    require(len(s["weights"]) == len(s["kinds"]) and all(w >= 0 for w in s["weights"]) and sum(s["weights"]) > 0,
+            "sim.scenario.weights", "one non-negative weight per kind, not all zero", s["weights"])
+    for suite, kinds in s["suites"].items():
+        require(isinstance(kinds, list) and len(kinds) > 0 and set(kinds) <= known,
+                f"sim.scenario.suites.{suite}", f"a non-empty list of names among {', '.join(KIND_CODES)}", kinds)
+    for key in ("initial_gap_m", "lead_speed_mps", "lead_throttle", "gentle_decel", "hard_decel", "emergency_decel",
+                "event_time_s"):
+        _check_range(s[key], f"sim.scenario.{key}")
+    require(s["speed_limit_mps"] > 0, "sim.scenario.speed_limit_mps", "positive", s["speed_limit_mps"])
+    for fam in ("highway_stop", "cut_in", "low_friction_stop"):
+        f = s[fam]
+        _check_range(f["headway_s"], f"sim.scenario.{fam}.headway_s", strict=True)
+        _check_range(f["event_time_s"], f"sim.scenario.{fam}.event_time_s")
+        require(f["speed_limit_margin_mps"] >= 0, f"sim.scenario.{fam}.speed_limit_margin_mps", "non-negative",
+                f["speed_limit_margin_mps"])
+    for fam in ("highway_stop", "low_friction_stop"):
+        _check_range(s[fam]["reveal_fraction"], f"sim.scenario.{fam}.reveal_fraction", strict=True)
+    for fam in ("highway_stop", "cut_in"):
+        _check_range(s[fam]["speed_mps"], f"sim.scenario.{fam}.speed_mps", strict=True)
+    c = s["cut_in"]
+    _check_range(c["gap_fraction"], "sim.scenario.cut_in.gap_fraction", strict=True)
+    require(c["gap_fraction"][1] < 1, "sim.scenario.cut_in.gap_fraction", "below 1 (the vehicle enters inside "
+            "the gap)", c["gap_fraction"])
+    _check_range(c["slower_mps"], "sim.scenario.cut_in.slower_mps")
+    require(c["slower_mps"][1] < c["speed_mps"][0], "sim.scenario.cut_in.slower_mps",
+            f"below the lowest cut_in.speed_mps ({c['speed_mps'][0]}) so the new lead still moves", c["slower_mps"])
+    lf = s["low_friction_stop"]
+    require(len(lf["mu"]) > 0 and all(0 < m <= 1.5 for m in lf["mu"]), "sim.scenario.low_friction_stop.mu",
+            "a non-empty list of friction coefficients in (0, 1.5]", lf["mu"])
+    require(len(lf["speed_mps"]) == len(lf["mu"]), "sim.scenario.low_friction_stop.speed_mps",
+            "one [low, high] range per entry of low_friction_stop.mu", lf["speed_mps"])
+    for j, r in enumerate(lf["speed_mps"]):
+        _check_range(r, f"sim.scenario.low_friction_stop.speed_mps[{j}]", strict=True)
+
+
+def suite_kinds(cfg: dict, suite: str) -> list[str]:
+    """The kinds of a suite (``all``: every kind of the training mix)."""
+    s = cfg["sim"]["scenario"]
+    return list(s["kinds"]) if suite == "all" else list(s["suites"][suite])
 
 
 def draw_scenario(seed: int, cfg: dict, kinds: list[str] | None = None) -> Scenario:
     s = cfg["sim"]["scenario"]
     rng = np.random.default_rng([seed, 777])
     names = kinds or s["kinds"]
-    weights = np.array([s["weights"][s["kinds"].index(k)] for k in names], dtype=float)
+    # a kind outside the training mix (a suite's, or a held-out one) weighs 1
+    weights = np.array([s["weights"][s["kinds"].index(k)] if k in s["kinds"] else 1.0 for k in names], dtype=float)
     kind = str(rng.choice(names, p=weights / weights.sum()))
+    if kind in STRESS_KINDS:
+        return _draw_stress(seed, kind, s, cfg["sim"]["road"]["mu"])
     decel_range = {"gentle_decel": s["gentle_decel"], "hard_decel": s["hard_decel"],
                    "emergency_stop": s["emergency_decel"], "stop_and_go": s["hard_decel"]}.get(kind, [0.0, 0.0])
     return Scenario(seed=int(seed), kind=kind,
@@ -43,31 +126,62 @@ def draw_scenario(seed: int, cfg: dict, kinds: list[str] | None = None) -> Scena
                     lead_speed_mps=round(float(rng.uniform(*s["lead_speed_mps"])), 3),
                     lead_throttle=round(float(rng.uniform(*s["lead_throttle"])), 3),
                     decel_mps2=round(float(rng.uniform(*decel_range)), 3),
-                    event_time_s=round(float(rng.uniform(*s["event_time_s"])), 3))
+                    event_time_s=round(float(rng.uniform(*s["event_time_s"])), 3),
+                    mu=float(cfg["sim"]["road"]["mu"]), speed_limit_mps=float(s["speed_limit_mps"]))
 
 
-KIND_CODES = {"start_from_rest": 0, "cruise": 1, "gentle_decel": 2, "hard_decel": 3, "emergency_stop": 4,
-              "stop_and_go": 5}
+def _draw_stress(seed: int, kind: str, s: dict, road_mu: float) -> Scenario:
+    f = s[kind]
+    rng = np.random.default_rng([seed, 778, KIND_CODES[kind]])
+    mu = road_mu
+    if kind == "low_friction_stop":
+        j = int(rng.integers(len(f["mu"])))
+        mu, speed_range = float(f["mu"][j]), f["speed_mps"][j]
+    else:
+        speed_range = f["speed_mps"]
+    v = round(float(rng.uniform(*speed_range)), 3)
+    headway = float(rng.uniform(*f["headway_s"]))
+    event = round(float(rng.uniform(*f["event_time_s"])), 3)
+    if kind == "cut_in":
+        frac = round(float(rng.uniform(*f["gap_fraction"])), 3)
+        slower = round(float(rng.uniform(*f["slower_mps"])), 3)
+    else:  # a stopped vehicle revealed a little beyond the lead
+        frac, slower = round(float(rng.uniform(*f["reveal_fraction"])), 3), v
+    return Scenario(seed=int(seed), kind=kind, initial_gap_m=round(headway * v, 3), lead_speed_mps=v,
+                    lead_throttle=0.0, decel_mps2=0.0, event_time_s=event, ego_speed_mps=v, mu=mu,
+                    speed_limit_mps=round(v + f["speed_limit_margin_mps"], 3), new_lead_fraction=frac,
+                    new_lead_slower_mps=slower)
+
+
+def lead_switch_step(sc: Scenario, cfg: dict) -> int:
+    """The simulation step at which a new vehicle becomes the lead (-1: none)."""
+    return int(np.ceil(sc.event_time_s / cfg["sim"]["dt"] - 1e-9)) if sc.kind in STRESS_KINDS else -1
 
 
 def lead_speed_profile(sc: Scenario, cfg: dict, n_steps: int) -> np.ndarray:
-    """Lead speed (m/s) at every simulation step (length ``n_steps + 1``)."""
+    """Lead speed (m/s) at every simulation step (length ``n_steps + 1``).
+
+    Braking leads are friction-limited (μg of the scenario's road). In the stress suite the
+    speed switches at the event to the new lead's."""
     s, dt = cfg["sim"]["scenario"], cfg["sim"]["dt"]
-    mu_g = cfg["sim"]["road"]["mu"] * cfg["sim"]["road"]["gravity"]
+    mu_g = sc.mu * cfg["sim"]["road"]["gravity"]
     return _profile(KIND_CODES[sc.kind], n_steps, dt, sc.lead_speed_mps, sc.lead_throttle * s["lead_max_accel"],
-                    min(sc.decel_mps2, mu_g), sc.event_time_s)
+                    min(sc.decel_mps2, mu_g), sc.event_time_s, sc.new_lead_slower_mps)
 
 
 @njit(cache=True)
 def _profile(kind: int, n_steps: int, dt: float, target: float, accel: float, decel: float,
-             event_time: float) -> np.ndarray:
+             event_time: float, slower: float) -> np.ndarray:
     v = np.empty(n_steps + 1)
-    v[0] = target if kind == 1 else 0.0
+    at_speed = kind == 1 or kind >= 6  # cruise and every stress family start at the lead's speed
+    v[0] = target if at_speed else 0.0
     stopped_at = -1.0
     for k in range(n_steps):
         t = k * dt
         cur = v[k]
-        if (kind == 2 or kind == 3) and t >= event_time:
+        if kind >= 6:  # stress suite: from the event on, the lead is the new (slower or stopped) vehicle
+            nxt = max(target - slower, 0.0) if (k + 1) * dt >= event_time - 1e-9 else target
+        elif (kind == 2 or kind == 3) and t >= event_time:
             floor = 0.35 * target if kind == 3 else 0.6 * target
             nxt = max(cur - decel * dt, min(floor, cur))
         elif (kind == 4 or kind == 5) and t >= event_time:

@@ -1,0 +1,59 @@
+"""The exported greedy policy: loading a policy artefact and acting with it.
+
+Training (``agents/stage.py``) writes policies; evaluation, simulation and policy
+selection read them through this module, so neither depends on the other.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ..errors import DrowsyError
+from ..sim.core import N_ACTIONS, THETA
+
+
+class GreedyPolicy:
+    """argmax_a Q(s, a); ``blind``: the θ ablation, which always observes θ = 0."""
+
+    def __init__(self, net: torch.nn.Module, blind: bool = False):
+        self.net, self.blind = net, blind
+
+    def __call__(self, obs):
+        x = np.array(np.atleast_2d(obs), dtype=np.float32)
+        if self.blind:
+            x[:, THETA] = 0.0
+        with torch.no_grad():
+            return self.net(torch.from_numpy(x)).argmax(1).numpy()
+
+
+def load_policy(art_or_dir) -> tuple[torch.nn.Module, dict]:
+    """The exported policy (online Q-network) and its description; checks the spaces."""
+    from ..sim.env import observation_space
+    from .dqn import QNetwork
+
+    path = Path(getattr(art_or_dir, "path", art_or_dir))
+    meta_file, weights = path / "policy.json", path / "policy.pt"
+    if not meta_file.is_file() or not weights.is_file():
+        raise DrowsyError(f"{path}: not a policy artefact (needs policy.json and policy.pt)")
+    meta = json.loads(meta_file.read_text())
+    if meta.get("n_obs") != observation_space().shape[0] or meta.get("n_actions") != N_ACTIONS:
+        raise DrowsyError(f"{path}: checkpoint is for observations of size {meta.get('n_obs')} and "
+                          f"{meta.get('n_actions')} actions; the environment has "
+                          f"{observation_space().shape[0]} and {N_ACTIONS}")
+    net = QNetwork(meta["n_obs"], meta["n_actions"], meta["shared_layers"], meta["stream_layers"], meta["dueling"])
+    try:
+        net.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
+    except RuntimeError as exc:
+        raise DrowsyError(f"{weights}: weights do not match the network in policy.json "
+                          f"({str(exc).splitlines()[0]})") from None
+    net.eval()
+    return net, meta
+
+
+def greedy_from(art_or_dir) -> GreedyPolicy:
+    net, meta = load_policy(art_or_dir)
+    return GreedyPolicy(net, blind=bool(meta.get("blind", False)))

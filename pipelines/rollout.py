@@ -1,0 +1,99 @@
+"""Episodes of a policy on the batched simulator, and the per-episode metrics.
+
+Training (policy selection), evaluation and the benchmark scripts all roll out through
+``run_episodes``, on scenario ids from ``pipelines/seeds.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .seeds import scenario_ids
+from .sim.controllers import bind
+from .sim.core import start_batch
+from .sim.scenarios import draw_scenario
+
+
+def evaluation_seeds(cfg: dict, n: int) -> list[int]:
+    """The scenarios ``drowsy evaluate`` reports on (used by nothing else)."""
+    return scenario_ids("evaluation", cfg["seed"], n)
+
+
+def validation_seeds(cfg: dict, n: int) -> list[int]:
+    """Scenarios for choosing among training snapshots and for tuning: never trained on, never
+    evaluated on."""
+    return scenario_ids("validation", cfg["seed"], n)
+
+
+def phases(gap, ego_v, lead_v, d_min, d_max, tol: float) -> np.ndarray:
+    """The paper's three phases from the relative speed ``v_rel = v_ego - v_lead`` and gap:
+    acceleration while ``v_rel < 0`` (the ego is slower), braking while ``d < d_min`` and
+    ``v_rel > 0``, following while ``|v_rel| <= tol`` inside ``[d_min, d_max]``; "other" else."""
+    v_rel = ego_v - lead_v
+    return np.where(v_rel < -tol, "acceleration",
+                    np.where((gap < d_min) & (v_rel > tol), "braking",
+                             np.where((np.abs(v_rel) <= tol) & (gap >= d_min) & (gap <= d_max), "following",
+                                      "other")))
+
+
+def run_episodes(cfg: dict, policy, seeds: list[int], condition: str, provider, kinds=None,
+                 keep_traces: int = 0) -> tuple[list[dict], dict]:
+    """Simulate ``seeds`` (batched) under ``condition``; per-episode metrics and a few traces."""
+    s = cfg["sim"]
+    step_s = s["dt"] * s["decision_every"]
+    sim = start_batch(cfg, seeds, condition, provider, kinds)
+    bind(policy, sim)
+    n = sim.n_decisions
+    B = len(seeds)
+    alive = np.ones(B, bool)
+    keys = ["ego_speed", "lead_speed", "gap", "throttle", "brake", "d_min", "d_max", "theta_detected", "theta_true"]
+    tr = {k: np.full((n, B), np.nan) for k in keys}
+    ret, collided = np.zeros(B), np.zeros(B, bool)
+    ego_d, lead_d = np.zeros(B), np.zeros(B)
+    delayed = np.zeros(B)
+    obs = sim.observe()
+    for t in range(n):
+        act = policy(obs)
+        obs, r, term, trunc, info = sim.step(act)
+        for k in keys:
+            tr[k][t] = np.where(alive, info[k], np.nan)
+        delayed += alive & (info["executed_action"] != info["chosen_action"])
+        ret += np.where(alive, r, 0.0)
+        ego_d = np.where(alive, info["ego_distance"], ego_d)
+        lead_d = np.where(alive, info["lead_distance"], lead_d)
+        collided |= alive & term
+        alive &= ~(term | trunc)
+        if not alive.any():
+            break
+    tol = cfg["evaluate"]["phase_speed_tolerance_mps"]
+    rows = []
+    for i, sd in enumerate(seeds):
+        gap, v, lv = tr["gap"][:, i], tr["ego_speed"][:, i], tr["lead_speed"][:, i]
+        ok = ~np.isnan(gap)
+        closing = (v - lv)[ok]
+        ttc = np.where(closing > 0.1, gap[ok] / np.maximum(closing, 1e-9), np.inf)
+        acc = np.diff(v[ok]) / step_s
+        jerk = np.diff(acc) / step_s if acc.size > 1 else np.zeros(1)
+        brake = tr["brake"][ok, i]
+        ph = phases(gap[ok], v[ok], lv[ok], tr["d_min"][ok, i], tr["d_max"][ok, i], tol)
+        sc = draw_scenario(sd, cfg, kinds)
+        kept = bool(ego_d[i] >= s["keep_up_fraction"] * lead_d[i])
+        rows.append({"scenario_id": sd, "kind": sc.kind, "condition": condition, "collision": bool(collided[i]),
+                     "success_paper": not collided[i], "kept_up": kept, "success_ours": (not collided[i]) and kept,
+                     "return": round(float(ret[i]), 4),
+                     "time_below_dmin_s": round(float(np.sum(gap[ok] < tr["d_min"][ok, i]) * step_s), 3),
+                     "mean_following_distance_m": round(float(np.mean(gap[ok])), 4),
+                     "mean_brake": round(float(np.mean(brake)), 4),
+                     "mean_throttle": round(float(np.mean(tr["throttle"][ok, i])), 4),
+                     "acceleration_s": round(float(np.sum(ph == "acceleration") * step_s), 3),
+                     "braking_s": round(float(np.sum(ph == "braking") * step_s), 3),
+                     "following_s": round(float(np.sum(ph == "following") * step_s), 3),
+                     "min_ttc_s": round(float(min(ttc.min(), 99.0)), 4),
+                     "rms_jerk": round(float(np.sqrt(np.mean(jerk ** 2))), 4),
+                     "brake_changes": round(float(np.abs(np.diff(brake)).sum()), 4),
+                     "drowsy_detected_fraction": round(float(np.nanmean(tr["theta_detected"][ok, i])), 4),
+                     "drowsy_true_fraction": round(float(np.nanmean(tr["theta_true"][ok, i])), 4),
+                     "delayed_steps": int(delayed[i]),
+                     "ego_distance_m": round(float(ego_d[i]), 3), "lead_distance_m": round(float(lead_d[i]), 3)})
+    traces = {k: v[:, :keep_traces] for k, v in tr.items()} if keep_traces else {}
+    return rows, traces
