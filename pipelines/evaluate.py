@@ -273,7 +273,8 @@ def plot_dynamics(traces: dict, path: Path, step_s: float, title: str) -> None:
     axes[2].set(ylabel="command (0-1)", xlabel="time (s)")
     axes[0].set_title(title)
     for a in axes:
-        a.legend(fontsize=8, ncols=2)
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=8, ncols=2)
         a.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110, metadata={"Software": None})

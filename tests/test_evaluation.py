@@ -1,0 +1,287 @@
+"""The evaluation decides: stress families where the delay matters, true impairment with the
+detector's θ, the blind ablation, disjoint seed streams, and the statistics of the report."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from drowsycli.main import app
+from pipelines.config import load_config
+from pipelines.errors import ConfigError
+from pipelines.rollout import evaluation_seeds, phases, validation_seeds
+from pipelines.seeds import STREAMS, scenario_id, scenario_ids, stream_of
+from pipelines.sim.controllers import make_baseline
+from pipelines.sim.core import BatchedSimulator, make_episode
+from pipelines.sim.env import VectorLongitudinalEnv
+from pipelines.sim.scenarios import Scenario, draw_scenario, validate
+from pipelines.stats import mcnemar, t_interval
+
+CFG = load_config(None)
+
+
+def rollout(cfg: dict, policy, scenarios: list[Scenario], theta: np.ndarray):
+    """Play explicit scenarios with θ (detected = true = ``theta``); (collided, min gap) per scenario."""
+    sim = BatchedSimulator(cfg, len(scenarios), seed=1)
+    for i, sc in enumerate(scenarios):
+        th = np.full(sim.n_decisions, theta[i], np.int8)
+        sim.reset_slot(i, make_episode(sc, cfg, (th, th)), sense=False)
+    sim.sense(np.arange(len(scenarios)))
+    if hasattr(policy, "bind"):
+        policy.bind(sim)
+    obs, alive = sim.observe(), np.ones(len(scenarios), bool)
+    collided, min_gap = np.zeros(len(scenarios), bool), np.full(len(scenarios), np.inf)
+    for _ in range(sim.n_decisions):
+        obs, _, term, trunc, info = sim.step(policy(obs))
+        min_gap = np.where(alive, np.minimum(min_gap, info["gap"]), min_gap)
+        collided |= alive & term
+        alive &= ~(term | trunc)
+    return collided, min_gap
+
+
+def stress(kind: str, v: float, headway: float, event: float, frac: float, slower: float = 0.0,
+           mu: float = 0.9) -> Scenario:
+    f = CFG["sim"]["scenario"][kind]
+    return Scenario(seed=0, kind=kind, initial_gap_m=headway * v, lead_speed_mps=v, lead_throttle=0.0,
+                    decel_mps2=0.0, event_time_s=event, ego_speed_mps=v, mu=mu,
+                    speed_limit_mps=v + f["speed_limit_margin_mps"], new_lead_fraction=frac,
+                    new_lead_slower_mps=v if kind != "cut_in" else slower)
+
+
+# ----------------------------------------------------------------------------- families
+def test_constructed_worst_cases_decide_by_the_delay():
+    """Tight gap, early event, stopped vehicle right behind the lead: a drowsy driver behind a
+    delay-unaware IDM crashes, an alert one does not, and idm-aware survives drowsy."""
+    cases = [stress("highway_stop", 31.0, 1.6, 6.0, 1.0), stress("cut_in", 24.0, 1.6, 6.0, 0.27, slower=14.0),
+             stress("low_friction_stop", 21.5, 1.6, 6.0, 1.0, mu=0.6)]
+    idm, aware = make_baseline("idm", CFG), make_baseline("idm-aware", CFG)
+    drowsy, alert = np.ones(3, int), np.zeros(3, int)
+    assert rollout(CFG, idm, cases, drowsy)[0].all()
+    assert not rollout(CFG, idm, cases, alert)[0].any()
+    crashed, gap = rollout(CFG, aware, cases, drowsy)
+    assert not crashed.any() and (gap > 0.5).all()
+
+
+@settings(max_examples=30, deadline=None, derandomize=True)
+@given(kind=st.sampled_from(["highway_stop", "cut_in", "low_friction_stop"]), u=st.lists(
+    st.floats(0, 1), min_size=5, max_size=5))
+def test_idm_aware_survives_every_drowsy_stress_scenario_of_the_ranges(kind, u):
+    f = CFG["sim"]["scenario"][kind]
+    lerp = lambda r, x: r[0] + x * (r[1] - r[0])
+    if kind == "low_friction_stop":
+        j = int(u[4] * len(f["mu"])) % len(f["mu"])
+        mu, v = f["mu"][j], lerp(f["speed_mps"][j], u[0])
+    else:
+        mu, v = 0.9, lerp(f["speed_mps"], u[0])
+    frac = lerp(f["gap_fraction"] if kind == "cut_in" else f["reveal_fraction"], u[3])
+    sc = stress(kind, v, lerp(f["headway_s"], u[1]), lerp(f["event_time_s"], u[2]), frac,
+                slower=lerp(f.get("slower_mps", [0, 0]), u[4]), mu=mu)
+    crashed, _ = rollout(CFG, make_baseline("idm-aware", CFG), [sc], np.ones(1, int))
+    assert not crashed[0], sc
+
+
+def test_new_lead_appears_at_its_fraction_of_the_gap_and_speed():
+    ideal = load_config(None, {"sim": {"radar": {"mode": "ideal"}}})
+    for sc in (stress("cut_in", 25.0, 2.0, 3.0, 0.4, slower=10.0), stress("highway_stop", 30.0, 2.0, 3.0, 1.1)):
+        sim = BatchedSimulator(ideal, 1)
+        sim.reset_slot(0, make_episode(sc, ideal, (np.zeros(600, np.int8),) * 2))
+        gaps, speeds = [], []
+        for _ in range(70):  # coast through the event at 3 s (60 decisions)
+            _, _, _, _, info = sim.step(np.array([4]))
+            gaps.append(info["gap"][0])
+            speeds.append(info["lead_speed"][0])
+        k = int(np.argmax(np.abs(np.diff(gaps)) > 2.0))
+        assert k + 1 == 59  # gaps[59] is the gap after 60 steps, at 3.0 s: the event
+        assert gaps[k + 1] == pytest.approx(sc.new_lead_fraction * gaps[k], abs=1.5)
+        assert speeds[k + 1] == pytest.approx(sc.lead_speed_mps - sc.new_lead_slower_mps)
+        assert sim.d_rel[0] == pytest.approx(gaps[-1], abs=1e-6)  # the radar sees the new lead
+
+
+def test_stress_scenarios_start_at_speed_with_their_own_friction():
+    kinds = CFG["sim"]["scenario"]["suites"]["stress"]
+    seen = {draw_scenario(s, CFG, kinds).kind for s in range(60)}
+    assert seen == set(kinds)
+    for s in range(60):
+        sc = draw_scenario(s, CFG, ["low_friction_stop"])
+        assert sc.mu in CFG["sim"]["scenario"]["low_friction_stop"]["mu"] and sc.ego_speed_mps == sc.lead_speed_mps
+        hw = sc.initial_gap_m / sc.lead_speed_mps
+        assert 1.6 - 1e-3 <= hw <= 2.3 + 1e-3
+    sim = BatchedSimulator(CFG, 1)
+    sc = draw_scenario(3, CFG, ["low_friction_stop"])
+    sim.reset_slot(0, make_episode(sc, CFG))
+    assert sim.ego_v[0] == sc.ego_speed_mps and sim.mu_g[0] == pytest.approx(sc.mu * 9.81)
+    for _ in range(40):  # full brake: the deceleration is the road's mu g, not the dry one
+        v0 = sim.ego_v[0]
+        sim.step(np.array([0]))
+    assert (v0 - sim.ego_v[0]) / 0.05 == pytest.approx(sc.mu * 9.81, rel=0.05)
+
+
+@pytest.mark.parametrize("override, key", [
+    ({"cut_in": {"headway_s": [-1.0, 2.0]}}, "cut_in.headway_s"),
+    ({"highway_stop": {"speed_mps": [30.0, 20.0]}}, "highway_stop.speed_mps"),
+    ({"cut_in": {"slower_mps": [5.0, 40.0]}}, "cut_in.slower_mps"),
+    ({"suites": {"stress": ["no_such_family"]}}, "suites.stress"),
+    ({"low_friction_stop": {"speed_mps": [[18.0, 22.0]]}}, "low_friction_stop.speed_mps"),
+])
+def test_impossible_or_empty_families_are_refused(override, key):
+    with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
+        validate(load_config(None, {"sim": {"scenario": override}}))
+
+
+# ----------------------------------------------------------------------------- impairment / θ
+def test_true_impairment_delays_a_missed_detection_not_a_false_alarm():
+    cfg = load_config(None, {"sim": {"drowsiness": {"impairment_from": "true"}, "radar": {"mode": "ideal"}}})
+    sim = BatchedSimulator(cfg, 2)
+    n = sim.n_decisions
+    sc = draw_scenario(0, cfg, ["cruise"])
+    missed = (np.zeros(n, np.int8), np.ones(n, np.int8))  # (detected, true): drowsy, detector says alert
+    false_alarm = (np.ones(n, np.int8), np.zeros(n, np.int8))
+    sim.reset_slot(0, make_episode(sc, cfg, missed))
+    sim.reset_slot(1, make_episode(sc, cfg, false_alarm))
+    chosen = np.random.default_rng(0).integers(0, 6, 40)
+    executed = []
+    for a in chosen:
+        obs, _, _, _, info = sim.step(np.array([a, a]))
+        executed.append(info["executed_action"].copy())
+    executed = np.array(executed)
+    d = sim.delay
+    assert d == 10
+    assert np.array_equal(executed[d:, 0], chosen[:-d])  # the missed detection still costs the delay
+    assert np.array_equal(executed[:, 1], chosen)  # a false alarm does not delay
+    assert obs[0, 4] == 0.0 and obs[1, 4] == 1.0  # the agent observes the detector's θ
+    paper = load_config(None, {"sim": {"drowsiness": {"impairment_from": "detected"}}})
+    sim = BatchedSimulator(paper, 1)
+    sim.reset_slot(0, make_episode(sc, paper, missed))
+    ex = [sim.step(np.array([a]))[4]["executed_action"][0] for a in chosen]
+    assert np.array_equal(ex, chosen)  # the paper's setting: the delay follows the detector
+
+
+def test_blind_ablation_observes_theta_zero():
+    from pipelines.agents.dqn import QNetwork
+    from pipelines.agents.policy import GreedyPolicy
+
+    cfg = load_config(None, {"sim": {"drowsiness": {"scripted": "on"}}})
+    env = VectorLongitudinalEnv(4, cfg, seed=0, blind=True)
+    obs, _ = env.reset(seed=0)
+    seen = [obs[:, 4]]
+    for _ in range(30):
+        obs, _, _, _, info = env.step(np.full(4, 5))
+        seen.append(obs[:, 4])
+        assert info["theta_true"].all()  # the driver is drowsy ...
+    assert not np.any(seen)  # ... and the blind agent never sees it
+    net = QNetwork(5, 6, [16], [8], dueling=True)
+    x = np.random.default_rng(0).uniform(size=(200, 5)).astype(np.float32)
+    on, off = x.copy(), x.copy()
+    on[:, 4], off[:, 4] = 1.0, 0.0
+    assert np.array_equal(GreedyPolicy(net, blind=True)(on), GreedyPolicy(net)(off))
+
+
+# ----------------------------------------------------------------------------- seeds
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(seed_a=st.integers(0, 10 ** 6), seed_b=st.integers(0, 10 ** 6), i=st.integers(0, 10 ** 7),
+       j=st.integers(0, 10 ** 7), a=st.sampled_from(sorted(STREAMS)), b=st.sampled_from(sorted(STREAMS)))
+def test_scenario_ids_of_different_streams_or_seeds_never_collide(seed_a, seed_b, i, j, a, b):
+    if (a, seed_a, i) != (b, seed_b, j):
+        assert scenario_id(a, seed_a, i) != scenario_id(b, seed_b, j)
+    assert stream_of(scenario_id(a, seed_a, i)) == a
+
+
+@pytest.mark.parametrize("seed", [0, 1, 99, 100, 101, 12345])
+def test_evaluation_seeds_disjoint_from_training_and_validation(seed):
+    cfg = load_config(None, {"seed": seed})
+    ev = set(evaluation_seeds(cfg, 2000))
+    assert not ev & set(validation_seeds(cfg, 2000))
+    env = VectorLongitudinalEnv(4, cfg, seed=seed)
+    env.reset(seed=seed)
+    trained = set(env.slot_seed.tolist())
+    for _ in range(700):
+        _, _, _, _, info = env.step(np.full(4, 5))
+        trained |= set(env.slot_seed.tolist())
+    assert len(trained) > 4 and not ev & trained
+    assert not ev & set(scenario_ids("simulate", seed, 2000)) and not ev & set(scenario_ids("tuning", seed, 2000))
+
+
+# ----------------------------------------------------------------------------- statistics
+def test_paper_phases_from_relative_speed_and_gap():
+    gap = np.array([30.0, 3.0, 25.0, 25.0, 50.0])
+    ego = np.array([5.0, 10.0, 10.0, 10.2, 10.0])
+    lead = np.array([10.0, 5.0, 10.0, 10.0, 10.0])
+    ph = phases(gap, ego, lead, np.full(5, 20.0), np.full(5, 30.0), 0.5)
+    assert ph.tolist() == ["acceleration", "braking", "following", "following", "other"]
+
+
+def test_mcnemar_and_t_interval_by_hand():
+    a = np.array([1] * 10 + [0] * 2 + [1] * 80, bool)
+    b = np.array([0] * 10 + [1] * 2 + [1] * 80, bool)
+    n01, n10, p = mcnemar(a, b)
+    assert (n01, n10) == (10, 2)
+    assert p == pytest.approx(2 * sum(__import__("math").comb(12, k) for k in range(3)) / 2 ** 12)
+    m, lo, hi = t_interval([0.9, 1.0, 0.95])
+    assert m == pytest.approx(0.95) and hi - m == pytest.approx(4.302653 * 0.05 / np.sqrt(3), rel=1e-5)
+    assert np.isnan(t_interval([0.9])[1])
+
+
+# ----------------------------------------------------------------------------- bad input
+@pytest.mark.parametrize("args, needle", [
+    (["evaluate", "--suite", "nosuch"], "--suite"),
+    (["evaluate", "--policies", "nosuch"], "unknown policy 'nosuch'"),
+    (["evaluate", "--drowsiness", "psychic"], "evaluate.drowsiness"),
+    (["train-agent", "--seeds", "0,1,1"], "listed twice"),
+    (["train-agent", "--seeds", "0,x"], "non-negative integers"),
+    (["evaluate", "--scenarios", "0"], "at least 1"),
+])
+def test_bad_evaluation_arguments_fail_before_any_work(tmp_path, args, needle):
+    res = CliRunner().invoke(app, ["--artifacts", str(tmp_path / "art")] + args)
+    assert res.exit_code != 0 and needle in res.output and "Traceback" not in res.output
+    assert len(res.output.strip().splitlines()) == 1
+    assert not (tmp_path / "art").exists() or not any((tmp_path / "art").rglob("manifest.json"))
+
+
+def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
+    """A tiny evaluation from saved policies: every table is there and the numbers agree."""
+    import torch
+
+    from pipelines.agents.dqn import QNetwork
+    from pipelines.cache import ArtifactStore
+    from pipelines.evaluate import evaluate
+
+    cfg = load_config(None, {"evaluate": {"robustness": True, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
+                                          "batch": 8, "hard_fraction_min": 0.0}})
+    runs = {}
+    for algo, blind in (("dd-dqn", False), ("dd-dqn-blind", True)):
+        for seed in (0, 1):
+            d = tmp_path / f"{algo}-{seed}"
+            d.mkdir()
+            torch.manual_seed(seed)
+            net = QNetwork(5, 6, [8], [8], dueling=True)
+            torch.save(net.state_dict(), d / "policy.pt")
+            (d / "policy.json").write_text(__import__("json").dumps(
+                {"algo": algo, "n_obs": 5, "n_actions": 6, "shared_layers": [8], "stream_layers": [8],
+                 "dueling": True, "blind": blind}))
+            runs.setdefault(algo, {})[seed] = dataclasses.make_dataclass("A", ["path", "key"])(d, f"k{seed}")
+    art = evaluate(cfg, ArtifactStore(tmp_path / "store"), ["dd-dqn", "dd-dqn-blind", "idm"], runs, 8)
+    import pandas as pd
+
+    df = pd.read_csv(art.file("evaluation.csv"))
+    assert set(df.suite) == {"paper", "stress"} and len(df) == 2 * 2 * 8 * (2 + 2 + 1)
+    fam = pd.read_csv(art.file("evaluation_families.csv"))
+    stress_idm = df[(df.suite == "stress") & (df.policy == "idm") & (df.condition == "drowsy")]
+    for kind, g in stress_idm.groupby("kind"):
+        row = fam[(fam.suite == "stress") & (fam.kind == kind) & (fam.policy == "idm") & (fam.condition == "drowsy")]
+        assert row.success_paper.iloc[0] == pytest.approx(g.success_paper.mean(), abs=1e-4)
+    seeds = pd.read_csv(art.file("evaluation_seeds.csv"))
+    r = seeds[(seeds.suite == "paper") & (seeds.policy == "dd-dqn") & (seeds.condition == "alert")].iloc[0]
+    per = df[(df.suite == "paper") & (df.policy == "dd-dqn") & (df.condition == "alert")].groupby(
+        "agent_seed").success_paper.mean()
+    assert r.seeds == 2 and r.success_paper_mean == pytest.approx(per.mean(), abs=1e-4)
+    abl = pd.read_csv(art.file("evaluation_ablation.csv"))
+    assert set(abl.reference) == {"dd-dqn-blind", "idm"} and (abl[abl.family == "all"].pairs == [16, 16]).all()
+    rob = pd.read_csv(art.file("robustness.csv"))
+    assert set(rob.study) == {"delay_s", "impairment_from", "road_mu"} and set(rob.value.astype(str)) >= {"0.0", "0.5"}
+    md = art.file("evaluation.md").read_text()
+    assert "Suite `stress`" in md and "Does seeing θ help" in md and "/work" not in md
