@@ -1,5 +1,7 @@
 # paper profile: the full reproduction (`make paper`). Only changes are listed.
 sim:
+  drowsiness:
+    impairment_from: detected  # the paper's setting: the delay follows the detector's theta
   reward:
     lagging: 0.0             # the paper's reward exactly (no keep-up terms)
     catch_up: 0.0

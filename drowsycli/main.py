@@ -139,6 +139,9 @@ def download(
     rep = fetch(target, cfg, st.progress)
     out.print(f"{rep['source']}: {rep['files']} files: {len(rep['downloaded'])} downloaded, "
               f"{len(rep['skipped'])} already verified, {len(rep['quarantined'])} quarantined -> {target}")
+    if st.debug:
+        for name, url in rep["final_urls"].items():
+            out.print(f"  {name}: {url}")
     if rep["quarantined"]:
         raise DrowsyError(f"{len(rep['quarantined'])} file(s) failed their checksum and were quarantined in "
                           f"{target / 'quarantine'}: {', '.join(rep['quarantined'])}")

@@ -6,12 +6,19 @@ record 8284057 first, the Dryad dataset as fallback. Each file is downloaded to
 connection; when complete it is checked against the published checksum and only
 then renamed into place. A file whose checksum fails is moved to
 ``<dest>/quarantine/`` (the readers never look there) and reported.
+
+The listing is untrusted input: before the first byte is written every remote name
+must be a single, plain path component (``check_names``), the listed sizes must fit
+the free disk space, a body longer than its listed size is cut off and quarantined,
+and redirects go only to https (or stay on the same host), at most ``MAX_REDIRECTS``
+hops.
 """
 
 from __future__ import annotations
 
 import hashlib
 import http.client
+import re
 import json
 import shutil
 import socket
@@ -25,6 +32,66 @@ from .errors import NetworkError
 from .progress import Progress, ensure
 
 USER_AGENT = "drowsy-download/0.1 (+https://github.com; research use)"
+MAX_REDIRECTS = 5
+# Accepted and refused names, stated once: a remote name must be one path component of
+# printable characters, not "." / "..", not a Windows device name (CON, PRN, AUX, NUL,
+# COM1-9, LPT1-9, with or without an extension: refused so that a copy of the directory
+# stays usable everywhere), and must not collide, after case folding, with our own
+# ``quarantine`` directory, a ``.part`` file or another listed name.
+RESERVED = re.compile(r"^(con|prn|aux|nul|com[1-9]|lpt[1-9])(\..*)?$", re.IGNORECASE)
+
+
+def check_names(record: str, names: list[str]) -> None:
+    """Refuse a listing with any name that could write outside ``dest`` or over our own files."""
+    seen: set[str] = set()
+    for name in names:
+        why = None
+        if not isinstance(name, str) or not name:
+            why = "is empty"
+        elif "/" in name or "\\" in name:
+            why = "contains a path separator"
+        elif name in (".", "..") or name.startswith(".."):
+            why = "points outside the download directory"
+        elif any(ord(c) < 32 or ord(c) == 127 for c in name):
+            why = "contains a NUL or control character"
+        elif re.match(r"^[A-Za-z]:", name):
+            why = "is an absolute (drive) path"
+        elif RESERVED.match(name):
+            why = "is a reserved device name"
+        elif name.casefold() == "quarantine" or name.casefold().endswith(".part"):
+            why = "collides with drowsy's own quarantine/ or .part files"
+        elif name.casefold() in seen:
+            why = "is listed twice (after case folding)"
+        if why:
+            raise NetworkError(f"{record}: refusing the listing: remote file name {name!r} {why}; nothing was "
+                               "written")
+        seen.add(name.casefold())
+
+
+class _SafeRedirects(urllib.request.HTTPRedirectHandler):
+    """Follow a redirect only to https, or to the same host and port (a local test server)."""
+
+    max_redirections = MAX_REDIRECTS
+
+    def redirect_request(self, req, fp, code, msg, headers, newurl):
+        old, new = urllib.parse.urlsplit(req.full_url), urllib.parse.urlsplit(urllib.parse.urljoin(req.full_url,
+                                                                                                    newurl))
+        if new.scheme != "https" and (new.scheme, new.netloc) != (old.scheme, old.netloc):
+            raise NetworkError(f"{req.full_url}: refusing a redirect to {new.geturl()} (only https, or the same "
+                               "host, is followed)")
+        return super().redirect_request(req, fp, code, msg, headers, newurl)
+
+
+_OPENER = urllib.request.build_opener(_SafeRedirects)
+
+
+def _open(req: urllib.request.Request, timeout: float):
+    try:
+        return _OPENER.open(req, timeout=timeout)
+    except urllib.error.HTTPError as exc:
+        if exc.code in (301, 302, 303, 307, 308):
+            raise NetworkError(f"{req.full_url}: more than {MAX_REDIRECTS} redirects") from None
+        raise
 TRANSIENT = (urllib.error.URLError, http.client.HTTPException, ConnectionError, socket.timeout, TimeoutError)
 
 
@@ -39,7 +106,7 @@ class RemoteFile:
 
 def _get_json(url: str, timeout: float) -> dict:
     req = urllib.request.Request(url, headers={"User-Agent": USER_AGENT, "Accept": "application/json"})
-    with urllib.request.urlopen(req, timeout=timeout) as resp:
+    with _open(req, timeout) as resp:
         return json.loads(resp.read().decode())
 
 
@@ -113,8 +180,12 @@ def file_digest(path: Path, algorithm: str) -> str:
     return h.hexdigest()
 
 
-def _fetch(remote: RemoteFile, part: Path, cfg: dict, advance) -> None:
-    """Download ``remote`` into ``part``, resuming from its current size."""
+class TooLong(Exception):
+    """The server sent more bytes than the listing said the file has."""
+
+
+def _fetch(remote: RemoteFile, part: Path, cfg: dict, advance, urls: dict | None = None) -> None:
+    """Download ``remote`` into ``part``, resuming from its current size; never past its listed size."""
     d = cfg["download"]
     attempts = 0
     while True:
@@ -126,13 +197,19 @@ def _fetch(remote: RemoteFile, part: Path, cfg: dict, advance) -> None:
             headers["Range"] = f"bytes={have}-"
         try:
             req = urllib.request.Request(remote.url, headers=headers)
-            with urllib.request.urlopen(req, timeout=d["timeout_s"]) as resp:
+            with _open(req, d["timeout_s"]) as resp:
+                if urls is not None:
+                    urls[remote.name] = resp.geturl()
                 mode = "ab"
                 if have and resp.status != 206:  # server ignored Range: start over
                     mode, have = "wb", 0
                 with open(part, mode) as out:
                     while block := resp.read(d["chunk_bytes"]):
+                        if remote.size is not None and have + len(block) > remote.size:
+                            out.write(block[: remote.size - have])
+                            raise TooLong
                         out.write(block)
+                        have += len(block)
                         advance(len(block))
             if remote.size is None or part.stat().st_size >= remote.size:
                 return
@@ -157,10 +234,17 @@ def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> d
     progress = ensure(progress)
     dest = Path(dest)
     source, remote = list_remote(cfg)
+    record = cfg["download"]["zenodo_api" if source == "zenodo" else "dryad_api"]
+    check_names(record, [f.name for f in remote])
+    needed = sum(max((f.size or 0) - _present(dest, f), 0) for f in remote)
+    free = shutil.disk_usage(_existing_parent(dest)).free
+    if needed > free:
+        raise NetworkError(f"{dest}: the deposit needs {needed / 1e6:.1f} MB more and only {free / 1e6:.1f} MB are "
+                           "free; free some space or choose another --dest")
     dest.mkdir(parents=True, exist_ok=True)
     quarantine = dest / "quarantine"
     report = {"source": source, "files": len(remote), "downloaded": [], "skipped": [], "quarantined": [],
-              "bytes": 0}
+              "bytes": 0, "final_urls": {}}
     for f in remote:
         target = dest / f.name
         if target.is_file():
@@ -178,7 +262,13 @@ def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> d
                 report["bytes"] += n
                 advance(n)
 
-            _fetch(f, part, cfg, counted)
+            try:
+                _fetch(f, part, cfg, counted, report["final_urls"])
+            except TooLong:
+                quarantine.mkdir(exist_ok=True)
+                shutil.move(str(part), quarantine / f.name)
+                raise NetworkError(f"{f.url}: the server sent more than the listed {f.size} bytes of {f.name}; "
+                                   f"stopped and quarantined in {quarantine}") from None
         if file_digest(part, f.algorithm) != f.checksum:
             quarantine.mkdir(exist_ok=True)
             shutil.move(str(part), quarantine / f.name)
@@ -188,3 +278,18 @@ def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> d
         part.rename(target)
         report["downloaded"].append(f.name)
     return report
+
+
+def _present(dest: Path, f: RemoteFile) -> int:
+    """Bytes of ``f`` already on disk (a finished file or its ``.part``)."""
+    for p in (dest / f.name, dest / f"{f.name}.part"):
+        if p.is_file():
+            return p.stat().st_size
+    return 0
+
+
+def _existing_parent(path: Path) -> Path:
+    path = path.resolve()
+    while not path.exists():
+        path = path.parent
+    return path

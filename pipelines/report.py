@@ -19,9 +19,9 @@ SECTIONS = [
      ["confusion_matrix.png", "roc_pr.png"]),
     ("agent-comparison", "Agent training comparison", "drowsy train-agent --algo all", [],
      ["training_comparison.png"]),
-    ("evaluate", "Evaluation (paired drowsy / alert scenarios)", "drowsy evaluate", ["evaluation.md"],
-     ["vehicle_dynamics.png", "drowsiness_impact.png", "robustness_delay_s.png", "robustness_impairment_from.png",
-      "robustness_road.png"]),
+    ("evaluate", "Evaluation (paired drowsy / alert scenarios, paper and stress suites)", "drowsy evaluate",
+     ["evaluation.md"], ["vehicle_dynamics.png", "drowsiness_impact.png", "robustness_delay_s.png",
+                         "robustness_impairment_from.png", "robustness_road_mu.png"]),
 ]
 
 
@@ -48,9 +48,20 @@ def _headline(stage: str, s: dict) -> list[str]:
         return [f"{a}: " + ", ".join(f"{k} {v}" for k, v in m.items()) for a, m in s["algorithms"].items()] + [
             "Order by mean return over the last 50 episodes: " + ", ".join(s["order_by_mean_return_last50"])]
     if stage == "evaluate":
-        return [f"{s['scenarios']} scenarios; drowsiness from {s['drowsiness']}; hard decelerations + emergency "
-                f"stops: {s['hard_fraction']:.1%}"]
+        return [f"{s['scenarios']} scenarios per suite ({', '.join(s['suites'])}); drowsiness from {s['drowsiness']}; "
+                f"the reaction delay follows {s['impairment']}; hard decelerations + emergency stops in the paper "
+                f"suite: {s['paper_hard_fraction']:.1%}"]
     return []
+
+
+def _shown(path) -> str:
+    """A path as a report may print it: relative to the working directory when inside it, else its
+    name only (a committed report carries no absolute path of the machine that made it)."""
+    p = Path(path)
+    try:
+        return str(p.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return p.name if p.is_absolute() else str(p)
 
 
 def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Path, Path, list[str]]:
@@ -60,7 +71,8 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
     fig_dir = out / "report_figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     md = ["# drowsy report", "",
-          f"Config: `{config_path or 'configs/default.yaml'}` (digest `{digest(cfg)}`), artefacts: `{store.root}`", ""]
+          f"Config: `{_shown(config_path or 'configs/default.yaml')}` (digest `{digest(cfg)}`), artefacts: "
+          f"`{_shown(store.root)}`", ""]
     html_figs: dict[str, str] = {}
     missing = []
     for stage, title, command, tables, figures in SECTIONS:
@@ -70,7 +82,8 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
             md += [f"**Missing**: no `{stage}` artefact. Run `{command}`.", ""]
             missing.append(stage)
             continue
-        md += [f"Produced by `{command}`; artefact `{art.path}`; params digest `{digest(art.manifest['params'])}`; "
+        md += [f"Produced by `{command}`; artefact `{stage}/{art.path.name}`; params digest "
+               f"`{digest(art.manifest['params'])}`; "
                f"created {art.manifest['created']}.", ""]
         md += [f"- {line}" for line in _headline(stage, art.summary)] + [""]
         for t in tables:

@@ -21,6 +21,9 @@ class Deposit:
         self.drop_once = set()
         self.requests = []
         self.zenodo = True
+        self.names = {}  # listed name -> served file (untrusted listings)
+        self.listed_size = {}  # listed size overrides (a body longer than listed)
+        self.redirect = {}  # path -> Location
 
 
 class Handler(BaseHTTPRequestHandler):
@@ -39,11 +42,17 @@ class Handler(BaseHTTPRequestHandler):
         dep: Deposit = self.server.deposit
         dep.requests.append((self.path, self.headers.get("Range")))
         md5 = lambda name, blob: hashlib.md5(b"x" + blob if name in dep.bad_checksum else blob).hexdigest()
+        if self.path in dep.redirect:
+            self.send_response(302)
+            self.send_header("Location", dep.redirect[self.path])
+            self.send_header("Content-Length", "0")
+            self.end_headers()
+            return
         if self.path == "/api/records/8284057":
             if not dep.zenodo:
                 return self._json({"message": "gone"}, 410)
             return self._json({"files": [
-                {"key": n, "size": len(b), "checksum": f"md5:{md5(n, b)}",
+                {"key": dep.names.get(n, n), "size": dep.listed_size.get(n, len(b)), "checksum": f"md5:{md5(n, b)}",
                  "links": {"self": f"/api/records/8284057/files/{n}/content"}} for n, b in dep.files.items()]})
         if self.path == "/dryad/dataset":
             return self._json({"_links": {"stash:version": {"href": "/dryad/versions/1"}}})
@@ -144,3 +153,71 @@ def test_no_network_fails_fast_and_suggests_synth(tmp_path):
     with pytest.raises(NetworkError, match="drowsy synth"):
         download(tmp_path / "dl", cfg)
     assert time.time() - t0 < 10
+
+
+# ----------------------------------------------------------------------------- untrusted listings
+def _nothing_written(root, dest):
+    outside = [p for p in root.rglob("*") if p.is_file() and dest not in p.parents]
+    return not outside and (not dest.exists() or not any(dest.rglob("*")))
+
+
+@pytest.mark.parametrize("bad", ["../../escaped.txt", "/abs/x", "a/b", "..\\x", "..", "x\x00y", "tab\tname",
+                                 "QUARANTINE", "01M_1.edf.PART", "con", "LPT1.txt", "C:evil"])
+def test_traversal_and_reserved_names_are_refused_before_any_byte(server, tmp_path, bad):
+    server.deposit.names["02M_1.edf"] = bad
+    dest = tmp_path / "a" / "b" / "dddb"
+    with pytest.raises(NetworkError, match="refusing the listing") as exc:
+        download(dest, cfg_for(server))
+    assert "\n" not in str(exc.value) and "nothing was written" in str(exc.value)
+    assert _nothing_written(tmp_path, dest)
+    assert not any("/content" in p for p, _ in server.deposit.requests)  # not one file was requested
+
+
+def test_real_dddb_layout_passes(server, tmp_path):
+    names = ["01M_1.edf", "01M_1_annotations.edf", "README.md"]
+    server.deposit.files = {n: bytes(range(200)) * (i + 1) for i, n in enumerate(names)}
+    rep = download(tmp_path, cfg_for(server))
+    assert sorted(rep["downloaded"]) == sorted(names)
+
+
+def test_listing_larger_than_free_space_is_refused(server, tmp_path, monkeypatch):
+    import shutil
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10 ** 9, 10 ** 9 - 1000, 1000))
+    with pytest.raises(NetworkError, match=r"needs 0\.9 MB more and only 0\.0 MB are free"):
+        download(tmp_path / "dl", cfg_for(server))
+    assert not (tmp_path / "dl").exists()
+
+
+def test_body_longer_than_listed_is_stopped_and_quarantined(server, tmp_path):
+    server.deposit.listed_size["02M_1.edf"] = 1000
+    with pytest.raises(NetworkError, match="more than the listed 1000 bytes"):
+        download(tmp_path, cfg_for(server))
+    q = tmp_path / "quarantine" / "02M_1.edf"
+    assert q.is_file() and q.stat().st_size == 1000  # not one byte past the listed size
+    assert not (tmp_path / "02M_1.edf").exists() and not list(tmp_path.glob("*.part"))
+
+
+def test_redirect_to_plain_http_elsewhere_is_refused(server, tmp_path):
+    server.deposit.redirect["/api/records/8284057/files/01M_1.edf/content"] = "http://example.invalid/x"
+    with pytest.raises(NetworkError, match="refusing a redirect to http://example.invalid/x"):
+        download(tmp_path, cfg_for(server))
+    assert not (tmp_path / "01M_1.edf").exists() and not list(tmp_path.glob("*.part"))
+
+
+def test_redirect_on_the_same_host_is_followed_and_reported(server, tmp_path):
+    host = f"http://127.0.0.1:{server.server_address[1]}"
+    server.deposit.redirect["/api/records/8284057/files/01M_1.edf/content"] = f"{host}/mirror/01M_1.edf/content"
+    rep = download(tmp_path, cfg_for(server))
+    assert rep["final_urls"]["01M_1.edf"] == f"{host}/mirror/01M_1.edf/content"
+    assert (tmp_path / "01M_1.edf").read_bytes() == server.deposit.files["01M_1.edf"]
+
+
+def test_redirect_loop_stops_after_a_few_hops(server, tmp_path):
+    server.deposit.redirect["/api/records/8284057/files/01M_1.edf/content"] = "/loop/a"
+    server.deposit.redirect["/loop/a"] = "/loop/b"
+    server.deposit.redirect["/loop/b"] = "/loop/a"
+    with pytest.raises(NetworkError, match="redirect"):
+        download(tmp_path, cfg_for(server))

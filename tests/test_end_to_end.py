@@ -20,7 +20,7 @@ def test_quick_pipeline_end_to_end(tmp_path):
     profile["cnm"] = {"configs": ["C6400_N6_M72", "C10240_N2_M50"]}
     profile["detect"].update({"max_epochs": 4, "benchmark_models": ["rnn", "lstm", "gru", "cnn_lstm", "ae_lstm"]})
     profile["agent"].update({"episodes": 12, "checkpoint_every": 6, "learning_starts": 500})
-    profile["evaluate"] = {"scenarios": 24, "batch": 24}
+    profile["evaluate"] = {"scenarios": 24, "batch": 24, "robustness_scenarios": 6, "delays_s": [0.0, 0.5]}
     cfg = tmp_path / "e2e.yaml"
     cfg.write_text(yaml.safe_dump(profile))
     base = [sys.executable, "-m", "drowsycli.main", "--config", str(cfg), "--artifacts", str(tmp_path / "art")]
@@ -30,11 +30,12 @@ def test_quick_pipeline_end_to_end(tmp_path):
         assert res.returncode == 0, (step, res.stdout[-2000:], res.stderr[-2000:])
     results = tmp_path / "results"
     for name in ("cv_table.md", "best_configurations.md", "confusion_matrix.png", "training_comparison.png",
-                 "evaluation.md", "evaluation.csv", "vehicle_dynamics.png", "drowsiness_impact.png", "report.md",
-                 "report.html"):
+                 "evaluation.md", "evaluation.csv", "evaluation_families.csv", "evaluation_seeds.csv",
+                 "evaluation_ablation.csv", "robustness_delay_s.png", "vehicle_dynamics.png", "drowsiness_impact.png",
+                 "report.md", "report.html"):
         assert (results / name).is_file(), name
     report = (results / "report.md").read_text()
-    assert "Missing" not in report and "Selected" in report
+    assert "Missing" not in report and "Selected" in report and str(tmp_path) not in report
     html = (results / "report.html").read_text()
     assert "data:image/png;base64," in html and "http" not in html.split("<body>")[1][:200]
     for step in steps[:-1]:  # second pass: nothing recomputed
