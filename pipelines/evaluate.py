@@ -55,12 +55,24 @@ def validate(cfg: dict, suite: str, n_scenarios: int) -> None:
     require(set(e["robustness_suites"]) <= set(SUITES), "evaluate.robustness_suites", f"names among {SUITES}",
             e["robustness_suites"])
     require(e["robustness_scenarios"] >= 1, "evaluate.robustness_scenarios", "at least 1", e["robustness_scenarios"])
+    hard = hard_fraction(cfg)
+    if hard < e["hard_fraction_min"]:
+        raise DrowsyError(f"the paper suite's mix has {hard:.1%} hard decelerations + emergency stops, below "
+                          f"evaluate.hard_fraction_min ({e['hard_fraction_min']:.0%}); raise their "
+                          "sim.scenario.weights")
     step = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
     for d in e["delays_s"]:
         require(d >= 0 and abs(d / step - round(d / step)) < 1e-9, "evaluate.delays_s",
                 f"non-negative multiples of the decision step ({step:g} s)", e["delays_s"])
     require(all(0 < m <= 1.5 for m in e["frictions"].values()), "evaluate.frictions", "friction coefficients in "
             "(0, 1.5]", e["frictions"])
+
+
+def hard_fraction(cfg: dict) -> float:
+    """Expected share of hard decelerations + emergency stops in the paper suite (from the weights)."""
+    s = cfg["sim"]["scenario"]
+    w = {k: (s["weights"][s["kinds"].index(k)] if k in s["kinds"] else 1.0) for k in s["suites"]["paper"]}
+    return (w.get("hard_decel", 0.0) + w.get("emergency_stop", 0.0)) / max(sum(w.values()), 1e-12)
 
 
 def suites_for(suite: str) -> list[str]:
@@ -319,19 +331,15 @@ def evaluate(cfg: dict, store: ArtifactStore, policies: list[str], agent_runs: d
              provider=None, provider_key: str = "scripted", *, suite: str = "all", force: bool = False,
              progress: Progress | None = None) -> Artifact:
     progress = ensure(progress)
+    validate(cfg, suite, n_scenarios)
+    check_policies(cfg, policies)
     suites = suites_for(suite)
     seeds = evaluation_seeds(cfg, n_scenarios)
     mix = {}
     for su in suites:
         kinds = suite_kinds(cfg, su)
         mix[su] = pd.Series([draw_scenario(s, cfg, kinds).kind for s in seeds]).value_counts(normalize=True).to_dict()
-    paper_hard = 0.0
-    if "paper" in suites:
-        paper_hard = mix["paper"].get("hard_decel", 0) + mix["paper"].get("emergency_stop", 0)
-        if paper_hard < cfg["evaluate"]["hard_fraction_min"]:
-            raise DrowsyError(f"scenario mix has {paper_hard:.1%} hard decelerations + emergency stops, below "
-                              f"evaluate.hard_fraction_min ({cfg['evaluate']['hard_fraction_min']:.0%}); "
-                              "raise their sim.scenario.weights")
+    paper_hard = hard_fraction(cfg)
     resolved = resolve_policies(cfg, policies, agent_runs)
     params = {"policies": policies, "n": n_scenarios, "suites": suites, "sim": cfg["sim"],
               "baselines": cfg["baselines"], "evaluate": cfg["evaluate"], "drowsiness": provider_key,

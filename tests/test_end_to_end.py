@@ -64,6 +64,7 @@ def test_evaluate_rejects_unknown_policy_and_thin_hard_mix(tmp_path):
     cfg = load_config(None)
     with pytest.raises(DrowsyError, match="unknown policy 'ppo'"):
         evaluate(cfg, ArtifactStore(tmp_path), ["ppo"], {}, 10)
+    assert not (tmp_path / "evaluate").exists()
     thin = load_config(None, {"sim": {"scenario": {"weights": [1.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0]}}})
     with pytest.raises(DrowsyError, match="hard decelerations"):
         evaluate(thin, ArtifactStore(tmp_path), ["idm"], {}, 50)
