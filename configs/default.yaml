@@ -273,6 +273,7 @@ sim:
     lagging: 1.0             # beyond the paper: per step more than lagging_margin_m behind d_max of a moving lead
     lagging_margin_m: 10.0   # (0 gives the paper's reward; without it the agent learns to hang back)
     catch_up: 2.0            # beyond the paper: per metre of gap beyond d_max closed in a step (0: paper)
+    drowsy_headway_s: 0.0    # beyond the paper: the reward's d_min/d_max grow by this x v while actions are delayed
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:
@@ -285,6 +286,7 @@ agent:
   # hour on 2 cores until seeds train together (the batched-seed issue).
   algo_seeds: {dd-dqn: [0, 1, 2], dd-dqn-blind: [0, 1, 2]}
   num_envs: 16               # scenarios stepped at once (the batched simulator)
+  n_jobs: 0                  # training runs at once, one core each (0: all cores); results do not depend on it
   # paper: 0.9. At 20 decisions/s that looks ~10 decisions (0.5 s) ahead, no further than the
   # drowsy delay itself: a brake chosen now acts after the horizon has mostly decayed. 0.95
   # (~1 s): across training seeds 0-2, no collision in 6,000 evaluation episodes, where 0.9

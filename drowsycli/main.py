@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import functools
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Optional
 
 import typer
 
@@ -32,11 +33,13 @@ class State:
     _cfg: Optional[dict] = None
 
     def config(self, overrides: Optional[dict] = None) -> dict:
+        from pipelines.checks import validate_config
         from pipelines.config import load_config, merge
 
         if self._cfg is None:
-            self._cfg = load_config(self.config_path, {"seed": self.seed} if self.seed is not None else None)
-        return merge(self._cfg, overrides, "command line") if overrides else self._cfg
+            self._cfg = validate_config(load_config(self.config_path,
+                                                    {"seed": self.seed} if self.seed is not None else None))
+        return validate_config(merge(self._cfg, overrides, "command line")) if overrides else self._cfg
 
     @property
     def progress(self) -> RichProgress:
@@ -252,7 +255,7 @@ def sweep_configs(
     _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress))
 
 
-def _report_detector(cfg: dict, st: "State", det) -> None:
+def _report_detector(cfg: dict, st: State, det) -> None:
     from pipelines.pipeline import export_results
 
     bench = st.store().latest("benchmark")
@@ -454,7 +457,7 @@ def report(ctx: typer.Context) -> None:
 @cache_app.command("list")
 @guarded
 def cache_list(ctx: typer.Context) -> None:
-    """Stage, key, size, created, params digest of every artefact."""
+    """Stage, key, size, created, params digest of every artefact (from the manifests; `cache verify` re-hashes)."""
     from rich.table import Table
 
     st: State = ctx.obj
@@ -467,10 +470,24 @@ def cache_list(ctx: typer.Context) -> None:
     out.print(f"{len(rows)} artefact(s) under {st.store().root}")
 
 
+@cache_app.command("verify")
+@guarded
+def cache_verify(ctx: typer.Context, stage: Optional[str] = typer.Argument(None, help="Only this stage.")) -> None:
+    """Re-hash every file of every artefact (or one stage's) against its manifest."""
+    st: State = ctx.obj
+    rows = st.store().list(stage, verify=True)
+    bad = [r for r in rows if not r["valid"]]
+    for r in bad:
+        out.print(f"[red]DAMAGED[/red] {r['stage']}/{r['key']}: {r['problem']}")
+    out.print(f"{len(rows) - len(bad)} of {len(rows)} artefact(s) verified")
+    if bad:
+        raise typer.Exit(1)
+
+
 @cache_app.command("clear")
 @guarded
 def cache_clear(ctx: typer.Context, stage: Optional[str] = typer.Argument(None, help="Only this stage.")) -> None:
-    """Delete cached artefacts (all, or one stage's)."""
+    """Delete cached artefacts and checkpoints (all, or one stage's); builds in progress are left alone."""
     st: State = ctx.obj
     n = st.store().clear(stage)
     out.print(f"removed {n} artefact(s)" + (f" of stage {stage}" if stage else ""))

@@ -30,11 +30,12 @@ import platform
 import shutil
 import time
 import uuid
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -116,6 +117,10 @@ class ArtifactStore:
 
     def path(self, stage: str, key: str) -> Path:
         return self.root / stage / key
+
+    def has(self, stage: str, params: dict, inputs: dict[str, str] | None = None) -> bool:
+        """Whether the artefact of these params exists (its manifest; no re-hashing)."""
+        return (self.path(stage, self.key(stage, params, inputs or {})) / MANIFEST).is_file()
 
     # -- verification ---------------------------------------------------------
     def verify(self, path: Path) -> str | None:
@@ -266,43 +271,54 @@ class ArtifactStore:
             shutil.rmtree(trash, ignore_errors=True)
 
     # -- listing and clearing -------------------------------------------------
-    def list(self, stage: str | None = None) -> list[dict]:
+    def stages(self) -> list[str]:
+        return sorted(p.name for p in self.root.iterdir() if p.is_dir()) if self.root.exists() else []
+
+    def list(self, stage: str | None = None, *, verify: bool = False) -> list[dict]:
+        """Every artefact from its manifest. ``valid`` checks that each listed file exists with its
+        size (cheap); ``verify=True`` also re-hashes every file (``drowsy cache verify``)."""
         rows = []
         if not self.root.exists():
             return rows
-        stages = [self.root / stage] if stage else sorted(p for p in self.root.iterdir() if p.is_dir())
+        stages = [self.root / stage] if stage else [self.root / s for s in self.stages()]
         for stage_dir in stages:
             if not stage_dir.is_dir():
                 continue
             for art in sorted(p for p in stage_dir.iterdir() if p.is_dir() and not p.name.startswith(".")):
                 try:
                     manifest = json.loads((art / MANIFEST).read_text())
-                except (OSError, ValueError):
-                    manifest = {}
-                size = sum(f.stat().st_size for f in art.iterdir() if f.is_file())
+                    files = manifest["files"]
+                except (OSError, ValueError, KeyError, TypeError):
+                    manifest, files = {}, {}
+                present = bool(manifest) and all((art / n).is_file() and (art / n).stat().st_size == m["size"]
+                                                 for n, m in files.items())
+                problem = self.verify(art) if verify and present else (None if present else "incomplete")
                 rows.append(
                     {
                         "stage": stage_dir.name,
                         "key": art.name,
-                        "size": size,
+                        "size": sum(m["size"] for m in files.values()) if files else 0,
                         "created": manifest.get("created", "?"),
                         "params_digest": digest(manifest.get("params")) if manifest else "?",
-                        "valid": bool(manifest) and self.verify(art) is None,
+                        "valid": problem is None,
+                        "problem": problem,
                         "path": art,
                     }
                 )
         return rows
 
     def clear(self, stage: str | None = None) -> int:
-        """Delete every artefact (of one stage); returns how many were removed."""
+        """Delete every artefact (of one stage) and its checkpoints; returns how many artefacts were
+        removed. Builds in progress in live processes (``.tmp-<key>-<pid>-…``) are left alone."""
+        if stage is not None and stage not in self.stages():
+            known = ", ".join(self.stages()) or "none yet"
+            raise CacheError(f"cache clear: no stage {stage!r} in {self.root} (stages: {known})")
         rows = self.list(stage)
         for row in rows:
             self._discard(row["path"])
-        targets = [self.root / stage] if stage else ([self.root] if self.root.exists() else [])
-        for target in targets:
-            if target.exists():
-                for leftover in target.rglob(".tmp-*"):
-                    shutil.rmtree(leftover, ignore_errors=True)
+        for name in [stage] if stage else self.stages():
+            self._sweep_stale(name)
+            shutil.rmtree(self.root / name / ".checkpoints", ignore_errors=True)
         return len(rows)
 
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import hashlib
 import http.client
-import re
 import json
+import re
 import shutil
 import socket
 import urllib.error

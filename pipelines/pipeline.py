@@ -4,6 +4,7 @@ of it, so ``drowsy <stage>`` always works on a fresh artefact root."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -171,18 +172,38 @@ def drowsiness_source(cfg: dict, store: ArtifactStore, setting: str, part: str, 
     return theta_provider(cfg, tls, part), f"detector:{tls.key}:{part}"
 
 
+def _train_quietly(cfg, store, algo, seed, resume, provider, key) -> str:
+    from .agents.stage import train_one
+
+    return train_one(cfg, store, algo, seed, resume=resume, theta_provider=provider, theta_key=key).key
+
+
 def agents_stage(cfg: dict, store: ArtifactStore, algos: list[str], *, resume: bool = False, force: bool = False,
                  data_dir=None, progress: Progress | None = None):
     """Train every (algo, seed); with several algorithms, also the comparison figure."""
-    from .agents.stage import algo_seeds, comparison, train_one, validate
+    from .agents.stage import STAGE as STAGE_AGENT
+    from .agents.stage import algo_seeds, comparison, train_one, train_params, validate
 
     validate(cfg, algos)
     provider, key = drowsiness_source(cfg, store, cfg["agent"]["drowsiness"], "train", data_dir, progress)
+    todo = [(algo, seed) for algo in algos for seed in algo_seeds(cfg, algo)]
+    n_jobs = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(todo))
+    if n_jobs > 1 and not force:
+        # independent runs (one torch thread each) on separate cores: the same artefacts as one
+        # after the other, since every run seeds its own streams; the loop below then loads them
+        from joblib import Parallel, delayed
+
+        missing = [r for r in todo if not store.has(STAGE_AGENT, train_params(cfg, *r, key))]
+        if missing:
+            with progress.task(f"train-agent: {len(missing)} run(s) on {n_jobs} cores", total=len(missing)) as adv:
+                for _ in Parallel(n_jobs=min(n_jobs, len(missing)), return_as="generator_unordered")(
+                        delayed(_train_quietly)(cfg, store, algo, seed, resume, provider, key)
+                        for algo, seed in missing):
+                    adv(1)
     runs = {}
-    for algo in algos:
-        for seed in algo_seeds(cfg, algo):
-            runs[(algo, seed)] = train_one(cfg, store, algo, seed, resume=resume, force=force,
-                                           theta_provider=provider, theta_key=key, progress=progress)
+    for algo, seed in todo:
+        runs[(algo, seed)] = train_one(cfg, store, algo, seed, resume=resume, force=force,
+                                       theta_provider=provider, theta_key=key, progress=progress)
     comp = comparison(cfg, store, runs, progress=progress) if len(algos) > 1 else None
     return runs, comp
 

@@ -6,12 +6,13 @@ tests pass nothing (a silent no-op).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Callable, Iterator, Protocol
+from typing import Protocol
 
 
 class Progress(Protocol):
-    def task(self, description: str, total: int) -> "contextmanager[Callable[[int], None]]":
+    def task(self, description: str, total: int) -> contextmanager[Callable[[int], None]]:
         """Context manager yielding ``advance(n)`` for a task of ``total`` items."""
 
     def message(self, text: str) -> None:
@@ -32,5 +33,5 @@ class SilentProgress:
         self.messages.append(text)
 
 
-def ensure(progress: "Progress | None") -> "Progress":
+def ensure(progress: Progress | None) -> Progress:
     return progress if progress is not None else SilentProgress()

@@ -64,7 +64,8 @@ def test_damaged_artifact_is_reported_and_recomputed(tmp_path, damage):
         blob[-1] ^= 0xFF
         target.write_bytes(bytes(blob))
     assert store.verify(a.path) is not None
-    assert [r["valid"] for r in store.list()] == [False]
+    assert [r["valid"] for r in store.list(verify=True)] == [False]
+    assert [r["valid"] for r in store.list()] == [damage == "flip"]  # listing reads manifests and sizes only
     b = store.publish("demo", {}, {}, build_arrays(calls), progress=prog)
     assert len(calls) == 2 and not b.cached
     assert any("damaged" in m for m in prog.messages)
@@ -171,3 +172,24 @@ def test_load_path_verifies_stage_and_integrity(tmp_path):
     (art.path / "data.npy").write_bytes(b"x")
     with pytest.raises(CacheError, match="not a valid demo artefact"):
         store.load_path(art.path, "demo")
+
+
+def test_clear_leaves_live_builds_and_refuses_unknown_stage(tmp_path):
+    import os
+    import subprocess
+
+    from pipelines.errors import CacheError
+
+    store = ArtifactStore(tmp_path)
+    store.publish("demo", {}, {}, build_arrays([]))
+    live = tmp_path / "demo" / f".tmp-abc-{os.getpid()}-1234"
+    live.mkdir()
+    proc = subprocess.Popen(["true"])
+    proc.wait()
+    dead = tmp_path / "demo" / f".tmp-abc-{proc.pid}-5678"
+    dead.mkdir()
+    (tmp_path / "demo" / ".checkpoints" / "k").mkdir(parents=True)
+    assert store.clear("demo") == 1
+    assert live.is_dir() and not dead.exists() and not (tmp_path / "demo" / ".checkpoints").exists()
+    with pytest.raises(CacheError, match="no stage 'nosuch'"):
+        store.clear("nosuch")

@@ -53,7 +53,7 @@ class DQNConfig:
     seed: int = 0
 
     @classmethod
-    def from_config(cls, cfg: dict, algo: str, seed: int) -> "DQNConfig":
+    def from_config(cls, cfg: dict, algo: str, seed: int) -> DQNConfig:
         a = cfg["agent"]
         double, dueling, blind = ALGOS[algo]
         keys = {k for k in cls.__dataclass_fields__} - {"double", "dueling", "blind", "seed"}

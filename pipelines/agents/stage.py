@@ -49,6 +49,7 @@ def validate(cfg: dict, algos: list[str]) -> None:
     for k in ag["algo_seeds"]:
         require(k in ALGOS, "agent.algo_seeds", f"keys among {', '.join(ALGOS)}", k)
     require(ag["episodes"] >= 1, "agent.episodes", "at least 1", ag["episodes"])
+    require(ag["n_jobs"] >= 0, "agent.n_jobs", "0 (all cores) or a positive count", ag["n_jobs"])
     require(ag["num_envs"] >= 1, "agent.num_envs", "at least 1", ag["num_envs"])
     require(0 <= ag["gamma"] <= 1, "agent.gamma", "in [0, 1]", ag["gamma"])
     require(ag["loss"] in ("mse", "huber"), "agent.loss", "mse or huber", ag["loss"])
@@ -147,14 +148,21 @@ def algo_seeds(cfg: dict, algo: str) -> list[int]:
     return list(cfg["agent"]["algo_seeds"].get(algo) or cfg["agent"]["seeds"])
 
 
+def train_params(cfg: dict, algo: str, seed: int, theta_key: str) -> dict:
+    """What a training run's artefact depends on (its cache key)."""
+    ag = cfg["agent"]
+    return {"algo": algo, "seed": seed, "dqn": config_dict(DQNConfig.from_config(cfg, algo, seed)), "sim": cfg["sim"],
+            "drowsiness": theta_key, "checkpoint_every": ag["checkpoint_every"],
+            "selection": {k: ag[k] for k in ("select_every", "select_after", "select_scenarios")}}
+
+
 def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: bool = False, force: bool = False,
               theta_provider=None, theta_key: str = "scripted", progress: Progress | None = None) -> Artifact:
     progress = ensure(progress)
     c = DQNConfig.from_config(cfg, algo, seed)
     ag = cfg["agent"]
     selection = {k: ag[k] for k in ("select_every", "select_after", "select_scenarios")}
-    params = {"algo": algo, "seed": seed, "dqn": config_dict(c), "sim": cfg["sim"], "drowsiness": theta_key,
-              "checkpoint_every": ag["checkpoint_every"], "selection": selection}
+    params = train_params(cfg, algo, seed, theta_key)
     key = store.key(STAGE, params, {})
     ck_dir = store.root / STAGE / ".checkpoints" / key
     ck_file = ck_dir / "checkpoint.pt"

@@ -70,8 +70,7 @@ def make_plan(y: np.ndarray, groups: np.ndarray, protocol: str, *, folds: int, t
 
 
 def metrics(y: np.ndarray, prob: np.ndarray, threshold: float = 0.5) -> dict[str, float]:
-    from sklearn.metrics import (accuracy_score, brier_score_loss, f1_score, precision_score, recall_score,
-                                 roc_auc_score)
+    from sklearn.metrics import accuracy_score, brier_score_loss, f1_score, precision_score, recall_score, roc_auc_score
 
     pred = (prob >= threshold).astype(int)
     out = {"accuracy": accuracy_score(y, pred), "f1": f1_score(y, pred, zero_division=0),

@@ -27,7 +27,7 @@ class SequenceScaler:
     median: np.ndarray
 
     @classmethod
-    def fit(cls, X: np.ndarray) -> "SequenceScaler":
+    def fit(cls, X: np.ndarray) -> SequenceScaler:
         rows = X.reshape(-1, X.shape[-1]).astype(np.float64)
         with np.errstate(all="ignore"):
             import warnings
@@ -50,7 +50,7 @@ class SequenceScaler:
         return {"mean": self.mean.tolist(), "scale": self.scale.tolist(), "median": self.median.tolist()}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "SequenceScaler":
+    def from_dict(cls, d: dict) -> SequenceScaler:
         return cls(np.asarray(d["mean"]), np.asarray(d["scale"]), np.asarray(d["median"]))
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DrowsyError
-from .core import FULL_THROTTLE, N_ACTIONS, OBS_SCALE, COAST
+from .core import COAST, FULL_THROTTLE, N_ACTIONS, OBS_SCALE
 
 BRAKE_LEVELS = np.array([1.0, 0.7, 0.4, 0.2])
 BASELINES = ["idm", "idm-aware", "rule"]
@@ -33,7 +33,7 @@ class IDMController:
         self.mu_g = np.array([cfg["sim"]["road"]["mu"] * cfg["sim"]["road"]["gravity"]])
         self.range = cfg["sim"]["radar"]["range_m"]
 
-    def bind(self, sim) -> "IDMController":
+    def bind(self, sim) -> IDMController:
         """Take the desired speed and road friction of the scenarios ``sim`` is playing."""
         self.v0, self.mu_g = sim.speed_limit.copy(), sim.mu_g.copy()
         return self

@@ -22,7 +22,7 @@ from numba import njit
 
 from ..config import require
 from .radar import sense
-from .scenarios import Scenario, lead_switch_step, lead_speed_profile
+from .scenarios import Scenario, lead_speed_profile, lead_switch_step
 
 # the six actions of the paper: (throttle, brake pressure)
 ACTIONS = np.array([[0.0, 1.0], [0.0, 0.7], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0], [1.0, 0.0]])
@@ -60,7 +60,8 @@ def validate(cfg: dict) -> None:
 
     validate_scenarios(cfg)
     require(s["radar"]["mode"] in ("noisy", "ideal"), "sim.radar.mode", "noisy or ideal", s["radar"]["mode"])
-    require(s["reward"]["catch_up"] >= 0, "sim.reward.catch_up", "non-negative", s["reward"]["catch_up"])
+    for key in ("catch_up", "drowsy_headway_s"):
+        require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative", s["reward"][key])
     for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty", "lagging"):
         require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)",
                 s["reward"][key])
@@ -99,7 +100,8 @@ class BatchedSimulator:
         self._reward = np.array([rw[k] for k in ("d_min_floor_m", "headway_s", "buffer_m", "collision",
                                                  "pressure_change", "unsafe_distance", "safe_distance",
                                                  "smooth_braking", "smooth_threshold", "start_bonus", "idle_penalty",
-                                                 "lagging", "lagging_margin_m", "catch_up", "completion_bonus")],
+                                                 "lagging", "lagging_margin_m", "catch_up", "completion_bonus",
+                                                 "drowsy_headway_s")],
                                 dtype=float)
         z = np.zeros(batch)
         self.t = np.zeros(batch, dtype=np.int64)
@@ -128,7 +130,9 @@ class BatchedSimulator:
         self.lead_x[i] = sc.initial_gap_m + self.cfg["sim"]["vehicle"]["length_m"]
         self.lead_start[i] = self.lead_x[i]
         self.prev_brake_cmd[i] = 0.0
-        self.prev_excess[i] = self._excess(sc.initial_gap_m, sc.ego_speed_mps)
+        theta = episode.theta_true if self.cfg["sim"]["drowsiness"]["impairment_from"] == "true" else \
+            episode.theta_detected
+        self.prev_excess[i] = self._excess(sc.initial_gap_m, sc.ego_speed_mps, bool(theta[0]))
         self.mu_g[i] = sc.mu * self.cfg["sim"]["road"]["gravity"]
         self.speed_limit[i] = sc.speed_limit_mps
         self.cut_step[i], self.cut_frac[i] = lead_switch_step(sc, self.cfg), sc.new_lead_fraction
@@ -140,10 +144,11 @@ class BatchedSimulator:
         if sense:
             self.sense(np.array([i]))
 
-    def _excess(self, gap, v):
-        """How far the gap lies beyond d_max (0 inside or below the band)."""
+    def _excess(self, gap, v, impaired: bool = False):
+        """How far the gap lies beyond the reward's d_max (0 inside or below the band)."""
         rw = self.cfg["sim"]["reward"]
-        return np.maximum(gap - (np.maximum(rw["d_min_floor_m"], rw["headway_s"] * v) + rw["buffer_m"]), 0.0)
+        headway = rw["headway_s"] + rw["drowsy_headway_s"] * impaired
+        return np.maximum(gap - (np.maximum(rw["d_min_floor_m"], headway * v) + rw["buffer_m"]), 0.0)
 
     def gap(self) -> np.ndarray:
         return self.lead_x - self.ego_x - self.cfg["sim"]["vehicle"]["length_m"]
@@ -240,21 +245,25 @@ def _advance(chosen, impaired, history, delay, t, k, n_sim, n_decisions, dt, a_t
         v = ego_v[b]
         g = lead_x[b] - ego_x[b] - length
         lv = lead_v_all[b, min(t[b] * k, n_sim)]
-        lo = max(rw[0], rw[1] * v)
+        lo = max(rw[0], rw[1] * v)  # the paper's d_min (reported, and the evaluation's metric)
         hi = lo + rw[2]
-        excess = max(g - hi, 0.0)
+        # the reward's band: while the executed actions are delayed, the two-second rule grows by
+        # drowsy_headway_s (0: the paper's band); the reaction time it budgets for is longer
+        lo_r = max(rw[0], (rw[1] + rw[15] * impaired[b]) * v)
+        hi_r = lo_r + rw[2]
+        excess = max(g - hi_r, 0.0)
         dp = abs(brk_cmd - prev_brake_cmd[b])
         trunc = t[b] >= n_decisions and not hit
         terms[0, b] = -rw[3] * hit
         terms[1, b] = -rw[4] * dp
-        terms[2, b] = -rw[5] * (g < lo)
-        terms[3, b] = rw[6] * (lo <= g <= hi)
+        terms[2, b] = -rw[5] * (g < lo_r)
+        terms[3, b] = rw[6] * (lo_r <= g <= hi_r)
         terms[4, b] = rw[7] * (brk_cmd > 0 and dp <= rw[8] and lv - v < 0)
         # start shaping only while the lead is moving away: never a push towards a stopped lead
-        if v < 0.5 and g > hi and lv > 0.5:
+        if v < 0.5 and g > hi_r and lv > 0.5:
             terms[5, b] = rw[9] if thr_cmd > 0 else -rw[10]
         # beyond the paper (0 disables it): falling behind a moving lead is not "safe", it is not following
-        terms[6, b] = -rw[11] * (g > hi + rw[12] and lv > 0.5)
+        terms[6, b] = -rw[11] * (g > hi_r + rw[12] and lv > 0.5)
         # beyond the paper (0 disables it): metres of excess gap (beyond d_max) closed this step.
         # With gamma 0.9-0.95 (0.5-1 s of horizon at 20 Hz) a flat lagging penalty cannot tell the agent
         # that throttle now shortens the gap seconds later; this term pays for it immediately.

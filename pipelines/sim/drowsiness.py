@@ -13,8 +13,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 import pandas as pd
+from numba import njit
 
 from ..errors import DataError
 

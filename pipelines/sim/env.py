@@ -8,7 +8,7 @@ run is reproducible and a scenario can be replayed from its seed alone.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -16,8 +16,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ..config import load_config, merge
-from .core import OBS_SCALE, THETA, BatchedSimulator, make_episode
 from ..seeds import scenario_id
+from .core import OBS_SCALE, THETA, BatchedSimulator, make_episode
 from .scenarios import draw_scenario
 
 ThetaProvider = Callable[[int], "tuple[np.ndarray, np.ndarray]"]

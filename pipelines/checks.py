@@ -1,0 +1,32 @@
+"""Every setting of a config checked at once, when it loads (before any stage runs).
+
+Each stage keeps its own ``validate`` next to the code that reads the settings; this
+module only runs them all, so a bad ``evaluate.*`` value fails in the first second,
+not after the HRV sweep.
+"""
+
+from __future__ import annotations
+
+
+def validate_config(cfg: dict) -> dict:
+    """Run every section's checks; returns ``cfg`` (raises ``ConfigError`` naming the key)."""
+    from .agents.stage import validate as agents
+    from .cnm import validate as cnm
+    from .config import require
+    from .detect.benchmark import validate as detect
+    from .evaluate import validate as evaluate
+    from .features import validate as sweep
+    from .ranking import validate as ranking
+    from .synth import validate as synth
+    from .windows import validate as windows
+
+    require(isinstance(cfg["seed"], int) and cfg["seed"] >= 0, "seed", "a non-negative integer", cfg["seed"])
+    synth(cfg)
+    windows(cfg)
+    cnm(cfg)
+    sweep(cfg)
+    ranking(cfg)
+    detect(cfg)
+    agents(cfg, [])
+    evaluate(cfg, cfg["evaluate"]["suite"], cfg["evaluate"]["scenarios"])  # sim and scenarios included
+    return cfg
