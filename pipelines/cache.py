@@ -113,7 +113,12 @@ class ArtifactStore:
 
     # -- keys and paths -------------------------------------------------------
     def key(self, stage: str, params: dict, inputs: dict[str, str]) -> str:
-        return digest({"stage": stage, "params": params, "inputs": inputs, "version": __version__})
+        """The artefact's identity: its parameters, its inputs' keys and, for a declared stage, the
+        fingerprint of its code and the versions of the libraries it computes with."""
+        from .stages import STAGES, fingerprint, libraries
+
+        code = {"code": fingerprint(stage), "libraries": libraries(stage)} if stage in STAGES else {}
+        return digest({"stage": stage, "params": params, "inputs": inputs, "version": __version__, **code})
 
     def path(self, stage: str, key: str) -> Path:
         return self.root / stage / key

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .stages import cache_params, stage_function
 from .cache import Artifact, ArtifactStore
 from .errors import DrowsyError
 from .plotting import pyplot
@@ -327,6 +328,7 @@ def check_policies(cfg: dict, policies: list[str]) -> None:
                               "or a policy artefact directory)")
 
 
+@stage_function(STAGE)
 def evaluate(cfg: dict, store: ArtifactStore, policies: list[str], agent_runs: dict, n_scenarios: int,
              provider=None, provider_key: str = "scripted", *, suite: str = "all", force: bool = False,
              progress: Progress | None = None) -> Artifact:
@@ -341,9 +343,7 @@ def evaluate(cfg: dict, store: ArtifactStore, policies: list[str], agent_runs: d
         mix[su] = pd.Series([draw_scenario(s, cfg, kinds).kind for s in seeds]).value_counts(normalize=True).to_dict()
     paper_hard = hard_fraction(cfg)
     resolved = resolve_policies(cfg, policies, agent_runs)
-    params = {"policies": policies, "n": n_scenarios, "suites": suites, "sim": cfg["sim"],
-              "baselines": cfg["baselines"], "evaluate": cfg["evaluate"], "drowsiness": provider_key,
-              "seed": cfg["seed"]}
+    params = cache_params(cfg, STAGE, policies=policies, n=n_scenarios, suites=suites, drowsiness=provider_key)
     inputs = {f"{p}/{s}": art.key for p in policies if p in agent_runs for s, art in agent_runs[p].items()}
     step_s = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
     batch = cfg["evaluate"]["batch"]

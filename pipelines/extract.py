@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 
+from .stages import cache_params, stage_function
 from . import windows as W
 from .cache import Artifact, ArtifactStore, file_sha256
 from .data import list_recordings, read_recording
@@ -38,8 +39,7 @@ STAGE = "extract"
 
 
 def stage_params(cfg: dict) -> dict:
-    e = {k: v for k, v in cfg["extract"].items() if k != "n_jobs"}
-    return {"seed": cfg["seed"], "data": cfg["data"], "extract": e}
+    return cache_params(cfg, STAGE)
 
 
 def detect_rpeaks(ecg: np.ndarray, sampling_rate: float, clean_method: str, peak_method: str,
@@ -160,6 +160,7 @@ def input_hashes(files: list[Path]) -> dict[str, str]:
     return out
 
 
+@stage_function(STAGE)
 def extract(cfg: dict, store: ArtifactStore, data_dir: str | Path | None = None, *, force: bool = False,
             progress: Progress | None = None) -> Artifact:
     """Run (or reuse) the extract stage and return its artefact."""

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed, parallel_config
 
+from .stages import cache_params, stage_function
 from . import hrv
 from .cache import Artifact, ArtifactStore
 from .cnm import CNM, selected
@@ -45,9 +46,7 @@ def validate(cfg: dict) -> None:
 
 
 def stage_params(cfg: dict, config: CNM) -> dict:
-    return {"cnm": config.name, "C": config.C, "N": config.N, "L": config.L,
-            "sampling_rate": cfg["data"]["sampling_rate"], "features": cfg["hrv"]["features"],
-            "options": hrv.options_from_config(cfg)}
+    return cache_params(cfg, STAGE, cnm=config.name, C=config.C, N=config.N, L=config.L)
 
 
 def _task(window_peaks: list[np.ndarray], sampling_rate: float, starts: np.ndarray, length: int,
@@ -92,6 +91,7 @@ def execution(cfg: dict):
             cluster.close()
 
 
+@stage_function(STAGE)
 def sweep(cfg: dict, store: ArtifactStore, extract_art: Artifact, configs: list[CNM] | None = None, *,
           force: bool = False, progress: Progress | None = None) -> dict[str, Artifact]:
     """HRV features for every configuration (cached per configuration, resumable)."""

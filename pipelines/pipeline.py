@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .stages import cache_params, stage_function
 from .cache import Artifact, ArtifactStore
 from .progress import Progress
 
@@ -74,6 +75,7 @@ def export_results(cfg: dict, arts: list[Artifact], names: list[str]) -> Path:
     return out
 
 
+@stage_function("timelines")
 def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress: Progress | None = None) -> Artifact:
     """Drowsiness timelines of the final detector over the recordings of its hold-out windows."""
     import pandas as pd
@@ -103,7 +105,8 @@ def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress:
             rows.append({"recording": rec.stem, "windows": len(tl), "flagged": float(tl.decision.mean())})
         return {"recordings": rows, "overlap": overlap}
 
-    return store.publish("timelines", {"overlap": overlap}, {"detector": det_art.key}, build, progress=progress)
+    return store.publish("timelines", cache_params(cfg, "timelines"), {"detector": det_art.key}, build,
+                         progress=progress)
 
 
 def theta_provider(cfg: dict, timelines: Artifact, part: str):

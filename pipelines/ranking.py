@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .stages import cache_params, stage_function
 from .cache import Artifact, ArtifactStore
 from .config import require
 from .features import load_features
@@ -104,13 +105,14 @@ def plot_ranking(table: pd.DataFrame, path: Path, title: str) -> None:
     plt.close(fig)
 
 
+@stage_function(STAGE)
 def rank(cfg: dict, store: ArtifactStore, hrv_art: Artifact, *, force: bool = False,
          progress: Progress | None = None) -> Artifact:
     validate(cfg)
     progress = ensure(progress)
     X, names, windows = load_features(hrv_art)
-    cnm = hrv_art.manifest["params"]["cnm"]
-    params = {"cnm": cnm, "features": cfg["features"], "seed": cfg["seed"]}
+    cnm = hrv_art.summary["cnm"]
+    params = cache_params(cfg, STAGE, cnm=cnm)
 
     def build(tmp: Path) -> dict:
         table = rank_features(X, names, windows, cfg)

@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from ..stages import cache_params, stage_function
 from ..cache import Artifact, ArtifactStore
 from ..config import digest, require
 from ..errors import DrowsyError
@@ -150,12 +151,11 @@ def algo_seeds(cfg: dict, algo: str) -> list[int]:
 
 def train_params(cfg: dict, algo: str, seed: int, theta_key: str) -> dict:
     """What a training run's artefact depends on (its cache key)."""
-    ag = cfg["agent"]
-    return {"algo": algo, "seed": seed, "dqn": config_dict(DQNConfig.from_config(cfg, algo, seed)), "sim": cfg["sim"],
-            "drowsiness": theta_key, "checkpoint_every": ag["checkpoint_every"],
-            "selection": {k: ag[k] for k in ("select_every", "select_after", "select_scenarios")}}
+    return cache_params(cfg, STAGE, algo=algo, seed=seed, dqn=config_dict(DQNConfig.from_config(cfg, algo, seed)),
+                        drowsiness=theta_key)
 
 
+@stage_function(STAGE)
 def train_one(cfg: dict, store: ArtifactStore, algo: str, seed: int, *, resume: bool = False, force: bool = False,
               theta_provider=None, theta_key: str = "scripted", progress: Progress | None = None) -> Artifact:
     progress = ensure(progress)
@@ -247,10 +247,11 @@ def validation_score(cfg: dict, policy, seeds: list[int], theta_provider=None) -
 
 
 # --------------------------------------------------------------------------- comparison
+@stage_function("agent-comparison")
 def comparison(cfg: dict, store: ArtifactStore, runs: dict[tuple[str, int], Artifact], *,
                progress: Progress | None = None) -> Artifact:
     """The paper's training figure: min and mean episode reward (10-episode moving window) per algorithm."""
-    params = {"runs": sorted(f"{a}/{s}" for a, s in runs), "smoothing": cfg["agent"]["smoothing"]}
+    params = cache_params(cfg, "agent-comparison", runs=sorted(f"{a}/{s}" for a, s in runs))
     inputs = {f"{a}/{s}": art.key for (a, s), art in runs.items()}
 
     def build(tmp: Path) -> dict:

@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 
+from ..stages import cache_params, stage_function
 from ..cache import Artifact, ArtifactStore
 from ..config import digest, require
 from ..errors import DataError
@@ -142,6 +143,7 @@ def model_hparams(cfg: dict, model: str, phase1: bool) -> dict:
 
 
 # --------------------------------------------------------------------------- phase 1
+@stage_function("cv")
 def phase1(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, force: bool = False,
            progress: Progress | None = None) -> dict[str, Artifact]:
     """Every configuration x benchmark model x protocol x fold (default settings); one artefact per config."""
@@ -152,6 +154,7 @@ def phase1(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, fo
                                                       "nan_policy", "max_epochs", "patience", "threshold",
                                                       "phase1_batch_size", "features")},
               "models": {m: model_hparams(cfg, m, True) for m in models}, "seed": cfg["seed"]}
+    params = cache_params(cfg, "cv", **params)
     done, pending = {}, []
     for name, art in hrv_arts.items():
         hit = None if force else store.load("cv", store.key("cv", params, {"hrv": art.key}), progress)
@@ -216,6 +219,7 @@ def best_of(results: dict, protocol: str, metric: str = "f1") -> float:
     return max(v[f"{metric}_mean"] for k, v in results.items() if k.endswith(f"/{protocol}"))
 
 
+@stage_function("search")
 def phase2(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], cv_arts: dict[str, Artifact], *,
            force: bool = False, progress: Progress | None = None) -> Artifact:
     """Hyperparameter search on the top-k configurations for the search models (selection protocol)."""
@@ -229,6 +233,7 @@ def phase2(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], cv_ar
               "base": {m: d["models"][m] for m in s["models"]},
               "detect": {k: d[k] for k in ("folds", "test_size", "val_fraction", "nan_policy", "max_epochs",
                                            "patience", "threshold", "features")}}
+    params = cache_params(cfg, "search", **params)
     inputs = {n: cv_arts[n].key for n in top}
     settings = dict(_settings(cfg), max_epochs=s["max_epochs"])
     params["max_epochs"] = s["max_epochs"]
@@ -350,6 +355,7 @@ def best_configurations_markdown(search_art: Artifact | None, selection: dict) -
     return "\n".join(out)
 
 
+@stage_function("benchmark")
 def benchmark(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, force: bool = False,
               progress: Progress | None = None) -> Artifact:
     """Phase 1, phase 2 and the selection; publishes the tables (stage ``benchmark``)."""
@@ -362,8 +368,7 @@ def benchmark(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *,
     inputs = {f"cv:{n}": a.key for n, a in cv_arts.items()}
     if search_art is not None:
         inputs["search"] = search_art.key
-    params = {"protocol": cfg["detect"]["protocol"], "tie_break": cfg["detect"]["tie_break"],
-              "models": cfg["detect"]["models"], "benchmark_models": cfg["detect"]["benchmark_models"]}
+    params = cache_params(cfg, "benchmark")
 
     def build(tmp: Path) -> dict:
         table = cv_table(cv_arts, cfg["detect"]["benchmark_models"])

@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..hrv import options_from_config as hrv_options
+from ..stages import cache_params, stage_function
 from ..cache import Artifact, ArtifactStore
 from ..config import require
 from ..errors import DataError, DrowsyError
@@ -24,6 +26,7 @@ from .models import build_model
 from .protocol import _inner_split, make_plan, metrics
 
 
+@stage_function("detector")
 def train_detector(cfg: dict, store: ArtifactStore, hrv_art: Artifact, selection: dict, *,
                    force: bool = False, progress: Progress | None = None) -> Artifact:
     """Train the selected model on every non-test window; evaluate on the hold-out set."""
@@ -37,6 +40,7 @@ def train_detector(cfg: dict, store: ArtifactStore, hrv_art: Artifact, selection
                                                                   "nan_policy", "max_epochs", "patience",
                                                                   "threshold", "tune_threshold", "features")},
               "seed": cfg["seed"]}
+    params = cache_params(cfg, "detector", **params)
 
     def build(tmp: Path) -> dict:
         torch.set_num_threads(max(1, torch.get_num_threads()))
@@ -63,7 +67,7 @@ def train_detector(cfg: dict, store: ArtifactStore, hrv_art: Artifact, selection
                 "cnm": {"name": info["cnm"], "C": info["C"], "N": info["N"], "M": info["M"],
                         "capsule_starts": info["capsule_starts"]},
                 "sampling_rate": cfg["data"]["sampling_rate"], "window_s": cfg["extract"]["window_s"],
-                "hrv_options": hrv_art.manifest["params"]["options"], "threshold": threshold,
+                "hrv_options": hrv_options(cfg), "threshold": threshold,
                 "scaler": scaler.to_dict(), "protocol": selection["protocol"], "holdout_metrics": scores,
                 "n_train": int(len(train)), "n_val": int(len(val)), "n_holdout": int(len(y_hold)),
                 "epochs": hist["epochs"]}

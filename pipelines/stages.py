@@ -1,0 +1,199 @@
+"""The declared stages: what each reads, what it is made of, what it writes.
+
+Every stage names the config paths it reads (``reads``: they enter its cache key with
+their resolved values), the paths it reads that cannot change its artefact (``ignores``:
+parallelism, which artefacts to build), its upstream stages, the modules whose source
+is its code (their fingerprint enters the key, so an upgrade that changes them
+rebuilds), its output files and its report section. ``cache_params`` is the one place a
+key's config part is computed; ``tests/test_stages.py`` runs every stage on a config that
+records each key read and fails if a stage read a path its declaration does not cover.
+"""
+
+from __future__ import annotations
+
+import contextvars
+import functools
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+PACKAGE = Path(__file__).resolve().parent
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str
+    title: str
+    command: str
+    reads: tuple[str, ...]
+    modules: tuple[str, ...]
+    upstream: tuple[str, ...] = ()
+    ignores: tuple[str, ...] = ()
+    tables: tuple[str, ...] = ()
+    figures: tuple[str, ...] = ()
+    in_report: bool = True
+    libraries: tuple[str, ...] = field(default=("numpy", "scipy", "pandas"))
+
+
+SIM = ("sim/core.py", "sim/scenarios.py", "sim/radar.py", "sim/dbscan.py", "sim/drowsiness.py", "sim/env.py",
+       "sim/controllers.py")
+ECG = ("data.py", "synth.py", "windows.py")
+STAGES: dict[str, Stage] = {s.name: s for s in [
+    Stage("extract", "Data and windows", "drowsy extract", reads=("seed", "data", "extract", "synth"),
+          ignores=("extract.n_jobs", "synth.n_jobs", "paths"), modules=ECG + ("extract.py",),
+          libraries=("numpy", "scipy", "pandas", "neurokit2", "pyedflib", "wfdb")),
+    Stage("hrv", "HRV per capsule", "drowsy sweep-configs", reads=("data.sampling_rate", "extract.window_s", "hrv"),
+          upstream=("extract",), ignores=("sweep", "cnm"), modules=("cnm.py", "hrv.py", "features.py"),
+          in_report=False, libraries=("numpy", "scipy", "neurokit2", "numba")),
+    Stage("features", "HRV feature ranking", "drowsy features", reads=("seed", "features"), upstream=("hrv",),
+          ignores=("features.cnm",), modules=("ranking.py",), tables=("ranking.md",), figures=("ranking.png",),
+          libraries=("numpy", "pandas", "scikit-learn")),
+    Stage("cv", "Cross-validation per configuration", "drowsy sweep-configs", reads=("seed", "detect"),
+          upstream=("hrv",), ignores=("detect.n_jobs", "detect.device", "detect.search", "detect.protocol",
+                                      "detect.tie_break", "detect.tune_threshold"),
+          modules=("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
+          in_report=False, libraries=("numpy", "scikit-learn", "torch")),
+    Stage("search", "Hyperparameter search", "drowsy sweep-configs", reads=("seed", "detect"), upstream=("cv",),
+          ignores=("detect.n_jobs", "detect.device", "detect.tie_break", "detect.tune_threshold"),
+          modules=("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
+          in_report=False, libraries=("numpy", "scikit-learn", "torch")),
+    Stage("benchmark", "Detector benchmark (CNM configurations x models, both protocols)", "drowsy sweep-configs",
+          reads=("seed", "detect"), upstream=("cv", "search"), ignores=("detect.n_jobs", "detect.device"),
+          modules=("detect/benchmark.py",), tables=("cv_table.md", "best_configurations.md")),
+    Stage("detector", "Selected detector (hold-out set)", "drowsy train-detector",
+          reads=("seed", "detect", "data", "extract.window_s", "hrv"),
+          upstream=("hrv", "benchmark"), ignores=("detect.n_jobs", "detect.device", "detect.search"),
+          modules=("detect/final.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
+          figures=("confusion_matrix.png", "roc_pr.png"), libraries=("numpy", "scikit-learn", "torch")),
+    Stage("timelines", "Detector timelines", "drowsy train-agent", reads=("evaluate.detector_overlap", "data",
+                                                                          "extract", "hrv"),
+          upstream=("detector",), ignores=("paths", "extract.n_jobs"), modules=("pipeline.py", "detect/final.py"),
+          in_report=False),
+    # seed: the validation scenarios of policy selection; the phase tolerance: selection's rollouts
+    Stage("agent", "Agent training run", "drowsy train-agent",
+          reads=("seed", "agent", "sim", "evaluate.phase_speed_tolerance_mps"), upstream=("timelines",),
+          ignores=("agent.n_jobs", "agent.algos", "agent.seeds", "agent.algo_seeds", "agent.smoothing",
+                   "agent.drowsiness"),
+          modules=("agents/dqn.py", "agents/stage.py", "agents/policy.py", "rollout.py", "seeds.py") + SIM,
+          in_report=False, libraries=("numpy", "torch", "numba")),
+    Stage("agent-comparison", "Agent training comparison", "drowsy train-agent --algo all",
+          reads=("agent.smoothing",), upstream=("agent",), modules=("agents/stage.py", "stats.py"),
+          figures=("training_comparison.png",)),
+    Stage("evaluate", "Evaluation (paired drowsy / alert scenarios, paper and stress suites)", "drowsy evaluate",
+          reads=("seed", "sim", "baselines", "evaluate"), upstream=("agent", "timelines"),
+          ignores=("evaluate.policies", "evaluate.suite", "evaluate.scenarios", "evaluate.drowsiness"),
+          modules=("evaluate.py", "rollout.py", "seeds.py", "stats.py", "agents/policy.py", "agents/dqn.py") + SIM,
+          tables=("evaluation.md",),
+          figures=("vehicle_dynamics.png", "drowsiness_impact.png", "robustness_delay_s.png",
+                   "robustness_impairment_from.png", "robustness_road_mu.png"),
+          libraries=("numpy", "scipy", "pandas", "torch", "numba")),
+]}
+
+
+def _get(cfg: dict, path: str) -> Any:
+    node: Any = cfg
+    for part in path.split("."):
+        node = dict.__getitem__(node, part) if isinstance(node, dict) else node[part]
+    return node
+
+
+def cache_params(cfg: dict, stage: str, **args) -> dict:
+    """A stage's key parameters: the resolved values of every declared config path (minus the
+    ignored ones) and the call's own arguments."""
+    st = STAGES[stage]
+    values = {}
+    for path in st.reads:
+        values[path] = _strip(_get(cfg, path), path, st.ignores)
+    return {"config": values, "args": args}
+
+
+def _strip(value: Any, path: str, ignores: tuple[str, ...]) -> Any:
+    if not isinstance(value, dict):
+        return value
+    return {k: _strip(v, f"{path}.{k}", ignores) for k, v in dict.items(value) if f"{path}.{k}" not in ignores}
+
+
+@functools.lru_cache(maxsize=None)
+def fingerprint(stage: str) -> str:
+    """The stage's code: a hash of its modules' source (and of the registry itself)."""
+    h = hashlib.sha256()
+    for rel in sorted(STAGES[stage].modules + ("stages.py", "cache.py", "config.py")):
+        h.update(rel.encode())
+        h.update((PACKAGE / rel).read_bytes())
+    return h.hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=None)
+def libraries(stage: str) -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in STAGES[stage].libraries:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "absent"
+    return out
+
+
+# ----------------------------------------------------------------------------- read tracking
+_CURRENT: contextvars.ContextVar[str | None] = contextvars.ContextVar("drowsy_stage", default=None)
+
+
+def stage_function(stage: str) -> Callable:
+    """Mark a function as the body of ``stage``: config reads inside it are attributed to it."""
+
+    def wrap(fn: Callable) -> Callable:
+        @functools.wraps(fn)
+        def inner(*a, **kw):
+            token = _CURRENT.set(stage)
+            try:
+                return fn(*a, **kw)
+            finally:
+                _CURRENT.reset(token)
+
+        return inner
+
+    return wrap
+
+
+class TrackedConfig(dict):
+    """A config that records ``(stage, dotted path)`` for every key read inside a stage function."""
+
+    def __init__(self, data: dict, log: set, prefix: str = ""):
+        super().__init__({k: TrackedConfig(v, log, f"{prefix}{k}.") if isinstance(v, dict) else v
+                          for k, v in data.items()})
+        self._log, self._prefix = log, prefix
+
+    def _note(self, key) -> None:
+        stage = _CURRENT.get()
+        if stage is not None:
+            self._log.add((stage, f"{self._prefix}{key}"))
+
+    def __getitem__(self, key):
+        self._note(key)
+        return super().__getitem__(key)
+
+    def get(self, key, default=None):
+        self._note(key)
+        return super().get(key, default)
+
+    def __deepcopy__(self, memo):  # a merged copy is an ordinary config
+        import copy
+
+        return {k: copy.deepcopy(dict.__getitem__(self, k), memo) for k in self.keys()}
+
+    def __reduce__(self):  # sent to a worker process: an ordinary config
+        import copy
+
+        return (dict, (copy.deepcopy(self),))
+
+
+def covered(stage: str, path: str) -> bool:
+    st = STAGES[stage]
+    for prefix in st.reads + st.ignores:
+        if path == prefix or path.startswith(prefix + "."):
+            return True
+    # reading a section object counts as covered when everything under it is declared
+    return any(p.startswith(path + ".") for p in st.reads + st.ignores)

@@ -1,0 +1,101 @@
+"""Cache keys cannot miss a setting: every config key a stage reads is covered by its declaration,
+and its code is part of its key."""
+
+from __future__ import annotations
+
+import pytest
+
+from conftest import tiny_config
+from pipelines.cache import ArtifactStore
+from pipelines.stages import STAGES, TrackedConfig, cache_params, covered, fingerprint, stage_function
+
+
+@pytest.fixture(scope="module")
+def reads(tmp_path_factory):
+    """Run every stage once (quick settings) on a config that records each key read."""
+    from pipelines.config import merge
+    from pipelines.pipeline import agents_stage, evaluate_stage, features_stage
+    from pipelines.synth import synthesize
+
+    base = tiny_config(subjects=5, minutes=30.0, events_per_hour=[8.0, 10.0])
+    cohort = tmp_path_factory.mktemp("cohort") / "dddb-synth"
+    synthesize(cohort, base)
+    over = {"detect": {"max_epochs": 3, "folds": 2, "search": {"top_k": 1, "budget": 1, "max_epochs": 2}},
+            "cnm": {"configs": ["C6400_N6_M72"]},
+            "agent": {"episodes": 3, "learning_starts": 200, "num_envs": 4, "guided_episodes": 1,
+                      "epsilon_decay_episodes": 2, "checkpoint_every": 2, "select_after": 2, "select_every": 1,
+                      "select_scenarios": 2, "algos": ["dd-dqn", "dqn"], "algo_seeds": {"dd-dqn": [0]},
+                      "n_jobs": 1},
+            "evaluate": {"scenarios": 4, "batch": 4, "robustness_scenarios": 2, "delays_s": [0.0, 0.5],
+                         "hard_fraction_min": 0.0},
+            "paths": {"results_dir": str(tmp_path_factory.mktemp("results"))}}
+    log: set = set()
+    cfg = TrackedConfig(merge(base, over, "test"), log)
+    store = ArtifactStore(tmp_path_factory.mktemp("art"))
+    features_stage(cfg, store, "C6400_N6_M72", data_dir=cohort)
+    agents_stage(cfg, store, ["dd-dqn", "dqn"], data_dir=cohort)
+    evaluate_stage(cfg, store, ["dd-dqn", "idm"], 4, data_dir=cohort)
+    return log
+
+
+def test_every_key_a_stage_reads_is_in_its_cache_key(reads):
+    stages = {s for s, _ in reads}
+    assert stages >= {"extract", "hrv", "features", "cv", "search", "benchmark", "detector", "timelines", "agent",
+                      "evaluate"}
+    missing = sorted(f"{s}: {p}" for s, p in reads if not covered(s, p))
+    assert not missing, "read but not declared in pipelines/stages.py: " + ", ".join(missing)
+
+
+def test_the_coverage_check_catches_an_under_declared_stage(reads, monkeypatch):
+    import dataclasses
+
+    import pipelines.stages as st
+
+    evaluate_reads = {p for s, p in reads if s == "evaluate"}
+    assert any(p.startswith("evaluate.robustness") for p in evaluate_reads)
+    shrunk = dataclasses.replace(STAGES["evaluate"], reads=("seed", "sim", "baselines"))
+    monkeypatch.setitem(st.STAGES, "evaluate", shrunk)
+    assert [p for p in evaluate_reads if not covered("evaluate", p)]  # the test above would now fail
+
+
+def test_declared_values_change_the_key_and_ignored_ones_do_not():
+    from pipelines.config import load_config
+
+    a = load_config(None)
+    store = ArtifactStore("/nonexistent-root")
+    key = lambda c: store.key("evaluate", cache_params(c, "evaluate"), {})
+    b = load_config(None, {"evaluate": {"delays_s": [0.0, 2.0]}})
+    c = load_config(None, {"evaluate": {"frictions": {"wet": 0.5}}})
+    d = load_config(None, {"evaluate": {"batch": 100}})
+    e = load_config(None, {"evaluate": {"suite": "stress"}})  # an argument of the call, not of the artefact
+    assert len({key(a), key(b), key(c), key(d)}) == 4 and key(e) == key(a)
+
+
+def test_code_changes_change_the_key(monkeypatch, tmp_path):
+    import pipelines.stages as st
+
+    before = fingerprint("evaluate")
+    fake = tmp_path / "pkg"
+    (fake / "sim").mkdir(parents=True)
+    (fake / "agents").mkdir()
+    for rel in STAGES["evaluate"].modules + ("stages.py", "cache.py", "config.py"):
+        (fake / rel).write_bytes((st.PACKAGE / rel).read_bytes())
+    monkeypatch.setattr(st, "PACKAGE", fake)
+    fingerprint.cache_clear()
+    assert fingerprint("evaluate") == before  # same source, same fingerprint
+    (fake / "sim" / "core.py").write_text((fake / "sim" / "core.py").read_text() + "\n# changed\n")
+    fingerprint.cache_clear()
+    assert fingerprint("evaluate") != before
+    fingerprint.cache_clear()
+
+
+def test_reads_outside_stage_functions_are_not_attributed():
+    log: set = set()
+    cfg = TrackedConfig({"a": {"b": 1}}, log)
+    _ = cfg["a"]["b"]
+
+    @stage_function("extract")
+    def body(c):
+        return c["a"]["b"]
+
+    assert body(cfg) == 1 and log == {("extract", "a"), ("extract", "a.b")}
