@@ -35,6 +35,8 @@ paper: $(STAMP)
 	$(MAKE) all CONFIG=configs/paper.yaml EVALUATE_FLAGS=--robustness
 
 test: $(STAMP)
+	$(BIN)/ruff check pipelines drowsycli
+	$(BIN)/ruff format --check pipelines drowsycli
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
 clean:

@@ -273,13 +273,17 @@ sim:
     lagging: 1.0             # beyond the paper: per step more than lagging_margin_m behind d_max of a moving lead
     lagging_margin_m: 10.0   # (0 gives the paper's reward; without it the agent learns to hang back)
     catch_up: 2.0            # beyond the paper: per metre of gap beyond d_max closed in a step (0: paper)
-    drowsy_headway_s: 0.0    # beyond the paper: the reward's d_min/d_max grow by this x v while actions are delayed
+    # beyond the paper (0: the paper's band): while the executed actions are delayed, the reward's
+    # d_min / d_max grow by this x v (the two-second rule budgets a reaction time; a drowsy one is
+    # 0.5 s longer). Without it the reward pays a drowsy agent for holding the alert gap, which the
+    # stress suite shows is not survivable. Chosen on tuning scenarios (README, "Choosing the agent").
+    drowsy_headway_s: 0.5
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:
   # what `train-agent --algo all` trains; dd-dqn-blind is the θ ablation (DD-DQN observing θ = 0)
   algos: [dqn, double, dueling, dd-dqn, dd-dqn-blind]
-  episodes: 500
+  episodes: 1000             # paper: 500 (enough for its scenarios, not for the stress suite; README)
   seeds: [0]                 # training seeds of every algorithm without an entry in algo_seeds
   # per-algorithm seeds: evaluate reports each seed and their mean with a 95 % interval, the
   # comparison figure the mean with its band. 3 DD-DQN seeds (not 5) keep `make all` under an
@@ -288,10 +292,10 @@ agent:
   num_envs: 16               # scenarios stepped at once (the batched simulator)
   n_jobs: 0                  # training runs at once, one core each (0: all cores); results do not depend on it
   # paper: 0.9. At 20 decisions/s that looks ~10 decisions (0.5 s) ahead, no further than the
-  # drowsy delay itself: a brake chosen now acts after the horizon has mostly decayed. 0.95
-  # (~1 s): across training seeds 0-2, no collision in 6,000 evaluation episodes, where 0.9
-  # had 17 (benchmarks/agent_seeds.py; README). paper.yaml restores 0.9.
-  gamma: 0.95
+  # drowsy delay itself: a brake chosen now acts after the horizon has mostly decayed. 0.97
+  # (~1.7 s) against 0.95 on tuning scenarios of the training mix (one seed each; README,
+  # "Choosing the agent"). paper.yaml restores 0.9.
+  gamma: 0.97
   lr: 0.001
   batch_size: 128
   buffer_size: 1000000       # paper: 10^6 transitions, FIFO
@@ -343,9 +347,10 @@ evaluate:
   detector_overlap: 0.9      # M' of the sliding inference that produces the timelines
   hard_fraction_min: 0.3     # the scenario mix must hold at least this share of hard decelerations + emergency stops
   batch: 500                 # scenarios simulated at once
+  n_jobs: 0                  # rollout processes (0: all cores); results do not depend on it
   phase_speed_tolerance_mps: 0.5   # |v_ego - v_lead| below this counts as 'following' (paper's v_rel ~ 0)
   robustness: true           # delay sweep, impairment source and road friction (drowsy condition)
   robustness_suites: [stress, paper]
-  robustness_scenarios: 200  # evaluation scenarios per setting, suite and policy (first training seed)
+  robustness_scenarios: 100  # evaluation scenarios per setting, suite and policy (first training seed)
   delays_s: [0.0, 0.25, 0.5, 0.75, 1.0, 1.5]
   frictions: {dry: 0.9, wet: 0.6, snow: 0.3}

@@ -3,8 +3,9 @@ sim:
   drowsiness:
     impairment_from: detected  # the paper's setting: the delay follows the detector's theta
   reward:
-    lagging: 0.0             # the paper's reward exactly (no keep-up terms)
+    lagging: 0.0             # the paper's reward exactly (no keep-up terms, no drowsy band)
     catch_up: 0.0
+    drowsy_headway_s: 0.0
 synth:
   subjects: 10
   trials: 2
@@ -22,6 +23,7 @@ detect:
     strategy: grid           # the full grid: 216 settings per model and configuration
     max_epochs: 100
 agent:
+  episodes: 500              # the paper's training length
   loss: mse                  # the paper's loss
   gamma: 0.9                 # the paper's discount
   select_every: 0            # the paper exports its last network

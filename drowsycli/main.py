@@ -17,8 +17,12 @@ from pipelines.errors import DrowsyError
 
 from .ui import RichProgress, console, out
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="From raw driver ECG to a drowsiness-aware braking agent.")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="From raw driver ECG to a drowsiness-aware braking agent.",
+)
 cache_app = typer.Typer(no_args_is_help=True, help="List or clear cached stage artefacts.")
 app.add_typer(cache_app, name="cache")
 
@@ -37,8 +41,9 @@ class State:
         from pipelines.config import load_config, merge
 
         if self._cfg is None:
-            self._cfg = validate_config(load_config(self.config_path,
-                                                    {"seed": self.seed} if self.seed is not None else None))
+            self._cfg = validate_config(
+                load_config(self.config_path, {"seed": self.seed} if self.seed is not None else None)
+            )
         return validate_config(merge(self._cfg, overrides, "command line")) if overrides else self._cfg
 
     @property
@@ -73,8 +78,10 @@ def guarded(fn: Callable) -> Callable:
         except Exception as exc:  # a bug: still one line unless --debug
             if debug:
                 raise
-            console.print(f"[red]error:[/red] internal error: {type(exc).__name__}: {exc} "
-                          "(rerun with --debug for the traceback)", highlight=False)
+            console.print(
+                f"[red]error:[/red] internal error: {type(exc).__name__}: {exc} (rerun with --debug for the traceback)",
+                highlight=False,
+            )
             raise typer.Exit(1)
 
     return wrapper
@@ -90,8 +97,9 @@ def _version(value: bool) -> None:
 def main(
     ctx: typer.Context,
     config: Optional[Path] = typer.Option(None, "--config", help="YAML profile (default: configs/default.yaml)."),
-    artifacts: Path = typer.Option(Path("artifacts"), "--artifacts", envvar="DROWSY_ARTIFACTS",
-                                   help="Artefact cache root."),
+    artifacts: Path = typer.Option(
+        Path("artifacts"), "--artifacts", envvar="DROWSY_ARTIFACTS", help="Artefact cache root."
+    ),
     seed: Optional[int] = typer.Option(None, "--seed", help="Override the profile's seed."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or messages."),
     debug: bool = typer.Option(False, "--debug", help="Show tracebacks."),
@@ -123,8 +131,10 @@ def synth(
     cfg = st.config(overrides)
     target = dest or Path(cfg["paths"]["synth_dir"])
     meta = synthesize(target, cfg, st.progress, force=force)
-    out.print(f"cohort: {len(meta['subjects'])} subjects x {meta['trials']} trials, "
-              f"{meta['events']} drowsiness events in {target}")
+    out.print(
+        f"cohort: {len(meta['subjects'])} subjects x {meta['trials']} trials, "
+        f"{meta['events']} drowsiness events in {target}"
+    )
 
 
 @app.command()
@@ -140,14 +150,18 @@ def download(
     cfg = st.config()
     target = dest or Path(cfg["paths"]["dddb_dir"])
     rep = fetch(target, cfg, st.progress)
-    out.print(f"{rep['source']}: {rep['files']} files: {len(rep['downloaded'])} downloaded, "
-              f"{len(rep['skipped'])} already verified, {len(rep['quarantined'])} quarantined -> {target}")
+    out.print(
+        f"{rep['source']}: {rep['files']} files: {len(rep['downloaded'])} downloaded, "
+        f"{len(rep['skipped'])} already verified, {len(rep['quarantined'])} quarantined -> {target}"
+    )
     if st.debug:
         for name, url in rep["final_urls"].items():
             out.print(f"  {name}: {url}")
     if rep["quarantined"]:
-        raise DrowsyError(f"{len(rep['quarantined'])} file(s) failed their checksum and were quarantined in "
-                          f"{target / 'quarantine'}: {', '.join(rep['quarantined'])}")
+        raise DrowsyError(
+            f"{len(rep['quarantined'])} file(s) failed their checksum and were quarantined in "
+            f"{target / 'quarantine'}: {', '.join(rep['quarantined'])}"
+        )
 
 
 @app.command()
@@ -163,16 +177,23 @@ def inspect(
 
     st: State = ctx.obj
     cfg = st.config()
-    info = describe(path, sampling_rate=cfg["data"]["sampling_rate"], ecg_channel=ecg_channel or cfg["data"]["ecg_channel"])
+    info = describe(
+        path, sampling_rate=cfg["data"]["sampling_rate"], ecg_channel=ecg_channel or cfg["data"]["ecg_channel"]
+    )
     if as_json:
         out.print_json(json.dumps(info))
         return
     out.print(f"{info['path']}  subject {info['subject']}  trial {info['trial']}")
-    out.print(f"duration {info['duration_s']:.1f} s; ECG at {info['ecg_rate_hz']:g} Hz "
-              f"(analysed at {info['resampled_to_hz']:g} Hz)")
+    out.print(
+        f"duration {info['duration_s']:.1f} s; ECG at {info['ecg_rate_hz']:g} Hz "
+        f"(analysed at {info['resampled_to_hz']:g} Hz)"
+    )
     out.print("channels: " + ", ".join(f"{c['label']} ({c['rate_hz']:g} Hz)" for c in info["channels"]))
     ev = info["events_s"]
-    out.print(f"events: {len(ev)}" + (": " + ", ".join(f"{e:.1f}" for e in ev[:12]) + (" ..." if len(ev) > 12 else "") if ev else ""))
+    out.print(
+        f"events: {len(ev)}"
+        + (": " + ", ".join(f"{e:.1f}" for e in ev[:12]) + (" ..." if len(ev) > 12 else "") if ev else "")
+    )
     if info["dropped_events"]:
         out.print(f"dropped {info['dropped_events']} event(s) outside the recording")
 
@@ -182,7 +203,9 @@ def inspect(
 @guarded
 def extract(
     ctx: typer.Context,
-    data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: DDDB if downloaded, else synthetic)."),
+    data_dir: Optional[Path] = typer.Option(
+        None, "--data-dir", help="Recordings (default: DDDB if downloaded, else synthetic)."
+    ),
     ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
     n_jobs: Optional[int] = typer.Option(None, "--n-jobs", help="Parallel workers (default: all cores)."),
     force: bool = typer.Option(False, help="Recompute even on a cache hit."),
@@ -205,8 +228,10 @@ def extract(
     out.print(line)
     if "rpeaks_detected" in s:
         d, c = s["rpeaks_detected"], s["rpeaks_corrected"]
-        out.print(f"R-peaks vs ground truth: detected Se {100 * d['sensitivity']:.2f} % PPV {100 * d['ppv']:.2f} %; "
-                  f"after correction Se {100 * c['sensitivity']:.2f} % PPV {100 * c['ppv']:.2f} %")
+        out.print(
+            f"R-peaks vs ground truth: detected Se {100 * d['sensitivity']:.2f} % PPV {100 * d['ppv']:.2f} %; "
+            f"after correction Se {100 * c['sensitivity']:.2f} % PPV {100 * c['ppv']:.2f} %"
+        )
     out.print(f"artefact: {art.path}")
 
 
@@ -230,8 +255,11 @@ def sweep_configs(
     from pipelines.pipeline import detector_stage, hrv_stage
 
     st: State = ctx.obj
-    over: dict = {"sweep": {k: v for k, v in {"n_jobs": n_jobs, "backend": backend, "scheduler": scheduler}.items()
-                            if v is not None}}
+    over: dict = {
+        "sweep": {
+            k: v for k, v in {"n_jobs": n_jobs, "backend": backend, "scheduler": scheduler}.items() if v is not None
+        }
+    }
     if scheduler and backend is None:
         over["sweep"]["backend"] = "dask"
     if configs:
@@ -243,8 +271,11 @@ def sweep_configs(
         by_name(cfg["cnm"]["configs"], cfg)  # unknown names fail before any work
     if list_only:
         table = sweep_table(cfg)
-        out.print(table.to_string(index=False, formatters={"C_s": "{:.0f}".format, "M": "{:.2f}".format,
-                                                           "step": "{:.2f}".format}))
+        out.print(
+            table.to_string(
+                index=False, formatters={"C_s": "{:.0f}".format, "M": "{:.2f}".format, "step": "{:.2f}".format}
+            )
+        )
         out.print(f"{len(table)} configuration(s)")
         return
     arts = hrv_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
@@ -260,15 +291,26 @@ def _report_detector(cfg: dict, st: State, det) -> None:
 
     bench = st.store().latest("benchmark")
     sel = bench.summary["selection"] if bench else {}
-    results = export_results(cfg, [a for a in (bench, det) if a is not None],
-                             ["cv_table.csv", "cv_table.md", "best_configurations.md", "selection.json",
-                              "confusion_matrix.png", "roc_pr.png"])
+    results = export_results(
+        cfg,
+        [a for a in (bench, det) if a is not None],
+        [
+            "cv_table.csv",
+            "cv_table.md",
+            "best_configurations.md",
+            "selection.json",
+            "confusion_matrix.png",
+            "roc_pr.png",
+        ],
+    )
     s = det.summary
     h = s["holdout"]
     if sel:
         out.print(f"selected: {sel['model'].upper()} + {sel['cnm']} ({sel['why']})")
-    out.print(f"detector hold-out ({s['protocol']} protocol, {s['n_holdout']} windows): accuracy {h['accuracy']:.3f}, "
-              f"F1 {h['f1']:.3f}, ROC-AUC {h['roc_auc']:.3f}; confusion {s['confusion_matrix']}")
+    out.print(
+        f"detector hold-out ({s['protocol']} protocol, {s['n_holdout']} windows): accuracy {h['accuracy']:.3f}, "
+        f"F1 {h['f1']:.3f}, ROC-AUC {h['roc_auc']:.3f}; confusion {s['confusion_matrix']}"
+    )
     out.print(f"tables and figures: {results}/; detector artefact: {det.path}")
 
 
@@ -314,10 +356,17 @@ def detect(
     csv = target / f"{rec.stem}_timeline.csv"
     timeline.to_csv(csv, index=False)
     png = target / f"{rec.stem}_timeline.png"
-    plot_timeline(timeline, rec.events_s, det.meta["threshold"], png,
-                  f"{rec.stem}: {det.meta['model'].upper()} + {det.meta['cnm']['name']}, overlap {overlap:g}")
-    out.print(f"detect: {len(timeline)} windows over {rec.duration_s / 60:.1f} min, "
-              f"{timeline.decision.mean() * 100:.1f} % flagged drowsy -> {csv}, {png}")
+    plot_timeline(
+        timeline,
+        rec.events_s,
+        det.meta["threshold"],
+        png,
+        f"{rec.stem}: {det.meta['model'].upper()} + {det.meta['cnm']['name']}, overlap {overlap:g}",
+    )
+    out.print(
+        f"detect: {len(timeline)} windows over {rec.duration_s / 60:.1f} min, "
+        f"{timeline.decision.mean() * 100:.1f} % flagged drowsy -> {csv}, {png}"
+    )
 
 
 @app.command()
@@ -347,8 +396,9 @@ def train_agent(
     algo: str = typer.Option("dd-dqn", "--algo", help="dqn | double | dueling | dd-dqn | dd-dqn-blind | all."),
     episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes per run (default: agent.episodes)."),
     drowsiness: Optional[str] = typer.Option(None, "--drowsiness", help="detector | scripted."),
-    seeds: Optional[str] = typer.Option(None, "--seeds", help="Comma-separated seeds (default: agent.seeds / "
-                                        "agent.algo_seeds)."),
+    seeds: Optional[str] = typer.Option(
+        None, "--seeds", help="Comma-separated seeds (default: agent.seeds / agent.algo_seeds)."
+    ),
     resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its checkpoint."),
     force: bool = typer.Option(False, help="Retrain (or resume despite a changed config)."),
 ) -> None:
@@ -365,17 +415,22 @@ def train_agent(
     algos = cfg["agent"]["algos"] if algo == "all" else [algo]
     if seeds:
         parsed = _seed_list(seeds)
-        cfg = st.config(dict(over, agent=dict(over["agent"], seeds=parsed, algo_seeds={a: parsed for a in algos
-                                                                                      if a in _algos()})))
+        cfg = st.config(
+            dict(over, agent=dict(over["agent"], seeds=parsed, algo_seeds={a: parsed for a in algos if a in _algos()}))
+        )
     runs, comp = agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress)
     for (a, sd), art in runs.items():
         s = art.summary
-        out.print(f"{a} (seed {sd}): {s['episodes']} episodes, final mean10 return {s['final_return_mean10']:.1f}, "
-                  f"min10 {s['final_return_min10']:.1f}, collisions in the last 100: {s['collisions_last100']}")
+        out.print(
+            f"{a} (seed {sd}): {s['episodes']} episodes, final mean10 return {s['final_return_mean10']:.1f}, "
+            f"min10 {s['final_return_min10']:.1f}, collisions in the last 100: {s['collisions_last100']}"
+        )
     if comp is not None:
         results = export_results(cfg, [comp], ["training_comparison.png", "training_curves.csv"])
-        out.print(f"order by mean return (last 50 episodes): {', '.join(comp.summary['order_by_mean_return_last50'])}; "
-                  f"figure: {results / 'training_comparison.png'}")
+        out.print(
+            f"order by mean return (last 50 episodes): {', '.join(comp.summary['order_by_mean_return_last50'])}; "
+            f"figure: {results / 'training_comparison.png'}"
+        )
 
 
 @app.command()
@@ -383,13 +438,18 @@ def train_agent(
 def evaluate(
     ctx: typer.Context,
     scenarios: Optional[int] = typer.Option(None, "--scenarios", help="Scenarios (default: evaluate.scenarios)."),
-    policies: Optional[str] = typer.Option(None, "--policies", help="Comma-separated: dd-dqn,dd-dqn-blind,dqn,double,"
-                                           "dueling,idm,idm-aware,rule (default: evaluate.policies)."),
-    robustness: Optional[bool] = typer.Option(None, "--robustness/--no-robustness",
-                                              help="Run the robustness studies (default: evaluate.robustness)."),
+    policies: Optional[str] = typer.Option(
+        None,
+        "--policies",
+        help="Comma-separated: dd-dqn,dd-dqn-blind,dqn,double,dueling,idm,idm-aware,rule (default: evaluate.policies).",
+    ),
+    robustness: Optional[bool] = typer.Option(
+        None, "--robustness/--no-robustness", help="Run the robustness studies (default: evaluate.robustness)."
+    ),
     suite: Optional[str] = typer.Option(None, "--suite", help="paper | stress | all (default: evaluate.suite)."),
-    drowsiness: Optional[str] = typer.Option(None, "--drowsiness",
-                                             help="detector | scripted (θ = truth; default: evaluate.drowsiness)."),
+    drowsiness: Optional[str] = typer.Option(
+        None, "--drowsiness", help="detector | scripted (θ = truth; default: evaluate.drowsiness)."
+    ),
     force: bool = typer.Option(False, help="Recompute even on a cache hit."),
 ) -> None:
     """Paired drowsy / alert evaluation: success (two definitions), safety metrics, figures."""
@@ -405,15 +465,29 @@ def evaluate(
     names = [p.strip() for p in policies.split(",")] if policies else cfg["evaluate"]["policies"]
     n = cfg["evaluate"]["scenarios"] if scenarios is None else scenarios
     art = evaluate_stage(cfg, st.store(), names, n, suite=suite, force=force, progress=st.progress)
-    files = ["evaluation.csv", "evaluation.md", "evaluation_summary.csv", "evaluation_paired.csv",
-             "evaluation_families.csv", "evaluation_seeds.csv", "evaluation_ablation.csv",
-             "vehicle_dynamics.png", "drowsiness_impact.png", "robustness.csv", "robustness_delay_s.png",
-             "robustness_impairment_from.png", "robustness_road_mu.png"]
+    files = [
+        "evaluation.csv",
+        "evaluation.md",
+        "evaluation_summary.csv",
+        "evaluation_paired.csv",
+        "evaluation_families.csv",
+        "evaluation_seeds.csv",
+        "evaluation_ablation.csv",
+        "vehicle_dynamics.png",
+        "drowsiness_impact.png",
+        "robustness.csv",
+        "robustness_delay_s.png",
+        "robustness_impairment_from.png",
+        "robustness_road_mu.png",
+    ]
     results = export_results(cfg, [art], files)
     for row in art.summary["table"]:
-        out.print(f"{row['suite']:>6s} {row['policy']:>12s} {row['condition']:>6s}: success {row['success_paper']:.3f} (paper def.), "
-                  f"{row['success_ours']:.3f} (ours) {row['success_ours_ci']}; below d_min "
-                  f"{row['time_below_dmin_total_s']:.1f} s total; return mean {row['return_mean']:.0f}")
+        out.print(
+            f"{row['suite']:>6s} {row['policy']:>12s} {row['condition']:>6s}: "
+            f"success {row['success_paper']:.3f} (paper def.), "
+            f"{row['success_ours']:.3f} (ours) {row['success_ours_ci']}; below d_min "
+            f"{row['time_below_dmin_total_s']:.1f} s total; return mean {row['return_mean']:.0f}"
+        )
     out.print(f"tables and figures: {results}/evaluation.md")
 
 
@@ -421,8 +495,9 @@ def evaluate(
 @guarded
 def simulate(
     ctx: typer.Context,
-    policy: str = typer.Option("idm", "--policy", help="idm | idm-aware | rule | constant | random | a policy "
-                               "artefact directory."),
+    policy: str = typer.Option(
+        "idm", "--policy", help="idm | idm-aware | rule | constant | random | a policy artefact directory."
+    ),
     scenarios: int = typer.Option(4, "--scenarios", help="How many scenarios."),
     drowsy: str = typer.Option("on", "--drowsy", help="on | off | detector."),
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Where the PNGs go (default: results/simulate)."),
@@ -434,9 +509,11 @@ def simulate(
     cfg = st.config()
     target = out_dir or Path(cfg["paths"]["results_dir"]) / "simulate"
     summary = run(cfg, st.store(), policy, scenarios, drowsy, target, progress=st.progress)
-    out.print(f"simulate {policy} ({drowsy}): {summary['collisions']} collision(s) in {scenarios} scenarios, "
-              f"{summary['time_below_dmin_s']:.1f} s below d_min; radar error d_rel bias {summary['radar_bias_m']:+.3f} m "
-              f"RMS {summary['radar_rms_m']:.3f} m, v_rel RMS {summary['radar_rms_mps']:.3f} m/s -> {target}")
+    out.print(
+        f"simulate {policy} ({drowsy}): {summary['collisions']} collision(s) in {scenarios} scenarios, "
+        f"{summary['time_below_dmin_s']:.1f} s below d_min; radar error d_rel bias {summary['radar_bias_m']:+.3f} m "
+        f"RMS {summary['radar_rms_m']:.3f} m, v_rel RMS {summary['radar_rms_mps']:.3f} m/s -> {target}"
+    )
 
 
 @app.command()
@@ -464,8 +541,14 @@ def cache_list(ctx: typer.Context) -> None:
     rows = st.store().list()
     table = Table("stage", "key", "size", "created", "params", "valid")
     for r in rows:
-        table.add_row(r["stage"], r["key"], _size(r["size"]), r["created"], r["params_digest"],
-                      "yes" if r["valid"] else "[red]DAMAGED[/red]")
+        table.add_row(
+            r["stage"],
+            r["key"],
+            _size(r["size"]),
+            r["created"],
+            r["params_digest"],
+            "yes" if r["valid"] else "[red]DAMAGED[/red]",
+        )
     out.print(table, width=max(out.width, 140))
     out.print(f"{len(rows)} artefact(s) under {st.store().root}")
 

@@ -29,9 +29,16 @@ class RichProgress:
         if self.quiet or not console.is_terminal:  # bars are for people at a terminal, not logs
             yield lambda n=1: None
             return
-        columns = [SpinnerColumn(), TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                   TextColumn("[cyan]{task.fields[rate]}"),
-                   TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn()]
+        columns = [
+            SpinnerColumn(),
+            TextColumn("[bold]{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("[cyan]{task.fields[rate]}"),
+            TimeElapsedColumn(),
+            TextColumn("eta"),
+            TimeRemainingColumn(),
+        ]
         with Progress(*columns, console=console, transient=False) as bar:
             tid = bar.add_task(description, total=total, rate="")
 

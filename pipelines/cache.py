@@ -295,8 +295,9 @@ class ArtifactStore:
                     files = manifest["files"]
                 except (OSError, ValueError, KeyError, TypeError):
                     manifest, files = {}, {}
-                present = bool(manifest) and all((art / n).is_file() and (art / n).stat().st_size == m["size"]
-                                                 for n, m in files.items())
+                present = bool(manifest) and all(
+                    (art / n).is_file() and (art / n).stat().st_size == m["size"] for n, m in files.items()
+                )
                 problem = self.verify(art) if verify and present else (None if present else "incomplete")
                 rows.append(
                     {

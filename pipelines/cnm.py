@@ -40,7 +40,7 @@ class CNM:
 
     @property
     def name(self) -> str:
-        return f"C{self.C}_N{self.N}_M{int(self.M * 10 ** self.decimals)}"
+        return f"C{self.C}_N{self.N}_M{int(self.M * 10**self.decimals)}"
 
     @property
     def step(self) -> Fraction:
@@ -55,8 +55,14 @@ class CNM:
         return self.C / sampling_rate
 
     def row(self, sampling_rate: float) -> dict:
-        return {"name": self.name, "C": self.C, "C_s": self.seconds(sampling_rate), "N": self.N,
-                "M": float(self.M), "step": float(self.step)}
+        return {
+            "name": self.name,
+            "C": self.C,
+            "C_s": self.seconds(sampling_rate),
+            "N": self.N,
+            "M": float(self.M),
+            "step": float(self.step),
+        }
 
 
 def validate(cfg: dict) -> None:

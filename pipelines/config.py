@@ -85,8 +85,7 @@ def merge(base: dict, override: dict, source: str, prefix: str = "") -> dict:
             continue
         if not _compatible(default, value):
             raise ConfigError(
-                f"{source}: config key '{path}' expects a {_type_name(default)}, "
-                f"got {_type_name(value)} ({value!r})"
+                f"{source}: config key '{path}' expects a {_type_name(default)}, got {_type_name(value)} ({value!r})"
             )
         if isinstance(default, float) and isinstance(value, int):
             value = float(value)

@@ -107,8 +107,13 @@ def read_edf_annotations(path: Path) -> np.ndarray:
     return np.asarray(onsets, dtype=float)
 
 
-def read_edf(path: str | Path, *, sampling_rate: float = 128, ecg_channel: str | None = None,
-             annotations: str | Path | None = None) -> Recording:
+def read_edf(
+    path: str | Path,
+    *,
+    sampling_rate: float = 128,
+    ecg_channel: str | None = None,
+    annotations: str | Path | None = None,
+) -> Recording:
     """Read an EDF/EDF+ recording and its annotation file.
 
     Examples
@@ -139,7 +144,11 @@ def read_edf(path: str | Path, *, sampling_rate: float = 128, ecg_channel: str |
         if raw.size < expected or raw.size == 0:
             raise DataError(f"{path}: truncated EDF ({raw.size} of {expected} ECG samples)")
         dim = reader.getPhysicalDimension(idx).strip().lower()
-        inline = reader.readAnnotations()[0] if reader.filetype in (pyedflib.FILETYPE_EDFPLUS, pyedflib.FILETYPE_BDFPLUS) else []
+        inline = (
+            reader.readAnnotations()[0]
+            if reader.filetype in (pyedflib.FILETYPE_EDFPLUS, pyedflib.FILETYPE_BDFPLUS)
+            else []
+        )
     finally:
         reader.close()
     ecg = raw * {"uv": 1e-3, "µv": 1e-3, "v": 1e3}.get(dim, 1.0)  # to mV
@@ -156,8 +165,9 @@ def read_edf(path: str | Path, *, sampling_rate: float = 128, ecg_channel: str |
     return Recording(subject, trial, ecg, float(sampling_rate), events, path, labels, rates, rate, dropped)
 
 
-def read_wfdb(path: str | Path, *, sampling_rate: float = 128, ecg_channel: str | None = None,
-              annotation_ext: str = "atr") -> Recording:
+def read_wfdb(
+    path: str | Path, *, sampling_rate: float = 128, ecg_channel: str | None = None, annotation_ext: str = "atr"
+) -> Recording:
     """Read a WFDB record (``.hea`` + signal file) and its annotations."""
     import wfdb
 
@@ -185,8 +195,9 @@ def read_wfdb(path: str | Path, *, sampling_rate: float = 128, ecg_channel: str 
     ecg = resample(ecg, rate, sampling_rate)
     subject, trial = subject_and_trial(base)
     events, dropped = _clean_events(events, ecg.size / sampling_rate, ann_file)
-    return Recording(subject, trial, ecg, float(sampling_rate), events, base, labels,
-                     [rate] * len(labels), rate, dropped)
+    return Recording(
+        subject, trial, ecg, float(sampling_rate), events, base, labels, [rate] * len(labels), rate, dropped
+    )
 
 
 def read_recording(path: str | Path, *, sampling_rate: float = 128, ecg_channel: str | None = None) -> Recording:

@@ -63,8 +63,7 @@ def check_names(record: str, names: list[str]) -> None:
         elif name.casefold() in seen:
             why = "is listed twice (after case folding)"
         if why:
-            raise NetworkError(f"{record}: refusing the listing: remote file name {name!r} {why}; nothing was "
-                               "written")
+            raise NetworkError(f"{record}: refusing the listing: remote file name {name!r} {why}; nothing was written")
         seen.add(name.casefold())
 
 
@@ -74,11 +73,14 @@ class _SafeRedirects(urllib.request.HTTPRedirectHandler):
     max_redirections = MAX_REDIRECTS
 
     def redirect_request(self, req, fp, code, msg, headers, newurl):
-        old, new = urllib.parse.urlsplit(req.full_url), urllib.parse.urlsplit(urllib.parse.urljoin(req.full_url,
-                                                                                                    newurl))
+        old, new = (
+            urllib.parse.urlsplit(req.full_url),
+            urllib.parse.urlsplit(urllib.parse.urljoin(req.full_url, newurl)),
+        )
         if new.scheme != "https" and (new.scheme, new.netloc) != (old.scheme, old.netloc):
-            raise NetworkError(f"{req.full_url}: refusing a redirect to {new.geturl()} (only https, or the same "
-                               "host, is followed)")
+            raise NetworkError(
+                f"{req.full_url}: refusing a redirect to {new.geturl()} (only https, or the same host, is followed)"
+            )
         return super().redirect_request(req, fp, code, msg, headers, newurl)
 
 
@@ -92,6 +94,8 @@ def _open(req: urllib.request.Request, timeout: float):
         if exc.code in (301, 302, 303, 307, 308):
             raise NetworkError(f"{req.full_url}: more than {MAX_REDIRECTS} redirects") from None
         raise
+
+
 TRANSIENT = (urllib.error.URLError, http.client.HTTPException, ConnectionError, socket.timeout, TimeoutError)
 
 
@@ -148,9 +152,15 @@ def dryad_files(api_url: str, timeout: float) -> list[RemoteFile]:
     while files_url:
         page = _get_json(files_url, timeout)
         for f in page.get("_embedded", {}).get("stash:files", []):
-            out.append(RemoteFile(
-                f["path"], urllib.parse.urljoin(api_url, f["_links"]["stash:download"]["href"]),
-                f.get("size"), _algo(f.get("digestType", "md5")), f.get("digest", "")))
+            out.append(
+                RemoteFile(
+                    f["path"],
+                    urllib.parse.urljoin(api_url, f["_links"]["stash:download"]["href"]),
+                    f.get("size"),
+                    _algo(f.get("digestType", "md5")),
+                    f.get("digest", ""),
+                )
+            )
         nxt = page.get("_links", {}).get("next", {}).get("href")
         files_url = urllib.parse.urljoin(api_url, nxt) if nxt else None
     if not out:
@@ -221,8 +231,10 @@ def _fetch(remote: RemoteFile, part: Path, cfg: dict, advance, urls: dict | None
         except TRANSIENT as exc:
             attempts += 1
             if attempts > d["retries"]:
-                raise NetworkError(f"{remote.name}: download failed after {attempts} attempts ({exc}); "
-                                   "rerun `drowsy download` to resume") from None
+                raise NetworkError(
+                    f"{remote.name}: download failed after {attempts} attempts ({exc}); "
+                    "rerun `drowsy download` to resume"
+                ) from None
 
 
 def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> dict:
@@ -239,12 +251,21 @@ def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> d
     needed = sum(max((f.size or 0) - _present(dest, f), 0) for f in remote)
     free = shutil.disk_usage(_existing_parent(dest)).free
     if needed > free:
-        raise NetworkError(f"{dest}: the deposit needs {needed / 1e6:.1f} MB more and only {free / 1e6:.1f} MB are "
-                           "free; free some space or choose another --dest")
+        raise NetworkError(
+            f"{dest}: the deposit needs {needed / 1e6:.1f} MB more and only {free / 1e6:.1f} MB are "
+            "free; free some space or choose another --dest"
+        )
     dest.mkdir(parents=True, exist_ok=True)
     quarantine = dest / "quarantine"
-    report = {"source": source, "files": len(remote), "downloaded": [], "skipped": [], "quarantined": [],
-              "bytes": 0, "final_urls": {}}
+    report = {
+        "source": source,
+        "files": len(remote),
+        "downloaded": [],
+        "skipped": [],
+        "quarantined": [],
+        "bytes": 0,
+        "final_urls": {},
+    }
     for f in remote:
         target = dest / f.name
         if target.is_file():
@@ -258,6 +279,7 @@ def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> d
         have = part.stat().st_size if part.exists() else 0
         total = f.size if f.size is not None else 0
         with progress.task(f"download {f.name}", total=max(total - have, 1)) as advance:
+
             def counted(n: int) -> None:
                 report["bytes"] += n
                 advance(n)
@@ -267,8 +289,10 @@ def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> d
             except TooLong:
                 quarantine.mkdir(exist_ok=True)
                 shutil.move(str(part), quarantine / f.name)
-                raise NetworkError(f"{f.url}: the server sent more than the listed {f.size} bytes of {f.name}; "
-                                   f"stopped and quarantined in {quarantine}") from None
+                raise NetworkError(
+                    f"{f.url}: the server sent more than the listed {f.size} bytes of {f.name}; "
+                    f"stopped and quarantined in {quarantine}"
+                ) from None
         if file_digest(part, f.algorithm) != f.checksum:
             quarantine.mkdir(exist_ok=True)
             shutil.move(str(part), quarantine / f.name)

@@ -23,7 +23,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .stages import cache_params, stage_function
 from .cache import Artifact, ArtifactStore
 from .errors import DrowsyError
 from .plotting import pyplot
@@ -31,12 +30,19 @@ from .progress import Progress, ensure
 from .rollout import evaluation_seeds, run_episodes
 from .sim.controllers import BASELINES, make_baseline
 from .sim.scenarios import draw_scenario, suite_kinds
+from .stages import cache_params, stage_function
 from .stats import mcnemar, t_interval, wilson
 
 STAGE = "evaluate"
 SUITES = ["paper", "stress"]
-PAPER = {"success_paper": 0.999, "mean_following_distance_m": (22.89, 22.90), "mean_brake": (0.28, 0.25),
-         "return_mean": 1220, "return_median": 1217, "time_below_dmin_total_s": 0.9}
+PAPER = {
+    "success_paper": 0.999,
+    "mean_following_distance_m": (22.89, 22.90),
+    "mean_brake": (0.28, 0.25),
+    "return_mean": 1220,
+    "return_median": 1217,
+    "time_below_dmin_total_s": 0.9,
+}
 
 
 def validate(cfg: dict, suite: str, n_scenarios: int) -> None:
@@ -49,24 +55,47 @@ def validate(cfg: dict, suite: str, n_scenarios: int) -> None:
     suites_for(suite)
     require(n_scenarios >= 1, "--scenarios / evaluate.scenarios", "at least 1", n_scenarios)
     require(e["batch"] >= 1, "evaluate.batch", "at least 1", e["batch"])
-    require(e["drowsiness"] in ("detector", "scripted"), "evaluate.drowsiness / --drowsiness",
-            "detector or scripted", e["drowsiness"])
-    require(e["phase_speed_tolerance_mps"] >= 0, "evaluate.phase_speed_tolerance_mps", "non-negative",
-            e["phase_speed_tolerance_mps"])
-    require(set(e["robustness_suites"]) <= set(SUITES), "evaluate.robustness_suites", f"names among {SUITES}",
-            e["robustness_suites"])
+    require(e["n_jobs"] >= 0, "evaluate.n_jobs", "0 (all cores) or a positive count", e["n_jobs"])
+    require(
+        e["drowsiness"] in ("detector", "scripted"),
+        "evaluate.drowsiness / --drowsiness",
+        "detector or scripted",
+        e["drowsiness"],
+    )
+    require(
+        e["phase_speed_tolerance_mps"] >= 0,
+        "evaluate.phase_speed_tolerance_mps",
+        "non-negative",
+        e["phase_speed_tolerance_mps"],
+    )
+    require(
+        set(e["robustness_suites"]) <= set(SUITES),
+        "evaluate.robustness_suites",
+        f"names among {SUITES}",
+        e["robustness_suites"],
+    )
     require(e["robustness_scenarios"] >= 1, "evaluate.robustness_scenarios", "at least 1", e["robustness_scenarios"])
     hard = hard_fraction(cfg)
     if hard < e["hard_fraction_min"]:
-        raise DrowsyError(f"the paper suite's mix has {hard:.1%} hard decelerations + emergency stops, below "
-                          f"evaluate.hard_fraction_min ({e['hard_fraction_min']:.0%}); raise their "
-                          "sim.scenario.weights")
+        raise DrowsyError(
+            f"the paper suite's mix has {hard:.1%} hard decelerations + emergency stops, below "
+            f"evaluate.hard_fraction_min ({e['hard_fraction_min']:.0%}); raise their "
+            "sim.scenario.weights"
+        )
     step = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
     for d in e["delays_s"]:
-        require(d >= 0 and abs(d / step - round(d / step)) < 1e-9, "evaluate.delays_s",
-                f"non-negative multiples of the decision step ({step:g} s)", e["delays_s"])
-    require(all(0 < m <= 1.5 for m in e["frictions"].values()), "evaluate.frictions", "friction coefficients in "
-            "(0, 1.5]", e["frictions"])
+        require(
+            d >= 0 and abs(d / step - round(d / step)) < 1e-9,
+            "evaluate.delays_s",
+            f"non-negative multiples of the decision step ({step:g} s)",
+            e["delays_s"],
+        )
+    require(
+        all(0 < m <= 1.5 for m in e["frictions"].values()),
+        "evaluate.frictions",
+        "friction coefficients in (0, 1.5]",
+        e["frictions"],
+    )
 
 
 def hard_fraction(cfg: dict) -> float:
@@ -95,8 +124,10 @@ def resolve_policies(cfg: dict, names: list[str], agent_runs: dict) -> dict:
         elif Path(name).is_dir():
             out[name] = {-1: greedy_from(Path(name))}
         else:
-            raise DrowsyError(f"unknown policy '{name}' (expected one of {', '.join(known_policies(cfg))} "
-                              "or a policy artefact directory)")
+            raise DrowsyError(
+                f"unknown policy '{name}' (expected one of {', '.join(known_policies(cfg))} "
+                "or a policy artefact directory)"
+            )
     return out
 
 
@@ -113,23 +144,32 @@ def summarise(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     rows = []
     for (suite, pol, cond), g in df.groupby(["suite", "policy", "condition"], sort=False):
         n = len(g)
-        row = {"suite": suite, "policy": pol, "condition": cond, "episodes": n,
-               "seeds": int(g.agent_seed.nunique())}
+        row = {"suite": suite, "policy": pol, "condition": cond, "episodes": n, "seeds": int(g.agent_seed.nunique())}
         for col in ("success_paper", "success_ours"):
             k = int(g[col].sum())
             lo, hi = wilson(k, n)
             row[col] = k / n
             row[f"{col}_ci"] = f"[{lo:.3f}, {hi:.3f}]"
-        row.update({"collisions": int(g.collision.sum()), "time_below_dmin_total_s": round(g.time_below_dmin_s.sum(), 2),
-                    "time_below_dmin_mean_s": round(g.time_below_dmin_s.mean(), 3),
-                    "mean_following_distance_m": round(g.mean_following_distance_m.mean(), 2),
-                    "mean_brake": round(g.mean_brake.mean(), 3), "mean_throttle": round(g.mean_throttle.mean(), 3),
-                    "return_mean": round(g["return"].mean(), 1), "return_median": round(g["return"].median(), 1),
-                    "acceleration_s": round(g.acceleration_s.mean(), 2), "braking_s": round(g.braking_s.mean(), 2),
-                    "following_s": round(g.following_s.mean(), 2), "min_ttc_median_s": round(g.min_ttc_s.median(), 2),
-                    "min_ttc_p5_s": round(g.min_ttc_s.quantile(0.05), 2), "rms_jerk": round(g.rms_jerk.mean(), 3),
-                    "brake_changes": round(g.brake_changes.mean(), 3),
-                    "drowsy_detected_fraction": round(g.drowsy_detected_fraction.mean(), 3)})
+        row.update(
+            {
+                "collisions": int(g.collision.sum()),
+                "time_below_dmin_total_s": round(g.time_below_dmin_s.sum(), 2),
+                "time_below_dmin_mean_s": round(g.time_below_dmin_s.mean(), 3),
+                "mean_following_distance_m": round(g.mean_following_distance_m.mean(), 2),
+                "mean_brake": round(g.mean_brake.mean(), 3),
+                "mean_throttle": round(g.mean_throttle.mean(), 3),
+                "return_mean": round(g["return"].mean(), 1),
+                "return_median": round(g["return"].median(), 1),
+                "acceleration_s": round(g.acceleration_s.mean(), 2),
+                "braking_s": round(g.braking_s.mean(), 2),
+                "following_s": round(g.following_s.mean(), 2),
+                "min_ttc_median_s": round(g.min_ttc_s.median(), 2),
+                "min_ttc_p5_s": round(g.min_ttc_s.quantile(0.05), 2),
+                "rms_jerk": round(g.rms_jerk.mean(), 3),
+                "brake_changes": round(g.brake_changes.mean(), 3),
+                "drowsy_detected_fraction": round(g.drowsy_detected_fraction.mean(), 3),
+            }
+        )
         rows.append(row)
     paired = []
     for (suite, pol), g in df.groupby(["suite", "policy"], sort=False):
@@ -141,16 +181,27 @@ def summarise(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
                 p = float(wilcoxon(d[col], a[col]).pvalue) if np.any(diff != 0) else 1.0
             except ValueError:
                 p = float("nan")
-            paired.append({"suite": suite, "policy": pol, "metric": col,
-                           "drowsy_minus_alert_mean": round(float(diff.mean()), 4), "wilcoxon_p": p})
+            paired.append(
+                {
+                    "suite": suite,
+                    "policy": pol,
+                    "metric": col,
+                    "drowsy_minus_alert_mean": round(float(diff.mean()), 4),
+                    "wilcoxon_p": p,
+                }
+            )
     return pd.DataFrame(rows), pd.DataFrame(paired)
 
 
 def per_family(df: pd.DataFrame) -> pd.DataFrame:
     g = df.groupby(["suite", "kind", "policy", "condition"], sort=False)
-    out = g.agg(episodes=("collision", "size"), success_paper=("success_paper", "mean"),
-                success_ours=("success_ours", "mean"), collisions=("collision", "sum"),
-                time_below_dmin_mean_s=("time_below_dmin_s", "mean")).reset_index()
+    out = g.agg(
+        episodes=("collision", "size"),
+        success_paper=("success_paper", "mean"),
+        success_ours=("success_ours", "mean"),
+        collisions=("collision", "sum"),
+        time_below_dmin_mean_s=("time_below_dmin_s", "mean"),
+    ).reset_index()
     return out.round({"success_paper": 4, "success_ours": 4, "time_below_dmin_mean_s": 3})
 
 
@@ -159,10 +210,12 @@ def across_seeds(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     learned = df[df.agent_seed >= 0]
     for (suite, pol, cond), g in learned.groupby(["suite", "policy", "condition"], sort=False):
-        per_seed = g.groupby("agent_seed").agg(success_paper=("success_paper", "mean"),
-                                               success_ours=("success_ours", "mean"),
-                                               time_below_dmin_s=("time_below_dmin_s", "mean"),
-                                               ret=("return", "mean"))
+        per_seed = g.groupby("agent_seed").agg(
+            success_paper=("success_paper", "mean"),
+            success_ours=("success_ours", "mean"),
+            time_below_dmin_s=("time_below_dmin_s", "mean"),
+            ret=("return", "mean"),
+        )
         row = {"suite": suite, "policy": pol, "condition": cond, "seeds": len(per_seed)}
         for col in ("success_paper", "success_ours", "time_below_dmin_s", "ret"):
             m, lo, hi = t_interval(per_seed[col])
@@ -174,8 +227,12 @@ def across_seeds(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def ablation(df: pd.DataFrame, agent: str = "dd-dqn", blind: str = "dd-dqn-blind",
-             references: tuple[str, ...] = ("dd-dqn-blind", "idm", "idm-aware")) -> pd.DataFrame:
+def ablation(
+    df: pd.DataFrame,
+    agent: str = "dd-dqn",
+    blind: str = "dd-dqn-blind",
+    references: tuple[str, ...] = ("dd-dqn-blind", "idm", "idm-aware"),
+) -> pd.DataFrame:
     """The paper's thesis on the stress suite, drowsy condition: does seeing θ help? Paired per
     (scenario, training seed) against the blind agent, per scenario against rule-based ones."""
     from scipy.stats import wilcoxon
@@ -196,69 +253,160 @@ def ablation(df: pd.DataFrame, agent: str = "dd-dqn", blind: str = "dd-dqn-blind
             n01, n10, p = mcnemar(mm.success_paper, mm.success_paper_ref)
             diff = mm.time_below_dmin_s - mm.time_below_dmin_s_ref
             try:
-                pw = float(wilcoxon(mm.time_below_dmin_s, mm.time_below_dmin_s_ref).pvalue) if np.any(diff != 0) else 1.0
+                pw = (
+                    float(wilcoxon(mm.time_below_dmin_s, mm.time_below_dmin_s_ref).pvalue) if np.any(diff != 0) else 1.0
+                )
             except ValueError:
                 pw = float("nan")
-            rows.append({"agent": agent, "reference": ref, "family": kind, "pairs": len(mm),
-                         "agent_success": round(float(mm.success_paper.mean()), 4),
-                         "reference_success": round(float(mm.success_paper_ref.mean()), 4),
-                         "agent_only_success": n01, "reference_only_success": n10, "mcnemar_p": p,
-                         "below_dmin_diff_mean_s": round(float(diff.mean()), 3), "wilcoxon_p": pw})
+            rows.append(
+                {
+                    "agent": agent,
+                    "reference": ref,
+                    "family": kind,
+                    "pairs": len(mm),
+                    "agent_success": round(float(mm.success_paper.mean()), 4),
+                    "reference_success": round(float(mm.success_paper_ref.mean()), 4),
+                    "agent_only_success": n01,
+                    "reference_only_success": n10,
+                    "mcnemar_p": p,
+                    "below_dmin_diff_mean_s": round(float(diff.mean()), 3),
+                    "wilcoxon_p": pw,
+                }
+            )
     return pd.DataFrame(rows)
 
 
 def _md_table(df: pd.DataFrame, cols: list[str]) -> list[str]:
     out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for _, r in df.iterrows():
-        out.append("| " + " | ".join(f"{r[c]:.3g}" if isinstance(r[c], float) and c.endswith("_p") else
-                                     (f"{r[c]:.3f}" if isinstance(r[c], float) else str(r[c])) for c in cols) + " |")
+        out.append(
+            "| "
+            + " | ".join(
+                f"{r[c]:.3g}"
+                if isinstance(r[c], float) and c.endswith("_p")
+                else (f"{r[c]:.3f}" if isinstance(r[c], float) else str(r[c]))
+                for c in cols
+            )
+            + " |"
+        )
     return out
 
 
-def markdown(table, paired, families, seeds_table, abl, mix: dict, n: int, source: str, impairment: str,
-             robust: pd.DataFrame | None) -> str:
-    cols = ["policy", "condition", "seeds", "success_paper", "success_paper_ci", "success_ours", "success_ours_ci",
-            "collisions", "time_below_dmin_mean_s", "mean_following_distance_m", "mean_brake", "return_mean",
-            "acceleration_s", "braking_s", "following_s", "min_ttc_p5_s"]
-    out = [f"# Evaluation: {n} scenarios per suite x 2 conditions per policy and training seed", "",
-           f"Drowsiness: {source}; the reaction delay follows {impairment}.", "",
-           "success_paper = no collision within the episode; success_ours = no collision *and* kept up with the "
-           "lead (95 % Wilson intervals over all episodes of all training seeds). Phases (s per episode) follow "
-           "the paper's rules on the true relative speed and gap.", ""]
+def markdown(
+    table,
+    paired,
+    families,
+    seeds_table,
+    abl,
+    mix: dict,
+    n: int,
+    source: str,
+    impairment: str,
+    robust: pd.DataFrame | None,
+) -> str:
+    cols = [
+        "policy",
+        "condition",
+        "seeds",
+        "success_paper",
+        "success_paper_ci",
+        "success_ours",
+        "success_ours_ci",
+        "collisions",
+        "time_below_dmin_mean_s",
+        "mean_following_distance_m",
+        "mean_brake",
+        "return_mean",
+        "acceleration_s",
+        "braking_s",
+        "following_s",
+        "min_ttc_p5_s",
+    ]
+    out = [
+        f"# Evaluation: {n} scenarios per suite x 2 conditions per policy and training seed",
+        "",
+        f"Drowsiness: {source}; the reaction delay follows {impairment}.",
+        "",
+        "success_paper = no collision within the episode; success_ours = no collision *and* kept up with the "
+        "lead (95 % Wilson intervals over all episodes of all training seeds). Phases (s per episode) follow "
+        "the paper's rules on the true relative speed and gap.",
+        "",
+    ]
     for suite in dict.fromkeys(table.suite):
         out += [f"## Suite `{suite}`", "", "Mix: " + ", ".join(f"{k} {v:.1%}" for k, v in mix[suite].items()), ""]
         t = table[table.suite == suite]
         out += _md_table(t, cols) + [""]
         if suite == "paper":
-            out += ["Paper (DD-DQN): success 99.9 %, following 22.89 / 22.90 m, brake 0.28 / 0.25 (drowsy / alert), "
-                    "return mean/median 1220/1217, 0.9 s below d_min in 30,000 s.", ""]
+            out += [
+                "Paper (DD-DQN): success 99.9 %, following 22.89 / 22.90 m, brake 0.28 / 0.25 (drowsy / alert), "
+                "return mean/median 1220/1217, 0.9 s below d_min in 30,000 s.",
+                "",
+            ]
         f = families[families.suite == suite]
         piv = f.pivot_table(index=["policy", "condition"], columns="kind", values="success_paper", sort=False)
-        out += [f"### Success (paper definition) per family, suite `{suite}`", "",
-                "| policy | condition | " + " | ".join(piv.columns) + " |", "|" + "---|" * (len(piv.columns) + 2)]
+        out += [
+            f"### Success (paper definition) per family, suite `{suite}`",
+            "",
+            "| policy | condition | " + " | ".join(piv.columns) + " |",
+            "|" + "---|" * (len(piv.columns) + 2),
+        ]
         for (pol, cond), r in piv.iterrows():
             out.append(f"| {pol} | {cond} | " + " | ".join(f"{v:.3f}" for v in r) + " |")
         out.append("")
     if not seeds_table.empty:
         out += ["## Learned agents across training seeds (mean, 95 % t interval)", ""]
-        out += _md_table(seeds_table, ["suite", "policy", "condition", "seeds", "success_paper_mean",
-                                       "success_paper_ci_low", "success_paper_ci_high", "per_seed_success_paper",
-                                       "per_seed_success_ours", "time_below_dmin_s_mean", "return_mean"]) + [""]
+        out += _md_table(
+            seeds_table,
+            [
+                "suite",
+                "policy",
+                "condition",
+                "seeds",
+                "success_paper_mean",
+                "success_paper_ci_low",
+                "success_paper_ci_high",
+                "per_seed_success_paper",
+                "per_seed_success_ours",
+                "time_below_dmin_s_mean",
+                "return_mean",
+            ],
+        ) + [""]
     if not abl.empty:
-        out += ["## Does seeing θ help? Stress suite, drowsy condition", "",
-                "Paired McNemar (exact) on success, Wilcoxon on time below d_min; `agent_only_success` counts pairs "
-                "the agent survived and the reference did not.", ""]
-        out += _md_table(abl, ["reference", "family", "pairs", "agent_success", "reference_success",
-                               "agent_only_success", "reference_only_success", "mcnemar_p", "below_dmin_diff_mean_s",
-                               "wilcoxon_p"]) + [""]
-    out += ["## Paired drowsy - alert differences (Wilcoxon signed-rank)", "",
-            "| suite | policy | metric | mean difference | p |", "|---|---|---|---:|---:|"]
+        out += [
+            "## Does seeing θ help? Stress suite, drowsy condition",
+            "",
+            "Paired McNemar (exact) on success, Wilcoxon on time below d_min; `agent_only_success` counts pairs "
+            "the agent survived and the reference did not.",
+            "",
+        ]
+        out += _md_table(
+            abl,
+            [
+                "reference",
+                "family",
+                "pairs",
+                "agent_success",
+                "reference_success",
+                "agent_only_success",
+                "reference_only_success",
+                "mcnemar_p",
+                "below_dmin_diff_mean_s",
+                "wilcoxon_p",
+            ],
+        ) + [""]
+    out += [
+        "## Paired drowsy - alert differences (Wilcoxon signed-rank)",
+        "",
+        "| suite | policy | metric | mean difference | p |",
+        "|---|---|---|---:|---:|",
+    ]
     for _, r in paired.iterrows():
         out.append(f"| {r.suite} | {r.policy} | {r.metric} | {r.drowsy_minus_alert_mean:+.4f} | {r.wilcoxon_p:.3g} |")
     if robust is not None and not robust.empty:
         out += ["", "## Robustness (drowsy condition)", ""]
-        out += _md_table(robust, ["suite", "study", "value", "policy", "success_paper", "success_ours",
-                                  "time_below_dmin_s"])
+        out += _md_table(
+            robust, ["suite", "study", "value", "policy", "success_paper", "success_ours", "time_below_dmin_s"]
+        )
     return "\n".join(out) + "\n"
 
 
@@ -272,8 +420,9 @@ def plot_dynamics(traces: dict, path: Path, step_s: float, title: str) -> None:
         t = np.arange(tr["ego_speed"].shape[0]) * step_s
         v = tr["ego_speed"]
         axes[0].plot(t, np.nanmean(v, 1), color=color, label=f"ego speed ({cond})")
-        axes[0].fill_between(t, np.nanmean(v, 1) - np.nanstd(v, 1), np.nanmean(v, 1) + np.nanstd(v, 1), color=color,
-                             alpha=0.2)
+        axes[0].fill_between(
+            t, np.nanmean(v, 1) - np.nanstd(v, 1), np.nanmean(v, 1) + np.nanstd(v, 1), color=color, alpha=0.2
+        )
         g = tr["gap"]
         axes[1].plot(t, np.nanmean(g, 1), color=color, label=f"relative distance ({cond})")
         axes[1].fill_between(t, np.nanmin(g, 1), np.nanmax(g, 1), color=color, alpha=0.15)
@@ -308,8 +457,9 @@ def plot_pair(alert: dict, drowsy: dict, path: Path, step_s: float, title: str) 
         ax2.set_ylim(-0.05, 1.05)
         ax2.set_ylabel("command (0-1)")
         th = np.nan_to_num(tr["theta_detected"]) > 0.5
-        ax.fill_between(t, 0, 1, where=th, transform=ax.get_xaxis_transform(), color="orange", alpha=0.15,
-                        label="θ = 1 (detector)")
+        ax.fill_between(
+            t, 0, 1, where=th, transform=ax.get_xaxis_transform(), color="orange", alpha=0.15, label="θ = 1 (detector)"
+        )
         ax.set(ylabel="speed (m/s)", title=f"{name} — {title}")
         ax.legend(loc="upper left", fontsize=8)
         ax2.legend(loc="upper right", fontsize=8)
@@ -324,14 +474,26 @@ def check_policies(cfg: dict, policies: list[str]) -> None:
     known = known_policies(cfg)
     for name in policies:
         if name not in known and not Path(name).is_dir():
-            raise DrowsyError(f"--policies: unknown policy '{name}' (expected one of {', '.join(known)} "
-                              "or a policy artefact directory)")
+            raise DrowsyError(
+                f"--policies: unknown policy '{name}' (expected one of {', '.join(known)} "
+                "or a policy artefact directory)"
+            )
 
 
 @stage_function(STAGE)
-def evaluate(cfg: dict, store: ArtifactStore, policies: list[str], agent_runs: dict, n_scenarios: int,
-             provider=None, provider_key: str = "scripted", *, suite: str = "all", force: bool = False,
-             progress: Progress | None = None) -> Artifact:
+def evaluate(
+    cfg: dict,
+    store: ArtifactStore,
+    policies: list[str],
+    agent_runs: dict,
+    n_scenarios: int,
+    provider=None,
+    provider_key: str = "scripted",
+    *,
+    suite: str = "all",
+    force: bool = False,
+    progress: Progress | None = None,
+) -> Artifact:
     progress = ensure(progress)
     validate(cfg, suite, n_scenarios)
     check_policies(cfg, policies)
@@ -347,27 +509,35 @@ def evaluate(cfg: dict, store: ArtifactStore, policies: list[str], agent_runs: d
     inputs = {f"{p}/{s}": art.key for p in policies if p in agent_runs for s, art in agent_runs[p].items()}
     step_s = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
     batch = cfg["evaluate"]["batch"]
-    impairment = ("the driver's true state" if cfg["sim"]["drowsiness"]["impairment_from"] == "true"
-                  else "the detector's θ (paper)")
+    impairment = (
+        "the driver's true state"
+        if cfg["sim"]["drowsiness"]["impairment_from"] == "true"
+        else "the detector's θ (paper)"
+    )
 
     def build(tmp: Path) -> dict:
         rows, dyn = [], {}
-        total = sum(len(v) for v in resolved.values()) * 2 * len(suites)
-        with progress.task(f"evaluate: {len(policies)} policies x {n_scenarios} x 2 x {len(suites)} suite(s)",
-                           total=total) as adv:
-            for su in suites:
-                kinds = suite_kinds(cfg, su)
-                for name, by_seed in resolved.items():
-                    for agent_seed, pol in by_seed.items():
-                        for cond in ("drowsy", "alert"):
-                            for a in range(0, len(seeds), batch):
-                                first = a == 0 and name == policies[0] and agent_seed == min(by_seed)
-                                part, traces = run_episodes(cfg, pol, seeds[a:a + batch], cond, provider, kinds,
-                                                            keep_traces=batch if first else 0)
-                                rows += [dict(r, policy=name, agent_seed=agent_seed, suite=su) for r in part]
-                                if first:
-                                    dyn[(su, cond)] = traces
-                            adv(1)
+        tasks = [
+            (su, name, agent_seed, cond, a, a == 0 and name == policies[0] and agent_seed == min(by_seed))
+            for su in suites
+            for name, by_seed in resolved.items()
+            for agent_seed in by_seed
+            for cond in ("drowsy", "alert")
+            for a in range(0, len(seeds), batch)
+        ]
+        jobs = [
+            (resolved[name][agent_seed], seeds[a : a + batch], cond, suite_kinds(cfg, su), batch if first else 0)
+            for su, name, agent_seed, cond, a, first in tasks
+        ]
+        with progress.task(
+            f"evaluate: {len(policies)} policies x {n_scenarios} x 2 x {len(suites)} suite(s)", total=len(tasks)
+        ) as adv:
+            for (su, name, agent_seed, cond, _, first), (part, traces) in zip(
+                tasks, rollouts(cfg, provider, jobs, adv)
+            ):
+                rows += [dict(r, policy=name, agent_seed=agent_seed, suite=su) for r in part]
+                if first:
+                    dyn[(su, cond)] = traces
         df = pd.DataFrame(rows)
         df.to_csv(tmp / "evaluation.csv", index=False)
         table, paired = summarise(df)
@@ -377,70 +547,152 @@ def evaluate(cfg: dict, store: ArtifactStore, policies: list[str], agent_runs: d
         families.to_csv(tmp / "evaluation_families.csv", index=False)
         seeds_table.to_csv(tmp / "evaluation_seeds.csv", index=False)
         abl.to_csv(tmp / "evaluation_ablation.csv", index=False)
-        source = ("detector timelines (DEW segments: drowsy driver, NSRW segments: alert driver)"
-                  if provider is not None else "scripted (θ = the driver's true state)")
+        source = (
+            "detector timelines (DEW segments: drowsy driver, NSRW segments: alert driver)"
+            if provider is not None
+            else "scripted (θ = the driver's true state)"
+        )
         robust = None
         if cfg["evaluate"]["robustness"]:
             robust = robustness(cfg, {k: v[min(v)] for k, v in resolved.items()}, provider, tmp, progress)
-        (tmp / "evaluation.md").write_text(markdown(table, paired, families, seeds_table, abl, mix, n_scenarios,
-                                                    source, impairment, robust))
+        (tmp / "evaluation.md").write_text(
+            markdown(table, paired, families, seeds_table, abl, mix, n_scenarios, source, impairment, robust)
+        )
         _figures(df, dyn, policies[0], seeds[:batch], suites, tmp, step_s)
-        summary = {"scenarios": n_scenarios, "suites": suites, "mix": mix, "paper_hard_fraction": paper_hard,
-                   "drowsiness": source, "impairment": impairment, "table": table.to_dict(orient="records"),
-                   "ablation": abl.to_dict(orient="records")}
+        summary = {
+            "scenarios": n_scenarios,
+            "suites": suites,
+            "mix": mix,
+            "paper_hard_fraction": paper_hard,
+            "drowsiness": source,
+            "impairment": impairment,
+            "table": table.to_dict(orient="records"),
+            "ablation": abl.to_dict(orient="records"),
+        }
         return summary
 
     return store.publish(STAGE, params, inputs, build, force=force, progress=progress)
 
 
+def _rollout(cfg, provider, policy, seeds, condition, kinds, keep):
+    from .agents.policy import torch_threads
+
+    with torch_threads(1):  # one thread per rollout: the same floats in a worker and in the main process
+        return run_episodes(cfg, policy, seeds, condition, provider, kinds, keep_traces=keep)
+
+
+def rollouts(cfg: dict, provider, jobs: list[tuple], advance=None):
+    """``run_episodes`` for every (policy, seeds, condition, kinds, keep_traces) job, in order, on
+    ``evaluate.n_jobs`` processes (0: all cores); the results do not depend on the count."""
+    import os
+
+    from joblib import Parallel, delayed
+
+    n_jobs = min(cfg["evaluate"]["n_jobs"] or os.cpu_count() or 1, max(len(jobs), 1))
+    if n_jobs == 1:
+        gen = (_rollout(cfg, provider, *job) for job in jobs)
+    else:
+        gen = Parallel(n_jobs=n_jobs, return_as="generator")(delayed(_rollout)(cfg, provider, *job) for job in jobs)
+    for res in gen:
+        if advance is not None:
+            advance(1)
+        yield res
+
+
 def _figures(df, dyn, first_policy, shown_seeds, suites, tmp: Path, step_s: float) -> None:
     """Dynamics of the first policy's successful episodes; one drowsy / alert pair that differs."""
     su = "stress" if "stress" in suites else suites[0]
-    first = df[(df.policy == first_policy) & (df.suite == su) & (df.agent_seed == df[df.policy == first_policy]
-                                                                  .agent_seed.min())]
+    first = df[
+        (df.policy == first_policy)
+        & (df.suite == su)
+        & (df.agent_seed == df[df.policy == first_policy].agent_seed.min())
+    ]
     d = first[first.condition == "drowsy"].set_index("scenario_id").loc[shown_seeds]
     a = first[first.condition == "alert"].set_index("scenario_id").loc[shown_seeds]
     ok = d.success_paper.to_numpy() & a.success_paper.to_numpy()
     successful = {c: {k: v[:, ok[: v.shape[1]]] for k, v in dyn[(su, c)].items()} for c in ("drowsy", "alert")}
-    plot_dynamics(successful, tmp / "vehicle_dynamics.png", step_s,
-                  f"{first_policy}, suite {su}: successful episodes, mean ± std (gap: min-max)")
+    plot_dynamics(
+        successful,
+        tmp / "vehicle_dynamics.png",
+        step_s,
+        f"{first_policy}, suite {su}: successful episodes, mean ± std (gap: min-max)",
+    )
     # the pair to show: the scenario where the drowsy run differs most from the alert one
     # (time below d_min, then return), preferring pairs that both survived
-    score = (np.abs(d.time_below_dmin_s.to_numpy() - a.time_below_dmin_s.to_numpy()) * 1000
-             + np.abs(d["return"].to_numpy() - a["return"].to_numpy())) + ok * 1e9
+    score = (
+        np.abs(d.time_below_dmin_s.to_numpy() - a.time_below_dmin_s.to_numpy()) * 1000
+        + np.abs(d["return"].to_numpy() - a["return"].to_numpy())
+    ) + ok * 1e9
     pick = int(np.argmax(score))
-    plot_pair({k: v[:, pick] for k, v in dyn[(su, "alert")].items()},
-              {k: v[:, pick] for k, v in dyn[(su, "drowsy")].items()}, tmp / "drowsiness_impact.png", step_s,
-              f"{first_policy}, {d.kind.iloc[pick]} scenario {shown_seeds[pick]} "
-              f"(drowsy: {d.time_below_dmin_s.iloc[pick]:.2f} s below d_min, alert: "
-              f"{a.time_below_dmin_s.iloc[pick]:.2f} s)")
+    plot_pair(
+        {k: v[:, pick] for k, v in dyn[(su, "alert")].items()},
+        {k: v[:, pick] for k, v in dyn[(su, "drowsy")].items()},
+        tmp / "drowsiness_impact.png",
+        step_s,
+        f"{first_policy}, {d.kind.iloc[pick]} scenario {shown_seeds[pick]} "
+        f"(drowsy: {d.time_below_dmin_s.iloc[pick]:.2f} s below d_min, alert: "
+        f"{a.time_below_dmin_s.iloc[pick]:.2f} s)",
+    )
+
+
+def _robust_one(cfg, provider, policy, seeds, suite, override):
+    from .config import merge
+
+    c = merge(cfg, {"sim": override}, "robustness")
+    return _rollout(c, provider, policy, seeds, "drowsy", suite_kinds(c, suite), 0)[0]
+
+
+def _robust_runs(cfg, provider, policies, seeds, tasks, advance):
+    import os
+
+    from joblib import Parallel, delayed
+
+    n_jobs = min(cfg["evaluate"]["n_jobs"] or os.cpu_count() or 1, max(len(tasks), 1))
+    calls = [(policies[name], seeds, su, override) for su, _, override, _, name in tasks]
+    gen = (
+        (_robust_one(cfg, provider, *c) for c in calls)
+        if n_jobs == 1
+        else Parallel(n_jobs=n_jobs, return_as="generator")(delayed(_robust_one)(cfg, provider, *c) for c in calls)
+    )
+    for res in gen:
+        advance(1)
+        yield res
 
 
 def robustness(cfg: dict, policies: dict, provider, out: Path, progress) -> pd.DataFrame:
     """Delay sweep, impairment from truth vs detector, road friction; drowsy condition, on
     ``evaluate.robustness_suites`` (``evaluate.robustness_scenarios`` evaluation scenarios each)."""
-    from .config import merge
 
     e = cfg["evaluate"]
-    studies = {"delay_s": [({"drowsiness": {"delay_s": d}}, d) for d in e["delays_s"]],
-               "impairment_from": [({"drowsiness": {"impairment_from": m}}, m) for m in ("detected", "true")],
-               "road_mu": [({"road": {"mu": mu}}, name) for name, mu in e["frictions"].items()]}
+    studies = {
+        "delay_s": [({"drowsiness": {"delay_s": d}}, d) for d in e["delays_s"]],
+        "impairment_from": [({"drowsiness": {"impairment_from": m}}, m) for m in ("detected", "true")],
+        "road_mu": [({"road": {"mu": mu}}, name) for name, mu in e["frictions"].items()],
+    }
     seeds = evaluation_seeds(cfg, e["robustness_scenarios"])
     rows = []
-    with progress.task("evaluate: robustness studies", total=sum(map(len, studies.values())) * len(
-            e["robustness_suites"])) as adv:
-        for su in e["robustness_suites"]:
-            for study, settings in studies.items():
-                for override, value in settings:
-                    c = merge(cfg, {"sim": override}, "robustness")
-                    kinds = suite_kinds(c, su)
-                    for name, pol in policies.items():
-                        d = pd.DataFrame(run_episodes(c, pol, seeds, "drowsy", provider, kinds)[0])
-                        rows.append({"suite": su, "study": study, "value": value, "policy": name,
-                                     "success_paper": round(d.success_paper.mean(), 4),
-                                     "success_ours": round(d.success_ours.mean(), 4),
-                                     "time_below_dmin_s": round(d.time_below_dmin_s.mean(), 3)})
-                    adv(1)
+    tasks = [
+        (su, study, override, value, name)
+        for su in e["robustness_suites"]
+        for study, settings in studies.items()
+        for override, value in settings
+        for name in policies
+    ]
+    with progress.task("evaluate: robustness studies", total=len(tasks)) as adv:
+        results = list(_robust_runs(cfg, provider, policies, seeds, tasks, adv))
+    for (su, study, _, value, name), part in zip(tasks, results):
+        d = pd.DataFrame(part)
+        rows.append(
+            {
+                "suite": su,
+                "study": study,
+                "value": value,
+                "policy": name,
+                "success_paper": round(d.success_paper.mean(), 4),
+                "success_ours": round(d.success_ours.mean(), 4),
+                "time_below_dmin_s": round(d.time_below_dmin_s.mean(), 3),
+            }
+        )
     allrows = pd.DataFrame(rows)
     allrows.to_csv(out / "robustness.csv", index=False)
     plt = pyplot()

@@ -28,12 +28,12 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 
-from .stages import cache_params, stage_function
 from . import windows as W
 from .cache import Artifact, ArtifactStore, file_sha256
 from .data import list_recordings, read_recording
 from .errors import DataError
 from .progress import Progress, ensure
+from .stages import cache_params, stage_function
 
 STAGE = "extract"
 
@@ -42,8 +42,9 @@ def stage_params(cfg: dict) -> dict:
     return cache_params(cfg, STAGE)
 
 
-def detect_rpeaks(ecg: np.ndarray, sampling_rate: float, clean_method: str, peak_method: str,
-                  correct: bool) -> tuple[np.ndarray, np.ndarray]:
+def detect_rpeaks(
+    ecg: np.ndarray, sampling_rate: float, clean_method: str, peak_method: str, correct: bool
+) -> tuple[np.ndarray, np.ndarray]:
     """R-peaks of a whole recording: (as detected, after artefact correction)."""
     import neurokit2 as nk
 
@@ -85,14 +86,15 @@ def process_recording(path: Path, cfg: dict) -> dict:
 
     def take(w: W.Window):
         i0 = int(round(w.start_s * fs))
-        seg = rec.ecg[i0:i0 + L]
+        seg = rec.ecg[i0 : i0 + L]
         lo, hi = np.searchsorted(peaks, [i0, i0 + L])
         rel = peaks[lo:hi] - i0
         reason = W.window_quality(seg, rel, fs, e["reject"])
         if reason is not None:
             rejected[reason] += 1
-            rejected_rows.append({"subject": rec.subject, "trial": rec.trial, "label": w.label,
-                                  "start_s": w.start_s, "reason": reason})
+            rejected_rows.append(
+                {"subject": rec.subject, "trial": rec.trial, "label": w.label, "start_s": w.start_s, "reason": reason}
+            )
             return False
         out_windows.append((w, seg.astype(np.float32), rel.astype(np.int32)))
         return True
@@ -127,12 +129,20 @@ def process_recording(path: Path, cfg: dict) -> dict:
             for k, v in score_peaks(ref, test, tol).items():
                 row[f"{tag}_{k}"] = v
     out_windows.sort(key=lambda t: (t[0].start_s, -t[0].label))
-    return {"row": row, "windows": out_windows, "rejected": dict(rejected), "rejected_rows": rejected_rows,
-            "notes": notes, "subject": rec.subject, "trial": rec.trial}
+    return {
+        "row": row,
+        "windows": out_windows,
+        "rejected": dict(rejected),
+        "rejected_rows": rejected_rows,
+        "notes": notes,
+        "subject": rec.subject,
+        "trial": rec.trial,
+    }
 
 
-def resolve_data_dir(cfg: dict, data_dir: str | Path | None, progress: Progress | None = None,
-                     root: Path | None = None) -> Path:
+def resolve_data_dir(
+    cfg: dict, data_dir: str | Path | None, progress: Progress | None = None, root: Path | None = None
+) -> Path:
     """--data-dir, else ``paths.data_dir``, else the DDDB if downloaded, else the synthetic cohort."""
     from .synth import synthesize
 
@@ -153,16 +163,27 @@ def input_hashes(files: list[Path]) -> dict[str, str]:
     """Content hash of every file the stage reads (recordings, annotations, truth)."""
     out = {}
     for rec in files:
-        for p in [rec, rec.with_name(f"{rec.stem}_annotations.edf"), rec.with_name(f"{rec.stem}_rpeaks.npy"),
-                  rec.with_suffix(".dat"), rec.with_suffix(".atr")]:
+        for p in [
+            rec,
+            rec.with_name(f"{rec.stem}_annotations.edf"),
+            rec.with_name(f"{rec.stem}_rpeaks.npy"),
+            rec.with_suffix(".dat"),
+            rec.with_suffix(".atr"),
+        ]:
             if p.is_file() and p.name not in out:
                 out[p.name] = file_sha256(p)[:16]
     return out
 
 
 @stage_function(STAGE)
-def extract(cfg: dict, store: ArtifactStore, data_dir: str | Path | None = None, *, force: bool = False,
-            progress: Progress | None = None) -> Artifact:
+def extract(
+    cfg: dict,
+    store: ArtifactStore,
+    data_dir: str | Path | None = None,
+    *,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> Artifact:
     """Run (or reuse) the extract stage and return its artefact."""
     W.validate(cfg)
     progress = ensure(progress)
@@ -193,12 +214,18 @@ def write_artifact(tmp: Path, results: list[dict], cfg: dict, progress: Progress
         for note in res["notes"]:
             progress.message(f"warning: {note}")
         for w, seg, rel in res["windows"]:
-            rows.append({
-                "window_id": f"{res['subject']}_{res['trial']}_{'DEW' if w.label else 'NSRW'}_{w.start_s:.1f}",
-                "subject": res["subject"], "trial": res["trial"], "label": w.label,
-                "start_s": w.start_s, "event_s": w.event_s, "n_peaks": int(rel.size),
-                "recording": res["row"]["recording"],
-            })
+            rows.append(
+                {
+                    "window_id": f"{res['subject']}_{res['trial']}_{'DEW' if w.label else 'NSRW'}_{w.start_s:.1f}",
+                    "subject": res["subject"],
+                    "trial": res["trial"],
+                    "label": w.label,
+                    "start_s": w.start_s,
+                    "event_s": w.event_s,
+                    "n_peaks": int(rel.size),
+                    "recording": res["row"]["recording"],
+                }
+            )
             ecg.append(seg)
             peaks.append(rel)
             offsets.append(offsets[-1] + rel.size)
@@ -210,7 +237,8 @@ def write_artifact(tmp: Path, results: list[dict], cfg: dict, progress: Progress
     np.save(tmp / "peak_offsets.npy", np.asarray(offsets, dtype=np.int64))
     rej_rows = [r for res in results for r in res["rejected_rows"]]
     pd.DataFrame(rej_rows, columns=["subject", "trial", "label", "start_s", "reason"]).to_csv(
-        tmp / "rejected.csv", index=False)
+        tmp / "rejected.csv", index=False
+    )
     recs = pd.DataFrame([res["row"] for res in results])
     recs.to_csv(tmp / "recordings.csv", index=False)
     return summarise(pd.DataFrame(rows), recs, results)
@@ -223,8 +251,11 @@ def summarise(windows: pd.DataFrame, recs: pd.DataFrame, results: list[dict]) ->
         for res in results:
             if res["subject"] == subject:
                 rej.update(res["rejected"])
-        per_subject[subject] = {"dew": int((grp.label == 1).sum()), "nsrw": int((grp.label == 0).sum()),
-                                "rejected": dict(sorted(rej.items()))}
+        per_subject[subject] = {
+            "dew": int((grp.label == 1).sum()),
+            "nsrw": int((grp.label == 0).sum()),
+            "rejected": dict(sorted(rej.items())),
+        }
     reasons = Counter()
     for res in results:
         reasons.update(res["rejected"])
@@ -244,7 +275,9 @@ def summarise(windows: pd.DataFrame, recs: pd.DataFrame, results: list[dict]) ->
             summary[f"rpeaks_{tag}"] = {
                 "sensitivity": round(tp / max(tp + fn, 1), 6),
                 "ppv": round(tp / max(tp + fp, 1), 6),
-                "tp": tp, "fp": fp, "fn": fn,
+                "tp": tp,
+                "fp": fp,
+                "fn": fn,
             }
     return summary
 
@@ -255,5 +288,5 @@ def load_windows(art: Artifact) -> tuple[pd.DataFrame, np.ndarray, list[np.ndarr
     peaks, offsets = art.array("peaks.npy"), art.array("peak_offsets.npy")
     if offsets.size != len(meta) + 1 or offsets[-1] != peaks.size:
         raise DataError(f"{art.path}: windows artefact has inconsistent R-peaks (peak_offsets.npy)")
-    per_window = [peaks[offsets[i]:offsets[i + 1]] for i in range(len(meta))]
+    per_window = [peaks[offsets[i] : offsets[i + 1]] for i in range(len(meta))]
     return meta, art.array("ecg.npy"), per_window

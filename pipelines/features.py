@@ -25,7 +25,6 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed, parallel_config
 
-from .stages import cache_params, stage_function
 from . import hrv
 from .cache import Artifact, ArtifactStore
 from .cnm import CNM, selected
@@ -33,13 +32,16 @@ from .config import require
 from .errors import DataError, DrowsyError
 from .extract import load_windows
 from .progress import Progress, ensure
+from .stages import cache_params, stage_function
 
 STAGE = "hrv"
 
 
 def validate(cfg: dict) -> None:
     s = cfg["sweep"]
-    require(s["backend"] in ("loky", "threading", "dask"), "sweep.backend", "one of loky, threading, dask", s["backend"])
+    require(
+        s["backend"] in ("loky", "threading", "dask"), "sweep.backend", "one of loky, threading, dask", s["backend"]
+    )
     require(s["window_batch"] >= 1, "sweep.window_batch", "at least 1", s["window_batch"])
     require(s["n_jobs"] >= 0, "sweep.n_jobs", "0 (all cores) or a positive count", s["n_jobs"])
     hrv.options_from_config(cfg)
@@ -49,8 +51,14 @@ def stage_params(cfg: dict, config: CNM) -> dict:
     return cache_params(cfg, STAGE, cnm=config.name, C=config.C, N=config.N, L=config.L)
 
 
-def _task(window_peaks: list[np.ndarray], sampling_rate: float, starts: np.ndarray, length: int,
-          features: list[str], options: dict) -> np.ndarray:
+def _task(
+    window_peaks: list[np.ndarray],
+    sampling_rate: float,
+    starts: np.ndarray,
+    length: int,
+    features: list[str],
+    options: dict,
+) -> np.ndarray:
     """One (configuration, batch of windows) task; BLAS pinned to one thread for bit-identical sums."""
     from threadpoolctl import threadpool_limits
 
@@ -76,12 +84,14 @@ def execution(cfg: dict):
         if s["scheduler"]:
             client = Client(s["scheduler"], timeout=f"{s['connect_timeout_s']}s")
         else:
-            cluster = LocalCluster(n_workers=n_jobs, threads_per_worker=1, host="127.0.0.1",
-                                   dashboard_address=None, processes=True)
+            cluster = LocalCluster(
+                n_workers=n_jobs, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
+            )
             client = Client(cluster)
     except (OSError, TimeoutError) as exc:
-        raise DrowsyError(f"--scheduler {s['scheduler']}: cannot reach the Dask scheduler within "
-                          f"{s['connect_timeout_s']:g} s ({exc})") from None
+        raise DrowsyError(
+            f"--scheduler {s['scheduler']}: cannot reach the Dask scheduler within {s['connect_timeout_s']:g} s ({exc})"
+        ) from None
     try:
         with parallel_config(backend="dask", n_jobs=-1):
             yield len(client.scheduler_info().get("workers", {})) or n_jobs
@@ -92,8 +102,15 @@ def execution(cfg: dict):
 
 
 @stage_function(STAGE)
-def sweep(cfg: dict, store: ArtifactStore, extract_art: Artifact, configs: list[CNM] | None = None, *,
-          force: bool = False, progress: Progress | None = None) -> dict[str, Artifact]:
+def sweep(
+    cfg: dict,
+    store: ArtifactStore,
+    extract_art: Artifact,
+    configs: list[CNM] | None = None,
+    *,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> dict[str, Artifact]:
     """HRV features for every configuration (cached per configuration, resumable)."""
     validate(cfg)
     progress = ensure(progress)
@@ -116,18 +133,20 @@ def sweep(cfg: dict, store: ArtifactStore, extract_art: Artifact, configs: list[
     features = cfg["hrv"]["features"]
     options = hrv.options_from_config(cfg)
     batch = cfg["sweep"]["window_batch"]
-    chunks = [(i, slice(a, min(a + batch, len(peaks)))) for i, c in enumerate(pending)
-              for a in range(0, len(peaks), batch)]
+    chunks = [
+        (i, slice(a, min(a + batch, len(peaks)))) for i, c in enumerate(pending) for a in range(0, len(peaks), batch)
+    ]
     per_config = {i: [] for i in range(len(pending))}
     started = {i: None for i in range(len(pending))}
     n_chunks = {i: sum(1 for j, _ in chunks if j == i) for i in range(len(pending))}
     total = int(sum(len(peaks) * c.N for c in pending))
     with execution(cfg), progress.task(f"hrv: {len(pending)} configurations", total=total) as advance:
-        tasks = (delayed(_task)(peaks[sl], fs, pending[i].starts(), pending[i].C, features, options)
-                 for i, sl in chunks)
+        tasks = (
+            delayed(_task)(peaks[sl], fs, pending[i].starts(), pending[i].C, features, options) for i, sl in chunks
+        )
         results = Parallel(return_as="generator")(tasks)
         last = time.perf_counter()
-        for (i, sl), values in zip(chunks, results):
+        for (i, _sl), values in zip(chunks, results):
             if started[i] is None:
                 started[i] = last
             per_config[i].append(values)
@@ -140,20 +159,35 @@ def sweep(cfg: dict, store: ArtifactStore, extract_art: Artifact, configs: list[
     return {c.name: done[c.name] for c in configs}
 
 
-def _publish(store, cfg, config: CNM, inputs, meta: pd.DataFrame, X: np.ndarray, features, force, progress,
-             started=None):
+def _publish(
+    store, cfg, config: CNM, inputs, meta: pd.DataFrame, X: np.ndarray, features, force, progress, started=None
+):
     def build(tmp: Path) -> dict:
         np.save(tmp / "X.npy", X.astype(np.float32))
         nan = np.isnan(X)
         rows = meta[["window_id", "subject", "trial", "label"]].copy()
         rows["n_nan"] = nan.reshape(len(X), -1).sum(axis=1)
         rows.to_csv(tmp / "windows.csv", index=False)
-        (tmp / "features.json").write_text(json.dumps(
-            {"cnm": config.name, "C": config.C, "N": config.N, "M": float(config.M), "features": features,
-             "capsule_starts": config.starts().tolist()}, indent=2) + "\n")
-        return {"cnm": config.name, "shape": list(X.shape),
-                "nan_per_feature": {f: int(nan[..., j].sum()) for j, f in enumerate(features)},
-                "windows_with_nan": int((rows.n_nan > 0).sum())}
+        (tmp / "features.json").write_text(
+            json.dumps(
+                {
+                    "cnm": config.name,
+                    "C": config.C,
+                    "N": config.N,
+                    "M": float(config.M),
+                    "features": features,
+                    "capsule_starts": config.starts().tolist(),
+                },
+                indent=2,
+            )
+            + "\n"
+        )
+        return {
+            "cnm": config.name,
+            "shape": list(X.shape),
+            "nan_per_feature": {f: int(nan[..., j].sum()) for j, f in enumerate(features)},
+            "windows_with_nan": int((rows.n_nan > 0).sum()),
+        }
 
     return store.publish(STAGE, stage_params(cfg, config), inputs, build, force=force, progress=None, started=started)
 

@@ -43,11 +43,38 @@ from scipy import signal as sps
 
 from .errors import ConfigError
 
-TIME_FEATURES = ["HRV_MeanNN", "HRV_SDNN", "HRV_RMSSD", "HRV_SDSD", "HRV_CVNN", "HRV_CVSD", "HRV_MedianNN",
-                 "HRV_MadNN", "HRV_MCVNN", "HRV_IQRNN", "HRV_SDRMSSD", "HRV_Prc20NN", "HRV_Prc80NN",
-                 "HRV_pNN50", "HRV_pNN20", "HRV_MinNN", "HRV_MaxNN", "HRV_HTI"]
-FREQ_FEATURES = ["HRV_ULF", "HRV_VLF", "HRV_LF", "HRV_HF", "HRV_VHF", "HRV_TP", "HRV_LFHF", "HRV_LFn",
-                 "HRV_HFn", "HRV_LnHF"]
+TIME_FEATURES = [
+    "HRV_MeanNN",
+    "HRV_SDNN",
+    "HRV_RMSSD",
+    "HRV_SDSD",
+    "HRV_CVNN",
+    "HRV_CVSD",
+    "HRV_MedianNN",
+    "HRV_MadNN",
+    "HRV_MCVNN",
+    "HRV_IQRNN",
+    "HRV_SDRMSSD",
+    "HRV_Prc20NN",
+    "HRV_Prc80NN",
+    "HRV_pNN50",
+    "HRV_pNN20",
+    "HRV_MinNN",
+    "HRV_MaxNN",
+    "HRV_HTI",
+]
+FREQ_FEATURES = [
+    "HRV_ULF",
+    "HRV_VLF",
+    "HRV_LF",
+    "HRV_HF",
+    "HRV_VHF",
+    "HRV_TP",
+    "HRV_LFHF",
+    "HRV_LFn",
+    "HRV_HFn",
+    "HRV_LnHF",
+]
 OTHER_FEATURES = ["HR_Mean"]
 ALL_FEATURES = TIME_FEATURES + FREQ_FEATURES + OTHER_FEATURES
 BAND_NAMES = ["ulf", "vlf", "lf", "hf", "vhf"]
@@ -74,8 +101,9 @@ def options_from_config(cfg: dict) -> dict:
 def validate_features(features: list[str]) -> None:
     unknown = [f for f in features if f not in ALL_FEATURES]
     if unknown:
-        raise ConfigError(f"config key 'hrv.features': unknown feature(s) {', '.join(unknown)} "
-                          f"(known: {', '.join(ALL_FEATURES)})")
+        raise ConfigError(
+            f"config key 'hrv.features': unknown feature(s) {', '.join(unknown)} (known: {', '.join(ALL_FEATURES)})"
+        )
     if not features:
         raise ConfigError("config key 'hrv.features' must list at least one feature")
 
@@ -99,8 +127,10 @@ def _time_domain(rr: np.ndarray, n: np.ndarray, sampling_rate: float) -> dict[st
         nd = np.maximum(n - 1, 0)
         out = {"HRV_MeanNN": np.nanmean(rr, axis=1)}
         out["HRV_SDNN"] = np.where(n >= 2, np.nanstd(rr, axis=1, ddof=1), np.nan)
-        out["HRV_RMSSD"] = np.sqrt(np.nanmean(d ** 2, axis=1)) if d.shape[1] else np.full(len(n), np.nan)
-        out["HRV_SDSD"] = np.where(nd >= 2, np.nanstd(d, axis=1, ddof=1), np.nan) if d.shape[1] else np.full(len(n), np.nan)
+        out["HRV_RMSSD"] = np.sqrt(np.nanmean(d**2, axis=1)) if d.shape[1] else np.full(len(n), np.nan)
+        out["HRV_SDSD"] = (
+            np.where(nd >= 2, np.nanstd(d, axis=1, ddof=1), np.nan) if d.shape[1] else np.full(len(n), np.nan)
+        )
         out["HRV_CVNN"] = out["HRV_SDNN"] / out["HRV_MeanNN"]
         out["HRV_CVSD"] = out["HRV_RMSSD"] / out["HRV_MeanNN"]
         med = np.nanmedian(rr, axis=1)
@@ -169,9 +199,12 @@ def _quadratic_spline(X: np.ndarray, Y: np.ndarray):
     G, n = X.shape
     mid = (X[:, 1:] + X[:, :-1]) / 2
     T = np.concatenate([np.repeat(X[:, :1], 3, axis=1), mid[:, 1:-1], np.repeat(X[:, -1:], 3, axis=1)], axis=1)
+
     # interval index m for each data site: x0 -> 2 (value c0), x1 -> 2, x_i (2..n-3) -> i+1, x_{n-2} -> n-1
     def basis(x, m):
-        t = lambda o: T[:, m + o] if np.ndim(m) == 0 else np.take_along_axis(T, m + o, axis=1)
+        def t(o):
+            return T[:, m + o] if np.ndim(m) == 0 else np.take_along_axis(T, m + o, axis=1)
+
         tm, tm1, tmm1, tm2 = t(0), t(1), t(-1), t(2)
         left1, right1 = x - tm, tm1 - x
         left2, right2 = x - tmm1, tm2 - x
@@ -179,11 +212,19 @@ def _quadratic_spline(X: np.ndarray, Y: np.ndarray):
         n1a, n1b = right1 / h, left1 / h
         d1, d2 = tm1 - tmm1, tm2 - tm
         return right1 / d1 * n1a, left2 / d1 * n1a + right2 / d2 * n1b, left1 / d2 * n1b
+
     if n == 3:
         m = np.full((G, 3), 2)
     else:
-        m = np.concatenate([np.full((G, 2), 2), np.arange(2, n - 2)[None, :].repeat(G, 0) + 1,
-                            np.full((G, 1), n - 1), np.full((G, 1), n - 1)], axis=1)
+        m = np.concatenate(
+            [
+                np.full((G, 2), 2),
+                np.arange(2, n - 2)[None, :].repeat(G, 0) + 1,
+                np.full((G, 1), n - 1),
+                np.full((G, 1), n - 1),
+            ],
+            axis=1,
+        )
     # rows 1..n-2 carry three nonzeros at columns m-2, m-1, m
     A, B, C = basis(X, m)  # each (G, n): coefficient of c[m-2], c[m-1], c[m]
     c = np.zeros((G, n))
@@ -196,28 +237,40 @@ def _quadratic_spline(X: np.ndarray, Y: np.ndarray):
         # unknowns c1..c_{n-2}; row i (1..n-2) -> columns (m_i-2, m_i-1, m_i)
         # row 1: cols 0,1,2 ; rows 2..n-3: cols i-1,i,i+1 ; row n-2: cols n-3,n-2,n-1
         k = n - 2
-        sub = np.zeros((G, k)); dia = np.zeros((G, k)); sup = np.zeros((G, k)); rhs = Y[:, 1:n - 1].copy()
+        sub = np.zeros((G, k))
+        dia = np.zeros((G, k))
+        sup = np.zeros((G, k))
+        rhs = Y[:, 1 : n - 1].copy()
         # row 1 (index 0)
-        rhs[:, 0] -= A[:, 1] * c[:, 0]; dia[:, 0] = B[:, 1]; sup[:, 0] = C[:, 1]
+        rhs[:, 0] -= A[:, 1] * c[:, 0]
+        dia[:, 0] = B[:, 1]
+        sup[:, 0] = C[:, 1]
         for i in range(2, n - 2):
             r = i - 1
-            sub[:, r] = A[:, i]; dia[:, r] = B[:, i]; sup[:, r] = C[:, i]
+            sub[:, r] = A[:, i]
+            dia[:, r] = B[:, i]
+            sup[:, r] = C[:, i]
         r = n - 3  # row n-2
-        sub[:, r] = A[:, n - 2]; dia[:, r] = B[:, n - 2]; rhs[:, r] -= C[:, n - 2] * c[:, -1]
+        sub[:, r] = A[:, n - 2]
+        dia[:, r] = B[:, n - 2]
+        rhs[:, r] -= C[:, n - 2] * c[:, -1]
         # Thomas algorithm, vectorised over the batch
-        cp = np.zeros((G, k)); dp = np.zeros((G, k))
-        cp[:, 0] = sup[:, 0] / dia[:, 0]; dp[:, 0] = rhs[:, 0] / dia[:, 0]
+        cp = np.zeros((G, k))
+        dp = np.zeros((G, k))
+        cp[:, 0] = sup[:, 0] / dia[:, 0]
+        dp[:, 0] = rhs[:, 0] / dia[:, 0]
         for r in range(1, k):
             den = dia[:, r] - sub[:, r] * cp[:, r - 1]
             cp[:, r] = sup[:, r] / den
             dp[:, r] = (rhs[:, r] - sub[:, r] * dp[:, r - 1]) / den
-        sol = np.zeros((G, k)); sol[:, -1] = dp[:, -1]
+        sol = np.zeros((G, k))
+        sol[:, -1] = dp[:, -1]
         for r in range(k - 2, -1, -1):
             sol[:, r] = dp[:, r] - cp[:, r] * sol[:, r + 1]
-        c[:, 1:n - 1] = sol
+        c[:, 1 : n - 1] = sol
     # piecewise polynomial on intervals [T_m, T_{m+1}), m = 2..n-1
     ms = np.arange(2, n)
-    breaks = T[:, 2:n + 1]
+    breaks = T[:, 2 : n + 1]
     h = breaks[:, 1:] - breaks[:, :-1]
     vals = []
     for frac in (0.0, 0.5, 1.0):
@@ -227,9 +280,8 @@ def _quadratic_spline(X: np.ndarray, Y: np.ndarray):
     s0, s1, s2 = vals
     c2 = s0
     c1 = (4 * s1 - 3 * s0 - s2) / h
-    c0 = 2 * (s0 - 2 * s1 + s2) / h ** 2
+    c0 = 2 * (s0 - 2 * s1 + s2) / h**2
     return breaks, c0, c1, c2
-
 
 
 def _resample_batch(rr: np.ndarray, rate: float) -> list[np.ndarray]:
@@ -287,8 +339,17 @@ def _welch_params(n_samples: int, rate: float) -> tuple[float, int]:
 
 def _welch_full(x: np.ndarray, rate: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
     """The reference: scipy.signal.welch exactly as NeuroKit2 calls it."""
-    return sps.welch(x, fs=rate, scaling="density", detrend=False, nfft=int(nperseg * 2), average="mean",
-                     nperseg=nperseg, window="hann", axis=-1)
+    return sps.welch(
+        x,
+        fs=rate,
+        scaling="density",
+        detrend=False,
+        nfft=int(nperseg * 2),
+        average="mean",
+        nperseg=nperseg,
+        window="hann",
+        axis=-1,
+    )
 
 
 @lru_cache(maxsize=192)
@@ -323,11 +384,11 @@ def _welch_low(x: np.ndarray, rate: float, nperseg: int, f_max: float):
     n_seg = (x.shape[1] - noverlap) // hop
     k_max = min(int(np.floor(f_max * nfft / rate)) + 1, nfft // 2 - 1)  # one spare bin: the filter decides
     win, basis = _dft_basis(nperseg, k_max)
-    scale = 1.0 / (rate * np.sum(win ** 2))
+    scale = 1.0 / (rate * np.sum(win**2))
     x = np.ascontiguousarray(x)
     views = np.lib.stride_tricks.as_strided(  # segments as views, no copy before the window
-        x, shape=(x.shape[0], n_seg, nperseg), strides=(x.strides[0], hop * x.strides[1], x.strides[1]),
-        writeable=False)
+        x, shape=(x.shape[0], n_seg, nperseg), strides=(x.strides[0], hop * x.strides[1], x.strides[1]), writeable=False
+    )
     segs = (views * win).reshape(-1, nperseg)  # (series·segments) x nperseg
     z = segs @ basis  # one BLAS call: [Re | Im] of every segment at every low bin
     n_bins = k_max + 1
@@ -392,7 +453,7 @@ def _frequency_domain(rr: np.ndarray, n: np.ndarray, options: dict) -> dict[str,
     for n_rr in np.unique(n[eligible]):
         members = eligible[n[eligible] == n_rr]
         for a in range(0, members.size, 256):
-            chunk = members[a:a + 256]
+            chunk = members[a : a + 256]
             for i, y in zip(chunk, _resample_batch(rr[chunk, :n_rr], rate)):
                 pending.setdefault(y.size, []).append((i, y))
                 held += y.size
@@ -437,8 +498,9 @@ def capsule_peaks(peaks: np.ndarray, starts: np.ndarray, length: int) -> list[np
     return [peaks[a:b] for a, b in zip(lo, hi)]
 
 
-def hrv_features(peaks, sampling_rate: float, features: list[str] | None = None,
-                 options: dict | None = None) -> dict[str, float]:
+def hrv_features(
+    peaks, sampling_rate: float, features: list[str] | None = None, options: dict | None = None
+) -> dict[str, float]:
     """HRV features of one segment from its R-peak sample indices.
 
     Examples
@@ -453,8 +515,9 @@ def hrv_features(peaks, sampling_rate: float, features: list[str] | None = None,
     return dict(zip(features, row.tolist()))
 
 
-def hrv_capsules(peaks, sampling_rate: float, starts, length: int, features: list[str] | None = None,
-                 options: dict | None = None) -> pd.DataFrame:
+def hrv_capsules(
+    peaks, sampling_rate: float, starts, length: int, features: list[str] | None = None, options: dict | None = None
+) -> pd.DataFrame:
     """One row of HRV features per capsule ``[start, start + length)`` of one window."""
     features = list(features or ALL_FEATURES)
     lists = capsule_peaks(np.asarray(peaks, dtype=np.int64), np.asarray(starts), length)
@@ -464,8 +527,14 @@ def hrv_capsules(peaks, sampling_rate: float, starts, length: int, features: lis
     return df
 
 
-def hrv_batch(window_peaks: list[np.ndarray], sampling_rate: float, starts: np.ndarray, length: int,
-              features: list[str], options: dict) -> np.ndarray:
+def hrv_batch(
+    window_peaks: list[np.ndarray],
+    sampling_rate: float,
+    starts: np.ndarray,
+    length: int,
+    features: list[str],
+    options: dict,
+) -> np.ndarray:
     """Features of every capsule of every window: ``windows x N x F`` float32."""
     lists = []
     for p in window_peaks:

@@ -9,27 +9,41 @@ from pathlib import Path
 
 import numpy as np
 
-from .stages import cache_params, stage_function
 from .cache import Artifact, ArtifactStore
 from .progress import Progress
+from .stages import cache_params, stage_function
 
 
-def extract_stage(cfg: dict, store: ArtifactStore, data_dir: str | Path | None = None, *, force: bool = False,
-                  progress: Progress | None = None) -> Artifact:
+def extract_stage(
+    cfg: dict,
+    store: ArtifactStore,
+    data_dir: str | Path | None = None,
+    *,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> Artifact:
     from .extract import extract
 
     return extract(cfg, store, data_dir, force=force, progress=progress)
 
 
-def hrv_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False,
-              progress: Progress | None = None) -> dict[str, Artifact]:
+def hrv_stage(
+    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+) -> dict[str, Artifact]:
     from .features import sweep
 
     return sweep(cfg, store, extract_stage(cfg, store, data_dir, progress=progress), force=force, progress=progress)
 
 
-def features_stage(cfg: dict, store: ArtifactStore, cnm_name: str | None = None, data_dir=None, *,
-                   force: bool = False, progress: Progress | None = None) -> Artifact:
+def features_stage(
+    cfg: dict,
+    store: ArtifactStore,
+    cnm_name: str | None = None,
+    data_dir=None,
+    *,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> Artifact:
     from .cnm import by_name
     from .features import sweep
     from .ranking import rank
@@ -41,8 +55,9 @@ def features_stage(cfg: dict, store: ArtifactStore, cnm_name: str | None = None,
     return rank(cfg, store, hrv_art, force=force, progress=progress)
 
 
-def benchmark_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False,
-                    progress: Progress | None = None):
+def benchmark_stage(
+    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+):
     """HRV sweep -> phase 1 -> phase 2 -> selection; returns (hrv artefacts, benchmark artefact)."""
     from .detect.benchmark import benchmark
 
@@ -50,8 +65,9 @@ def benchmark_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, force: bo
     return hrv_arts, benchmark(cfg, store, hrv_arts, force=force, progress=progress)
 
 
-def detector_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False,
-                   progress: Progress | None = None) -> Artifact:
+def detector_stage(
+    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+) -> Artifact:
     """The final detector of the selected (model, configuration), training upstream stages if needed."""
     from .detect.final import train_detector
 
@@ -105,8 +121,9 @@ def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress:
             rows.append({"recording": rec.stem, "windows": len(tl), "flagged": float(tl.decision.mean())})
         return {"recordings": rows, "overlap": overlap}
 
-    return store.publish("timelines", cache_params(cfg, "timelines"), {"detector": det_art.key}, build,
-                         progress=progress)
+    return store.publish(
+        "timelines", cache_params(cfg, "timelines"), {"detector": det_art.key}, build, progress=progress
+    )
 
 
 def theta_provider(cfg: dict, timelines: Artifact, part: str):
@@ -150,8 +167,7 @@ def theta_provider(cfg: dict, timelines: Artifact, part: str):
             if all(abs(o - e) > 300 and abs(o + s["episode_s"] - e) > 300 for e in events):
                 pool["alert"].append((tl, float(o)))
     if not pool["drowsy"] or not pool["alert"]:
-        raise DataError(f"{timelines.path}: timelines ({part} part) hold no usable drowsy/alert segments for "
-                        "episodes")
+        raise DataError(f"{timelines.path}: timelines ({part} part) hold no usable drowsy/alert segments for episodes")
 
     def provider(seed: int, condition: str | None = None):
         rng = np.random.default_rng([seed, 4711])
@@ -166,8 +182,9 @@ def theta_provider(cfg: dict, timelines: Artifact, part: str):
     return provider
 
 
-def drowsiness_source(cfg: dict, store: ArtifactStore, setting: str, part: str, data_dir=None,
-                      progress: Progress | None = None):
+def drowsiness_source(
+    cfg: dict, store: ArtifactStore, setting: str, part: str, data_dir=None, progress: Progress | None = None
+):
     """(provider, cache-key string): detector timelines (``part`` of them) or scripted (None)."""
     if setting != "detector":
         return None, "scripted"
@@ -181,8 +198,16 @@ def _train_quietly(cfg, store, algo, seed, resume, provider, key) -> str:
     return train_one(cfg, store, algo, seed, resume=resume, theta_provider=provider, theta_key=key).key
 
 
-def agents_stage(cfg: dict, store: ArtifactStore, algos: list[str], *, resume: bool = False, force: bool = False,
-                 data_dir=None, progress: Progress | None = None):
+def agents_stage(
+    cfg: dict,
+    store: ArtifactStore,
+    algos: list[str],
+    *,
+    resume: bool = False,
+    force: bool = False,
+    data_dir=None,
+    progress: Progress | None = None,
+):
     """Train every (algo, seed); with several algorithms, also the comparison figure."""
     from .agents.stage import STAGE as STAGE_AGENT
     from .agents.stage import algo_seeds, comparison, train_one, train_params, validate
@@ -200,19 +225,37 @@ def agents_stage(cfg: dict, store: ArtifactStore, algos: list[str], *, resume: b
         if missing:
             with progress.task(f"train-agent: {len(missing)} run(s) on {n_jobs} cores", total=len(missing)) as adv:
                 for _ in Parallel(n_jobs=min(n_jobs, len(missing)), return_as="generator_unordered")(
-                        delayed(_train_quietly)(cfg, store, algo, seed, resume, provider, key)
-                        for algo, seed in missing):
+                    delayed(_train_quietly)(cfg, store, algo, seed, resume, provider, key) for algo, seed in missing
+                ):
                     adv(1)
     runs = {}
     for algo, seed in todo:
-        runs[(algo, seed)] = train_one(cfg, store, algo, seed, resume=resume, force=force,
-                                       theta_provider=provider, theta_key=key, progress=progress)
+        runs[(algo, seed)] = train_one(
+            cfg,
+            store,
+            algo,
+            seed,
+            resume=resume,
+            force=force,
+            theta_provider=provider,
+            theta_key=key,
+            progress=progress,
+        )
     comp = comparison(cfg, store, runs, progress=progress) if len(algos) > 1 else None
     return runs, comp
 
 
-def evaluate_stage(cfg: dict, store: ArtifactStore, policies: list[str], n_scenarios: int, *, data_dir=None,
-                   suite: str | None = None, force: bool = False, progress: Progress | None = None) -> Artifact:
+def evaluate_stage(
+    cfg: dict,
+    store: ArtifactStore,
+    policies: list[str],
+    n_scenarios: int,
+    *,
+    data_dir=None,
+    suite: str | None = None,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> Artifact:
     """Check everything, train (or reuse) the agents the policies need, then the paired evaluation."""
     from .agents.dqn import ALGOS
     from .agents.stage import validate as validate_agents
@@ -228,5 +271,6 @@ def evaluate_stage(cfg: dict, store: ArtifactStore, policies: list[str], n_scena
     for (algo, seed), art in runs.items():
         agent_runs.setdefault(algo, {})[seed] = art
     provider, key = drowsiness_source(cfg, store, cfg["evaluate"]["drowsiness"], "evaluate", data_dir, progress)
-    return evaluate(cfg, store, policies, agent_runs, n_scenarios, provider, key, suite=suite, force=force,
-                    progress=progress)
+    return evaluate(
+        cfg, store, policies, agent_runs, n_scenarios, provider, key, suite=suite, force=force, progress=progress
+    )

@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .stages import cache_params, stage_function
 from .cache import Artifact, ArtifactStore
 from .config import require
 from .features import load_features
 from .progress import Progress, ensure
+from .stages import cache_params, stage_function
 
 STAGE = "features"
 METHODS = ["RFE", "MI", "RF", "PI"]
@@ -72,8 +72,9 @@ def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: d
         scores["MI"] += mutual_info_classif(Xtr, y[train], random_state=seed + fold)
         rf = RandomForestClassifier(n_estimators=f["rf_trees"], random_state=seed + fold, n_jobs=1).fit(Xtr, y[train])
         scores["RF"] += rf.feature_importances_
-        pi = permutation_importance(rf, Xte, y[test], n_repeats=f["permutation_repeats"],
-                                    random_state=seed + fold, scoring="accuracy")
+        pi = permutation_importance(
+            rf, Xte, y[test], n_repeats=f["permutation_repeats"], random_state=seed + fold, scoring="accuracy"
+        )
         scores["PI"] += np.clip(pi.importances_mean, 0, None)
         n_folds += 1
     table = pd.DataFrame({m: s / n_folds for m, s in scores.items()}, index=names)
@@ -106,8 +107,9 @@ def plot_ranking(table: pd.DataFrame, path: Path, title: str) -> None:
 
 
 @stage_function(STAGE)
-def rank(cfg: dict, store: ArtifactStore, hrv_art: Artifact, *, force: bool = False,
-         progress: Progress | None = None) -> Artifact:
+def rank(
+    cfg: dict, store: ArtifactStore, hrv_art: Artifact, *, force: bool = False, progress: Progress | None = None
+) -> Artifact:
     validate(cfg)
     progress = ensure(progress)
     X, names, windows = load_features(hrv_art)
@@ -121,16 +123,26 @@ def rank(cfg: dict, store: ArtifactStore, hrv_art: Artifact, *, force: bool = Fa
         plot_ranking(table, tmp / "ranking.png", f"HRV feature importance ({cnm}, subject-grouped CV)")
         k = cfg["features"]["top_k"]
         top = list(table.index[:k]) if k else list(names)
-        return {"cnm": cnm, "top_features": list(table.index[:10]), "selected": top,
-                "methods": METHODS, "folds": int(min(cfg["features"]["folds"], windows.subject.nunique()))}
+        return {
+            "cnm": cnm,
+            "top_features": list(table.index[:10]),
+            "selected": top,
+            "methods": METHODS,
+            "folds": int(min(cfg["features"]["folds"], windows.subject.nunique())),
+        }
 
     return store.publish(STAGE, params, {"hrv": hrv_art.key}, build, force=force, progress=progress)
 
 
 def _markdown(table: pd.DataFrame, cnm: str) -> str:
-    lines = [f"# HRV feature ranking — {cnm}", "",
-             "Normalised importance (1 = the method's best feature), subject-grouped CV.", "",
-             "| feature | " + " | ".join(METHODS) + " | mean |", "|---|" + "---:|" * (len(METHODS) + 1)]
+    lines = [
+        f"# HRV feature ranking — {cnm}",
+        "",
+        "Normalised importance (1 = the method's best feature), subject-grouped CV.",
+        "",
+        "| feature | " + " | ".join(METHODS) + " | mean |",
+        "|---|" + "---:|" * (len(METHODS) + 1),
+    ]
     for name, row in table.iterrows():
         lines.append(f"| {name} | " + " | ".join(f"{row[m]:.3f}" for m in METHODS) + f" | {row['mean']:.3f} |")
     return "\n".join(lines) + "\n"

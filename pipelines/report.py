@@ -13,26 +13,49 @@ from .config import digest
 SECTIONS = [
     ("extract", "Data and windows", "drowsy extract", [], []),
     ("features", "HRV feature ranking", "drowsy features", ["ranking.md"], ["ranking.png"]),
-    ("benchmark", "Detector benchmark (CNM configurations x models, both protocols)", "drowsy sweep-configs",
-     ["cv_table.md", "best_configurations.md"], []),
-    ("detector", "Selected detector (hold-out set)", "drowsy train-detector", [],
-     ["confusion_matrix.png", "roc_pr.png"]),
-    ("agent-comparison", "Agent training comparison", "drowsy train-agent --algo all", [],
-     ["training_comparison.png"]),
-    ("evaluate", "Evaluation (paired drowsy / alert scenarios, paper and stress suites)", "drowsy evaluate",
-     ["evaluation.md"], ["vehicle_dynamics.png", "drowsiness_impact.png", "robustness_delay_s.png",
-                         "robustness_impairment_from.png", "robustness_road_mu.png"]),
+    (
+        "benchmark",
+        "Detector benchmark (CNM configurations x models, both protocols)",
+        "drowsy sweep-configs",
+        ["cv_table.md", "best_configurations.md"],
+        [],
+    ),
+    (
+        "detector",
+        "Selected detector (hold-out set)",
+        "drowsy train-detector",
+        [],
+        ["confusion_matrix.png", "roc_pr.png"],
+    ),
+    ("agent-comparison", "Agent training comparison", "drowsy train-agent --algo all", [], ["training_comparison.png"]),
+    (
+        "evaluate",
+        "Evaluation (paired drowsy / alert scenarios, paper and stress suites)",
+        "drowsy evaluate",
+        ["evaluation.md"],
+        [
+            "vehicle_dynamics.png",
+            "drowsiness_impact.png",
+            "robustness_delay_s.png",
+            "robustness_impairment_from.png",
+            "robustness_road_mu.png",
+        ],
+    ),
 ]
 
 
 def _headline(stage: str, s: dict) -> list[str]:
     if stage == "extract":
-        out = [f"{s['recordings']} recordings, {s['windows']} windows ({s['dew']} DEW / {s['nsrw']} NSRW), "
-               f"rejected: {s['rejected'] or 'none'}"]
+        out = [
+            f"{s['recordings']} recordings, {s['windows']} windows ({s['dew']} DEW / {s['nsrw']} NSRW), "
+            f"rejected: {s['rejected'] or 'none'}"
+        ]
         if "rpeaks_detected" in s:
             d, c = s["rpeaks_detected"], s["rpeaks_corrected"]
-            out.append(f"R-peaks vs ground truth (50 ms): detected Se {d['sensitivity']:.4f} PPV {d['ppv']:.4f}; "
-                       f"after artefact correction Se {c['sensitivity']:.4f} PPV {c['ppv']:.4f}")
+            out.append(
+                f"R-peaks vs ground truth (50 ms): detected Se {d['sensitivity']:.4f} PPV {d['ppv']:.4f}; "
+                f"after artefact correction Se {c['sensitivity']:.4f} PPV {c['ppv']:.4f}"
+            )
         return out
     if stage == "features":
         return [f"{s['cnm']}: top features " + ", ".join(s["top_features"][:8])]
@@ -41,16 +64,21 @@ def _headline(stage: str, s: dict) -> list[str]:
         return [f"Selected {sel['model'].upper()} + {sel['cnm']}: {sel['why']}"]
     if stage == "detector":
         h = s["holdout"]
-        return [f"{s['model'].upper()} + {s['cnm']} on {s['n_holdout']} hold-out windows ({s['protocol']} protocol): "
-                f"accuracy {h['accuracy']:.3f}, F1 {h['f1']:.3f}, ROC-AUC {h['roc_auc']:.3f}, "
-                f"confusion {s['confusion_matrix']}"]
+        return [
+            f"{s['model'].upper()} + {s['cnm']} on {s['n_holdout']} hold-out windows ({s['protocol']} protocol): "
+            f"accuracy {h['accuracy']:.3f}, F1 {h['f1']:.3f}, ROC-AUC {h['roc_auc']:.3f}, "
+            f"confusion {s['confusion_matrix']}"
+        ]
     if stage == "agent-comparison":
         return [f"{a}: " + ", ".join(f"{k} {v}" for k, v in m.items()) for a, m in s["algorithms"].items()] + [
-            "Order by mean return over the last 50 episodes: " + ", ".join(s["order_by_mean_return_last50"])]
+            "Order by mean return over the last 50 episodes: " + ", ".join(s["order_by_mean_return_last50"])
+        ]
     if stage == "evaluate":
-        return [f"{s['scenarios']} scenarios per suite ({', '.join(s['suites'])}); drowsiness from {s['drowsiness']}; "
-                f"the reaction delay follows {s['impairment']}; hard decelerations + emergency stops in the paper "
-                f"suite: {s['paper_hard_fraction']:.1%}"]
+        return [
+            f"{s['scenarios']} scenarios per suite ({', '.join(s['suites'])}); drowsiness from {s['drowsiness']}; "
+            f"the reaction delay follows {s['impairment']}; hard decelerations + emergency stops in the paper "
+            f"suite: {s['paper_hard_fraction']:.1%}"
+        ]
     return []
 
 
@@ -70,9 +98,13 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
     out = Path(cfg["paths"]["results_dir"])
     fig_dir = out / "report_figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
-    md = ["# drowsy report", "",
-          f"Config: `{_shown(config_path or 'configs/default.yaml')}` (digest `{digest(cfg)}`), artefacts: "
-          f"`{_shown(store.root)}`", ""]
+    md = [
+        "# drowsy report",
+        "",
+        f"Config: `{_shown(config_path or 'configs/default.yaml')}` (digest `{digest(cfg)}`), artefacts: "
+        f"`{_shown(store.root)}`",
+        "",
+    ]
     html_figs: dict[str, str] = {}
     missing = []
     for stage, title, command, tables, figures in SECTIONS:
@@ -82,16 +114,22 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
             md += [f"**Missing**: no `{stage}` artefact. Run `{command}`.", ""]
             missing.append(stage)
             continue
-        md += [f"Produced by `{command}`; artefact `{stage}/{art.path.name}`; params digest "
-               f"`{digest(art.manifest['params'])}`; "
-               f"created {art.manifest['created']}.", ""]
+        md += [
+            f"Produced by `{command}`; artefact `{stage}/{art.path.name}`; params digest "
+            f"`{digest(art.manifest['params'])}`; "
+            f"created {art.manifest['created']}.",
+            "",
+        ]
         md += [f"- {line}" for line in _headline(stage, art.summary)] + [""]
         for t in tables:
             if t in art.manifest["files"]:
                 text = (art.path / t).read_text()
-                md += [line.replace("# ", "### ", 1) if line.startswith("# ") else
-                       (line.replace("## ", "#### ", 1) if line.startswith("## ") else line)
-                       for line in text.splitlines()] + [""]
+                md += [
+                    line.replace("# ", "### ", 1)
+                    if line.startswith("# ")
+                    else (line.replace("## ", "#### ", 1) if line.startswith("## ") else line)
+                    for line in text.splitlines()
+                ] + [""]
         for f in figures:
             if f in art.manifest["files"]:
                 shutil.copyfile(art.path / f, fig_dir / f)
@@ -103,10 +141,12 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
     body = md_lib.markdown(text, extensions=["tables"])
     for src, data in html_figs.items():
         body = body.replace(f'src="{src}"', f'src="data:image/png;base64,{data}"')
-    html = ("<!doctype html><html><head><meta charset='utf-8'><title>drowsy report</title><style>"
-            "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
-            "table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}"
-            "img{max-width:100%}code{background:#f4f4f4}</style></head><body>" + body + "</body></html>\n")
+    html = (
+        "<!doctype html><html><head><meta charset='utf-8'><title>drowsy report</title><style>"
+        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+        "table{border-collapse:collapse;font-size:12px}td,th{border:1px solid #ccc;padding:2px 6px}"
+        "img{max-width:100%}code{background:#f4f4f4}</style></head><body>" + body + "</body></html>\n"
+    )
     html_path = out / "report.html"
     html_path.write_text(html)
     return md_path, html_path, missing

@@ -30,14 +30,20 @@ def phases(gap, ego_v, lead_v, d_min, d_max, tol: float) -> np.ndarray:
     acceleration while ``v_rel < 0`` (the ego is slower), braking while ``d < d_min`` and
     ``v_rel > 0``, following while ``|v_rel| <= tol`` inside ``[d_min, d_max]``; "other" else."""
     v_rel = ego_v - lead_v
-    return np.where(v_rel < -tol, "acceleration",
-                    np.where((gap < d_min) & (v_rel > tol), "braking",
-                             np.where((np.abs(v_rel) <= tol) & (gap >= d_min) & (gap <= d_max), "following",
-                                      "other")))
+    return np.where(
+        v_rel < -tol,
+        "acceleration",
+        np.where(
+            (gap < d_min) & (v_rel > tol),
+            "braking",
+            np.where((np.abs(v_rel) <= tol) & (gap >= d_min) & (gap <= d_max), "following", "other"),
+        ),
+    )
 
 
-def run_episodes(cfg: dict, policy, seeds: list[int], condition: str, provider, kinds=None,
-                 keep_traces: int = 0) -> tuple[list[dict], dict]:
+def run_episodes(
+    cfg: dict, policy, seeds: list[int], condition: str, provider, kinds=None, keep_traces: int = 0
+) -> tuple[list[dict], dict]:
     """Simulate ``seeds`` (batched) under ``condition``; per-episode metrics and a few traces."""
     s = cfg["sim"]
     step_s = s["dt"] * s["decision_every"]
@@ -78,22 +84,32 @@ def run_episodes(cfg: dict, policy, seeds: list[int], condition: str, provider, 
         ph = phases(gap[ok], v[ok], lv[ok], tr["d_min"][ok, i], tr["d_max"][ok, i], tol)
         sc = draw_scenario(sd, cfg, kinds)
         kept = bool(ego_d[i] >= s["keep_up_fraction"] * lead_d[i])
-        rows.append({"scenario_id": sd, "kind": sc.kind, "condition": condition, "collision": bool(collided[i]),
-                     "success_paper": not collided[i], "kept_up": kept, "success_ours": (not collided[i]) and kept,
-                     "return": round(float(ret[i]), 4),
-                     "time_below_dmin_s": round(float(np.sum(gap[ok] < tr["d_min"][ok, i]) * step_s), 3),
-                     "mean_following_distance_m": round(float(np.mean(gap[ok])), 4),
-                     "mean_brake": round(float(np.mean(brake)), 4),
-                     "mean_throttle": round(float(np.mean(tr["throttle"][ok, i])), 4),
-                     "acceleration_s": round(float(np.sum(ph == "acceleration") * step_s), 3),
-                     "braking_s": round(float(np.sum(ph == "braking") * step_s), 3),
-                     "following_s": round(float(np.sum(ph == "following") * step_s), 3),
-                     "min_ttc_s": round(float(min(ttc.min(), 99.0)), 4),
-                     "rms_jerk": round(float(np.sqrt(np.mean(jerk ** 2))), 4),
-                     "brake_changes": round(float(np.abs(np.diff(brake)).sum()), 4),
-                     "drowsy_detected_fraction": round(float(np.nanmean(tr["theta_detected"][ok, i])), 4),
-                     "drowsy_true_fraction": round(float(np.nanmean(tr["theta_true"][ok, i])), 4),
-                     "delayed_steps": int(delayed[i]),
-                     "ego_distance_m": round(float(ego_d[i]), 3), "lead_distance_m": round(float(lead_d[i]), 3)})
+        rows.append(
+            {
+                "scenario_id": sd,
+                "kind": sc.kind,
+                "condition": condition,
+                "collision": bool(collided[i]),
+                "success_paper": not collided[i],
+                "kept_up": kept,
+                "success_ours": (not collided[i]) and kept,
+                "return": round(float(ret[i]), 4),
+                "time_below_dmin_s": round(float(np.sum(gap[ok] < tr["d_min"][ok, i]) * step_s), 3),
+                "mean_following_distance_m": round(float(np.mean(gap[ok])), 4),
+                "mean_brake": round(float(np.mean(brake)), 4),
+                "mean_throttle": round(float(np.mean(tr["throttle"][ok, i])), 4),
+                "acceleration_s": round(float(np.sum(ph == "acceleration") * step_s), 3),
+                "braking_s": round(float(np.sum(ph == "braking") * step_s), 3),
+                "following_s": round(float(np.sum(ph == "following") * step_s), 3),
+                "min_ttc_s": round(float(min(ttc.min(), 99.0)), 4),
+                "rms_jerk": round(float(np.sqrt(np.mean(jerk**2))), 4),
+                "brake_changes": round(float(np.abs(np.diff(brake)).sum()), 4),
+                "drowsy_detected_fraction": round(float(np.nanmean(tr["theta_detected"][ok, i])), 4),
+                "drowsy_true_fraction": round(float(np.nanmean(tr["theta_true"][ok, i])), 4),
+                "delayed_steps": int(delayed[i]),
+                "ego_distance_m": round(float(ego_d[i]), 3),
+                "lead_distance_m": round(float(lead_d[i]), 3),
+            }
+        )
     traces = {k: v[:, :keep_traces] for k, v in tr.items()} if keep_traces else {}
     return rows, traces

@@ -11,7 +11,7 @@ each have their own.
 from __future__ import annotations
 
 STREAMS = {"train": 0, "validation": 1, "evaluation": 2, "simulate": 3, "tuning": 4}
-INDEX_LIMIT = 2 ** 40
+INDEX_LIMIT = 2**40
 
 
 def scenario_id(stream: str, seed: int, index: int) -> int:

@@ -22,12 +22,14 @@ def make_policy(name: str, cfg: dict):
         from .agents.policy import greedy_from
 
         return greedy_from(Path(name))
-    raise DrowsyError(f"--policy {name!r}: expected idm, idm-aware, rule, constant, random or a policy artefact "
-                      "directory")
+    raise DrowsyError(
+        f"--policy {name!r}: expected idm, idm-aware, rule, constant, random or a policy artefact directory"
+    )
 
 
-def simulate(cfg: dict, store: ArtifactStore, policy: str, n: int, drowsy: str, out: Path,
-             progress: Progress | None = None) -> dict:
+def simulate(
+    cfg: dict, store: ArtifactStore, policy: str, n: int, drowsy: str, out: Path, progress: Progress | None = None
+) -> dict:
     from .plotting import pyplot
 
     plt = pyplot()
@@ -75,11 +77,19 @@ def simulate(cfg: dict, store: ArtifactStore, policy: str, n: int, drowsy: str, 
         axes[2].plot(t, tr["brake"][:, i], label="brake")
         axes[2].set(ylabel="command (0-1)", xlabel="time (s)")
         for ax in axes:
-            ax.fill_between(t, 0, 1, where=np.nan_to_num(tr["theta_detected"][:, i]) > 0.5,
-                            transform=ax.get_xaxis_transform(), color="orange", alpha=0.15)
+            ax.fill_between(
+                t,
+                0,
+                1,
+                where=np.nan_to_num(tr["theta_detected"][:, i]) > 0.5,
+                transform=ax.get_xaxis_transform(),
+                color="orange",
+                alpha=0.15,
+            )
             ax.legend(fontsize=8, loc="upper right")
-        axes[0].set_title(f"{policy}, scenario {sd} ({sc.kind}), drowsy {drowsy}"
-                          + (" — COLLISION" if collisions[i] else ""))
+        axes[0].set_title(
+            f"{policy}, scenario {sd} ({sc.kind}), drowsy {drowsy}" + (" — COLLISION" if collisions[i] else "")
+        )
         fig.tight_layout()
         fig.savefig(out / f"scenario_{sd}.png", dpi=100, metadata={"Software": None})
         plt.close(fig)
@@ -87,7 +97,10 @@ def simulate(cfg: dict, store: ArtifactStore, policy: str, n: int, drowsy: str, 
     err = (tr["d_rel"] - tr["gap"])[seen]
     verr = (tr["v_rel"] - (tr["lead_speed"] - tr["ego_speed"]))[seen]
     below = np.nansum(tr["gap"] < tr["d_min"]) * step_s
-    return {"collisions": int(collisions.sum()), "time_below_dmin_s": float(below),
-            "radar_bias_m": float(err.mean()) if err.size else 0.0,
-            "radar_rms_m": float(np.sqrt(np.mean(err ** 2))) if err.size else 0.0,
-            "radar_rms_mps": float(np.sqrt(np.mean(verr ** 2))) if verr.size else 0.0}
+    return {
+        "collisions": int(collisions.sum()),
+        "time_below_dmin_s": float(below),
+        "radar_bias_m": float(err.mean()) if err.size else 0.0,
+        "radar_rms_m": float(np.sqrt(np.mean(err**2))) if err.size else 0.0,
+        "radar_rms_mps": float(np.sqrt(np.mean(verr**2))) if verr.size else 0.0,
+    }

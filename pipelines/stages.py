@@ -14,9 +14,10 @@ from __future__ import annotations
 import contextvars
 import functools
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 PACKAGE = Path(__file__).resolve().parent
 
@@ -36,59 +37,165 @@ class Stage:
     libraries: tuple[str, ...] = field(default=("numpy", "scipy", "pandas"))
 
 
-SIM = ("sim/core.py", "sim/scenarios.py", "sim/radar.py", "sim/dbscan.py", "sim/drowsiness.py", "sim/env.py",
-       "sim/controllers.py")
+SIM = (
+    "sim/core.py",
+    "sim/scenarios.py",
+    "sim/radar.py",
+    "sim/dbscan.py",
+    "sim/drowsiness.py",
+    "sim/env.py",
+    "sim/controllers.py",
+)
 ECG = ("data.py", "synth.py", "windows.py")
-STAGES: dict[str, Stage] = {s.name: s for s in [
-    Stage("extract", "Data and windows", "drowsy extract", reads=("seed", "data", "extract", "synth"),
-          ignores=("extract.n_jobs", "synth.n_jobs", "paths"), modules=ECG + ("extract.py",),
-          libraries=("numpy", "scipy", "pandas", "neurokit2", "pyedflib", "wfdb")),
-    Stage("hrv", "HRV per capsule", "drowsy sweep-configs", reads=("data.sampling_rate", "extract.window_s", "hrv"),
-          upstream=("extract",), ignores=("sweep", "cnm"), modules=("cnm.py", "hrv.py", "features.py"),
-          in_report=False, libraries=("numpy", "scipy", "neurokit2", "numba")),
-    Stage("features", "HRV feature ranking", "drowsy features", reads=("seed", "features"), upstream=("hrv",),
-          ignores=("features.cnm",), modules=("ranking.py",), tables=("ranking.md",), figures=("ranking.png",),
-          libraries=("numpy", "pandas", "scikit-learn")),
-    Stage("cv", "Cross-validation per configuration", "drowsy sweep-configs", reads=("seed", "detect"),
-          upstream=("hrv",), ignores=("detect.n_jobs", "detect.device", "detect.search", "detect.protocol",
-                                      "detect.tie_break", "detect.tune_threshold"),
-          modules=("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
-          in_report=False, libraries=("numpy", "scikit-learn", "torch")),
-    Stage("search", "Hyperparameter search", "drowsy sweep-configs", reads=("seed", "detect"), upstream=("cv",),
-          ignores=("detect.n_jobs", "detect.device", "detect.tie_break", "detect.tune_threshold"),
-          modules=("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
-          in_report=False, libraries=("numpy", "scikit-learn", "torch")),
-    Stage("benchmark", "Detector benchmark (CNM configurations x models, both protocols)", "drowsy sweep-configs",
-          reads=("seed", "detect"), upstream=("cv", "search"), ignores=("detect.n_jobs", "detect.device"),
-          modules=("detect/benchmark.py",), tables=("cv_table.md", "best_configurations.md")),
-    Stage("detector", "Selected detector (hold-out set)", "drowsy train-detector",
-          reads=("seed", "detect", "data", "extract.window_s", "hrv"),
-          upstream=("hrv", "benchmark"), ignores=("detect.n_jobs", "detect.device", "detect.search"),
-          modules=("detect/final.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
-          figures=("confusion_matrix.png", "roc_pr.png"), libraries=("numpy", "scikit-learn", "torch")),
-    Stage("timelines", "Detector timelines", "drowsy train-agent", reads=("evaluate.detector_overlap", "data",
-                                                                          "extract", "hrv"),
-          upstream=("detector",), ignores=("paths", "extract.n_jobs"), modules=("pipeline.py", "detect/final.py"),
-          in_report=False),
-    # seed: the validation scenarios of policy selection; the phase tolerance: selection's rollouts
-    Stage("agent", "Agent training run", "drowsy train-agent",
-          reads=("seed", "agent", "sim", "evaluate.phase_speed_tolerance_mps"), upstream=("timelines",),
-          ignores=("agent.n_jobs", "agent.algos", "agent.seeds", "agent.algo_seeds", "agent.smoothing",
-                   "agent.drowsiness"),
-          modules=("agents/dqn.py", "agents/stage.py", "agents/policy.py", "rollout.py", "seeds.py") + SIM,
-          in_report=False, libraries=("numpy", "torch", "numba")),
-    Stage("agent-comparison", "Agent training comparison", "drowsy train-agent --algo all",
-          reads=("agent.smoothing",), upstream=("agent",), modules=("agents/stage.py", "stats.py"),
-          figures=("training_comparison.png",)),
-    Stage("evaluate", "Evaluation (paired drowsy / alert scenarios, paper and stress suites)", "drowsy evaluate",
-          reads=("seed", "sim", "baselines", "evaluate"), upstream=("agent", "timelines"),
-          ignores=("evaluate.policies", "evaluate.suite", "evaluate.scenarios", "evaluate.drowsiness"),
-          modules=("evaluate.py", "rollout.py", "seeds.py", "stats.py", "agents/policy.py", "agents/dqn.py") + SIM,
-          tables=("evaluation.md",),
-          figures=("vehicle_dynamics.png", "drowsiness_impact.png", "robustness_delay_s.png",
-                   "robustness_impairment_from.png", "robustness_road_mu.png"),
-          libraries=("numpy", "scipy", "pandas", "torch", "numba")),
-]}
+STAGES: dict[str, Stage] = {
+    s.name: s
+    for s in [
+        Stage(
+            "extract",
+            "Data and windows",
+            "drowsy extract",
+            reads=("seed", "data", "extract", "synth"),
+            ignores=("extract.n_jobs", "synth.n_jobs", "paths"),
+            modules=ECG + ("extract.py",),
+            libraries=("numpy", "scipy", "pandas", "neurokit2", "pyedflib", "wfdb"),
+        ),
+        Stage(
+            "hrv",
+            "HRV per capsule",
+            "drowsy sweep-configs",
+            reads=("data.sampling_rate", "extract.window_s", "hrv"),
+            upstream=("extract",),
+            ignores=("sweep", "cnm"),
+            modules=("cnm.py", "hrv.py", "features.py"),
+            in_report=False,
+            libraries=("numpy", "scipy", "neurokit2", "numba"),
+        ),
+        Stage(
+            "features",
+            "HRV feature ranking",
+            "drowsy features",
+            reads=("seed", "features"),
+            upstream=("hrv",),
+            ignores=("features.cnm",),
+            modules=("ranking.py",),
+            tables=("ranking.md",),
+            figures=("ranking.png",),
+            libraries=("numpy", "pandas", "scikit-learn"),
+        ),
+        Stage(
+            "cv",
+            "Cross-validation per configuration",
+            "drowsy sweep-configs",
+            reads=("seed", "detect"),
+            upstream=("hrv",),
+            ignores=(
+                "detect.n_jobs",
+                "detect.device",
+                "detect.search",
+                "detect.protocol",
+                "detect.tie_break",
+                "detect.tune_threshold",
+            ),
+            modules=("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
+            in_report=False,
+            libraries=("numpy", "scikit-learn", "torch"),
+        ),
+        Stage(
+            "search",
+            "Hyperparameter search",
+            "drowsy sweep-configs",
+            reads=("seed", "detect"),
+            upstream=("cv",),
+            ignores=("detect.n_jobs", "detect.device", "detect.tie_break", "detect.tune_threshold"),
+            modules=("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
+            in_report=False,
+            libraries=("numpy", "scikit-learn", "torch"),
+        ),
+        Stage(
+            "benchmark",
+            "Detector benchmark (CNM configurations x models, both protocols)",
+            "drowsy sweep-configs",
+            reads=("seed", "detect"),
+            upstream=("cv", "search"),
+            ignores=("detect.n_jobs", "detect.device"),
+            modules=("detect/benchmark.py",),
+            tables=("cv_table.md", "best_configurations.md"),
+        ),
+        Stage(
+            "detector",
+            "Selected detector (hold-out set)",
+            "drowsy train-detector",
+            reads=("seed", "detect", "data", "extract.window_s", "hrv"),
+            upstream=("hrv", "benchmark"),
+            ignores=("detect.n_jobs", "detect.device", "detect.search"),
+            modules=("detect/final.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
+            figures=("confusion_matrix.png", "roc_pr.png"),
+            libraries=("numpy", "scikit-learn", "torch"),
+        ),
+        Stage(
+            "timelines",
+            "Detector timelines",
+            "drowsy train-agent",
+            reads=("evaluate.detector_overlap", "data", "extract", "hrv"),
+            upstream=("detector",),
+            ignores=("paths", "extract.n_jobs"),
+            modules=("pipeline.py", "detect/final.py"),
+            in_report=False,
+        ),
+        # seed: the validation scenarios of policy selection; the phase tolerance: selection's rollouts
+        Stage(
+            "agent",
+            "Agent training run",
+            "drowsy train-agent",
+            reads=("seed", "agent", "sim", "evaluate.phase_speed_tolerance_mps"),
+            upstream=("timelines",),
+            ignores=(
+                "agent.n_jobs",
+                "agent.algos",
+                "agent.seeds",
+                "agent.algo_seeds",
+                "agent.smoothing",
+                "agent.drowsiness",
+            ),
+            modules=("agents/dqn.py", "agents/stage.py", "agents/policy.py", "rollout.py", "seeds.py") + SIM,
+            in_report=False,
+            libraries=("numpy", "torch", "numba"),
+        ),
+        Stage(
+            "agent-comparison",
+            "Agent training comparison",
+            "drowsy train-agent --algo all",
+            reads=("agent.smoothing",),
+            upstream=("agent",),
+            modules=("agents/stage.py", "stats.py"),
+            figures=("training_comparison.png",),
+        ),
+        Stage(
+            "evaluate",
+            "Evaluation (paired drowsy / alert scenarios, paper and stress suites)",
+            "drowsy evaluate",
+            reads=("seed", "sim", "baselines", "evaluate"),
+            upstream=("agent", "timelines"),
+            ignores=(
+                "evaluate.policies",
+                "evaluate.suite",
+                "evaluate.scenarios",
+                "evaluate.drowsiness",
+                "evaluate.n_jobs",
+            ),
+            modules=("evaluate.py", "rollout.py", "seeds.py", "stats.py", "agents/policy.py", "agents/dqn.py") + SIM,
+            tables=("evaluation.md",),
+            figures=(
+                "vehicle_dynamics.png",
+                "drowsiness_impact.png",
+                "robustness_delay_s.png",
+                "robustness_impairment_from.png",
+                "robustness_road_mu.png",
+            ),
+            libraries=("numpy", "scipy", "pandas", "torch", "numba"),
+        ),
+    ]
+}
 
 
 def _get(cfg: dict, path: str) -> Any:
@@ -114,7 +221,7 @@ def _strip(value: Any, path: str, ignores: tuple[str, ...]) -> Any:
     return {k: _strip(v, f"{path}.{k}", ignores) for k, v in dict.items(value) if f"{path}.{k}" not in ignores}
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def fingerprint(stage: str) -> str:
     """The stage's code: a hash of its modules' source (and of the registry itself)."""
     h = hashlib.sha256()
@@ -124,7 +231,7 @@ def fingerprint(stage: str) -> str:
     return h.hexdigest()[:16]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def libraries(stage: str) -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -162,8 +269,9 @@ class TrackedConfig(dict):
     """A config that records ``(stage, dotted path)`` for every key read inside a stage function."""
 
     def __init__(self, data: dict, log: set, prefix: str = ""):
-        super().__init__({k: TrackedConfig(v, log, f"{prefix}{k}.") if isinstance(v, dict) else v
-                          for k, v in data.items()})
+        super().__init__(
+            {k: TrackedConfig(v, log, f"{prefix}{k}.") if isinstance(v, dict) else v for k, v in data.items()}
+        )
         self._log, self._prefix = log, prefix
 
     def _note(self, key) -> None:

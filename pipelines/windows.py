@@ -34,21 +34,26 @@ class Window:
 def validate(cfg: dict) -> None:
     e = cfg["extract"]
     require(e["window_s"] > 0, "extract.window_s", "positive", e["window_s"])
-    require(e["dew_align"] in ("end", "start", "center"), "extract.dew_align", "one of end, start, center", e["dew_align"])
+    require(
+        e["dew_align"] in ("end", "start", "center"), "extract.dew_align", "one of end, start, center", e["dew_align"]
+    )
     require(e["dew_min_gap_s"] >= 0, "extract.dew_min_gap_s", "non-negative", e["dew_min_gap_s"])
     require(e["nsrw_guard_s"] >= 0, "extract.nsrw_guard_s", "non-negative", e["nsrw_guard_s"])
     require(e["nsrw_per_dew"] >= 1, "extract.nsrw_per_dew", "at least 1", e["nsrw_per_dew"])
     r = e["reject"]
     require(0 < r["min_rr_s"] < r["max_rr_s"], "extract.reject.min_rr_s", "positive and below max_rr_s", r["min_rr_s"])
-    require(0 <= r["max_bad_rr_fraction"] <= 1, "extract.reject.max_bad_rr_fraction", "in [0, 1]", r["max_bad_rr_fraction"])
+    require(
+        0 <= r["max_bad_rr_fraction"] <= 1, "extract.reject.max_bad_rr_fraction", "in [0, 1]", r["max_bad_rr_fraction"]
+    )
 
 
 def dew_start(event_s: float, length_s: float, align: str) -> float:
     return {"end": event_s - length_s, "start": event_s, "center": event_s - length_s / 2}[align]
 
 
-def select_dews(events_s: np.ndarray, duration_s: float, length_s: float, align: str,
-                min_gap_s: float) -> tuple[list[Window], int]:
+def select_dews(
+    events_s: np.ndarray, duration_s: float, length_s: float, align: str, min_gap_s: float
+) -> tuple[list[Window], int]:
     """Return the DEWs and how many kept events fell partly outside the recording."""
     windows, outside, last_kept = [], 0, -np.inf
     for e in np.sort(events_s):

@@ -251,7 +251,7 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     from pipelines.evaluate import evaluate
 
     cfg = load_config(None, {"evaluate": {"robustness": True, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
-                                          "batch": 8, "hard_fraction_min": 0.0}})
+                                          "batch": 8, "hard_fraction_min": 0.0, "n_jobs": 2}})
     runs = {}
     for algo, blind in (("dd-dqn", False), ("dd-dqn-blind", True)):
         for seed in (0, 1):
@@ -285,3 +285,8 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     assert set(rob.study) == {"delay_s", "impairment_from", "road_mu"} and set(rob.value.astype(str)) >= {"0.0", "0.5"}
     md = art.file("evaluation.md").read_text()
     assert "Suite `stress`" in md and "Does seeing θ help" in md and "/work" not in md
+    serial = load_config(None, {"evaluate": dict(cfg["evaluate"], n_jobs=1)})
+    again = evaluate(serial, ArtifactStore(tmp_path / "store"), ["dd-dqn", "dd-dqn-blind", "idm"], runs, 8, force=True)
+    assert again.key == art.key  # the process count is not part of the artefact ...
+    for name in ("evaluation.csv", "robustness.csv"):  # ... and does not change it
+        assert again.file(name).read_bytes() == art.file(name).read_bytes()

@@ -22,8 +22,13 @@ import torch
 from torch import nn
 
 # (double, dueling, blind). dd-dqn-blind is the θ ablation: DD-DQN that always observes θ = 0.
-ALGOS = {"dqn": (False, False, False), "double": (True, False, False), "dueling": (False, True, False),
-         "dd-dqn": (True, True, False), "dd-dqn-blind": (True, True, True)}
+ALGOS = {
+    "dqn": (False, False, False),
+    "double": (True, False, False),
+    "dueling": (False, True, False),
+    "dd-dqn": (True, True, False),
+    "dd-dqn-blind": (True, True, True),
+}
 
 
 @dataclass
@@ -126,9 +131,15 @@ class ReplayBuffer:
 
     def state_dict(self) -> dict:
         k = len(self)
-        return {"pos": self.pos, "full": self.full, "obs": torch.from_numpy(self.obs[:k].copy()),
-                "next_obs": torch.from_numpy(self.next_obs[:k].copy()), "action": torch.from_numpy(self.action[:k].copy()),
-                "reward": torch.from_numpy(self.reward[:k].copy()), "done": torch.from_numpy(self.done[:k].copy())}
+        return {
+            "pos": self.pos,
+            "full": self.full,
+            "obs": torch.from_numpy(self.obs[:k].copy()),
+            "next_obs": torch.from_numpy(self.next_obs[:k].copy()),
+            "action": torch.from_numpy(self.action[:k].copy()),
+            "reward": torch.from_numpy(self.reward[:k].copy()),
+            "done": torch.from_numpy(self.done[:k].copy()),
+        }
 
     def load_state_dict(self, d: dict) -> None:
         k = d["obs"].shape[0]
@@ -175,8 +186,9 @@ class Agent:
 
     def update(self) -> float:
         c = self.c
-        obs, act, rew, nxt, done = (torch.from_numpy(x).to(self.device) for x in
-                                    self.buffer.sample(c.batch_size, self.rng))
+        obs, act, rew, nxt, done = (
+            torch.from_numpy(x).to(self.device) for x in self.buffer.sample(c.batch_size, self.rng)
+        )
         y = td_target(rew, done, nxt, self.online, self.target, c.gamma, c.double)
         q = self.online(obs).gather(1, act.unsqueeze(1)).squeeze(1)
         loss = nn.functional.mse_loss(q, y) if c.loss == "mse" else nn.functional.smooth_l1_loss(q, y)
@@ -190,9 +202,19 @@ class Agent:
         return float(loss.detach())
 
 
-def train(agent: Agent, env, *, episodes: int, state: dict | None = None, on_episode=None,
-          checkpoint=None, checkpoint_every: int = 0, select=None, select_every: int = 0,
-          select_after: int = 0) -> dict:
+def train(
+    agent: Agent,
+    env,
+    *,
+    episodes: int,
+    state: dict | None = None,
+    on_episode=None,
+    checkpoint=None,
+    checkpoint_every: int = 0,
+    select=None,
+    select_every: int = 0,
+    select_after: int = 0,
+) -> dict:
     """Run until ``episodes`` episodes have finished; returns the training state (logs included).
 
     ``state`` (from a checkpoint) continues an interrupted run exactly; ``checkpoint(state)``
@@ -203,9 +225,17 @@ def train(agent: Agent, env, *, episodes: int, state: dict | None = None, on_epi
     c = agent.c
     if state is None:
         obs, _ = env.reset(seed=c.seed)
-        state = {"obs": obs, "episodes": 0, "steps": 0, "log": [], "below": np.zeros(env.num_envs),
-                 "last_loss": float("nan"), "t0": time.perf_counter(), "next_checkpoint": checkpoint_every,
-                 "next_select": select_after}
+        state = {
+            "obs": obs,
+            "episodes": 0,
+            "steps": 0,
+            "log": [],
+            "below": np.zeros(env.num_envs),
+            "last_loss": float("nan"),
+            "t0": time.perf_counter(),
+            "next_checkpoint": checkpoint_every,
+            "next_select": select_after,
+        }
     obs = state["obs"]
     keep_up = env.cfg["sim"]["keep_up_fraction"]
     while state["episodes"] < episodes:
@@ -227,14 +257,19 @@ def train(agent: Agent, env, *, episodes: int, state: dict | None = None, on_epi
                 if state["episodes"] >= episodes:
                     break
                 state["episodes"] += 1
-                row = {"episode": state["episodes"], "return": float(fin["episode_return"][j]),
-                       "length": int(fin["episode_length"][j]), "collision": bool(fin["collision"][j]),
-                       "time_below_dmin_s": round(float(state["below"][i]), 3),
-                       "kept_up": bool(fin["ego_distance"][j] >= keep_up * fin["lead_distance"][j]),
-                       "epsilon": round(agent.epsilon(state["episodes"] - 1), 4), "loss": state["last_loss"],
-                       "steps": state["steps"],
-                       "steps_per_s": round(state["steps"] / max(time.perf_counter() - state["t0"], 1e-9), 1),
-                       "scenario_seed": int(fin["scenario_seed"][j])}
+                row = {
+                    "episode": state["episodes"],
+                    "return": float(fin["episode_return"][j]),
+                    "length": int(fin["episode_length"][j]),
+                    "collision": bool(fin["collision"][j]),
+                    "time_below_dmin_s": round(float(state["below"][i]), 3),
+                    "kept_up": bool(fin["ego_distance"][j] >= keep_up * fin["lead_distance"][j]),
+                    "epsilon": round(agent.epsilon(state["episodes"] - 1), 4),
+                    "loss": state["last_loss"],
+                    "steps": state["steps"],
+                    "steps_per_s": round(state["steps"] / max(time.perf_counter() - state["t0"], 1e-9), 1),
+                    "scenario_seed": int(fin["scenario_seed"][j]),
+                }
                 state["log"].append(row)
                 state["below"][i] = 0.0
                 if on_episode:

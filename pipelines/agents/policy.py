@@ -7,6 +7,7 @@ selection read them through this module, so neither depends on the other.
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +15,17 @@ import torch
 
 from ..errors import DrowsyError
 from ..sim.core import N_ACTIONS, THETA
+
+
+@contextmanager
+def torch_threads(n: int):
+    """Use ``n`` torch threads inside the block and restore the caller's count after it."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(n)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 class GreedyPolicy:
@@ -41,15 +53,18 @@ def load_policy(art_or_dir) -> tuple[torch.nn.Module, dict]:
         raise DrowsyError(f"{path}: not a policy artefact (needs policy.json and policy.pt)")
     meta = json.loads(meta_file.read_text())
     if meta.get("n_obs") != observation_space().shape[0] or meta.get("n_actions") != N_ACTIONS:
-        raise DrowsyError(f"{path}: checkpoint is for observations of size {meta.get('n_obs')} and "
-                          f"{meta.get('n_actions')} actions; the environment has "
-                          f"{observation_space().shape[0]} and {N_ACTIONS}")
+        raise DrowsyError(
+            f"{path}: checkpoint is for observations of size {meta.get('n_obs')} and "
+            f"{meta.get('n_actions')} actions; the environment has "
+            f"{observation_space().shape[0]} and {N_ACTIONS}"
+        )
     net = QNetwork(meta["n_obs"], meta["n_actions"], meta["shared_layers"], meta["stream_layers"], meta["dueling"])
     try:
         net.load_state_dict(torch.load(weights, map_location="cpu", weights_only=True))
     except RuntimeError as exc:
-        raise DrowsyError(f"{weights}: weights do not match the network in policy.json "
-                          f"({str(exc).splitlines()[0]})") from None
+        raise DrowsyError(
+            f"{weights}: weights do not match the network in policy.json ({str(exc).splitlines()[0]})"
+        ) from None
     net.eval()
     return net, meta
 

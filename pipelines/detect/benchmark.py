@@ -20,12 +20,12 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed
 
-from ..stages import cache_params, stage_function
 from ..cache import Artifact, ArtifactStore
 from ..config import digest, require
 from ..errors import DataError
 from ..features import load_features
 from ..progress import Progress, ensure
+from ..stages import cache_params, stage_function
 from .models import MODELS, validate_hparams
 from .protocol import PROTOCOLS, Plan, make_plan, metrics
 
@@ -76,26 +76,35 @@ def window_data(hrv_art: Artifact, cfg: dict) -> tuple[np.ndarray, np.ndarray, n
         cols = [names.index(f) for f in wanted]
         X, names = X[:, :, cols], list(wanted)
     if np.all(np.isnan(X)):
-        raise DataError(f"configuration {hrv_art.manifest['params']['cnm']}: every feature is NaN "
-                        "(capsules too short for any feature?)")
+        raise DataError(
+            f"configuration {hrv_art.manifest['params']['cnm']}: every feature is NaN "
+            "(capsules too short for any feature?)"
+        )
     if cfg["detect"]["nan_policy"] == "drop":
         keep = ~np.isnan(X).any(axis=(1, 2))
         X, rows = X[keep], rows[keep].reset_index(drop=True)
     if len(rows) < 10 or rows.label.nunique() < 2:
-        raise DataError(f"configuration {hrv_art.manifest['params']['cnm']}: too few usable windows "
-                        f"({len(rows)}) for cross-validation")
+        raise DataError(
+            f"configuration {hrv_art.manifest['params']['cnm']}: too few usable windows "
+            f"({len(rows)}) for cross-validation"
+        )
     return X, rows.label.to_numpy(), rows.subject.astype(str).to_numpy(), rows, names
 
 
 def plans(y: np.ndarray, groups: np.ndarray, cfg: dict) -> dict[str, Plan]:
     d = cfg["detect"]
-    return {p: make_plan(y, groups, p, folds=d["folds"], test_size=d["test_size"], val_fraction=d["val_fraction"],
-                         seed=cfg["seed"]) for p in PROTOCOLS}
+    return {
+        p: make_plan(
+            y, groups, p, folds=d["folds"], test_size=d["test_size"], val_fraction=d["val_fraction"], seed=cfg["seed"]
+        )
+        for p in PROTOCOLS
+    }
 
 
 # --------------------------------------------------------------------------- one fit
-def fit_fold(X: np.ndarray, y: np.ndarray, model: str, hp: dict, train, val, test, holdout, settings: dict,
-             seed: int) -> dict:
+def fit_fold(
+    X: np.ndarray, y: np.ndarray, model: str, hp: dict, train, val, test, holdout, settings: dict, seed: int
+) -> dict:
     """Fit on ``train`` (early stopping on ``val``); score ``test``; predict ``holdout``."""
     import torch
 
@@ -103,19 +112,31 @@ def fit_fold(X: np.ndarray, y: np.ndarray, model: str, hp: dict, train, val, tes
 
     torch.set_num_threads(1)
     scaler = SequenceScaler.fit(X[train])
-    net, hist = fit_model(model, hp, scaler.transform(X[train]), y[train], scaler.transform(X[val]), y[val],
-                          max_epochs=settings["max_epochs"], patience=settings["patience"], seed=seed,
-                          device=settings["device"])
+    net, hist = fit_model(
+        model,
+        hp,
+        scaler.transform(X[train]),
+        y[train],
+        scaler.transform(X[val]),
+        y[val],
+        max_epochs=settings["max_epochs"],
+        patience=settings["patience"],
+        seed=seed,
+        device=settings["device"],
+    )
     p_test = predict_proba(net, scaler.transform(X[test]), settings["device"])
     p_hold = predict_proba(net, scaler.transform(X[holdout]), settings["device"])
-    return {"test": metrics(y[test], p_test, settings["threshold"]), "holdout_prob": p_hold,
-            "epochs": hist["epochs"]}
+    return {"test": metrics(y[test], p_test, settings["threshold"]), "holdout_prob": p_hold, "epochs": hist["epochs"]}
 
 
 def _settings(cfg: dict) -> dict:
     d = cfg["detect"]
-    return {"max_epochs": d["max_epochs"], "patience": d["patience"], "threshold": d["threshold"],
-            "device": device(cfg)}
+    return {
+        "max_epochs": d["max_epochs"],
+        "patience": d["patience"],
+        "threshold": d["threshold"],
+        "device": device(cfg),
+    }
 
 
 def _parallel(cfg: dict):
@@ -144,16 +165,37 @@ def model_hparams(cfg: dict, model: str, phase1: bool) -> dict:
 
 # --------------------------------------------------------------------------- phase 1
 @stage_function("cv")
-def phase1(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, force: bool = False,
-           progress: Progress | None = None) -> dict[str, Artifact]:
+def phase1(
+    cfg: dict,
+    store: ArtifactStore,
+    hrv_arts: dict[str, Artifact],
+    *,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> dict[str, Artifact]:
     """Every configuration x benchmark model x protocol x fold (default settings); one artefact per config."""
     validate(cfg)
     progress = ensure(progress)
     models = cfg["detect"]["benchmark_models"]
-    params = {"detect": {k: cfg["detect"][k] for k in ("protocol", "folds", "test_size", "val_fraction",
-                                                      "nan_policy", "max_epochs", "patience", "threshold",
-                                                      "phase1_batch_size", "features")},
-              "models": {m: model_hparams(cfg, m, True) for m in models}, "seed": cfg["seed"]}
+    params = {
+        "detect": {
+            k: cfg["detect"][k]
+            for k in (
+                "protocol",
+                "folds",
+                "test_size",
+                "val_fraction",
+                "nan_policy",
+                "max_epochs",
+                "patience",
+                "threshold",
+                "phase1_batch_size",
+                "features",
+            )
+        },
+        "models": {m: model_hparams(cfg, m, True) for m in models},
+        "seed": cfg["seed"],
+    }
     params = cache_params(cfg, "cv", **params)
     done, pending = {}, []
     for name, art in hrv_arts.items():
@@ -173,9 +215,20 @@ def phase1(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, fo
         results = {}
         with progress.task(f"cv {name}: {len(tasks)} fits", total=len(tasks)) as advance:
             gen = _parallel(cfg)(
-                delayed(fit_fold)(X, y, m, model_hparams(cfg, m, True), pl[p].folds[f].train, pl[p].folds[f].val,
-                                  pl[p].folds[f].test, pl[p].holdout, settings, cfg["seed"] + 1000 * f)
-                for m, p, f in tasks)
+                delayed(fit_fold)(
+                    X,
+                    y,
+                    m,
+                    model_hparams(cfg, m, True),
+                    pl[p].folds[f].train,
+                    pl[p].folds[f].val,
+                    pl[p].folds[f].test,
+                    pl[p].holdout,
+                    settings,
+                    cfg["seed"] + 1000 * f,
+                )
+                for m, p, f in tasks
+            )
             for task, res in zip(tasks, gen):
                 results[task] = res
                 advance(1)
@@ -186,21 +239,40 @@ def phase1(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, fo
                 for p in PROTOCOLS:
                     fits = [results[(m, p, f)] for f in range(len(pl[p].folds))]
                     for f, r in enumerate(fits):
-                        fold_rows.append({"cnm": name, "model": m, "protocol": p, "fold": f, "epochs": r["epochs"],
-                                          **r["test"]})
+                        fold_rows.append(
+                            {"cnm": name, "model": m, "protocol": p, "fold": f, "epochs": r["epochs"], **r["test"]}
+                        )
                     summary[f"{m}/{p}"] = summarise_fits(y, pl[p], fits, settings["threshold"])
             pd.DataFrame(fold_rows).round(6).to_csv(tmp / "folds.csv", index=False)
-            (tmp / "splits.json").write_text(json.dumps(
-                {p: {"holdout": rows.window_id.iloc[pl[p].holdout].tolist(),
-                     "folds": [{"train": rows.window_id.iloc[fo.train].tolist(),
-                                "val": rows.window_id.iloc[fo.val].tolist(),
-                                "test": rows.window_id.iloc[fo.test].tolist()} for fo in pl[p].folds]}
-                 for p in PROTOCOLS}) + "\n")
-            return {"cnm": name, "n_windows": int(len(y)), "features": feats,
-                    "results": {k: {m: round(v, 6) for m, v in s.items()} for k, s in summary.items()}}
+            (tmp / "splits.json").write_text(
+                json.dumps(
+                    {
+                        p: {
+                            "holdout": rows.window_id.iloc[pl[p].holdout].tolist(),
+                            "folds": [
+                                {
+                                    "train": rows.window_id.iloc[fo.train].tolist(),
+                                    "val": rows.window_id.iloc[fo.val].tolist(),
+                                    "test": rows.window_id.iloc[fo.test].tolist(),
+                                }
+                                for fo in pl[p].folds
+                            ],
+                        }
+                        for p in PROTOCOLS
+                    }
+                )
+                + "\n"
+            )
+            return {
+                "cnm": name,
+                "n_windows": int(len(y)),
+                "features": feats,
+                "results": {k: {m: round(v, 6) for m, v in s.items()} for k, s in summary.items()},
+            }
 
-        done[name] = store.publish("cv", params, {"hrv": hrv_arts[name].key}, build, force=force, progress=progress,
-                                   started=t_start)
+        done[name] = store.publish(
+            "cv", params, {"hrv": hrv_arts[name].key}, build, force=force, progress=progress, started=t_start
+        )
     return {n: done[n] for n in hrv_arts}
 
 
@@ -220,8 +292,15 @@ def best_of(results: dict, protocol: str, metric: str = "f1") -> float:
 
 
 @stage_function("search")
-def phase2(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], cv_arts: dict[str, Artifact], *,
-           force: bool = False, progress: Progress | None = None) -> Artifact:
+def phase2(
+    cfg: dict,
+    store: ArtifactStore,
+    hrv_arts: dict[str, Artifact],
+    cv_arts: dict[str, Artifact],
+    *,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> Artifact:
     """Hyperparameter search on the top-k configurations for the search models (selection protocol)."""
     progress = ensure(progress)
     d, s = cfg["detect"], cfg["detect"]["search"]
@@ -229,10 +308,27 @@ def phase2(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], cv_ar
     ranked = sorted(cv_arts, key=lambda n: (-best_of(cv_arts[n].summary["results"], protocol), n))
     top = ranked[: s["top_k"]]
     cands = candidates(cfg)
-    params = {"top": top, "candidates": cands, "models": s["models"], "protocol": protocol, "seed": cfg["seed"],
-              "base": {m: d["models"][m] for m in s["models"]},
-              "detect": {k: d[k] for k in ("folds", "test_size", "val_fraction", "nan_policy", "max_epochs",
-                                           "patience", "threshold", "features")}}
+    params = {
+        "top": top,
+        "candidates": cands,
+        "models": s["models"],
+        "protocol": protocol,
+        "seed": cfg["seed"],
+        "base": {m: d["models"][m] for m in s["models"]},
+        "detect": {
+            k: d[k]
+            for k in (
+                "folds",
+                "test_size",
+                "val_fraction",
+                "nan_policy",
+                "max_epochs",
+                "patience",
+                "threshold",
+                "features",
+            )
+        },
+    }
     params = cache_params(cfg, "search", **params)
     inputs = {n: cv_arts[n].key for n in top}
     settings = dict(_settings(cfg), max_epochs=s["max_epochs"])
@@ -248,25 +344,52 @@ def phase2(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], cv_ar
             fits: dict = {}
             with progress.task(f"search {name}: {len(tasks)} fits", total=len(tasks)) as advance:
                 gen = _parallel(cfg)(
-                    delayed(fit_fold)(X, y, m, hps[(m, c)], plan.folds[f].train, plan.folds[f].val,
-                                      plan.folds[f].test, plan.holdout, settings, cfg["seed"] + 1000 * f)
-                    for m, c, f in tasks)
+                    delayed(fit_fold)(
+                        X,
+                        y,
+                        m,
+                        hps[(m, c)],
+                        plan.folds[f].train,
+                        plan.folds[f].val,
+                        plan.folds[f].test,
+                        plan.holdout,
+                        settings,
+                        cfg["seed"] + 1000 * f,
+                    )
+                    for m, c, f in tasks
+                )
                 for task, res in zip(tasks, gen):
                     fits[task] = res
                     advance(1)
             for m in s["models"]:
                 for c in range(len(cands)):
-                    summ = summarise_fits(y, plan, [fits[(m, c, f)] for f in range(len(plan.folds))],
-                                          settings["threshold"])
-                    rows.append({"cnm": name, "model": m, "candidate": c, **cands[c],
-                                 **{k: round(v, 6) for k, v in summ.items()}})
+                    summ = summarise_fits(
+                        y, plan, [fits[(m, c, f)] for f in range(len(plan.folds))], settings["threshold"]
+                    )
+                    rows.append(
+                        {
+                            "cnm": name,
+                            "model": m,
+                            "candidate": c,
+                            **cands[c],
+                            **{k: round(v, 6) for k, v in summ.items()},
+                        }
+                    )
         table = pd.DataFrame(rows)
         table.to_csv(tmp / "search.csv", index=False)
-        best = table.sort_values(["f1_mean", "accuracy_mean"], ascending=False).groupby(
-            ["cnm", "model"], sort=True).head(1).sort_values(["model", "cnm"])
+        best = (
+            table.sort_values(["f1_mean", "accuracy_mean"], ascending=False)
+            .groupby(["cnm", "model"], sort=True)
+            .head(1)
+            .sort_values(["model", "cnm"])
+        )
         best.to_csv(tmp / "best.csv", index=False)
-        return {"top_configurations": top, "candidates": len(cands), "protocol": protocol,
-                "best": best.to_dict(orient="records")}
+        return {
+            "top_configurations": top,
+            "candidates": len(cands),
+            "protocol": protocol,
+            "best": best.to_dict(orient="records"),
+        }
 
     return store.publish("search", params, inputs, build, force=force, progress=progress)
 
@@ -281,29 +404,56 @@ def select(cfg: dict, cv_arts: dict[str, Artifact], search_art: Artifact | None)
         for key, res in art.summary["results"].items():
             m, p = key.split("/")
             if p == protocol:
-                rows.append({"cnm": name, "model": m, "hparams": model_hparams(cfg, m, False), "N": n_caps,
-                             "source": "phase 1 (default settings)", **res})
+                rows.append(
+                    {
+                        "cnm": name,
+                        "model": m,
+                        "hparams": model_hparams(cfg, m, False),
+                        "N": n_caps,
+                        "source": "phase 1 (default settings)",
+                        **res,
+                    }
+                )
     if search_art is not None:
         for b in search_art.summary["best"]:
-            hp = {**cfg["detect"]["models"][b["model"]],
-                  **{k: b[k] for k in cfg["detect"]["search"]["space"]}}
-            rows.append({"cnm": b["cnm"], "model": b["model"], "hparams": hp,
-                         "N": int(b["cnm"].split("_N")[1].split("_")[0]), "source": "phase 2 (tuned)",
-                         **{k: v for k, v in b.items() if k.endswith("_mean") or k.endswith("_std")
-                            or k.startswith("holdout_")}})
+            hp = {**cfg["detect"]["models"][b["model"]], **{k: b[k] for k in cfg["detect"]["search"]["space"]}}
+            rows.append(
+                {
+                    "cnm": b["cnm"],
+                    "model": b["model"],
+                    "hparams": hp,
+                    "N": int(b["cnm"].split("_N")[1].split("_")[0]),
+                    "source": "phase 2 (tuned)",
+                    **{
+                        k: v
+                        for k, v in b.items()
+                        if k.endswith("_mean") or k.endswith("_std") or k.startswith("holdout_")
+                    },
+                }
+            )
     table = pd.DataFrame(rows)
     keys, ascending = ["f1_mean"], [False]
     for tb in cfg["detect"]["tie_break"]:
-        col = {"accuracy": "accuracy_mean", "roc_auc": "roc_auc_mean", "brier": "brier_mean",
-               "longer_sequence": "N"}[tb]
+        col = {"accuracy": "accuracy_mean", "roc_auc": "roc_auc_mean", "brier": "brier_mean", "longer_sequence": "N"}[
+            tb
+        ]
         keys.append(col)
         ascending.append(tb == "brier")
     best = table.sort_values(keys + ["cnm", "model"], ascending=ascending + [True, True]).iloc[0]
-    why = (f"highest mean CV F1 under the {protocol} protocol ({best.f1_mean:.3f} ± {best.f1_std:.3f}); "
-           f"ties broken by {', '.join(cfg['detect']['tie_break']) or 'name'}; {best.source}")
+    why = (
+        f"highest mean CV F1 under the {protocol} protocol ({best.f1_mean:.3f} ± {best.f1_std:.3f}); "
+        f"ties broken by {', '.join(cfg['detect']['tie_break']) or 'name'}; {best.source}"
+    )
     hp = {k: (v.item() if hasattr(v, "item") else v) for k, v in dict(best.hparams).items()}
-    return {"cnm": best.cnm, "model": best.model, "hparams": hp, "protocol": protocol, "why": why,
-            "cv_f1_mean": float(best.f1_mean), "cv_accuracy_mean": float(best.accuracy_mean)}
+    return {
+        "cnm": best.cnm,
+        "model": best.model,
+        "hparams": hp,
+        "protocol": protocol,
+        "why": why,
+        "cv_f1_mean": float(best.f1_mean),
+        "cv_accuracy_mean": float(best.accuracy_mean),
+    }
 
 
 def cv_table(cv_arts: dict[str, Artifact], models: list[str]) -> pd.DataFrame:
@@ -324,12 +474,18 @@ def cv_table(cv_arts: dict[str, Artifact], models: list[str]) -> pd.DataFrame:
 
 
 def cv_markdown(table: pd.DataFrame) -> str:
-    out = ["# Cross-validated accuracy and F1 per CNM configuration", "",
-           "RNN: mean over folds; other models: difference from the RNN (positive = better).", ""]
+    out = [
+        "# Cross-validated accuracy and F1 per CNM configuration",
+        "",
+        "RNN: mean over folds; other models: difference from the RNN (positive = better).",
+        "",
+    ]
     for p in PROTOCOLS:
         sub = table[table.protocol == p].drop(columns="protocol")
-        title = {"paper": "Paper protocol (stratified windows; a subject may be in training and test)",
-                 "subject": "Subject-independent protocol (no subject in both training and test)"}[p]
+        title = {
+            "paper": "Paper protocol (stratified windows; a subject may be in training and test)",
+            "subject": "Subject-independent protocol (no subject in both training and test)",
+        }[p]
         out += [f"## {title}", "", "| " + " | ".join(sub.columns) + " |", "|---" * len(sub.columns) + "|"]
         for _, r in sub.iterrows():
             cells = [r.cnm] + [f"{r[c]:+.3f}" if "_d_" in c else f"{r[c]:.3f}" for c in sub.columns[1:]]
@@ -344,20 +500,31 @@ def best_configurations_markdown(search_art: Artifact | None, selection: dict) -
         out.append("No search was run (detect.search.top_k = 0).")
     else:
         s = search_art.summary
-        out += [f"Search ({s['protocol']} protocol) over the top {len(s['top_configurations'])} configurations, "
-                f"{s['candidates']} candidate settings per model.", "",
-                "| Model | Configuration | Units | Dropout | Layers | Learning rate | Batch size | Accuracy | F1 |",
-                "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+        out += [
+            f"Search ({s['protocol']} protocol) over the top {len(s['top_configurations'])} configurations, "
+            f"{s['candidates']} candidate settings per model.",
+            "",
+            "| Model | Configuration | Units | Dropout | Layers | Learning rate | Batch size | Accuracy | F1 |",
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        ]
         for b in s["best"]:
-            out.append(f"| {LABEL[b['model']]} | {b['cnm']} | {b['units']} | {b['dropout']} | {b['layers']} | "
-                       f"{b['lr']} | {b['batch_size']} | {b['accuracy_mean']:.4f} | {b['f1_mean']:.4f} |")
+            out.append(
+                f"| {LABEL[b['model']]} | {b['cnm']} | {b['units']} | {b['dropout']} | {b['layers']} | "
+                f"{b['lr']} | {b['batch_size']} | {b['accuracy_mean']:.4f} | {b['f1_mean']:.4f} |"
+            )
     out += ["", f"**Selected:** {LABEL[selection['model']]} + {selection['cnm']} — {selection['why']}.", ""]
     return "\n".join(out)
 
 
 @stage_function("benchmark")
-def benchmark(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *, force: bool = False,
-              progress: Progress | None = None) -> Artifact:
+def benchmark(
+    cfg: dict,
+    store: ArtifactStore,
+    hrv_arts: dict[str, Artifact],
+    *,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> Artifact:
     """Phase 1, phase 2 and the selection; publishes the tables (stage ``benchmark``)."""
     validate(cfg)
     progress = ensure(progress)
@@ -377,6 +544,10 @@ def benchmark(cfg: dict, store: ArtifactStore, hrv_arts: dict[str, Artifact], *,
         selection = select(cfg, cv_arts, search_art)
         (tmp / "best_configurations.md").write_text(best_configurations_markdown(search_art, selection))
         (tmp / "selection.json").write_text(json.dumps(selection, indent=2, sort_keys=True) + "\n")
-        return {"selection": selection, "configurations": len(cv_arts), "digest": digest(table.round(6).values.tolist())}
+        return {
+            "selection": selection,
+            "configurations": len(cv_arts),
+            "digest": digest(table.round(6).values.tolist()),
+        }
 
     return store.publish("benchmark", params, inputs, build, force=force, progress=progress)

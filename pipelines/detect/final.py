@@ -15,20 +15,27 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..hrv import options_from_config as hrv_options
-from ..stages import cache_params, stage_function
 from ..cache import Artifact, ArtifactStore
 from ..config import require
 from ..errors import DataError, DrowsyError
+from ..hrv import options_from_config as hrv_options
 from ..progress import Progress, ensure
+from ..stages import cache_params, stage_function
 from .benchmark import _settings, window_data
 from .models import build_model
 from .protocol import _inner_split, make_plan, metrics
 
 
 @stage_function("detector")
-def train_detector(cfg: dict, store: ArtifactStore, hrv_art: Artifact, selection: dict, *,
-                   force: bool = False, progress: Progress | None = None) -> Artifact:
+def train_detector(
+    cfg: dict,
+    store: ArtifactStore,
+    hrv_art: Artifact,
+    selection: dict,
+    *,
+    force: bool = False,
+    progress: Progress | None = None,
+) -> Artifact:
     """Train the selected model on every non-test window; evaluate on the hold-out set."""
     import torch
 
@@ -36,48 +43,105 @@ def train_detector(cfg: dict, store: ArtifactStore, hrv_art: Artifact, selection
 
     progress = ensure(progress)
     d = cfg["detect"]
-    params = {"selection": selection, "detect": {k: d[k] for k in ("folds", "test_size", "val_fraction",
-                                                                  "nan_policy", "max_epochs", "patience",
-                                                                  "threshold", "tune_threshold", "features")},
-              "seed": cfg["seed"]}
+    params = {
+        "selection": selection,
+        "detect": {
+            k: d[k]
+            for k in (
+                "folds",
+                "test_size",
+                "val_fraction",
+                "nan_policy",
+                "max_epochs",
+                "patience",
+                "threshold",
+                "tune_threshold",
+                "features",
+            )
+        },
+        "seed": cfg["seed"],
+    }
     params = cache_params(cfg, "detector", **params)
 
     def build(tmp: Path) -> dict:
         torch.set_num_threads(max(1, torch.get_num_threads()))
         X, y, groups, rows, feats = window_data(hrv_art, cfg)
-        plan = make_plan(y, groups, selection["protocol"], folds=d["folds"], test_size=d["test_size"],
-                         val_fraction=d["val_fraction"], seed=cfg["seed"])
+        plan = make_plan(
+            y,
+            groups,
+            selection["protocol"],
+            folds=d["folds"],
+            test_size=d["test_size"],
+            val_fraction=d["val_fraction"],
+            seed=cfg["seed"],
+        )
         rest = np.setdiff1d(np.arange(len(y)), plan.holdout)
         train, val = _inner_split(rest, y, groups, selection["protocol"], d["val_fraction"], cfg["seed"] + 99)
         scaler = SequenceScaler.fit(X[train])
         settings = _settings(cfg)
-        net, hist = fit_model(selection["model"], selection["hparams"], scaler.transform(X[train]), y[train],
-                              scaler.transform(X[val]), y[val], max_epochs=d["max_epochs"], patience=d["patience"],
-                              seed=cfg["seed"], device=settings["device"])
+        net, hist = fit_model(
+            selection["model"],
+            selection["hparams"],
+            scaler.transform(X[train]),
+            y[train],
+            scaler.transform(X[val]),
+            y[val],
+            max_epochs=d["max_epochs"],
+            patience=d["patience"],
+            seed=cfg["seed"],
+            device=settings["device"],
+        )
         threshold = d["threshold"]
         if d["tune_threshold"]:
-            threshold = tune_threshold(y[val], predict_proba(net, scaler.transform(X[val]), settings["device"]),
-                                       d["threshold"])
+            threshold = tune_threshold(
+                y[val], predict_proba(net, scaler.transform(X[val]), settings["device"]), d["threshold"]
+            )
         prob = predict_proba(net, scaler.transform(X[plan.holdout]), settings["device"])
         y_hold = y[plan.holdout]
         scores = metrics(y_hold, prob, threshold)
         torch.save({k: v.cpu() for k, v in net.state_dict().items()}, tmp / "model.pt")
         info = json.loads(hrv_art.file("features.json").read_text())
-        meta = {"model": selection["model"], "hparams": selection["hparams"], "features": feats,
-                "cnm": {"name": info["cnm"], "C": info["C"], "N": info["N"], "M": info["M"],
-                        "capsule_starts": info["capsule_starts"]},
-                "sampling_rate": cfg["data"]["sampling_rate"], "window_s": cfg["extract"]["window_s"],
-                "hrv_options": hrv_options(cfg), "threshold": threshold,
-                "scaler": scaler.to_dict(), "protocol": selection["protocol"], "holdout_metrics": scores,
-                "n_train": int(len(train)), "n_val": int(len(val)), "n_holdout": int(len(y_hold)),
-                "epochs": hist["epochs"]}
+        meta = {
+            "model": selection["model"],
+            "hparams": selection["hparams"],
+            "features": feats,
+            "cnm": {
+                "name": info["cnm"],
+                "C": info["C"],
+                "N": info["N"],
+                "M": info["M"],
+                "capsule_starts": info["capsule_starts"],
+            },
+            "sampling_rate": cfg["data"]["sampling_rate"],
+            "window_s": cfg["extract"]["window_s"],
+            "hrv_options": hrv_options(cfg),
+            "threshold": threshold,
+            "scaler": scaler.to_dict(),
+            "protocol": selection["protocol"],
+            "holdout_metrics": scores,
+            "n_train": int(len(train)),
+            "n_val": int(len(val)),
+            "n_holdout": int(len(y_hold)),
+            "epochs": hist["epochs"],
+        }
         (tmp / "detector.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
-        pd.DataFrame({"window_id": rows.window_id.iloc[plan.holdout].to_numpy(), "label": y_hold,
-                      "probability": np.round(prob, 6)}).to_csv(tmp / "holdout_predictions.csv", index=False)
+        pd.DataFrame(
+            {
+                "window_id": rows.window_id.iloc[plan.holdout].to_numpy(),
+                "label": y_hold,
+                "probability": np.round(prob, 6),
+            }
+        ).to_csv(tmp / "holdout_predictions.csv", index=False)
         cm = plot_holdout(y_hold, prob, threshold, tmp, f"{selection['model'].upper()} + {info['cnm']}")
-        return {"model": selection["model"], "cnm": info["cnm"], "threshold": round(float(threshold), 4),
-                "holdout": {k: round(v, 4) for k, v in scores.items()},
-                "confusion_matrix": cm, "n_holdout": int(len(y_hold)), "protocol": selection["protocol"]}
+        return {
+            "model": selection["model"],
+            "cnm": info["cnm"],
+            "threshold": round(float(threshold), 4),
+            "holdout": {k: round(v, 4) for k, v in scores.items()},
+            "confusion_matrix": cm,
+            "n_holdout": int(len(y_hold)),
+            "protocol": selection["protocol"],
+        }
 
     return store.publish("detector", params, {"hrv": hrv_art.key}, build, force=force, progress=progress)
 
@@ -107,8 +171,15 @@ def plot_holdout(y: np.ndarray, prob: np.ndarray, threshold: float, out: Path, t
     ax.imshow(cm, cmap="Blues")
     for i in range(2):
         for j in range(2):
-            ax.text(j, i, str(cm[i, j]), ha="center", va="center", fontsize=14,
-                    color="white" if cm[i, j] > cm.max() / 2 else "black")
+            ax.text(
+                j,
+                i,
+                str(cm[i, j]),
+                ha="center",
+                va="center",
+                fontsize=14,
+                color="white" if cm[i, j] > cm.max() / 2 else "black",
+            )
     ax.set_xticks([0, 1], ["NSRW", "DEW"])
     ax.set_yticks([0, 1], ["NSRW", "DEW"])
     ax.set_xlabel("predicted")
@@ -148,21 +219,27 @@ class Detector:
 
         self.scaler = SequenceScaler.from_dict(self.meta["scaler"])
         if len(self.scaler.mean) != len(self.meta["features"]):
-            raise DrowsyError(f"{art.path}: detector feature set mismatch: scaler has {len(self.scaler.mean)} "
-                              f"features, the feature list {len(self.meta['features'])}")
+            raise DrowsyError(
+                f"{art.path}: detector feature set mismatch: scaler has {len(self.scaler.mean)} "
+                f"features, the feature list {len(self.meta['features'])}"
+            )
         self.net = build_model(self.meta["model"], len(self.meta["features"]), self.meta["hparams"])
         state = torch.load(art.file("model.pt"), map_location="cpu", weights_only=True)
         try:
             self.net.load_state_dict(state)
         except RuntimeError as exc:
-            raise DrowsyError(f"{art.path}: model.pt does not fit the {self.meta['model']} network described in "
-                              f"detector.json ({str(exc).splitlines()[0]})") from None
+            raise DrowsyError(
+                f"{art.path}: model.pt does not fit the {self.meta['model']} network described in "
+                f"detector.json ({str(exc).splitlines()[0]})"
+            ) from None
         self.net.eval()
 
     def check_features(self, features: list[str], source: str) -> None:
         if list(features) != list(self.meta["features"]):
-            raise DrowsyError(f"{source}: features {', '.join(features)} do not match the detector's "
-                              f"({', '.join(self.meta['features'])}): detector artefact from another feature set")
+            raise DrowsyError(
+                f"{source}: features {', '.join(features)} do not match the detector's "
+                f"({', '.join(self.meta['features'])}): detector artefact from another feature set"
+            )
 
     def predict(self, X: np.ndarray) -> np.ndarray:
         from .training import predict_proba
@@ -170,8 +247,9 @@ class Detector:
         return predict_proba(self.net, self.scaler.transform(X))
 
 
-def detect_recording(path: str | Path, detector: Detector, cfg: dict, *, overlap: float,
-                     progress: Progress | None = None) -> pd.DataFrame:
+def detect_recording(
+    path: str | Path, detector: Detector, cfg: dict, *, overlap: float, progress: Progress | None = None
+) -> pd.DataFrame:
     """Slide 2-minute windows over a whole recording; returns the drowsiness timeline θ(t)."""
     from .. import hrv
     from ..data import read_recording
@@ -183,8 +261,9 @@ def detect_recording(path: str | Path, detector: Detector, cfg: dict, *, overlap
     rec = read_recording(path, sampling_rate=fs, ecg_channel=cfg["data"]["ecg_channel"])
     L = int(round(meta["window_s"] * fs))
     if rec.ecg.size < L:
-        raise DataError(f"{path}: recording is {rec.duration_s:.0f} s long, shorter than one "
-                        f"{meta['window_s']:.0f} s window")
+        raise DataError(
+            f"{path}: recording is {rec.duration_s:.0f} s long, shorter than one {meta['window_s']:.0f} s window"
+        )
     e = cfg["extract"]
     _, peaks = detect_rpeaks(rec.ecg, fs, e["clean_method"], e["peak_method"], e["correct_peaks"])
     stride = max(1, int(round(L * (1 - overlap))))
@@ -196,9 +275,14 @@ def detect_recording(path: str | Path, detector: Detector, cfg: dict, *, overlap
     values = table[meta["features"]].to_numpy()
     X = values[inverse.reshape(capsule_starts.shape)].astype(np.float32)
     prob = detector.predict(X)
-    return pd.DataFrame({"time_s": np.round((starts + L) / fs, 3), "window_start_s": np.round(starts / fs, 3),
-                         "probability": np.round(prob, 6),
-                         "decision": (prob >= meta["threshold"]).astype(int)}), rec
+    return pd.DataFrame(
+        {
+            "time_s": np.round((starts + L) / fs, 3),
+            "window_start_s": np.round(starts / fs, 3),
+            "probability": np.round(prob, 6),
+            "decision": (prob >= meta["threshold"]).astype(int),
+        }
+    ), rec
 
 
 def plot_timeline(timeline: pd.DataFrame, events_s: np.ndarray, threshold: float, path: Path, title: str) -> None:

@@ -41,8 +41,9 @@ class RecurrentClassifier(nn.Module):
     def __init__(self, cell: str, n_features: int, units: int, layers: int, dropout: float, **_):
         super().__init__()
         rnn_cls = {"rnn": nn.RNN, "lstm": nn.LSTM, "gru": nn.GRU}[cell]
-        self.rnn = rnn_cls(n_features, units, num_layers=layers, batch_first=True,
-                           dropout=dropout if layers > 1 else 0.0)
+        self.rnn = rnn_cls(
+            n_features, units, num_layers=layers, batch_first=True, dropout=dropout if layers > 1 else 0.0
+        )
         self.drop = nn.Dropout(dropout)
         self.head = nn.Linear(units, 1)
 
@@ -54,10 +55,13 @@ class RecurrentClassifier(nn.Module):
 class CNNLSTMClassifier(nn.Module):
     def __init__(self, n_features: int, units: int, layers: int, dropout: float, filters: int, kernel: int, **_):
         super().__init__()
-        self.conv = nn.Sequential(nn.Conv1d(n_features, filters, kernel, padding="same"), nn.ReLU(),
-                                  nn.Conv1d(filters, filters, kernel, padding="same"), nn.ReLU())
-        self.rnn = nn.LSTM(filters, units, num_layers=layers, batch_first=True,
-                           dropout=dropout if layers > 1 else 0.0)
+        self.conv = nn.Sequential(
+            nn.Conv1d(n_features, filters, kernel, padding="same"),
+            nn.ReLU(),
+            nn.Conv1d(filters, filters, kernel, padding="same"),
+            nn.ReLU(),
+        )
+        self.rnn = nn.LSTM(filters, units, num_layers=layers, batch_first=True, dropout=dropout if layers > 1 else 0.0)
         self.drop = nn.Dropout(dropout)
         self.head = nn.Linear(units, 1)
 
@@ -70,8 +74,9 @@ class CNNLSTMClassifier(nn.Module):
 class AELSTMClassifier(nn.Module):
     def __init__(self, n_features: int, units: int, layers: int, dropout: float, **_):
         super().__init__()
-        self.encoder = nn.LSTM(n_features, units, num_layers=layers, batch_first=True,
-                               dropout=dropout if layers > 1 else 0.0)
+        self.encoder = nn.LSTM(
+            n_features, units, num_layers=layers, batch_first=True, dropout=dropout if layers > 1 else 0.0
+        )
         self.decoder = nn.LSTM(units, units, batch_first=True)
         self.reconstruct = nn.Linear(units, n_features)
         self.drop = nn.Dropout(dropout)
@@ -85,8 +90,12 @@ class AELSTMClassifier(nn.Module):
 
 
 def build_model(name: str, n_features: int, hp: dict) -> nn.Module:
-    args = {"n_features": n_features, "units": int(hp["units"]), "layers": int(hp["layers"]),
-            "dropout": float(hp["dropout"])}
+    args = {
+        "n_features": n_features,
+        "units": int(hp["units"]),
+        "layers": int(hp["layers"]),
+        "dropout": float(hp["dropout"]),
+    }
     if name in ("rnn", "lstm", "gru"):
         return RecurrentClassifier(name, **args)
     if name == "cnn_lstm":
@@ -97,4 +106,4 @@ def build_model(name: str, n_features: int, hp: dict) -> nn.Module:
 
 
 def l2_penalty(model: nn.Module) -> torch.Tensor:
-    return (model.head.weight ** 2).sum()
+    return (model.head.weight**2).sum()

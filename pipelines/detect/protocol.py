@@ -44,8 +44,9 @@ def _inner_split(idx: np.ndarray, y: np.ndarray, groups: np.ndarray, protocol: s
     return idx[tr], idx[va]
 
 
-def make_plan(y: np.ndarray, groups: np.ndarray, protocol: str, *, folds: int, test_size: float,
-              val_fraction: float, seed: int) -> Plan:
+def make_plan(
+    y: np.ndarray, groups: np.ndarray, protocol: str, *, folds: int, test_size: float, val_fraction: float, seed: int
+) -> Plan:
     from sklearn.model_selection import GroupShuffleSplit, StratifiedGroupKFold, StratifiedKFold, StratifiedShuffleSplit
 
     if protocol not in PROTOCOLS:
@@ -73,8 +74,12 @@ def metrics(y: np.ndarray, prob: np.ndarray, threshold: float = 0.5) -> dict[str
     from sklearn.metrics import accuracy_score, brier_score_loss, f1_score, precision_score, recall_score, roc_auc_score
 
     pred = (prob >= threshold).astype(int)
-    out = {"accuracy": accuracy_score(y, pred), "f1": f1_score(y, pred, zero_division=0),
-           "precision": precision_score(y, pred, zero_division=0), "recall": recall_score(y, pred, zero_division=0),
-           "brier": brier_score_loss(y, prob)}
+    out = {
+        "accuracy": accuracy_score(y, pred),
+        "f1": f1_score(y, pred, zero_division=0),
+        "precision": precision_score(y, pred, zero_division=0),
+        "recall": recall_score(y, pred, zero_division=0),
+        "brier": brier_score_loss(y, prob),
+    }
     out["roc_auc"] = roc_auc_score(y, prob) if len(np.unique(y)) == 2 else float("nan")
     return {k: float(v) for k, v in out.items()}

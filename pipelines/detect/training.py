@@ -56,12 +56,23 @@ class SequenceScaler:
 
 def set_seed(seed: int) -> torch.Generator:
     torch.manual_seed(seed)
-    np.random.seed(seed % (2 ** 32))
+    np.random.seed(seed % (2**32))
     return torch.Generator().manual_seed(seed)
 
 
-def fit_model(name: str, hp: dict, X_train: np.ndarray, y_train: np.ndarray, X_val: np.ndarray,
-              y_val: np.ndarray, *, max_epochs: int, patience: int, seed: int, device: str = "cpu"):
+def fit_model(
+    name: str,
+    hp: dict,
+    X_train: np.ndarray,
+    y_train: np.ndarray,
+    X_val: np.ndarray,
+    y_val: np.ndarray,
+    *,
+    max_epochs: int,
+    patience: int,
+    seed: int,
+    device: str = "cpu",
+):
     """Train one model on standardised arrays; returns (model, history)."""
     gen = set_seed(seed)
     model = build_model(name, X_train.shape[-1], hp).to(device)
@@ -75,11 +86,11 @@ def fit_model(name: str, hp: dict, X_train: np.ndarray, y_train: np.ndarray, X_v
     ae_weight = float(hp.get("ae_weight", 0.0))
     l2 = float(hp["l2"])
     best, best_state, wait, history = np.inf, None, 0, []
-    for epoch in range(max_epochs):
+    for _epoch in range(max_epochs):
         model.train()
         order = torch.randperm(len(Xt), generator=gen)
         for start in range(0, len(Xt), batch):
-            idx = order[start:start + batch].to(device)
+            idx = order[start : start + batch].to(device)
             logit, recon = model(Xt[idx])
             loss = bce(logit, yt[idx]) + l2 * l2_penalty(model)
             if recon is not None and ae_weight:

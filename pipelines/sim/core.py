@@ -30,8 +30,17 @@ ACTION_NAMES = ["brake 1.0", "brake 0.7", "brake 0.4", "brake 0.2", "coast", "fu
 FULL_THROTTLE = 5
 COAST = 4
 N_ACTIONS = len(ACTIONS)
-REWARD_TERMS = ["collision", "pressure_change", "unsafe_distance", "safe_distance", "smooth_braking",
-                "start", "lagging", "catch_up", "completion"]
+REWARD_TERMS = [
+    "collision",
+    "pressure_change",
+    "unsafe_distance",
+    "safe_distance",
+    "smooth_braking",
+    "start",
+    "lagging",
+    "catch_up",
+    "completion",
+]
 OBS_SCALE = np.array([30.0, 5.0, 100.0, 30.0, 1.0])
 OBS_NAMES = ["ego_speed", "prev_action", "d_rel", "v_rel", "theta"]
 THETA = OBS_NAMES.index("theta")  # the drowsiness column of an observation
@@ -46,16 +55,30 @@ def validate(cfg: dict) -> None:
     require(s["episode_s"] > 0, "sim.episode_s", "positive", s["episode_s"])
     for key in ("mass_kg", "max_tractive_force_n", "max_power_w", "max_brake_force_n", "length_m"):
         require(v[key] > 0, f"sim.vehicle.{key}", "positive", v[key])
-    for key in ("drag_coefficient", "frontal_area_m2", "air_density", "rolling_resistance", "throttle_lag_s",
-                "brake_lag_s"):
+    for key in (
+        "drag_coefficient",
+        "frontal_area_m2",
+        "air_density",
+        "rolling_resistance",
+        "throttle_lag_s",
+        "brake_lag_s",
+    ):
         require(v[key] >= 0, f"sim.vehicle.{key}", "non-negative", v[key])
     require(road["mu"] > 0, "sim.road.mu", "positive", road["mu"])
     step = s["dt"] * s["decision_every"]
     delay = s["drowsiness"]["delay_s"]
-    require(delay >= 0 and abs(delay / step - round(delay / step)) < 1e-9, "sim.drowsiness.delay_s",
-            f"a non-negative multiple of the decision step ({step:g} s)", delay)
-    require(s["drowsiness"]["impairment_from"] in ("detected", "true"), "sim.drowsiness.impairment_from",
-            "detected or true", s["drowsiness"]["impairment_from"])
+    require(
+        delay >= 0 and abs(delay / step - round(delay / step)) < 1e-9,
+        "sim.drowsiness.delay_s",
+        f"a non-negative multiple of the decision step ({step:g} s)",
+        delay,
+    )
+    require(
+        s["drowsiness"]["impairment_from"] in ("detected", "true"),
+        "sim.drowsiness.impairment_from",
+        "detected or true",
+        s["drowsiness"]["impairment_from"],
+    )
     from .scenarios import validate as validate_scenarios
 
     validate_scenarios(cfg)
@@ -63,8 +86,7 @@ def validate(cfg: dict) -> None:
     for key in ("catch_up", "drowsy_headway_s"):
         require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative", s["reward"][key])
     for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty", "lagging"):
-        require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)",
-                s["reward"][key])
+        require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)", s["reward"][key])
 
 
 @dataclass
@@ -94,15 +116,43 @@ class BatchedSimulator:
         self.a_thr = 1 - np.exp(-self.dt / v["throttle_lag_s"]) if v["throttle_lag_s"] > 0 else 1.0
         self.a_brk = 1 - np.exp(-self.dt / v["brake_lag_s"]) if v["brake_lag_s"] > 0 else 1.0
         road, rw = s["road"], s["reward"]
-        self._vehicle = np.array([v["mass_kg"], v["max_tractive_force_n"], v["max_power_w"], v["max_brake_force_n"],
-                                  0.5 * v["air_density"] * v["drag_coefficient"] * v["frontal_area_m2"],
-                                  v["rolling_resistance"], road["mu"] * road["gravity"], road["gravity"]], dtype=float)
-        self._reward = np.array([rw[k] for k in ("d_min_floor_m", "headway_s", "buffer_m", "collision",
-                                                 "pressure_change", "unsafe_distance", "safe_distance",
-                                                 "smooth_braking", "smooth_threshold", "start_bonus", "idle_penalty",
-                                                 "lagging", "lagging_margin_m", "catch_up", "completion_bonus",
-                                                 "drowsy_headway_s")],
-                                dtype=float)
+        self._vehicle = np.array(
+            [
+                v["mass_kg"],
+                v["max_tractive_force_n"],
+                v["max_power_w"],
+                v["max_brake_force_n"],
+                0.5 * v["air_density"] * v["drag_coefficient"] * v["frontal_area_m2"],
+                v["rolling_resistance"],
+                road["mu"] * road["gravity"],
+                road["gravity"],
+            ],
+            dtype=float,
+        )
+        self._reward = np.array(
+            [
+                rw[k]
+                for k in (
+                    "d_min_floor_m",
+                    "headway_s",
+                    "buffer_m",
+                    "collision",
+                    "pressure_change",
+                    "unsafe_distance",
+                    "safe_distance",
+                    "smooth_braking",
+                    "smooth_threshold",
+                    "start_bonus",
+                    "idle_penalty",
+                    "lagging",
+                    "lagging_margin_m",
+                    "catch_up",
+                    "completion_bonus",
+                    "drowsy_headway_s",
+                )
+            ],
+            dtype=float,
+        )
         z = np.zeros(batch)
         self.t = np.zeros(batch, dtype=np.int64)
         self.ego_x, self.ego_v, self.lead_x, self.thr, self.brk = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
@@ -130,8 +180,9 @@ class BatchedSimulator:
         self.lead_x[i] = sc.initial_gap_m + self.cfg["sim"]["vehicle"]["length_m"]
         self.lead_start[i] = self.lead_x[i]
         self.prev_brake_cmd[i] = 0.0
-        theta = episode.theta_true if self.cfg["sim"]["drowsiness"]["impairment_from"] == "true" else \
-            episode.theta_detected
+        theta = (
+            episode.theta_true if self.cfg["sim"]["drowsiness"]["impairment_from"] == "true" else episode.theta_detected
+        )
         self.prev_excess[i] = self._excess(sc.initial_gap_m, sc.ego_speed_mps, bool(theta[0]))
         self.mu_g[i] = sc.mu * self.cfg["sim"]["road"]["gravity"]
         self.speed_limit[i] = sc.speed_limit_mps
@@ -158,8 +209,9 @@ class BatchedSimulator:
         return self.lead_v[idx, np.minimum(self.t[idx] * self.k, self.n_sim)]
 
     def sense(self, idx: np.ndarray) -> None:
-        d, v, _ = sense(self.gap()[idx], self.ego_v[idx], self._lead_speed(idx), self.rng, self.cfg["sim"]["radar"],
-                        self.dt)
+        d, v, _ = sense(
+            self.gap()[idx], self.ego_v[idx], self._lead_speed(idx), self.rng, self.cfg["sim"]["radar"], self.dt
+        )
         self.d_rel[idx], self.v_rel[idx] = d, v
 
     def theta(self) -> tuple[np.ndarray, np.ndarray]:
@@ -179,28 +231,90 @@ class BatchedSimulator:
         det, true = self.theta()
         impaired = (true if s["drowsiness"]["impairment_from"] == "true" else det).astype(np.bool_)
         executed, collided, truncated, gap, lead_v, d_min, d_max, terms = _advance(
-            chosen, impaired, self.history, self.delay, self.t, self.k, self.n_sim, self.n_decisions, self.dt,
-            self.a_thr, self.a_brk, self._vehicle, self._reward, self.lead_v, self.thr, self.brk, self.ego_x,
-            self.ego_v, self.lead_x, self.prev_brake_cmd, self.prev_excess, self.cfg["sim"]["vehicle"]["length_m"],
-            self.mu_g, self.cut_step, self.cut_frac, self.lead_start)
+            chosen,
+            impaired,
+            self.history,
+            self.delay,
+            self.t,
+            self.k,
+            self.n_sim,
+            self.n_decisions,
+            self.dt,
+            self.a_thr,
+            self.a_brk,
+            self._vehicle,
+            self._reward,
+            self.lead_v,
+            self.thr,
+            self.brk,
+            self.ego_x,
+            self.ego_v,
+            self.lead_x,
+            self.prev_brake_cmd,
+            self.prev_excess,
+            self.cfg["sim"]["vehicle"]["length_m"],
+            self.mu_g,
+            self.cut_step,
+            self.cut_frac,
+            self.lead_start,
+        )
         terms = dict(zip(REWARD_TERMS, terms))
         reward = sum(terms.values())
         thr_cmd, brk_cmd = ACTIONS[executed, 0], ACTIONS[executed, 1]
         phase = PHASES[np.where(thr_cmd > 0, 0, np.where(brk_cmd > 0, 1, 2))]
         self.prev_action = chosen
         self.sense(np.arange(self.B))
-        info = {"reward_terms": terms, "phase": phase, "theta_true": true, "theta_detected": det,
-                "executed_action": executed, "chosen_action": chosen, "gap": gap, "ego_speed": self.ego_v.copy(),
-                "lead_speed": lead_v, "throttle": thr_cmd, "brake": brk_cmd, "d_min": d_min, "d_max": d_max,
-                "ego_distance": self.ego_x.copy(), "lead_distance": self.lead_x - self.lead_start,
-                "d_rel": self.d_rel.copy(), "v_rel": self.v_rel.copy()}
+        info = {
+            "reward_terms": terms,
+            "phase": phase,
+            "theta_true": true,
+            "theta_detected": det,
+            "executed_action": executed,
+            "chosen_action": chosen,
+            "gap": gap,
+            "ego_speed": self.ego_v.copy(),
+            "lead_speed": lead_v,
+            "throttle": thr_cmd,
+            "brake": brk_cmd,
+            "d_min": d_min,
+            "d_max": d_max,
+            "ego_distance": self.ego_x.copy(),
+            "lead_distance": self.lead_x - self.lead_start,
+            "d_rel": self.d_rel.copy(),
+            "v_rel": self.v_rel.copy(),
+        }
         return self.observe(), reward.astype(np.float64), collided, truncated, info
 
 
 @njit(cache=True)
-def _advance(chosen, impaired, history, delay, t, k, n_sim, n_decisions, dt, a_thr, a_brk, veh, rw, lead_v_all,
-             thr, brk, ego_x, ego_v, lead_x, prev_brake_cmd, prev_excess, length, mu_g_slot, cut_step, cut_frac,
-             lead_start):
+def _advance(
+    chosen,
+    impaired,
+    history,
+    delay,
+    t,
+    k,
+    n_sim,
+    n_decisions,
+    dt,
+    a_thr,
+    a_brk,
+    veh,
+    rw,
+    lead_v_all,
+    thr,
+    brk,
+    ego_x,
+    ego_v,
+    lead_x,
+    prev_brake_cmd,
+    prev_excess,
+    length,
+    mu_g_slot,
+    cut_step,
+    cut_frac,
+    lead_start,
+):
     """One decision step of every slot, in place: the FIFO of decisions, ``k`` simulation steps of
     the dynamics and the reward terms (rows in ``REWARD_TERMS`` order)."""
     m, fmax, pmax, fbmax, rho_cda, crr, grav = veh[0], veh[1], veh[2], veh[3], veh[4], veh[5], veh[7]
@@ -275,8 +389,12 @@ def _advance(chosen, impaired, history, delay, t, k, n_sim, n_decisions, dt, a_t
     return executed, collided, truncated, gap, lead_v, d_min, d_max, terms
 
 
-def make_episode(scenario: Scenario, cfg: dict, theta: tuple[np.ndarray, np.ndarray] | None = None,
-                 rng: np.random.Generator | None = None) -> Episode:
+def make_episode(
+    scenario: Scenario,
+    cfg: dict,
+    theta: tuple[np.ndarray, np.ndarray] | None = None,
+    rng: np.random.Generator | None = None,
+) -> Episode:
     """Lead profile + drowsiness of one episode (scripted from the config unless ``theta`` is given)."""
     from .drowsiness import scripted
 
@@ -290,8 +408,14 @@ def make_episode(scenario: Scenario, cfg: dict, theta: tuple[np.ndarray, np.ndar
     return Episode(scenario, lead_v, np.asarray(theta[0], np.int8), np.asarray(theta[1], np.int8))
 
 
-def start_batch(cfg: dict, seeds: list[int], condition: str, provider=None, kinds: list[str] | None = None,
-                sim_seed: int | None = None) -> BatchedSimulator:
+def start_batch(
+    cfg: dict,
+    seeds: list[int],
+    condition: str,
+    provider=None,
+    kinds: list[str] | None = None,
+    sim_seed: int | None = None,
+) -> BatchedSimulator:
     """A simulator playing scenarios ``seeds``, drowsy or alert: θ from ``provider(seed, condition)``
     (detector timelines) or, without one, scripted on / off."""
     from .drowsiness import scripted
@@ -304,8 +428,13 @@ def start_batch(cfg: dict, seeds: list[int], condition: str, provider=None, kind
         if provider is not None:
             theta = provider(sd, condition)
         else:
-            theta = scripted("on" if condition == "drowsy" else "off", sim.n_decisions, np.random.default_rng(sd),
-                             s["drowsiness"], step_s)
+            theta = scripted(
+                "on" if condition == "drowsy" else "off",
+                sim.n_decisions,
+                np.random.default_rng(sd),
+                s["drowsiness"],
+                step_s,
+            )
         sim.reset_slot(i, make_episode(draw_scenario(sd, cfg, kinds), cfg, theta), sense=False)
     sim.sense(np.arange(len(seeds)))
     return sim

@@ -22,8 +22,16 @@ def dbscan_labels(points: np.ndarray, valid: np.ndarray, eps: float, min_samples
     """Labels (0, 1, ... in sklearn's order; -1 noise or invalid) of one point set (P x D)."""
     n = points.shape[0]
     labels = np.empty(n, dtype=np.int64)
-    _dbscan_into(points, valid, eps, min_samples, np.empty((n, n), dtype=np.bool_), np.empty(n, dtype=np.int64),
-                 labels, np.empty(n, dtype=np.int64))
+    _dbscan_into(
+        points,
+        valid,
+        eps,
+        min_samples,
+        np.empty((n, n), dtype=np.bool_),
+        np.empty(n, dtype=np.int64),
+        labels,
+        np.empty(n, dtype=np.int64),
+    )
     return labels
 
 
@@ -71,8 +79,16 @@ def _dbscan_into(points, valid, eps, min_samples, nb, count, labels, stack) -> i
 
 
 @njit(cache=True)
-def cluster_batch(points: np.ndarray, radial_v: np.ndarray, valid: np.ndarray, eps: float, min_samples: int,
-                  lane_half_width: float, min_height: float, nothing: float):
+def cluster_batch(
+    points: np.ndarray,
+    radial_v: np.ndarray,
+    valid: np.ndarray,
+    eps: float,
+    min_samples: int,
+    lane_half_width: float,
+    min_height: float,
+    nothing: float,
+):
     """Lead estimate per point set: (d_rel, v_rel, seen) from the lead clusters' centroids.
 
     A cluster is the lead's when its centroid is inside the lane and above the road;

@@ -47,15 +47,18 @@ def load_timeline(path: str | Path) -> pd.DataFrame:
     return tl.sort_values("time_s").reset_index(drop=True)
 
 
-def from_timeline(tl: pd.DataFrame, offset_s: float, n: int, step_s: float, *, wrap: bool = False,
-                  source: str = "timeline") -> tuple[np.ndarray, np.ndarray]:
+def from_timeline(
+    tl: pd.DataFrame, offset_s: float, n: int, step_s: float, *, wrap: bool = False, source: str = "timeline"
+) -> tuple[np.ndarray, np.ndarray]:
     """Detected and true θ for ``n`` decision steps starting ``offset_s`` into the timeline."""
     times = tl.time_s.to_numpy(float)
     t = offset_s + np.arange(n) * step_s
     span = times[-1] - times[0]
     if t[-1] > times[-1] and not wrap:
-        raise DataError(f"{source}: timeline covers {times[0]:.0f}-{times[-1]:.0f} s, too short for an episode "
-                        f"from {offset_s:.0f} s ({n * step_s:.0f} s); allow wrap-around to reuse it")
+        raise DataError(
+            f"{source}: timeline covers {times[0]:.0f}-{times[-1]:.0f} s, too short for an episode "
+            f"from {offset_s:.0f} s ({n * step_s:.0f} s); allow wrap-around to reuse it"
+        )
     if wrap and span > 0:
         t = times[0] + np.mod(t - times[0], span)
     idx = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 1)

@@ -52,8 +52,12 @@ class LongitudinalBrakingEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, config: dict | None = None, theta_provider: ThetaProvider | None = None,
-                 scenario_kinds: list[str] | None = None):
+    def __init__(
+        self,
+        config: dict | None = None,
+        theta_provider: ThetaProvider | None = None,
+        scenario_kinds: list[str] | None = None,
+    ):
         self.cfg = _config(config)
         self.sim = BatchedSimulator(self.cfg, 1)
         self.theta_provider = theta_provider
@@ -93,8 +97,15 @@ class VectorLongitudinalEnv(VectorEnv):
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, num_envs: int, config: dict | None = None, theta_provider: ThetaProvider | None = None,
-                 scenario_kinds: list[str] | None = None, seed: int = 0, blind: bool = False):
+    def __init__(
+        self,
+        num_envs: int,
+        config: dict | None = None,
+        theta_provider: ThetaProvider | None = None,
+        scenario_kinds: list[str] | None = None,
+        seed: int = 0,
+        blind: bool = False,
+    ):
         self.cfg = _config(config)
         self.num_envs = num_envs
         self.blind = blind  # the θ ablation: the agent observes θ = 0 whatever the driver's state
@@ -116,8 +127,7 @@ class VectorLongitudinalEnv(VectorEnv):
         self._next_seed += 1
         self.slot_seed[i] = sc_seed
         theta = self.theta_provider(sc_seed) if self.theta_provider else None
-        self.sim.reset_slot(i, make_episode(draw_scenario(sc_seed, self.cfg, self.kinds), self.cfg, theta),
-                            sense=False)
+        self.sim.reset_slot(i, make_episode(draw_scenario(sc_seed, self.cfg, self.kinds), self.cfg, theta), sense=False)
         self.returns[i], self.lengths[i] = 0.0, 0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -141,10 +151,15 @@ class VectorLongitudinalEnv(VectorEnv):
         self.lengths += 1
         done = terminated | truncated
         if done.any():
-            final = {"episode_return": self.returns[done].copy(), "episode_length": self.lengths[done].copy(),
-                     "collision": terminated[done].copy(), "ego_distance": info["ego_distance"][done],
-                     "lead_distance": info["lead_distance"][done], "scenario_seed": self.slot_seed[done].copy(),
-                     "index": np.flatnonzero(done)}
+            final = {
+                "episode_return": self.returns[done].copy(),
+                "episode_length": self.lengths[done].copy(),
+                "collision": terminated[done].copy(),
+                "ego_distance": info["ego_distance"][done],
+                "lead_distance": info["lead_distance"][done],
+                "scenario_seed": self.slot_seed[done].copy(),
+                "index": np.flatnonzero(done),
+            }
             info["final_obs"] = obs[done].copy()
             info["final_info"] = final
             for i in np.flatnonzero(done):

@@ -31,16 +31,18 @@ def radar_counts(r: dict, dt: float) -> tuple[int, int]:
     return n_lead, r["clutter_road"] + r["clutter_roadside"] + r["clutter_spurious"]
 
 
-def sense(gap: np.ndarray, v_ego: np.ndarray, v_lead: np.ndarray, rng: np.random.Generator, r: dict,
-          dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sense(
+    gap: np.ndarray, v_ego: np.ndarray, v_lead: np.ndarray, rng: np.random.Generator, r: dict, dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(d_rel, v_rel, lead_seen) estimates for a batch of B vehicles."""
     rel_v = v_lead - v_ego
     in_view = (gap > 0) & (gap <= r["range_m"])
     if r["mode"] == "ideal":
         return np.where(in_view, gap, r["range_m"]), np.where(in_view, rel_v, 0.0), in_view
     pts, vr, valid = detections(gap, v_ego, rel_v, in_view, rng, r, dt)
-    return cluster_batch(pts, vr, valid, r["dbscan_eps"], r["dbscan_min_samples"], r["lane_half_width_m"], 0.3,
-                         float(r["range_m"]))
+    return cluster_batch(
+        pts, vr, valid, r["dbscan_eps"], r["dbscan_min_samples"], r["lane_half_width_m"], 0.3, float(r["range_m"])
+    )
 
 
 def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: dict, dt: float):
@@ -55,18 +57,53 @@ def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: dict, dt
     nr, ns, nsp = r["clutter_road"], r["clutter_roadside"], r["clutter_spurious"]
     u = rng.random((B, 2 * n_lead + 2 * nr + 4 * ns + 4 * nsp))
     g = rng.standard_normal((B, n_lead + nr + ns + nsp, 4))
-    geom = np.array([r["range_m"], r["lead_width_m"], r["lead_height_m"], r["lane_half_width_m"], r["height_m"],
-                     np.deg2rad(r["pitch_deg"]), np.deg2rad(r["horizontal_fov_deg"]) / 2,
-                     np.deg2rad(r["vertical_fov_deg"]) / 2, r["depth_noise_m"], np.deg2rad(r["azimuth_noise_deg"]),
-                     np.deg2rad(r["altitude_noise_deg"]), r["velocity_noise_mps"]])
-    return _synthesize(np.asarray(gap, np.float64), np.asarray(v_ego, np.float64), np.asarray(rel_v, np.float64),
-                       in_view, u, g, n_lead, nr, ns, nsp, geom)
+    geom = np.array(
+        [
+            r["range_m"],
+            r["lead_width_m"],
+            r["lead_height_m"],
+            r["lane_half_width_m"],
+            r["height_m"],
+            np.deg2rad(r["pitch_deg"]),
+            np.deg2rad(r["horizontal_fov_deg"]) / 2,
+            np.deg2rad(r["vertical_fov_deg"]) / 2,
+            r["depth_noise_m"],
+            np.deg2rad(r["azimuth_noise_deg"]),
+            np.deg2rad(r["altitude_noise_deg"]),
+            r["velocity_noise_mps"],
+        ]
+    )
+    return _synthesize(
+        np.asarray(gap, np.float64),
+        np.asarray(v_ego, np.float64),
+        np.asarray(rel_v, np.float64),
+        in_view,
+        u,
+        g,
+        n_lead,
+        nr,
+        ns,
+        nsp,
+        geom,
+    )
 
 
 @njit(cache=True)
 def _synthesize(gap, v_ego, rel_v, in_view, u, g, n_lead, nr, ns, nsp, geom):
     rng_m, lead_w, lead_h, lane, h, pitch, hfov, vfov, sd_depth, sd_az, sd_alt, sd_vel = (
-        geom[0], geom[1], geom[2], geom[3], geom[4], geom[5], geom[6], geom[7], geom[8], geom[9], geom[10], geom[11])
+        geom[0],
+        geom[1],
+        geom[2],
+        geom[3],
+        geom[4],
+        geom[5],
+        geom[6],
+        geom[7],
+        geom[8],
+        geom[9],
+        geom[10],
+        geom[11],
+    )
     B = gap.shape[0]
     P = n_lead + nr + ns + nsp
     pts = np.empty((B, P, 3))
@@ -106,8 +143,13 @@ def _synthesize(gap, v_ego, rel_v, in_view, u, g, n_lead, nr, ns, nsp, geom):
             az = np.arctan2(y, x) + sd_az * g[b, i, 1]
             alt = np.arctan2(z, np.sqrt(x * x + y * y)) - pitch + sd_alt * g[b, i, 2]
             vr[b, i] = vel * np.cos(az) * np.cos(alt) + sd_vel * g[b, i, 3]
-            valid[b, i] = (depth > 0.5) and (depth <= rng_m) and (abs(az) <= hfov) and (abs(alt) <= vfov) \
+            valid[b, i] = (
+                (depth > 0.5)
+                and (depth <= rng_m)
+                and (abs(az) <= hfov)
+                and (abs(alt) <= vfov)
                 and (i >= n_lead or in_view[b])
+            )
             alt_w = alt + pitch  # back to Cartesian, z from the road again
             pts[b, i, 0] = depth * np.cos(alt_w) * np.cos(az)
             pts[b, i, 1] = depth * np.cos(alt_w) * np.sin(az)

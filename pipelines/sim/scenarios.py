@@ -58,8 +58,13 @@ class Scenario:
 
 
 def _check_range(value, key: str, low: float = 0.0, strict: bool = False) -> None:
-    ok = (isinstance(value, list) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value)
-          and value[0] <= value[1] and (value[0] > low if strict else value[0] >= low))
+    ok = (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, (int, float)) for v in value)
+        and value[0] <= value[1]
+        and (value[0] > low if strict else value[0] >= low)
+    )
     require(ok, key, f"a range [low, high] with {'>' if strict else '>='} {low:g} <= low <= high", value)
 
 
@@ -67,39 +72,78 @@ def validate(cfg: dict) -> None:
     """Every family's ranges: non-empty and physically possible (no negative gap, speed or decel)."""
     s = cfg["sim"]["scenario"]
     known = set(KIND_CODES)
-    require(len(s["kinds"]) > 0 and set(s["kinds"]) <= known and len(set(s["kinds"])) == len(s["kinds"]),
-            "sim.scenario.kinds", f"distinct names among {', '.join(KIND_CODES)}", s["kinds"])
-    require(len(s["weights"]) == len(s["kinds"]) and all(w >= 0 for w in s["weights"]) and sum(s["weights"]) > 0,
-            "sim.scenario.weights", "one non-negative weight per kind, not all zero", s["weights"])
+    require(
+        len(s["kinds"]) > 0 and set(s["kinds"]) <= known and len(set(s["kinds"])) == len(s["kinds"]),
+        "sim.scenario.kinds",
+        f"distinct names among {', '.join(KIND_CODES)}",
+        s["kinds"],
+    )
+    require(
+        len(s["weights"]) == len(s["kinds"]) and all(w >= 0 for w in s["weights"]) and sum(s["weights"]) > 0,
+        "sim.scenario.weights",
+        "one non-negative weight per kind, not all zero",
+        s["weights"],
+    )
     for suite, kinds in s["suites"].items():
-        require(isinstance(kinds, list) and len(kinds) > 0 and set(kinds) <= known,
-                f"sim.scenario.suites.{suite}", f"a non-empty list of names among {', '.join(KIND_CODES)}", kinds)
-    for key in ("initial_gap_m", "lead_speed_mps", "lead_throttle", "gentle_decel", "hard_decel", "emergency_decel",
-                "event_time_s"):
+        require(
+            isinstance(kinds, list) and len(kinds) > 0 and set(kinds) <= known,
+            f"sim.scenario.suites.{suite}",
+            f"a non-empty list of names among {', '.join(KIND_CODES)}",
+            kinds,
+        )
+    for key in (
+        "initial_gap_m",
+        "lead_speed_mps",
+        "lead_throttle",
+        "gentle_decel",
+        "hard_decel",
+        "emergency_decel",
+        "event_time_s",
+    ):
         _check_range(s[key], f"sim.scenario.{key}")
     require(s["speed_limit_mps"] > 0, "sim.scenario.speed_limit_mps", "positive", s["speed_limit_mps"])
     for fam in ("highway_stop", "cut_in", "low_friction_stop"):
         f = s[fam]
         _check_range(f["headway_s"], f"sim.scenario.{fam}.headway_s", strict=True)
         _check_range(f["event_time_s"], f"sim.scenario.{fam}.event_time_s")
-        require(f["speed_limit_margin_mps"] >= 0, f"sim.scenario.{fam}.speed_limit_margin_mps", "non-negative",
-                f["speed_limit_margin_mps"])
+        require(
+            f["speed_limit_margin_mps"] >= 0,
+            f"sim.scenario.{fam}.speed_limit_margin_mps",
+            "non-negative",
+            f["speed_limit_margin_mps"],
+        )
     for fam in ("highway_stop", "low_friction_stop"):
         _check_range(s[fam]["reveal_fraction"], f"sim.scenario.{fam}.reveal_fraction", strict=True)
     for fam in ("highway_stop", "cut_in"):
         _check_range(s[fam]["speed_mps"], f"sim.scenario.{fam}.speed_mps", strict=True)
     c = s["cut_in"]
     _check_range(c["gap_fraction"], "sim.scenario.cut_in.gap_fraction", strict=True)
-    require(c["gap_fraction"][1] < 1, "sim.scenario.cut_in.gap_fraction", "below 1 (the vehicle enters inside "
-            "the gap)", c["gap_fraction"])
+    require(
+        c["gap_fraction"][1] < 1,
+        "sim.scenario.cut_in.gap_fraction",
+        "below 1 (the vehicle enters inside the gap)",
+        c["gap_fraction"],
+    )
     _check_range(c["slower_mps"], "sim.scenario.cut_in.slower_mps")
-    require(c["slower_mps"][1] < c["speed_mps"][0], "sim.scenario.cut_in.slower_mps",
-            f"below the lowest cut_in.speed_mps ({c['speed_mps'][0]}) so the new lead still moves", c["slower_mps"])
+    require(
+        c["slower_mps"][1] < c["speed_mps"][0],
+        "sim.scenario.cut_in.slower_mps",
+        f"below the lowest cut_in.speed_mps ({c['speed_mps'][0]}) so the new lead still moves",
+        c["slower_mps"],
+    )
     lf = s["low_friction_stop"]
-    require(len(lf["mu"]) > 0 and all(0 < m <= 1.5 for m in lf["mu"]), "sim.scenario.low_friction_stop.mu",
-            "a non-empty list of friction coefficients in (0, 1.5]", lf["mu"])
-    require(len(lf["speed_mps"]) == len(lf["mu"]), "sim.scenario.low_friction_stop.speed_mps",
-            "one [low, high] range per entry of low_friction_stop.mu", lf["speed_mps"])
+    require(
+        len(lf["mu"]) > 0 and all(0 < m <= 1.5 for m in lf["mu"]),
+        "sim.scenario.low_friction_stop.mu",
+        "a non-empty list of friction coefficients in (0, 1.5]",
+        lf["mu"],
+    )
+    require(
+        len(lf["speed_mps"]) == len(lf["mu"]),
+        "sim.scenario.low_friction_stop.speed_mps",
+        "one [low, high] range per entry of low_friction_stop.mu",
+        lf["speed_mps"],
+    )
     for j, r in enumerate(lf["speed_mps"]):
         _check_range(r, f"sim.scenario.low_friction_stop.speed_mps[{j}]", strict=True)
 
@@ -119,15 +163,23 @@ def draw_scenario(seed: int, cfg: dict, kinds: list[str] | None = None) -> Scena
     kind = str(rng.choice(names, p=weights / weights.sum()))
     if kind in STRESS_KINDS:
         return _draw_stress(seed, kind, s, cfg["sim"]["road"]["mu"])
-    decel_range = {"gentle_decel": s["gentle_decel"], "hard_decel": s["hard_decel"],
-                   "emergency_stop": s["emergency_decel"], "stop_and_go": s["hard_decel"]}.get(kind, [0.0, 0.0])
-    return Scenario(seed=int(seed), kind=kind,
-                    initial_gap_m=round(float(rng.uniform(*s["initial_gap_m"])), 3),
-                    lead_speed_mps=round(float(rng.uniform(*s["lead_speed_mps"])), 3),
-                    lead_throttle=round(float(rng.uniform(*s["lead_throttle"])), 3),
-                    decel_mps2=round(float(rng.uniform(*decel_range)), 3),
-                    event_time_s=round(float(rng.uniform(*s["event_time_s"])), 3),
-                    mu=float(cfg["sim"]["road"]["mu"]), speed_limit_mps=float(s["speed_limit_mps"]))
+    decel_range = {
+        "gentle_decel": s["gentle_decel"],
+        "hard_decel": s["hard_decel"],
+        "emergency_stop": s["emergency_decel"],
+        "stop_and_go": s["hard_decel"],
+    }.get(kind, [0.0, 0.0])
+    return Scenario(
+        seed=int(seed),
+        kind=kind,
+        initial_gap_m=round(float(rng.uniform(*s["initial_gap_m"])), 3),
+        lead_speed_mps=round(float(rng.uniform(*s["lead_speed_mps"])), 3),
+        lead_throttle=round(float(rng.uniform(*s["lead_throttle"])), 3),
+        decel_mps2=round(float(rng.uniform(*decel_range)), 3),
+        event_time_s=round(float(rng.uniform(*s["event_time_s"])), 3),
+        mu=float(cfg["sim"]["road"]["mu"]),
+        speed_limit_mps=float(s["speed_limit_mps"]),
+    )
 
 
 def _draw_stress(seed: int, kind: str, s: dict, road_mu: float) -> Scenario:
@@ -147,10 +199,20 @@ def _draw_stress(seed: int, kind: str, s: dict, road_mu: float) -> Scenario:
         slower = round(float(rng.uniform(*f["slower_mps"])), 3)
     else:  # a stopped vehicle revealed a little beyond the lead
         frac, slower = round(float(rng.uniform(*f["reveal_fraction"])), 3), v
-    return Scenario(seed=int(seed), kind=kind, initial_gap_m=round(headway * v, 3), lead_speed_mps=v,
-                    lead_throttle=0.0, decel_mps2=0.0, event_time_s=event, ego_speed_mps=v, mu=mu,
-                    speed_limit_mps=round(v + f["speed_limit_margin_mps"], 3), new_lead_fraction=frac,
-                    new_lead_slower_mps=slower)
+    return Scenario(
+        seed=int(seed),
+        kind=kind,
+        initial_gap_m=round(headway * v, 3),
+        lead_speed_mps=v,
+        lead_throttle=0.0,
+        decel_mps2=0.0,
+        event_time_s=event,
+        ego_speed_mps=v,
+        mu=mu,
+        speed_limit_mps=round(v + f["speed_limit_margin_mps"], 3),
+        new_lead_fraction=frac,
+        new_lead_slower_mps=slower,
+    )
 
 
 def lead_switch_step(sc: Scenario, cfg: dict) -> int:
@@ -165,13 +227,22 @@ def lead_speed_profile(sc: Scenario, cfg: dict, n_steps: int) -> np.ndarray:
     speed switches at the event to the new lead's."""
     s, dt = cfg["sim"]["scenario"], cfg["sim"]["dt"]
     mu_g = sc.mu * cfg["sim"]["road"]["gravity"]
-    return _profile(KIND_CODES[sc.kind], n_steps, dt, sc.lead_speed_mps, sc.lead_throttle * s["lead_max_accel"],
-                    min(sc.decel_mps2, mu_g), sc.event_time_s, sc.new_lead_slower_mps)
+    return _profile(
+        KIND_CODES[sc.kind],
+        n_steps,
+        dt,
+        sc.lead_speed_mps,
+        sc.lead_throttle * s["lead_max_accel"],
+        min(sc.decel_mps2, mu_g),
+        sc.event_time_s,
+        sc.new_lead_slower_mps,
+    )
 
 
 @njit(cache=True)
-def _profile(kind: int, n_steps: int, dt: float, target: float, accel: float, decel: float,
-             event_time: float, slower: float) -> np.ndarray:
+def _profile(
+    kind: int, n_steps: int, dt: float, target: float, accel: float, decel: float, event_time: float, slower: float
+) -> np.ndarray:
     v = np.empty(n_steps + 1)
     at_speed = kind == 1 or kind >= 6  # cruise and every stress family start at the lead's speed
     v[0] = target if at_speed else 0.0
