@@ -162,14 +162,13 @@ def test_train_one_exports_a_loadable_policy_and_refuses_changed_resume(tmp_path
     other = small_cfg(episodes=6, checkpoint_every=3, lr=0.01)
     # same key path is derived from params, so a changed config finds no checkpoint of its own;
     # point it at this one to check the refusal
-    ck_new = tmp_path / "agent" / ".checkpoints" / store.key("agent", {
-        "algo": "dueling", "seed": 0, "dqn": __import__("pipelines.agents.dqn", fromlist=["x"]).config_dict(
-            DQNConfig.from_config(other, "dueling", 0)), "sim": other["sim"], "drowsiness": "scripted",
-        "checkpoint_every": 3, "selection": {k: other["agent"][k] for k in ("select_every", "select_after",
-                                                                            "select_scenarios")}}, {}) / "checkpoint.pt"
+    from pipelines.agents.stage import train_params
+
+    ck_new = tmp_path / "agent" / ".checkpoints" / store.key("agent", train_params(other, "dueling", 0, "scripted"),
+                                                             {}) / "checkpoint.pt"
     ck_new.parent.mkdir(parents=True)
     ck_new.write_bytes(ck.read_bytes())
-    with pytest.raises(DrowsyError, match=r"another configuration \(differs in dqn.lr"):
+    with pytest.raises(DrowsyError, match=r"another configuration \(differs in args.dqn.lr"):
         train_one(other, store, "dueling", 0, resume=True)
 
 

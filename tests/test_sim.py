@@ -198,15 +198,22 @@ def test_stable_baselines3_trains_on_the_env_unchanged():
     assert env.action_space.contains(int(action))
 
 
-def test_catch_up_pays_the_metres_of_excess_gap_closed_and_zero_disables_it():
-    cfg = cfg_with(reward={"catch_up": 2.0})
+@pytest.mark.parametrize("drowsy_headway", [0.0, 0.5])
+def test_catch_up_pays_the_metres_of_excess_gap_closed_and_zero_disables_it(drowsy_headway):
+    cfg = cfg_with(reward={"catch_up": 2.0, "drowsy_headway_s": drowsy_headway})
+    rw = cfg["sim"]["reward"]
     env = VectorLongitudinalEnv(16, cfg, seed=5)
     env.reset(seed=5)
     rng = np.random.default_rng(2)
     prev = None
     for _ in range(200):
         _, _, term, trunc, info = env.step(rng.integers(0, 6, 16))
-        excess = np.maximum(info["gap"] - info["d_max"], 0.0)
+        # the reward's band: the paper's d_max, widened by drowsy_headway_s x v while actions are delayed
+        delayed = info["theta_true"].astype(bool)
+        d_max = np.maximum(rw["d_min_floor_m"], (rw["headway_s"] + drowsy_headway * delayed) * info["ego_speed"])
+        excess = np.maximum(info["gap"] - (d_max + rw["buffer_m"]), 0.0)
+        assert np.allclose(info["d_max"], np.maximum(rw["d_min_floor_m"], rw["headway_s"] * info["ego_speed"])
+                           + rw["buffer_m"])  # the reported (evaluation) band stays the paper's
         if prev is not None:
             same = ~(term | trunc) & ~done_before
             got = info["reward_terms"]["catch_up"][same]
