@@ -31,7 +31,7 @@ from .rollout import evaluation_seeds, run_episodes
 from .sim.controllers import BASELINES, make_baseline
 from .sim.scenarios import draw_scenario, suite_kinds
 from .stages import cache_params, stage_function
-from .stats import mcnemar, t_interval, wilson
+from .stats import mcnemar, t_interval, wilcoxon_p, wilson
 
 STAGE = "evaluate"
 SUITES = ["paper", "stress"]
@@ -139,7 +139,6 @@ def known_policies(cfg: dict) -> list[str]:
 
 def summarise(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Per (suite, policy, condition), pooled over training seeds; paired drowsy - alert tests."""
-    from scipy.stats import wilcoxon
 
     rows = []
     for (suite, pol, cond), g in df.groupby(["suite", "policy", "condition"], sort=False):
@@ -177,10 +176,7 @@ def summarise(df: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
         a = g[g.condition == "alert"].set_index(["scenario_id", "agent_seed"]).loc[d.index]
         for col in ("return", "time_below_dmin_s", "mean_following_distance_m", "mean_brake", "acceleration_s"):
             diff = d[col] - a[col]
-            try:
-                p = float(wilcoxon(d[col], a[col]).pvalue) if np.any(diff != 0) else 1.0
-            except ValueError:
-                p = float("nan")
+            p = wilcoxon_p(d[col], a[col])
             paired.append(
                 {
                     "suite": suite,
@@ -235,7 +231,6 @@ def ablation(
 ) -> pd.DataFrame:
     """The paper's thesis on the stress suite, drowsy condition: does seeing θ help? Paired per
     (scenario, training seed) against the blind agent, per scenario against rule-based ones."""
-    from scipy.stats import wilcoxon
 
     sub = df[(df.suite == "stress") & (df.condition == "drowsy")]
     if agent not in set(sub.policy):
@@ -252,12 +247,7 @@ def ablation(
             mm = m if kind == "all" else m[m.kind == kind]
             n01, n10, p = mcnemar(mm.success_paper, mm.success_paper_ref)
             diff = mm.time_below_dmin_s - mm.time_below_dmin_s_ref
-            try:
-                pw = (
-                    float(wilcoxon(mm.time_below_dmin_s, mm.time_below_dmin_s_ref).pvalue) if np.any(diff != 0) else 1.0
-                )
-            except ValueError:
-                pw = float("nan")
+            pw = wilcoxon_p(mm.time_below_dmin_s, mm.time_below_dmin_s_ref)
             rows.append(
                 {
                     "agent": agent,

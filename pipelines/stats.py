@@ -35,3 +35,16 @@ def mcnemar(a: np.ndarray, b: np.ndarray) -> tuple[int, int, float]:
     n01, n10 = int(np.sum(a & ~b)), int(np.sum(~a & b))
     p = float(binomtest(n01, n01 + n10, 0.5).pvalue) if n01 + n10 else 1.0
     return n01, n10, p
+
+
+def wilcoxon_p(a, b) -> float:
+    """Two-sided Wilcoxon signed-rank p of paired samples (1.0 when every pair is equal)."""
+    from scipy.stats import wilcoxon
+
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    if not np.any(a != b):
+        return 1.0
+    try:
+        return float(wilcoxon(a, b).pvalue)
+    except ValueError:
+        return float("nan")
