@@ -230,7 +230,9 @@ def ablation(
     references: tuple[str, ...] = ("dd-dqn-blind", "idm", "idm-aware"),
 ) -> pd.DataFrame:
     """The paper's thesis on the stress suite, drowsy condition: does seeing θ help? Paired per
-    (scenario, training seed) against the blind agent, per scenario against rule-based ones."""
+    (scenario, training seed) against the blind agent (the same seeds); against a rule-based
+    reference, per scenario with the agent's first training seed only (pooling the seeds would
+    count each reference episode several times and overstate the evidence)."""
 
     sub = df[(df.suite == "stress") & (df.condition == "drowsy")]
     if agent not in set(sub.policy):
@@ -241,8 +243,11 @@ def ablation(
         r = sub[sub.policy == ref]
         if r.empty:
             continue
-        on = ["scenario_id", "agent_seed"] if ref == blind else ["scenario_id"]
-        m = a.merge(r, on=on, suffixes=("", "_ref"))
+        if ref == blind:
+            m, seeds = a.merge(r, on=["scenario_id", "agent_seed"], suffixes=("", "_ref")), "all"
+        else:
+            first = a.agent_seed.min()
+            m, seeds = a[a.agent_seed == first].merge(r, on="scenario_id", suffixes=("", "_ref")), str(first)
         for kind in ["all"] + sorted(set(m.kind)):
             mm = m if kind == "all" else m[m.kind == kind]
             n01, n10, p = mcnemar(mm.success_paper, mm.success_paper_ref)
@@ -252,6 +257,7 @@ def ablation(
                 {
                     "agent": agent,
                     "reference": ref,
+                    "agent_seeds": seeds,
                     "family": kind,
                     "pairs": len(mm),
                     "agent_success": round(float(mm.success_paper.mean()), 4),
@@ -366,13 +372,15 @@ def markdown(
             "## Does seeing θ help? Stress suite, drowsy condition",
             "",
             "Paired McNemar (exact) on success, Wilcoxon on time below d_min; `agent_only_success` counts pairs "
-            "the agent survived and the reference did not.",
+            "the agent survived and the reference did not. Against the blind agent the pairs are (scenario, "
+            "training seed); against rule-based policies, scenarios of the agent's first training seed.",
             "",
         ]
         out += _md_table(
             abl,
             [
                 "reference",
+                "agent_seeds",
                 "family",
                 "pairs",
                 "agent_success",

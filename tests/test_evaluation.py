@@ -280,7 +280,7 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
         "agent_seed").success_paper.mean()
     assert r.seeds == 2 and r.success_paper_mean == pytest.approx(per.mean(), abs=1e-4)
     abl = pd.read_csv(art.file("evaluation_ablation.csv"))
-    assert set(abl.reference) == {"dd-dqn-blind", "idm"} and (abl[abl.family == "all"].pairs == [16, 16]).all()
+    assert set(abl.reference) == {"dd-dqn-blind", "idm"} and (abl[abl.family == "all"].pairs == [16, 8]).all()
     rob = pd.read_csv(art.file("robustness.csv"))
     assert set(rob.study) == {"delay_s", "impairment_from", "road_mu"} and set(rob.value.astype(str)) >= {"0.0", "0.5"}
     md = art.file("evaluation.md").read_text()
