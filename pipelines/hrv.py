@@ -80,12 +80,16 @@ ALL_FEATURES = TIME_FEATURES + FREQ_FEATURES + OTHER_FEATURES
 BAND_NAMES = ["ulf", "vlf", "lf", "hf", "vhf"]
 MAD_CONSTANT = 1.4826  # neurokit2.mad's default (consistent with the normal sd)
 
-DEFAULT_OPTIONS = {
-    "interpolation_rate": 100,
-    "psd_method": "welch",
-    "normalize": True,
-    "bands": {"ulf": [0.0, 0.0033], "vlf": [0.0033, 0.04], "lf": [0.04, 0.15], "hf": [0.15, 0.4], "vhf": [0.4, 0.5]},
-}
+
+def _default_options() -> dict:
+    """The ``hrv`` section of configs/default.yaml (NeuroKit2's defaults): one source of defaults."""
+    from .config import load_config
+
+    h = load_config(None)["hrv"]
+    return {k: h[k] for k in ("interpolation_rate", "psd_method", "normalize", "bands")}
+
+
+DEFAULT_OPTIONS = _default_options()
 
 
 def options_from_config(cfg: dict) -> dict:

@@ -21,6 +21,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from ..config import load_config
+
 # (double, dueling, blind). dd-dqn-blind is the θ ablation: DD-DQN that always observes θ = 0.
 ALGOS = {
     "dqn": (False, False, False),
@@ -31,30 +33,34 @@ ALGOS = {
 }
 
 
+# the defaults are the `agent` section of configs/default.yaml: one source of defaults
+_D = load_config(None)["agent"]
+
+
 @dataclass
 class DQNConfig:
     double: bool = True
     dueling: bool = True
     blind: bool = False
-    episodes: int = 500
-    num_envs: int = 16
-    gamma: float = 0.9
-    lr: float = 5e-4
-    batch_size: int = 128
-    buffer_size: int = 1_000_000
-    learning_starts: int = 5000
-    train_every: int = 1
-    gradient_steps: int = 1
-    target_sync: int = 1000
-    loss: str = "mse"
-    epsilon_start: float = 1.0
-    epsilon_end: float = 0.02
-    epsilon_decay_episodes: int = 250
-    guided_episodes: int = 50
-    guided_prob: float = 0.8
-    shared_layers: list = field(default_factory=lambda: [128, 256, 128])
-    stream_layers: list = field(default_factory=lambda: [128, 64])
-    grad_clip: float = 10.0
+    episodes: int = _D["episodes"]
+    num_envs: int = _D["num_envs"]
+    gamma: float = _D["gamma"]
+    lr: float = _D["lr"]
+    batch_size: int = _D["batch_size"]
+    buffer_size: int = _D["buffer_size"]
+    learning_starts: int = _D["learning_starts"]
+    train_every: int = _D["train_every"]
+    gradient_steps: int = _D["gradient_steps"]
+    target_sync: int = _D["target_sync"]
+    loss: str = _D["loss"]
+    epsilon_start: float = _D["epsilon_start"]
+    epsilon_end: float = _D["epsilon_end"]
+    epsilon_decay_episodes: int = _D["epsilon_decay_episodes"]
+    guided_episodes: int = _D["guided_episodes"]
+    guided_prob: float = _D["guided_prob"]
+    shared_layers: list = field(default_factory=lambda: list(_D["shared_layers"]))
+    stream_layers: list = field(default_factory=lambda: list(_D["stream_layers"]))
+    grad_clip: float = _D["grad_clip"]
     seed: int = 0
 
     @classmethod
