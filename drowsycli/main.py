@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -345,6 +346,11 @@ def detect(
 
     st: State = ctx.obj
     cfg = st.config({"data": {"ecg_channel": ecg_channel}} if ecg_channel else None)
+    _check_recording(recording)  # before any upstream stage runs
+    if not 0 <= overlap < 1:
+        from pipelines.errors import ConfigError
+
+        raise ConfigError(f"--overlap {overlap}: expected a fraction in [0, 1)")
     if detector is not None:
         art = st.store().load_path(detector, "detector")
     else:
@@ -574,6 +580,19 @@ def cache_clear(ctx: typer.Context, stage: Optional[str] = typer.Argument(None, 
     st: State = ctx.obj
     n = st.store().clear(stage)
     out.print(f"removed {n} artefact(s)" + (f" of stage {stage}" if stage else ""))
+
+
+def _check_recording(path: Path) -> None:
+    """An EDF/EDF+/BDF file, or a WFDB record (``.hea`` beside it), that exists and is readable."""
+    from pipelines.errors import DataError
+
+    base = path.with_suffix("") if path.suffix in (".hea", ".dat") else path
+    candidates = [path] if path.suffix.lower() in (".edf", ".bdf") else [base.with_suffix(".hea")]
+    if not any(c.is_file() for c in candidates):
+        raise DataError(f"{path}: recording not found (expected an EDF/EDF+/BDF file or a WFDB record with its .hea)")
+    for c in candidates:
+        if c.is_file() and not os.access(c, os.R_OK):
+            raise DataError(f"{c}: recording is not readable")
 
 
 def _seed_list(text: str) -> list[int]:

@@ -234,6 +234,8 @@ def test_mcnemar_and_t_interval_by_hand():
     (["train-agent", "--seeds", "0,1,1"], "listed twice"),
     (["train-agent", "--seeds", "0,x"], "non-negative integers"),
     (["evaluate", "--scenarios", "0"], "at least 1"),
+    (["detect", "/nonexistent.edf"], "recording not found"),
+    (["detect", "/nonexistent/rec"], "recording not found"),
 ])
 def test_bad_evaluation_arguments_fail_before_any_work(tmp_path, args, needle):
     res = CliRunner().invoke(app, ["--artifacts", str(tmp_path / "art")] + args)
