@@ -290,7 +290,9 @@ def sweep_configs(
 def _report_detector(cfg: dict, st: State, det) -> None:
     from pipelines.pipeline import export_results
 
-    bench = st.store().latest("benchmark")
+    from pipelines.report import for_config
+
+    bench = for_config(st.store(), "benchmark", cfg)[0]
     sel = bench.summary["selection"] if bench else {}
     results = export_results(
         cfg,
@@ -354,7 +356,10 @@ def detect(
     if detector is not None:
         art = st.store().load_path(detector, "detector")
     else:
-        art = st.store().latest("detector") or detector_stage(cfg, st.store(), progress=st.progress)
+        from pipelines.report import for_config
+
+        # the detector of the current config (never another profile's), trained if missing
+        art = for_config(st.store(), "detector", cfg)[0] or detector_stage(cfg, st.store(), progress=st.progress)
     det = Detector(art)
     timeline, rec = detect_recording(recording, det, cfg, overlap=overlap, progress=st.progress)
     target = out_dir or Path(cfg["paths"]["results_dir"])

@@ -82,6 +82,30 @@ def _headline(stage: str, s: dict) -> list[str]:
     return []
 
 
+def for_config(store: ArtifactStore, stage: str, cfg: dict):
+    """The newest valid artefact of ``stage`` whose declared config values are the current
+    config's (``pipelines/stages.py``), and how many artefacts of other configurations exist.
+    Never another profile's artefact under this profile's name."""
+    import json
+
+    from .stages import cache_params
+
+    want = cache_params(cfg, stage)["config"]
+    best, others = None, 0
+    for row in store.list(stage):
+        if not row["valid"]:
+            continue
+        try:
+            params = json.loads((row["path"] / "manifest.json").read_text())["params"]
+        except (OSError, ValueError, KeyError):
+            continue
+        if json.loads(json.dumps(params.get("config"), default=str)) != json.loads(json.dumps(want, default=str)):
+            others += 1
+        elif best is None or row["created"] > best["created"]:
+            best = row
+    return (store.load(stage, best["key"]) if best else None), others
+
+
 def _shown(path) -> str:
     """A path as a report may print it: relative to the working directory when inside it, else its
     name only (a committed report carries no absolute path of the machine that made it)."""
@@ -108,10 +132,15 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
     html_figs: dict[str, str] = {}
     missing = []
     for stage, title, command, tables, figures in SECTIONS:
-        art = store.latest(stage)
+        art, others = for_config(store, stage, cfg)
         md += [f"## {title}", ""]
         if art is None:
-            md += [f"**Missing**: no `{stage}` artefact. Run `{command}`.", ""]
+            why = (
+                f"the {others} `{stage}` artefact(s) in the store were made with another configuration"
+                if others
+                else f"no `{stage}` artefact"
+            )
+            md += [f"**Missing** for this configuration: {why}. Run `{command}`.", ""]
             missing.append(stage)
             continue
         md += [

@@ -70,3 +70,20 @@ def test_evaluate_rejects_unknown_policy_and_thin_hard_mix(tmp_path):
         evaluate(thin, ArtifactStore(tmp_path), ["idm"], {}, 50)
     lo, hi = wilson(999, 1000)
     assert lo == pytest.approx(0.9944, abs=1e-3) and hi == pytest.approx(0.9998, abs=1e-3)
+
+
+def test_report_never_shows_another_profiles_artefact(tmp_path):
+    from pipelines.cache import ArtifactStore
+    from pipelines.config import load_config
+    from pipelines.report import build_report
+    from pipelines.stages import cache_params
+
+    default = load_config(None, {"paths": {"results_dir": str(tmp_path / "r")}})
+    quick = load_config(ROOT / "configs" / "quick.yaml", {"paths": {"results_dir": str(tmp_path / "q")}})
+    store = ArtifactStore(tmp_path / "art")
+    summary = {"recordings": 1, "windows": 2, "dew": 1, "nsrw": 1, "rejected": {}}
+    store.publish("extract", cache_params(quick, "extract"), {}, lambda tmp: summary)
+    md, _, missing = build_report(default, store)
+    assert "extract" in missing and "made with another configuration" in md.read_text()
+    md, _, missing = build_report(quick, store)
+    assert "extract" not in missing
