@@ -289,7 +289,6 @@ def sweep_configs(
 
 def _report_detector(cfg: dict, st: State, det) -> None:
     from pipelines.pipeline import export_results
-
     from pipelines.report import for_config
 
     bench = for_config(st.store(), "benchmark", cfg)[0]
