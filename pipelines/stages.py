@@ -47,6 +47,8 @@ SIM = (
     "sim/controllers.py",
 )
 ECG = ("data.py", "synth.py", "windows.py")
+DETECT = ("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py")
+LEARN = ("numpy", "scikit-learn", "torch")
 STAGES: dict[str, Stage] = {
     s.name: s
     for s in [
@@ -96,9 +98,9 @@ STAGES: dict[str, Stage] = {
                 "detect.tie_break",
                 "detect.tune_threshold",
             ),
-            modules=("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
+            modules=DETECT,
             in_report=False,
-            libraries=("numpy", "scikit-learn", "torch"),
+            libraries=LEARN,
         ),
         Stage(
             "search",
@@ -107,9 +109,9 @@ STAGES: dict[str, Stage] = {
             reads=("seed", "detect"),
             upstream=("cv",),
             ignores=("detect.n_jobs", "detect.device", "detect.tie_break", "detect.tune_threshold"),
-            modules=("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
+            modules=DETECT,
             in_report=False,
-            libraries=("numpy", "scikit-learn", "torch"),
+            libraries=LEARN,
         ),
         Stage(
             "benchmark",
@@ -130,7 +132,7 @@ STAGES: dict[str, Stage] = {
             ignores=("detect.n_jobs", "detect.device", "detect.search"),
             modules=("detect/final.py", "detect/models.py", "detect/training.py", "detect/protocol.py"),
             figures=("confusion_matrix.png", "roc_pr.png"),
-            libraries=("numpy", "scikit-learn", "torch"),
+            libraries=LEARN,
         ),
         Stage(
             "timelines",
