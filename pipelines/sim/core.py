@@ -23,6 +23,7 @@ from numba import njit
 from ..config import require
 from .radar import sense
 from .scenarios import Scenario, lead_speed_profile, lead_switch_step
+from .scenarios import validate as validate_scenarios
 
 # the six actions of the paper: (throttle, brake pressure)
 ACTIONS = np.array([[0.0, 1.0], [0.0, 0.7], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0], [1.0, 0.0]])
@@ -79,8 +80,6 @@ def validate(cfg: dict) -> None:
         "detected or true",
         s["drowsiness"]["impairment_from"],
     )
-    from .scenarios import validate as validate_scenarios
-
     validate_scenarios(cfg)
     require(s["radar"]["mode"] in ("noisy", "ideal"), "sim.radar.mode", "noisy or ideal", s["radar"]["mode"])
     for key in ("catch_up", "drowsy_headway_s"):
