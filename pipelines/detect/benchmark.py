@@ -177,26 +177,9 @@ def phase1(
     validate(cfg)
     progress = ensure(progress)
     models = cfg["detect"]["benchmark_models"]
-    params = {
-        "detect": {
-            k: cfg["detect"][k]
-            for k in (
-                "protocol",
-                "folds",
-                "test_size",
-                "val_fraction",
-                "nan_policy",
-                "max_epochs",
-                "patience",
-                "threshold",
-                "phase1_batch_size",
-                "features",
-            )
-        },
-        "models": {m: model_hparams(cfg, m, True) for m in models},
-        "seed": cfg["seed"],
-    }
-    params = cache_params(cfg, "cv", **params)
+    # the whole `detect` section and the seed are in the key (pipelines/stages.py); the benchmark
+    # models' phase-1 settings follow from it
+    params = cache_params(cfg, "cv")
     done, pending = {}, []
     for name, art in hrv_arts.items():
         hit = None if force else store.load("cv", store.key("cv", params, {"hrv": art.key}), progress)
@@ -308,28 +291,9 @@ def phase2(
     ranked = sorted(cv_arts, key=lambda n: (-best_of(cv_arts[n].summary["results"], protocol), n))
     top = ranked[: s["top_k"]]
     cands = candidates(cfg)
-    params = {
-        "top": top,
-        "candidates": cands,
-        "models": s["models"],
-        "protocol": protocol,
-        "seed": cfg["seed"],
-        "base": {m: d["models"][m] for m in s["models"]},
-        "detect": {
-            k: d[k]
-            for k in (
-                "folds",
-                "test_size",
-                "val_fraction",
-                "nan_policy",
-                "max_epochs",
-                "patience",
-                "threshold",
-                "features",
-            )
-        },
-    }
-    params = cache_params(cfg, "search", **params)
+    # the configuration's ranking comes from the cv artefacts (inputs); the settings are the
+    # declared `detect` section
+    params = cache_params(cfg, "search", top=top)
     inputs = {n: cv_arts[n].key for n in top}
     settings = dict(_settings(cfg), max_epochs=s["max_epochs"])
     params["max_epochs"] = s["max_epochs"]

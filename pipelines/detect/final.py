@@ -43,25 +43,7 @@ def train_detector(
 
     progress = ensure(progress)
     d = cfg["detect"]
-    params = {
-        "selection": selection,
-        "detect": {
-            k: d[k]
-            for k in (
-                "folds",
-                "test_size",
-                "val_fraction",
-                "nan_policy",
-                "max_epochs",
-                "patience",
-                "threshold",
-                "tune_threshold",
-                "features",
-            )
-        },
-        "seed": cfg["seed"],
-    }
-    params = cache_params(cfg, "detector", **params)
+    params = cache_params(cfg, "detector", selection=selection)
 
     def build(tmp: Path) -> dict:
         torch.set_num_threads(max(1, torch.get_num_threads()))
