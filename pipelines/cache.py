@@ -21,6 +21,7 @@ Why it is safe:
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import fcntl
 import hashlib
@@ -49,11 +50,31 @@ SUMMARY = "summary.json"
 
 
 def file_sha256(path: Path, chunk: int = 1 << 20) -> str:
+    """SHA-256 of a file's content."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         while block := fh.read(chunk):
             h.update(block)
     return h.hexdigest()
+
+
+def _stat_id(path: Path) -> tuple[int, int, int, int]:
+    st = path.stat()
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+_CONTENT_HASHES: dict[tuple[str, tuple[int, int, int, int]], str] = {}
+
+
+def content_sha256(path: Path) -> str:
+    """``file_sha256`` remembered for the life of the process, keyed by the file's identity and
+    its size and modification time: a recording is read once per run however many stages hash
+    it, and a file rewritten in place (new mtime or size) is read again."""
+    path = Path(path)
+    ident = (str(path.resolve()), _stat_id(path))
+    if ident not in _CONTENT_HASHES:
+        _CONTENT_HASHES[ident] = file_sha256(path)
+    return _CONTENT_HASHES[ident]
 
 
 def library_versions() -> dict[str, str]:
@@ -110,6 +131,32 @@ class ArtifactStore:
 
     def __init__(self, root: str | Path) -> None:
         self.root = Path(root).resolve()
+        # the per-process resolver: artefacts verified (or built) by this store, with the stat
+        # identity of their files at that moment; a later request for the same key returns the
+        # artefact without re-hashing while no file has changed since
+        self._resolved: dict[tuple[str, str], tuple[Artifact, tuple]] = {}
+
+    def _remember(self, art: Artifact) -> Artifact:
+        self._resolved[(art.stage, art.key)] = (art, self._stats(art.path))
+        return art
+
+    @staticmethod
+    def _stats(path: Path) -> tuple:
+        try:
+            return tuple((p.name, _stat_id(p)) for p in sorted(path.iterdir()) if p.is_file())
+        except OSError:
+            return ()
+
+    def resolved(self, stage: str, key: str) -> Artifact | None:
+        """The artefact this process already resolved under ``key``, if its files are unchanged."""
+        entry = self._resolved.get((stage, key))
+        if entry is None:
+            return None
+        art, stats = entry
+        if stats and self._stats(art.path) == stats:
+            return dataclasses.replace(art, cached=True)
+        del self._resolved[(stage, key)]
+        return None
 
     # -- keys and paths -------------------------------------------------------
     def key(self, stage: str, params: dict, inputs: dict[str, str]) -> str:
@@ -150,6 +197,9 @@ class ArtifactStore:
 
     def load(self, stage: str, key: str, progress: Progress | None = None) -> Artifact | None:
         """The verified artefact, or ``None`` if absent. A damaged one is reported and removed."""
+        known = self.resolved(stage, key)
+        if known is not None:
+            return known
         path = self.path(stage, key)
         if not path.exists():
             return None
@@ -158,7 +208,7 @@ class ArtifactStore:
             ensure(progress).message(f"artefact {stage}/{key} is damaged ({problem}); recomputing")
             self._discard(path)
             return None
-        return Artifact(stage, key, path, json.loads((path / MANIFEST).read_text()), cached=True)
+        return self._remember(Artifact(stage, key, path, json.loads((path / MANIFEST).read_text()), cached=True))
 
     def load_path(self, path: str | Path, stage: str) -> Artifact:
         """A verified artefact from its directory (``--detector DIR``); refuses a damaged one or another stage's."""
@@ -212,6 +262,9 @@ class ArtifactStore:
         progress = ensure(progress)
         key = self.key(stage, params, inputs)
         if not force:
+            known = self.resolved(stage, key)
+            if known is not None:  # resolved earlier in this run: said once already, not re-hashed
+                return known
             hit = self.load(stage, key, progress)
             if hit is not None:
                 progress.message(f"{stage}: cache hit {hit.path} (nothing recomputed)")
@@ -256,7 +309,7 @@ class ArtifactStore:
                 shutil.rmtree(tmp, ignore_errors=True)
                 raise
         progress.message(f"{stage}: built {final} in {seconds:.1f} s")
-        return Artifact(stage, key, final, manifest, cached=False)
+        return self._remember(Artifact(stage, key, final, manifest, cached=False))
 
     def _discard(self, path: Path) -> None:
         aside = path.parent / f".trash-{path.name}-{uuid.uuid4().hex[:8]}"
@@ -322,6 +375,7 @@ class ArtifactStore:
         rows = self.list(stage)
         for row in rows:
             self._discard(row["path"])
+        self._resolved = {k: v for k, v in self._resolved.items() if stage is not None and k[0] != stage}
         for name in [stage] if stage else self.stages():
             self._sweep_stale(name)
             shutil.rmtree(self.root / name / ".checkpoints", ignore_errors=True)

@@ -29,7 +29,7 @@ import pandas as pd
 from joblib import Parallel, delayed
 
 from . import windows as W
-from .cache import Artifact, ArtifactStore, file_sha256
+from .cache import Artifact, ArtifactStore, content_sha256
 from .data import list_recordings, read_recording
 from .errors import DataError
 from .progress import Progress, ensure
@@ -171,7 +171,7 @@ def input_hashes(files: list[Path]) -> dict[str, str]:
             rec.with_suffix(".atr"),
         ]:
             if p.is_file() and p.name not in out:
-                out[p.name] = file_sha256(p)[:16]
+                out[p.name] = content_sha256(p)[:16]
     return out
 
 

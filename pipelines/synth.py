@@ -337,6 +337,9 @@ def cohort_params(cfg: dict) -> dict:
     return {"seed": cfg["seed"], "synth": cfg["synth"]}
 
 
+_ANNOUNCED: set[str] = set()
+
+
 def existing_cohort(dest: Path, cfg: dict) -> dict | None:
     """The cohort record if ``dest`` already holds this exact cohort, complete."""
     meta_path = dest / COHORT_FILE
@@ -372,7 +375,9 @@ def synthesize(dest: str | Path, cfg: dict, progress: Progress | None = None, fo
     if not force:
         meta = existing_cohort(dest, cfg)
         if meta is not None:
-            progress.message(f"synth: cohort in {dest} is complete and matches the config (nothing generated)")
+            if str(dest.resolve()) not in _ANNOUNCED:  # once per process, not once per upstream lookup
+                _ANNOUNCED.add(str(dest.resolve()))
+                progress.message(f"synth: cohort in {dest} is complete and matches the config (nothing generated)")
             return meta
     if dest.exists() and any(dest.iterdir()) and not (dest / COHORT_FILE).exists():
         raise DataError(f"{dest}: directory exists and is not a drowsy synthetic cohort; choose another --dest")

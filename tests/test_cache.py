@@ -28,7 +28,9 @@ def build_arrays(n_calls: list, value: int = 1):
 def test_hit_does_no_work_and_says_so(tmp_path):
     store, calls, prog = ArtifactStore(tmp_path), [], SilentProgress()
     a = store.publish("demo", {"x": 1}, {}, build_arrays(calls), progress=prog)
-    b = store.publish("demo", {"x": 1}, {}, build_arrays(calls), progress=prog)
+    again = store.publish("demo", {"x": 1}, {}, build_arrays(calls), progress=prog)  # same process: silent
+    assert again.cached and not any("cache hit" in m for m in prog.messages)
+    b = ArtifactStore(tmp_path).publish("demo", {"x": 1}, {}, build_arrays(calls), progress=prog)  # a new run
     assert len(calls) == 1 and b.cached and not a.cached
     assert any("cache hit" in m for m in prog.messages)
     assert b.summary == {"value": 1}

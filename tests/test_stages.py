@@ -3,8 +3,11 @@ and its code is part of its key."""
 
 from __future__ import annotations
 
+from collections import Counter
+
 import pytest
 
+import pipelines.cache as cache
 from conftest import tiny_config
 from pipelines.cache import ArtifactStore
 from pipelines.stages import STAGES, TrackedConfig, cache_params, covered, fingerprint, stage_function
@@ -32,10 +35,46 @@ def reads(tmp_path_factory):
     log: set = set()
     cfg = TrackedConfig(merge(base, over, "test"), log)
     store = ArtifactStore(tmp_path_factory.mktemp("art"))
-    features_stage(cfg, store, "C6400_N6_M72", data_dir=cohort)
-    agents_stage(cfg, store, ["dd-dqn", "dqn"], data_dir=cohort)
-    evaluate_stage(cfg, store, ["dd-dqn", "idm"], 4, data_dir=cohort)
+    hashed: Counter = Counter()
+    real = cache.file_sha256
+
+    def counting(path, *a, **k):
+        hashed[str(path)] += 1
+        return real(path, *a, **k)
+
+    cache._CONTENT_HASHES.clear()
+    cache.file_sha256 = counting
+    try:
+        # three entry points, each resolving the whole chain above it, as the CLI's commands do
+        features_stage(cfg, store, "C6400_N6_M72", data_dir=cohort)
+        agents_stage(cfg, store, ["dd-dqn", "dqn"], data_dir=cohort)
+        evaluate_stage(cfg, store, ["dd-dqn", "idm"], 4, data_dir=cohort)
+    finally:
+        cache.file_sha256 = real
+    READS["hashed"] = hashed
     return log
+
+
+READS: dict = {}
+
+
+def test_one_resolver_per_process_hashes_every_file_once(reads):
+    """Every stage re-resolves its upstream chain; the store's resolver answers repeats without
+    re-hashing recordings or re-verifying artefacts."""
+    hashed = READS["hashed"]
+    recordings = [p for p in hashed if p.endswith(".edf")]
+    assert len(recordings) >= 10  # 5 subjects x 2 trials, plus annotation files
+    repeated = {p: n for p, n in hashed.items() if n > 1}
+    assert not repeated, f"hashed more than once in one process: {repeated}"
+
+
+def test_a_changed_file_is_hashed_again(tmp_path):
+    f = tmp_path / "rec.edf"
+    f.write_bytes(b"a" * 100)
+    first = cache.content_sha256(f)
+    assert cache.content_sha256(f) == first
+    f.write_bytes(b"b" * 100)  # same size, new content and mtime
+    assert cache.content_sha256(f) != first
 
 
 def test_every_key_a_stage_reads_is_in_its_cache_key(reads):
