@@ -342,16 +342,16 @@ def detect(
     ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
 ) -> None:
     """Drowsiness timeline θ(t) of a whole recording (CSV + PNG) with the final detector."""
-    from pipelines.detect.final import Detector, detect_recording, plot_timeline
-    from pipelines.pipeline import detector_stage
-
     st: State = ctx.obj
     cfg = st.config({"data": {"ecg_channel": ecg_channel}} if ecg_channel else None)
-    _check_recording(recording)  # before any upstream stage runs
+    _check_recording(recording)  # before any upstream stage runs (and before torch is imported)
     if not 0 <= overlap < 1:
         from pipelines.errors import ConfigError
 
         raise ConfigError(f"--overlap {overlap}: expected a fraction in [0, 1)")
+    from pipelines.detect.final import Detector, detect_recording, plot_timeline
+    from pipelines.pipeline import detector_stage
+
     if detector is not None:
         art = st.store().load_path(detector, "detector")
     else:
@@ -413,8 +413,6 @@ def train_agent(
     force: bool = typer.Option(False, help="Retrain (or resume despite a changed config)."),
 ) -> None:
     """Train DQN, Double-DQN, Dueling-DQN and/or DD-DQN on the simulator."""
-    from pipelines.pipeline import agents_stage, export_results
-
     st: State = ctx.obj
     over: dict = {"agent": {}}
     if episodes is not None:
@@ -428,6 +426,10 @@ def train_agent(
         cfg = st.config(
             dict(over, agent=dict(over["agent"], seeds=parsed, algo_seeds={a: parsed for a in algos if a in _algos()}))
         )
+    from pipelines.agents.settings import validate
+    from pipelines.pipeline import agents_stage, export_results
+
+    validate(cfg, algos)  # before torch and the upstream stages
     runs, comp = agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress)
     for (a, sd), art in runs.items():
         s = art.summary
@@ -613,7 +615,7 @@ def _seed_list(text: str) -> list[int]:
 
 
 def _algos() -> dict:
-    from pipelines.agents.dqn import ALGOS
+    from pipelines.agents.settings import ALGOS
 
     return ALGOS
 

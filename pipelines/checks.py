@@ -10,10 +10,10 @@ from __future__ import annotations
 
 def validate_config(cfg: dict) -> dict:
     """Run every section's checks; returns ``cfg`` (raises ``ConfigError`` naming the key)."""
-    from .agents.stage import validate as agents
+    from .agents.settings import validate as agents
     from .cnm import validate as cnm
     from .config import require
-    from .detect.benchmark import validate as detect
+    from .detect.settings import validate as detect
     from .evaluate import validate as evaluate
     from .features import validate as sweep
     from .ranking import validate as ranking

@@ -15,7 +15,6 @@ from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
 
 from .errors import DataError
 
@@ -74,6 +73,8 @@ def resample(x: np.ndarray, rate: float, target: float) -> np.ndarray:
     if abs(rate - target) < 1e-9:
         return x
     ratio = Fraction(target / rate).limit_denominator(1000)
+    from scipy import signal  # here, not at the top: config checks import this module
+
     return signal.resample_poly(x, ratio.numerator, ratio.denominator)
 
 

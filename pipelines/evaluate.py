@@ -132,7 +132,7 @@ def resolve_policies(cfg: dict, names: list[str], agent_runs: dict) -> dict:
 
 
 def known_policies(cfg: dict) -> list[str]:
-    from .agents.dqn import ALGOS
+    from .agents.settings import ALGOS
 
     return list(ALGOS) + BASELINES
 

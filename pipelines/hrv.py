@@ -39,7 +39,6 @@ from functools import lru_cache
 import numpy as np
 import pandas as pd
 from numba import njit
-from scipy import signal as sps
 
 from .errors import ConfigError
 
@@ -343,6 +342,8 @@ def _welch_params(n_samples: int, rate: float) -> tuple[float, int]:
 
 def _welch_full(x: np.ndarray, rate: float, nperseg: int) -> tuple[np.ndarray, np.ndarray]:
     """The reference: scipy.signal.welch exactly as NeuroKit2 calls it."""
+    from scipy import signal as sps  # here, not at the top: config checks import this module
+
     return sps.welch(
         x,
         fs=rate,
@@ -364,6 +365,8 @@ def _dft_basis(nperseg: int, k_max: int) -> tuple[np.ndarray, np.ndarray, np.nda
     integer phases), and cached: capsules of one configuration share a handful of
     segment lengths.
     """
+    from scipy import signal as sps
+
     nfft = 2 * nperseg
     win = sps.get_window("hann", nperseg)
     angles = (2 * np.pi / nfft) * np.arange(nfft)

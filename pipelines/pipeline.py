@@ -257,8 +257,8 @@ def evaluate_stage(
     progress: Progress | None = None,
 ) -> Artifact:
     """Check everything, train (or reuse) the agents the policies need, then the paired evaluation."""
-    from .agents.dqn import ALGOS
-    from .agents.stage import validate as validate_agents
+    from .agents.settings import ALGOS
+    from .agents.settings import validate as validate_agents
     from .evaluate import check_policies, evaluate, validate
 
     suite = suite or cfg["evaluate"]["suite"]

@@ -30,18 +30,21 @@ def make_policy(name: str, cfg: dict):
 def simulate(
     cfg: dict, store: ArtifactStore, policy: str, n: int, drowsy: str, out: Path, progress: Progress | None = None
 ) -> dict:
+    # every argument checked before any work (the detector's timelines may take minutes)
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise DrowsyError(f"--scenarios {n!r}: expected a positive number of scenarios")
+    if drowsy not in ("on", "off", "detector"):
+        raise DrowsyError(f"--drowsy {drowsy!r}: expected on, off or detector")
+    pol = make_policy(policy, cfg)
     from .plotting import pyplot
 
     plt = pyplot()
     progress = ensure(progress)
-    pol = make_policy(policy, cfg)
     provider = None
     if drowsy == "detector":
         from .pipeline import theta_provider, timelines_stage
 
         provider = theta_provider(cfg, timelines_stage(cfg, store, progress=progress), "train")
-    elif drowsy not in ("on", "off"):
-        raise DrowsyError(f"--drowsy {drowsy!r}: expected on, off or detector")
     s = cfg["sim"]
     step_s = s["dt"] * s["decision_every"]
     seeds = scenario_ids("simulate", cfg["seed"], n)

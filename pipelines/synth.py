@@ -39,7 +39,6 @@ from pathlib import Path
 
 import numpy as np
 from joblib import Parallel, delayed
-from scipy import signal
 
 from .config import digest, require
 from .errors import DataError
@@ -103,6 +102,8 @@ def draw_subject(sid: str, index: int, s: dict, seed: int) -> Subject:
 # --------------------------------------------------------------------------- one trial
 def _band_noise(rng, n: int, fs: float, lo: float, hi: float) -> np.ndarray:
     """Unit-variance Gaussian noise band-limited to [lo, hi] Hz."""
+    from scipy import signal  # here, not at the top: config checks import this module
+
     sos = signal.butter(2, [lo, hi], btype="bandpass", fs=fs, output="sos")
     x = signal.sosfiltfilt(sos, rng.standard_normal(n))
     return x / (x.std() + 1e-12)
@@ -244,6 +245,8 @@ def add_noise(ecg: np.ndarray, fs: float, rng, s: dict, duration_s: float) -> tu
 
 def _other_channels(rng, n: int, fs: float) -> list[np.ndarray]:
     """EEG (µV, 1/f-like) and EOG (µV, slow drifts and blinks): realistic enough to be read."""
+    from scipy import signal
+
     chans = []
     b, a = signal.butter(1, 1.0, fs=fs)
     for _ in EEG_LABELS:

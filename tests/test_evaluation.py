@@ -292,3 +292,40 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     assert again.key == art.key  # the process count is not part of the artefact ...
     for name in ("evaluation.csv", "robustness.csv"):  # ... and does not change it
         assert again.file(name).read_bytes() == art.file(name).read_bytes()
+
+
+BAD_ARGS = [
+    ["evaluate", "--policies", "nosuch"],
+    ["evaluate", "--suite", "nosuch"],
+    ["evaluate", "--scenarios", "0"],
+    ["train-agent", "--algo", "nosuch"],
+    ["simulate", "--scenarios", "-1"],
+    ["simulate", "--policy", "nosuch"],
+    ["detect", "/nonexistent.edf"],
+    ["sweep-configs", "--configs", "nosuch"],
+]
+
+
+@pytest.mark.parametrize("args", BAD_ARGS, ids=lambda a: " ".join(a))
+def test_bad_arguments_are_refused_before_the_heavy_libraries_load(tmp_path, args):
+    """The checks that run before any work are import-light: a bad argument is answered without
+    loading torch or scipy.signal (seconds of import alone) and leaves nothing behind.
+    (The wall-clock figure lives in benchmarks/bad_args.py.)"""
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys\n"
+        "from drowsycli.main import app\n"
+        "try:\n"
+        f"    app({['--artifacts', str(tmp_path / 'art')] + args!r})\n"
+        "except SystemExit as e:\n"
+        "    code = e.code\n"
+        "print('RESULT', code, 'torch' in sys.modules, 'scipy.signal' in sys.modules)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    line = [x for x in res.stdout.splitlines() if x.startswith("RESULT")][-1].split()
+    assert line[1] == "2", res.stdout + res.stderr
+    assert line[2:] == ["False", "False"], f"heavy imports before the check: torch, scipy.signal = {line[2:]}"
+    assert "error:" in res.stderr + res.stdout and "Traceback" not in res.stderr
+    assert not (tmp_path / "art").exists() and not (tmp_path / "results").exists()

@@ -22,16 +22,7 @@ import torch
 from torch import nn
 
 from ..config import load_config
-
-# (double, dueling, blind). dd-dqn-blind is the θ ablation: DD-DQN that always observes θ = 0.
-ALGOS = {
-    "dqn": (False, False, False),
-    "double": (True, False, False),
-    "dueling": (False, True, False),
-    "dd-dqn": (True, True, False),
-    "dd-dqn-blind": (True, True, True),
-}
-
+from .settings import ALGOS
 
 # the defaults are the `agent` section of configs/default.yaml: one source of defaults
 _D = load_config(None)["agent"]

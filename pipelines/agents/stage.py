@@ -21,15 +21,16 @@ import pandas as pd
 import torch
 
 from ..cache import Artifact, ArtifactStore
-from ..config import digest, require
+from ..config import digest
 from ..errors import DrowsyError
 from ..plotting import pyplot
 from ..progress import Progress, ensure
 from ..rollout import run_episodes, validation_seeds
 from ..stages import cache_params, stage_function
 from ..stats import t_interval
-from .dqn import ALGOS, Agent, DQNConfig, config_dict, train
+from .dqn import Agent, DQNConfig, config_dict, train
 from .policy import GreedyPolicy, torch_threads
+from .settings import validate  # noqa: F401  (re-exported: the stage's checks)
 
 STAGE = "agent"
 SIM_ARRAYS = [
@@ -54,41 +55,6 @@ SIM_ARRAYS = [
     "cut_step",
     "cut_frac",
 ]
-
-
-def validate(cfg: dict, algos: list[str]) -> None:
-    for a in algos:
-        require(a in ALGOS, "--algo", f"one of {', '.join(ALGOS)} or all", a)
-    ag = cfg["agent"]
-    for name, seeds in [("agent.seeds", ag["seeds"])] + [
-        (f"agent.algo_seeds.{k}", v) for k, v in ag["algo_seeds"].items()
-    ]:
-        require(
-            isinstance(seeds, list)
-            and len(seeds) > 0
-            and all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in seeds)
-            and len(set(seeds)) == len(seeds),
-            name,
-            "a non-empty list of distinct non-negative integers",
-            seeds,
-        )
-    for k in ag["algo_seeds"]:
-        require(k in ALGOS, "agent.algo_seeds", f"keys among {', '.join(ALGOS)}", k)
-    require(ag["episodes"] >= 1, "agent.episodes", "at least 1", ag["episodes"])
-    require(ag["n_jobs"] >= 0, "agent.n_jobs", "0 (all cores) or a positive count", ag["n_jobs"])
-    require(ag["num_envs"] >= 1, "agent.num_envs", "at least 1", ag["num_envs"])
-    require(0 <= ag["gamma"] <= 1, "agent.gamma", "in [0, 1]", ag["gamma"])
-    require(ag["loss"] in ("mse", "huber"), "agent.loss", "mse or huber", ag["loss"])
-    require(ag["buffer_size"] >= ag["batch_size"], "agent.buffer_size", "at least the batch size", ag["buffer_size"])
-    require(ag["drowsiness"] in ("scripted", "detector"), "agent.drowsiness", "scripted or detector", ag["drowsiness"])
-    for key in ("select_every", "select_after"):
-        require(ag[key] >= 0, f"agent.{key}", "non-negative (episodes)", ag[key])
-    require(
-        ag["select_scenarios"] >= 1 or not ag["select_every"],
-        "agent.select_scenarios",
-        "at least 1 when agent.select_every is set",
-        ag["select_scenarios"],
-    )
 
 
 # --------------------------------------------------------------------------- checkpoints

@@ -21,38 +21,16 @@ import pandas as pd
 from joblib import Parallel, delayed
 
 from ..cache import Artifact, ArtifactStore
-from ..config import digest, require
+from ..config import digest
 from ..errors import DataError
 from ..features import load_features
 from ..progress import Progress, ensure
 from ..stages import cache_params, stage_function
-from .models import MODELS, validate_hparams
 from .protocol import PROTOCOLS, Plan, make_plan, metrics
+from .settings import MODELS, validate  # noqa: F401  (validate re-exported: the stage's checks)
 
 METRICS = ["accuracy", "f1", "precision", "recall", "roc_auc", "brier"]
 LABEL = {"rnn": "RNN", "lstm": "LSTM", "gru": "GRU", "cnn_lstm": "CNN-LSTM", "ae_lstm": "AE-LSTM"}
-
-
-def validate(cfg: dict) -> None:
-    d = cfg["detect"]
-    require(d["protocol"] in PROTOCOLS, "detect.protocol", f"one of {', '.join(PROTOCOLS)}", d["protocol"])
-    require(d["folds"] >= 2, "detect.folds", "at least 2", d["folds"])
-    require(0 < d["test_size"] < 1, "detect.test_size", "in (0, 1)", d["test_size"])
-    require(0 < d["val_fraction"] < 1, "detect.val_fraction", "in (0, 1)", d["val_fraction"])
-    require(d["nan_policy"] in ("impute", "drop"), "detect.nan_policy", "impute or drop", d["nan_policy"])
-    require(d["max_epochs"] >= 1, "detect.max_epochs", "at least 1", d["max_epochs"])
-    require(d["patience"] >= 1, "detect.patience", "at least 1", d["patience"])
-    for m in d["benchmark_models"]:
-        require(m in MODELS, "detect.benchmark_models", f"models from {', '.join(MODELS)}", m)
-    for name, hp in d["models"].items():
-        validate_hparams(name, hp, f"detect.models.{name}")
-    s = d["search"]
-    require(s["strategy"] in ("grid", "random"), "detect.search.strategy", "grid or random", s["strategy"])
-    require(s["max_epochs"] >= 1, "detect.search.max_epochs", "at least 1", s["max_epochs"])
-    for key, values in s["space"].items():
-        require(isinstance(values, list) and len(values) > 0, f"detect.search.space.{key}", "a non-empty list", values)
-    for m in s["models"]:
-        require(m in MODELS, "detect.search.models", f"models from {', '.join(MODELS)}", m)
 
 
 def device(cfg: dict) -> str:

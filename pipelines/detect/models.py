@@ -17,24 +17,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ..config import require
-
-MODELS = ["rnn", "lstm", "gru", "cnn_lstm", "ae_lstm"]
-
-
-def validate_hparams(name: str, hp: dict, key: str) -> None:
-    require(name in MODELS, key, f"one of {', '.join(MODELS)}", name)
-    require(int(hp["units"]) >= 1, f"{key}.units", "at least 1", hp["units"])
-    require(int(hp["layers"]) >= 1, f"{key}.layers", "at least 1", hp["layers"])
-    require(0 <= float(hp["dropout"]) < 1, f"{key}.dropout", "in [0, 1)", hp["dropout"])
-    require(float(hp["l2"]) >= 0, f"{key}.l2", "non-negative", hp["l2"])
-    require(float(hp["lr"]) > 0, f"{key}.lr", "positive", hp["lr"])
-    require(int(hp["batch_size"]) >= 0, f"{key}.batch_size", "0 (full batch) or positive", hp["batch_size"])
-    if name == "cnn_lstm":
-        require(int(hp["filters"]) >= 1, f"{key}.filters", "at least 1", hp["filters"])
-        require(int(hp["kernel"]) >= 1, f"{key}.kernel", "at least 1", hp["kernel"])
-    if name == "ae_lstm":
-        require(float(hp["ae_weight"]) >= 0, f"{key}.ae_weight", "non-negative", hp["ae_weight"])
+from .settings import MODELS, validate_hparams  # noqa: F401
 
 
 class RecurrentClassifier(nn.Module):

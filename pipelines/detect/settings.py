@@ -1,0 +1,45 @@
+"""The detect section's names and checks, importable without torch."""
+
+from __future__ import annotations
+
+from ..config import require
+from .protocol import PROTOCOLS
+
+MODELS = ["rnn", "lstm", "gru", "cnn_lstm", "ae_lstm"]
+
+
+def validate_hparams(name: str, hp: dict, key: str) -> None:
+    require(name in MODELS, key, f"one of {', '.join(MODELS)}", name)
+    require(int(hp["units"]) >= 1, f"{key}.units", "at least 1", hp["units"])
+    require(int(hp["layers"]) >= 1, f"{key}.layers", "at least 1", hp["layers"])
+    require(0 <= float(hp["dropout"]) < 1, f"{key}.dropout", "in [0, 1)", hp["dropout"])
+    require(float(hp["l2"]) >= 0, f"{key}.l2", "non-negative", hp["l2"])
+    require(float(hp["lr"]) > 0, f"{key}.lr", "positive", hp["lr"])
+    require(int(hp["batch_size"]) >= 0, f"{key}.batch_size", "0 (full batch) or positive", hp["batch_size"])
+    if name == "cnn_lstm":
+        require(int(hp["filters"]) >= 1, f"{key}.filters", "at least 1", hp["filters"])
+        require(int(hp["kernel"]) >= 1, f"{key}.kernel", "at least 1", hp["kernel"])
+    if name == "ae_lstm":
+        require(float(hp["ae_weight"]) >= 0, f"{key}.ae_weight", "non-negative", hp["ae_weight"])
+
+
+def validate(cfg: dict) -> None:
+    d = cfg["detect"]
+    require(d["protocol"] in PROTOCOLS, "detect.protocol", f"one of {', '.join(PROTOCOLS)}", d["protocol"])
+    require(d["folds"] >= 2, "detect.folds", "at least 2", d["folds"])
+    require(0 < d["test_size"] < 1, "detect.test_size", "in (0, 1)", d["test_size"])
+    require(0 < d["val_fraction"] < 1, "detect.val_fraction", "in (0, 1)", d["val_fraction"])
+    require(d["nan_policy"] in ("impute", "drop"), "detect.nan_policy", "impute or drop", d["nan_policy"])
+    require(d["max_epochs"] >= 1, "detect.max_epochs", "at least 1", d["max_epochs"])
+    require(d["patience"] >= 1, "detect.patience", "at least 1", d["patience"])
+    for m in d["benchmark_models"]:
+        require(m in MODELS, "detect.benchmark_models", f"models from {', '.join(MODELS)}", m)
+    for name, hp in d["models"].items():
+        validate_hparams(name, hp, f"detect.models.{name}")
+    s = d["search"]
+    require(s["strategy"] in ("grid", "random"), "detect.search.strategy", "grid or random", s["strategy"])
+    require(s["max_epochs"] >= 1, "detect.search.max_epochs", "at least 1", s["max_epochs"])
+    for key, values in s["space"].items():
+        require(isinstance(values, list) and len(values) > 0, f"detect.search.space.{key}", "a non-empty list", values)
+    for m in s["models"]:
+        require(m in MODELS, "detect.search.models", f"models from {', '.join(MODELS)}", m)
