@@ -20,6 +20,7 @@ import pandas as pd
 from .cache import Artifact, ArtifactStore
 from .config import require
 from .features import load_features
+from .plotting import pyplot
 from .progress import Progress, ensure
 from .stages import cache_params, stage_function
 
@@ -86,10 +87,7 @@ def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: d
 
 
 def plot_ranking(table: pd.DataFrame, path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     shown = table.head(15)
     fig, ax = plt.subplots(figsize=(11, 4.8))

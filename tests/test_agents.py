@@ -181,3 +181,39 @@ def test_bad_algorithm_and_incompatible_policy(tmp_path):
     with pytest.raises(DrowsyError, match="observations of size 7"):
         load_policy(tmp_path)
     assert set(ALGOS) == {"dqn", "double", "dueling", "dd-dqn", "dd-dqn-blind"}
+
+
+def test_training_leaves_the_process_random_state_and_threads_alone():
+    """No process-wide side effects: a detector fit and an agent's construction seed torch only
+    inside ``fork_rng``, touch no numpy global state and restore the thread count; and the same
+    seed still gives the same weights."""
+    from pipelines.agents.dqn import Agent
+    from pipelines.detect.benchmark import fit_fold
+
+    torch.manual_seed(12345)
+    np.random.seed(54321)
+    torch_state, np_state, threads = torch.get_rng_state(), np.random.get_state()[1].copy(), torch.get_num_threads()
+    rng = np.random.default_rng(0)
+    X, y = rng.standard_normal((24, 6, 3)).astype(np.float32), np.arange(24) % 2
+    hp = {"units": 4, "layers": 1, "dropout": 0.3, "l2": 0.0, "lr": 1e-2, "batch_size": 8}
+    settings = {"max_epochs": 2, "patience": 2, "device": "cpu", "threshold": 0.5}
+    idx = np.arange(24)
+    a = fit_fold(X, y, "lstm", hp, idx[:12], idx[12:18], idx[18:], idx[18:], settings, seed=3)
+    b = fit_fold(X, y, "lstm", hp, idx[:12], idx[12:18], idx[18:], idx[18:], settings, seed=3)
+    agent1 = Agent(DQNConfig.from_config(small_cfg(), "dd-dqn", 7))
+    agent2 = Agent(DQNConfig.from_config(small_cfg(), "dd-dqn", 7))
+    assert torch.equal(torch.get_rng_state(), torch_state)
+    assert np.array_equal(np.random.get_state()[1], np_state)
+    assert torch.get_num_threads() == threads
+    assert np.array_equal(a["holdout_prob"], b["holdout_prob"])
+    for (k, v), w in zip(agent1.online.state_dict().items(), agent2.online.state_dict().values()):
+        assert torch.equal(v, w), k
+
+
+def test_the_plotting_backend_is_chosen_in_one_place():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    users = [p.relative_to(root).as_posix() for p in (root / "pipelines").rglob("*.py")
+             if "matplotlib.use(" in p.read_text()]
+    assert users == ["pipelines/plotting.py"]

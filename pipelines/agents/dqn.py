@@ -150,9 +150,10 @@ class Agent:
 
     def __init__(self, c: DQNConfig, n_obs: int = 5, n_actions: int = 6, device: str = "cpu"):
         self.c, self.device, self.n_actions = c, device, n_actions
-        torch.manual_seed(c.seed)
-        self.online = QNetwork(n_obs, n_actions, c.shared_layers, c.stream_layers, c.dueling).to(device)
-        self.target = QNetwork(n_obs, n_actions, c.shared_layers, c.stream_layers, c.dueling).to(device)
+        with torch.random.fork_rng(devices=[]):  # the initial weights, without seeding the process
+            torch.manual_seed(c.seed)
+            self.online = QNetwork(n_obs, n_actions, c.shared_layers, c.stream_layers, c.dueling).to(device)
+            self.target = QNetwork(n_obs, n_actions, c.shared_layers, c.stream_layers, c.dueling).to(device)
         self.target.load_state_dict(self.online.state_dict())
         self.params = list(self.online.parameters())
         # fused: one kernel for all parameters instead of ~10 ops per tensor (3x faster on CPU here)

@@ -7,7 +7,6 @@ selection read them through this module, so neither depends on the other.
 from __future__ import annotations
 
 import json
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -15,17 +14,7 @@ import torch
 
 from ..errors import DrowsyError
 from ..sim.core import N_ACTIONS, THETA
-
-
-@contextmanager
-def torch_threads(n: int):
-    """Use ``n`` torch threads inside the block and restore the caller's count after it."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(n)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
+from ..threads import torch_threads  # noqa: F401  (re-exported)
 
 
 class GreedyPolicy:

@@ -84,26 +84,25 @@ def fit_fold(
     X: np.ndarray, y: np.ndarray, model: str, hp: dict, train, val, test, holdout, settings: dict, seed: int
 ) -> dict:
     """Fit on ``train`` (early stopping on ``val``); score ``test``; predict ``holdout``."""
-    import torch
-
+    from ..threads import torch_threads
     from .training import SequenceScaler, fit_model, predict_proba
 
-    torch.set_num_threads(1)
-    scaler = SequenceScaler.fit(X[train])
-    net, hist = fit_model(
-        model,
-        hp,
-        scaler.transform(X[train]),
-        y[train],
-        scaler.transform(X[val]),
-        y[val],
-        max_epochs=settings["max_epochs"],
-        patience=settings["patience"],
-        seed=seed,
-        device=settings["device"],
-    )
-    p_test = predict_proba(net, scaler.transform(X[test]), settings["device"])
-    p_hold = predict_proba(net, scaler.transform(X[holdout]), settings["device"])
+    with torch_threads(1):  # one thread per worker: the workers are the parallelism
+        scaler = SequenceScaler.fit(X[train])
+        net, hist = fit_model(
+            model,
+            hp,
+            scaler.transform(X[train]),
+            y[train],
+            scaler.transform(X[val]),
+            y[val],
+            max_epochs=settings["max_epochs"],
+            patience=settings["patience"],
+            seed=seed,
+            device=settings["device"],
+        )
+        p_test = predict_proba(net, scaler.transform(X[test]), settings["device"])
+        p_hold = predict_proba(net, scaler.transform(X[holdout]), settings["device"])
     return {"test": metrics(y[test], p_test, settings["threshold"]), "holdout_prob": p_hold, "epochs": hist["epochs"]}
 
 

@@ -19,6 +19,7 @@ from ..cache import Artifact, ArtifactStore
 from ..config import require
 from ..errors import DataError, DrowsyError
 from ..hrv import options_from_config as hrv_options
+from ..plotting import pyplot
 from ..progress import Progress, ensure
 from ..stages import cache_params, stage_function
 from .benchmark import _settings, window_data
@@ -46,7 +47,6 @@ def train_detector(
     params = cache_params(cfg, "detector", selection=selection)
 
     def build(tmp: Path) -> dict:
-        torch.set_num_threads(max(1, torch.get_num_threads()))
         X, y, groups, rows, feats = window_data(hrv_art, cfg)
         plan = make_plan(
             y,
@@ -141,10 +141,7 @@ def tune_threshold(y: np.ndarray, prob: np.ndarray, default: float) -> float:
 
 
 def plot_holdout(y: np.ndarray, prob: np.ndarray, threshold: float, out: Path, title: str) -> list[list[int]]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from sklearn.metrics import auc, confusion_matrix, precision_recall_curve, roc_curve
 
     pred = (prob >= threshold).astype(int)
@@ -268,10 +265,7 @@ def detect_recording(
 
 
 def plot_timeline(timeline: pd.DataFrame, events_s: np.ndarray, threshold: float, path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, ax = plt.subplots(figsize=(11, 3.2))
     ax.plot(timeline.time_s / 60, timeline.probability, lw=1, label="P(drowsy)")

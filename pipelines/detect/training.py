@@ -4,6 +4,8 @@ the best weights restored. Seeded: the same seed gives the same weights."""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,10 +56,15 @@ class SequenceScaler:
         return cls(np.asarray(d["mean"]), np.asarray(d["scale"]), np.asarray(d["median"]))
 
 
-def set_seed(seed: int) -> torch.Generator:
-    torch.manual_seed(seed)
-    np.random.seed(seed % (2**32))
-    return torch.Generator().manual_seed(seed)
+@contextmanager
+def seeded(seed: int, device: str = "cpu") -> Iterator[torch.Generator]:
+    """Weight initialisation and dropout draw from torch's global generator, seeded here inside
+    ``fork_rng``: the caller's random state is the same after the block as before it (no
+    process-wide seeding). Yields the generator of the mini-batch order."""
+    devices = [torch.device(device).index or 0] if str(device).startswith("cuda") else []
+    with torch.random.fork_rng(devices=devices):
+        torch.manual_seed(seed)
+        yield torch.Generator().manual_seed(seed)
 
 
 def fit_model(
@@ -74,7 +81,11 @@ def fit_model(
     device: str = "cpu",
 ):
     """Train one model on standardised arrays; returns (model, history)."""
-    gen = set_seed(seed)
+    with seeded(seed, device) as gen:
+        return _fit(name, hp, X_train, y_train, X_val, y_val, max_epochs, patience, gen, device)
+
+
+def _fit(name, hp, X_train, y_train, X_val, y_val, max_epochs, patience, gen, device):
     model = build_model(name, X_train.shape[-1], hp).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=float(hp["lr"]))
     bce = nn.BCEWithLogitsLoss()
