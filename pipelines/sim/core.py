@@ -15,6 +15,7 @@ Collision when the bumper-to-bumper gap reaches 0 (termination); truncation at
 
 from __future__ import annotations
 
+from collections import namedtuple
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,43 @@ from ..config import require
 from .radar import sense
 from .scenarios import Scenario, lead_speed_profile, lead_switch_step
 from .scenarios import validate as validate_scenarios
+
+# The compiled kernel's parameters, by name: numba compiles a namedtuple of floats into a struct,
+# so ``rw.collision`` costs what ``rw[3]`` did, and a reordering cannot silently swap two terms.
+VehicleParams = namedtuple(
+    "VehicleParams",
+    [
+        "mass_kg",
+        "max_tractive_force_n",
+        "max_power_w",
+        "max_brake_force_n",
+        "drag_n_per_mps2",  # 0.5 rho c_d A: aerodynamic drag force per (m/s)^2
+        "rolling_resistance",
+        "mu_g",  # the road's default tyre-road limit (m/s^2); scenarios may lower it per slot
+        "gravity",
+    ],
+)
+RewardParams = namedtuple(  # the ``sim.reward`` keys the kernel reads
+    "RewardParams",
+    [
+        "d_min_floor_m",
+        "headway_s",
+        "buffer_m",
+        "collision",
+        "pressure_change",
+        "unsafe_distance",
+        "safe_distance",
+        "smooth_braking",
+        "smooth_threshold",
+        "start_bonus",
+        "idle_penalty",
+        "lagging",
+        "lagging_margin_m",
+        "catch_up",
+        "completion_bonus",
+        "drowsy_headway_s",
+    ],
+)
 
 # the six actions of the paper: (throttle, brake pressure)
 ACTIONS = np.array([[0.0, 1.0], [0.0, 0.7], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0], [1.0, 0.0]])
@@ -115,49 +153,23 @@ class BatchedSimulator:
         self.a_thr = 1 - np.exp(-self.dt / v["throttle_lag_s"]) if v["throttle_lag_s"] > 0 else 1.0
         self.a_brk = 1 - np.exp(-self.dt / v["brake_lag_s"]) if v["brake_lag_s"] > 0 else 1.0
         road, rw = s["road"], s["reward"]
-        self._vehicle = np.array(
-            [
-                v["mass_kg"],
-                v["max_tractive_force_n"],
-                v["max_power_w"],
-                v["max_brake_force_n"],
-                0.5 * v["air_density"] * v["drag_coefficient"] * v["frontal_area_m2"],
-                v["rolling_resistance"],
-                road["mu"] * road["gravity"],
-                road["gravity"],
-            ],
-            dtype=float,
+        self._vehicle = VehicleParams(
+            mass_kg=float(v["mass_kg"]),
+            max_tractive_force_n=float(v["max_tractive_force_n"]),
+            max_power_w=float(v["max_power_w"]),
+            max_brake_force_n=float(v["max_brake_force_n"]),
+            drag_n_per_mps2=0.5 * v["air_density"] * v["drag_coefficient"] * v["frontal_area_m2"],
+            rolling_resistance=float(v["rolling_resistance"]),
+            mu_g=float(road["mu"] * road["gravity"]),
+            gravity=float(road["gravity"]),
         )
-        self._reward = np.array(
-            [
-                rw[k]
-                for k in (
-                    "d_min_floor_m",
-                    "headway_s",
-                    "buffer_m",
-                    "collision",
-                    "pressure_change",
-                    "unsafe_distance",
-                    "safe_distance",
-                    "smooth_braking",
-                    "smooth_threshold",
-                    "start_bonus",
-                    "idle_penalty",
-                    "lagging",
-                    "lagging_margin_m",
-                    "catch_up",
-                    "completion_bonus",
-                    "drowsy_headway_s",
-                )
-            ],
-            dtype=float,
-        )
+        self._reward = RewardParams(*(float(rw[k]) for k in RewardParams._fields))
         z = np.zeros(batch)
         self.t = np.zeros(batch, dtype=np.int64)
         self.ego_x, self.ego_v, self.lead_x, self.thr, self.brk = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
         self.prev_brake_cmd, self.lead_start, self.prev_excess = z.copy(), z.copy(), z.copy()
         # per scenario: tyre-road friction (mu g), IDM's desired speed, the cut-in step and fraction
-        self.mu_g = np.full(batch, self._vehicle[6])
+        self.mu_g = np.full(batch, self._vehicle.mu_g)
         self.speed_limit = np.full(batch, s["scenario"]["speed_limit_mps"])
         self.cut_step = np.full(batch, -1, dtype=np.int64)
         self.cut_frac = z.copy()
@@ -316,7 +328,8 @@ def _advance(
 ):
     """One decision step of every slot, in place: the FIFO of decisions, ``k`` simulation steps of
     the dynamics and the reward terms (rows in ``REWARD_TERMS`` order)."""
-    m, fmax, pmax, fbmax, rho_cda, crr, grav = veh[0], veh[1], veh[2], veh[3], veh[4], veh[5], veh[7]
+    m, fmax, pmax, fbmax = veh.mass_kg, veh.max_tractive_force_n, veh.max_power_w, veh.max_brake_force_n
+    rho_cda, crr, grav = veh.drag_n_per_mps2, veh.rolling_resistance, veh.gravity
     B = chosen.shape[0]
     executed = np.empty(B, np.int64)
     collided = np.zeros(B, np.bool_)
@@ -358,30 +371,30 @@ def _advance(
         v = ego_v[b]
         g = lead_x[b] - ego_x[b] - length
         lv = lead_v_all[b, min(t[b] * k, n_sim)]
-        lo = max(rw[0], rw[1] * v)  # the paper's d_min (reported, and the evaluation's metric)
-        hi = lo + rw[2]
+        lo = max(rw.d_min_floor_m, rw.headway_s * v)  # the paper's d_min (reported, and the evaluation's metric)
+        hi = lo + rw.buffer_m
         # the reward's band: while the executed actions are delayed, the two-second rule grows by
         # drowsy_headway_s (0: the paper's band); the reaction time it budgets for is longer
-        lo_r = max(rw[0], (rw[1] + rw[15] * impaired[b]) * v)
-        hi_r = lo_r + rw[2]
+        lo_r = max(rw.d_min_floor_m, (rw.headway_s + rw.drowsy_headway_s * impaired[b]) * v)
+        hi_r = lo_r + rw.buffer_m
         excess = max(g - hi_r, 0.0)
         dp = abs(brk_cmd - prev_brake_cmd[b])
         trunc = t[b] >= n_decisions and not hit
-        terms[0, b] = -rw[3] * hit
-        terms[1, b] = -rw[4] * dp
-        terms[2, b] = -rw[5] * (g < lo_r)
-        terms[3, b] = rw[6] * (lo_r <= g <= hi_r)
-        terms[4, b] = rw[7] * (brk_cmd > 0 and dp <= rw[8] and lv - v < 0)
+        terms[0, b] = -rw.collision * hit
+        terms[1, b] = -rw.pressure_change * dp
+        terms[2, b] = -rw.unsafe_distance * (g < lo_r)
+        terms[3, b] = rw.safe_distance * (lo_r <= g <= hi_r)
+        terms[4, b] = rw.smooth_braking * (brk_cmd > 0 and dp <= rw.smooth_threshold and lv - v < 0)
         # start shaping only while the lead is moving away: never a push towards a stopped lead
         if v < 0.5 and g > hi_r and lv > 0.5:
-            terms[5, b] = rw[9] if thr_cmd > 0 else -rw[10]
+            terms[5, b] = rw.start_bonus if thr_cmd > 0 else -rw.idle_penalty
         # beyond the paper (0 disables it): falling behind a moving lead is not "safe", it is not following
-        terms[6, b] = -rw[11] * (g > hi_r + rw[12] and lv > 0.5)
+        terms[6, b] = -rw.lagging * (g > hi_r + rw.lagging_margin_m and lv > 0.5)
         # beyond the paper (0 disables it): metres of excess gap (beyond d_max) closed this step.
         # With gamma 0.9-0.95 (0.5-1 s of horizon at 20 Hz) a flat lagging penalty cannot tell the agent
         # that throttle now shortens the gap seconds later; this term pays for it immediately.
-        terms[7, b] = rw[13] * (prev_excess[b] - excess)
-        terms[8, b] = rw[14] * trunc
+        terms[7, b] = rw.catch_up * (prev_excess[b] - excess)
+        terms[8, b] = rw.completion_bonus * trunc
         prev_brake_cmd[b] = brk_cmd
         prev_excess[b] = excess
         collided[b], truncated[b], gap[b], lead_v[b], d_min[b], d_max[b] = hit, trunc, g, lv, lo, hi

@@ -19,10 +19,31 @@ of its points ``v_rel``. With no lead cluster the estimate reads "nothing ahead"
 
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit
 
 from .dbscan import cluster_batch
+
+# the sensor's geometry and noise, by name (a struct in the compiled kernel, as fast as an array)
+RadarGeometry = namedtuple(
+    "RadarGeometry",
+    [
+        "range_m",
+        "lead_width_m",
+        "lead_height_m",
+        "lane_half_width_m",
+        "height_m",
+        "pitch_rad",
+        "half_hfov_rad",
+        "half_vfov_rad",
+        "depth_noise_m",
+        "azimuth_noise_rad",
+        "altitude_noise_rad",
+        "velocity_noise_mps",
+    ],
+)
 
 
 def radar_counts(r: dict, dt: float) -> tuple[int, int]:
@@ -57,21 +78,19 @@ def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: dict, dt
     nr, ns, nsp = r["clutter_road"], r["clutter_roadside"], r["clutter_spurious"]
     u = rng.random((B, 2 * n_lead + 2 * nr + 4 * ns + 4 * nsp))
     g = rng.standard_normal((B, n_lead + nr + ns + nsp, 4))
-    geom = np.array(
-        [
-            r["range_m"],
-            r["lead_width_m"],
-            r["lead_height_m"],
-            r["lane_half_width_m"],
-            r["height_m"],
-            np.deg2rad(r["pitch_deg"]),
-            np.deg2rad(r["horizontal_fov_deg"]) / 2,
-            np.deg2rad(r["vertical_fov_deg"]) / 2,
-            r["depth_noise_m"],
-            np.deg2rad(r["azimuth_noise_deg"]),
-            np.deg2rad(r["altitude_noise_deg"]),
-            r["velocity_noise_mps"],
-        ]
+    geom = RadarGeometry(
+        range_m=float(r["range_m"]),
+        lead_width_m=float(r["lead_width_m"]),
+        lead_height_m=float(r["lead_height_m"]),
+        lane_half_width_m=float(r["lane_half_width_m"]),
+        height_m=float(r["height_m"]),
+        pitch_rad=float(np.deg2rad(r["pitch_deg"])),
+        half_hfov_rad=float(np.deg2rad(r["horizontal_fov_deg"]) / 2),
+        half_vfov_rad=float(np.deg2rad(r["vertical_fov_deg"]) / 2),
+        depth_noise_m=float(r["depth_noise_m"]),
+        azimuth_noise_rad=float(np.deg2rad(r["azimuth_noise_deg"])),
+        altitude_noise_rad=float(np.deg2rad(r["altitude_noise_deg"])),
+        velocity_noise_mps=float(r["velocity_noise_mps"]),
     )
     return _synthesize(
         np.asarray(gap, np.float64),
@@ -90,19 +109,13 @@ def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: dict, dt
 
 @njit(cache=True)
 def _synthesize(gap, v_ego, rel_v, in_view, u, g, n_lead, nr, ns, nsp, geom):
-    rng_m, lead_w, lead_h, lane, h, pitch, hfov, vfov, sd_depth, sd_az, sd_alt, sd_vel = (
-        geom[0],
-        geom[1],
-        geom[2],
-        geom[3],
-        geom[4],
-        geom[5],
-        geom[6],
-        geom[7],
-        geom[8],
-        geom[9],
-        geom[10],
-        geom[11],
+    rng_m, lead_w, lead_h, lane = geom.range_m, geom.lead_width_m, geom.lead_height_m, geom.lane_half_width_m
+    h, pitch, hfov, vfov = geom.height_m, geom.pitch_rad, geom.half_hfov_rad, geom.half_vfov_rad
+    sd_depth, sd_az, sd_alt, sd_vel = (
+        geom.depth_noise_m,
+        geom.azimuth_noise_rad,
+        geom.altitude_noise_rad,
+        geom.velocity_noise_mps,
     )
     B = gap.shape[0]
     P = n_lead + nr + ns + nsp
