@@ -37,6 +37,7 @@ paper: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check pipelines drowsycli
 	$(BIN)/ruff format --check pipelines drowsycli
+	$(BIN)/mypy
 	$(BIN)/python -m pytest -q -p no:cacheprovider
 
 clean:

@@ -126,7 +126,7 @@ def synth(
 
     st: State = ctx.obj
     over = {k: v for k, v in {"subjects": subjects, "trials": trials, "minutes": minutes}.items() if v is not None}
-    overrides = {"synth": over} if over else {}
+    overrides: dict = {"synth": over} if over else {}
     if seed is not None:
         overrides["seed"] = seed
     cfg = st.config(overrides)
@@ -215,7 +215,7 @@ def extract(
     from pipelines.extract import extract as run_extract
 
     st: State = ctx.obj
-    over = {}
+    over: dict = {}
     if ecg_channel:
         over["data"] = {"ecg_channel": ecg_channel}
     if n_jobs is not None:
@@ -620,7 +620,7 @@ def _algos() -> dict:
     return ALGOS
 
 
-def _size(n: int) -> str:
+def _size(n: float) -> str:
     for unit in ("B", "KB", "MB", "GB"):
         if n < 1024 or unit == "GB":
             return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"

@@ -20,6 +20,10 @@ console = Console(stderr=True, soft_wrap=True)
 out = Console(soft_wrap=True)
 
 
+def _no_advance(n: int = 1) -> None:
+    return None
+
+
 class RichProgress:
     def __init__(self, quiet: bool = False) -> None:
         self.quiet = quiet
@@ -27,7 +31,7 @@ class RichProgress:
     @contextmanager
     def task(self, description: str, total: int) -> Iterator[Callable[[int], None]]:
         if self.quiet or not console.is_terminal:  # bars are for people at a terminal, not logs
-            yield lambda n=1: None
+            yield _no_advance
             return
         columns = [
             SpinnerColumn(),

@@ -335,7 +335,7 @@ class ArtifactStore:
     def list(self, stage: str | None = None, *, verify: bool = False) -> list[dict]:
         """Every artefact from its manifest. ``valid`` checks that each listed file exists with its
         size (cheap); ``verify=True`` also re-hashes every file (``drowsy cache verify``)."""
-        rows = []
+        rows: list[dict] = []
         if not self.root.exists():
             return rows
         stages = [self.root / stage] if stage else [self.root / s for s in self.stages()]

@@ -145,7 +145,7 @@ def read_edf(
         if raw.size < expected or raw.size == 0:
             raise DataError(f"{path}: truncated EDF ({raw.size} of {expected} ECG samples)")
         dim = reader.getPhysicalDimension(idx).strip().lower()
-        inline = (
+        inline: list | np.ndarray = (
             reader.readAnnotations()[0]
             if reader.filetype in (pyedflib.FILETYPE_EDFPLUS, pyedflib.FILETYPE_BDFPLUS)
             else []

@@ -27,6 +27,7 @@ import urllib.parse
 import urllib.request
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from .errors import NetworkError
 from .progress import Progress, ensure
@@ -257,7 +258,7 @@ def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> d
         )
     dest.mkdir(parents=True, exist_ok=True)
     quarantine = dest / "quarantine"
-    report = {
+    report: dict[str, Any] = {
         "source": source,
         "files": len(remote),
         "downloaded": [],

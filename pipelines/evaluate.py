@@ -250,7 +250,7 @@ def ablation(
             m, seeds = a[a.agent_seed == first].merge(r, on="scenario_id", suffixes=("", "_ref")), str(first)
         for kind in ["all"] + sorted(set(m.kind)):
             mm = m if kind == "all" else m[m.kind == kind]
-            n01, n10, p = mcnemar(mm.success_paper, mm.success_paper_ref)
+            n01, n10, p = mcnemar(mm.success_paper.to_numpy(), mm.success_paper_ref.to_numpy())
             diff = mm.time_below_dmin_s - mm.time_below_dmin_s_ref
             pw = wilcoxon_p(mm.time_below_dmin_s, mm.time_below_dmin_s_ref)
             rows.append(

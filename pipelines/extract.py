@@ -79,7 +79,7 @@ def process_recording(path: Path, cfg: dict) -> dict:
     L_s = e["window_s"]
     L = int(round(L_s * fs))
     dews, outside = W.select_dews(rec.events_s, rec.duration_s, L_s, e["dew_align"], e["dew_min_gap_s"])
-    rejected = Counter()
+    rejected: Counter[str] = Counter()
     if outside:
         rejected["window_outside_recording"] += outside
     out_windows, rejected_rows = [], []
@@ -247,7 +247,7 @@ def write_artifact(tmp: Path, results: list[dict], cfg: dict, progress: Progress
 def summarise(windows: pd.DataFrame, recs: pd.DataFrame, results: list[dict]) -> dict:
     per_subject = {}
     for subject, grp in windows.groupby("subject", sort=True):
-        rej = Counter()
+        rej: Counter[str] = Counter()
         for res in results:
             if res["subject"] == subject:
                 rej.update(res["rejected"])
@@ -256,7 +256,7 @@ def summarise(windows: pd.DataFrame, recs: pd.DataFrame, results: list[dict]) ->
             "nsrw": int((grp.label == 0).sum()),
             "rejected": dict(sorted(rej.items())),
         }
-    reasons = Counter()
+    reasons: Counter[str] = Counter()
     for res in results:
         reasons.update(res["rejected"])
     summary = {

@@ -136,8 +136,8 @@ def sweep(
     chunks = [
         (i, slice(a, min(a + batch, len(peaks)))) for i, c in enumerate(pending) for a in range(0, len(peaks), batch)
     ]
-    per_config = {i: [] for i in range(len(pending))}
-    started = {i: None for i in range(len(pending))}
+    per_config: dict[int, list] = {i: [] for i in range(len(pending))}
+    started: dict[int, float | None] = {i: None for i in range(len(pending))}
     n_chunks = {i: sum(1 for j, _ in chunks if j == i) for i in range(len(pending))}
     total = int(sum(len(peaks) * c.N for c in pending))
     with execution(cfg), progress.task(f"hrv: {len(pending)} configurations", total=total) as advance:

@@ -358,7 +358,7 @@ def _welch_full(x: np.ndarray, rate: float, nperseg: int) -> tuple[np.ndarray, n
 
 
 @lru_cache(maxsize=192)
-def _dft_basis(nperseg: int, k_max: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _dft_basis(nperseg: int, k_max: int) -> tuple[np.ndarray, np.ndarray]:
     """Hann window and the [cos | sin] DFT matrix (nperseg x 2 bins) for nfft = 2 nperseg.
 
     Built from one table of ``nfft`` angles indexed by ``m·k mod nfft`` (exact

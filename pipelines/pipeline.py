@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .cache import Artifact, ArtifactStore
-from .progress import Progress
+from .progress import Progress, ensure
 from .stages import cache_params, stage_function
 
 
@@ -139,7 +139,6 @@ def theta_provider(cfg: dict, timelines: Artifact, part: str):
     import pandas as pd
 
     from .errors import DataError
-    from .sim.drowsiness import from_timeline
 
     if part not in ("train", "evaluate"):
         raise ValueError(f"part must be train or evaluate, got {part!r}")
@@ -169,17 +168,26 @@ def theta_provider(cfg: dict, timelines: Artifact, part: str):
     if not pool["drowsy"] or not pool["alert"]:
         raise DataError(f"{timelines.path}: timelines ({part} part) hold no usable drowsy/alert segments for episodes")
 
-    def provider(seed: int, condition: str | None = None):
+    return ThetaProvider(pool, n, step_s, str(timelines.path), [x[:-4] for x in names], split)
+
+
+class ThetaProvider:
+    """``provider(seed, condition)`` -> (θ the detector reported, true drowsiness) per decision step,
+    from one DEW (drowsy) or NSRW-like (alert) segment of the timelines, drawn from the seed."""
+
+    def __init__(self, pool: dict[str, list], n: int, step_s: float, source: str, recordings: list[str], split: str):
+        self.pool, self.n, self.step_s, self.source = pool, n, step_s, source
+        self.pool_sizes = {k: len(v) for k, v in pool.items()}
+        self.recordings, self.split = recordings, split
+
+    def __call__(self, seed: int, condition: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        from .sim.drowsiness import from_timeline
+
         rng = np.random.default_rng([seed, 4711])
         cond = condition or ("drowsy" if rng.uniform() < 0.5 else "alert")
-        tl, offset = pool[cond][int(rng.integers(len(pool[cond])))]
-        detected, _ = from_timeline(tl, offset, n, step_s, source=str(timelines.path))
-        return detected, np.full(n, 1 if cond == "drowsy" else 0, dtype=np.int8)
-
-    provider.pool_sizes = {k: len(v) for k, v in pool.items()}
-    provider.recordings = [x[:-4] for x in names]
-    provider.split = split
-    return provider
+        tl, offset = self.pool[cond][int(rng.integers(len(self.pool[cond])))]
+        detected, _ = from_timeline(tl, offset, self.n, self.step_s, source=self.source)
+        return detected, np.full(self.n, 1 if cond == "drowsy" else 0, dtype=np.int8)
 
 
 def drowsiness_source(
@@ -213,6 +221,7 @@ def agents_stage(
     from .agents.stage import algo_seeds, comparison, train_one, train_params, validate
 
     validate(cfg, algos)
+    progress = ensure(progress)
     provider, key = drowsiness_source(cfg, store, cfg["agent"]["drowsiness"], "train", data_dir, progress)
     todo = [(algo, seed) for algo in algos for seed in algo_seeds(cfg, algo)]
     n_jobs = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(todo))

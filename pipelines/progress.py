@@ -7,16 +7,20 @@ tests pass nothing (a silent no-op).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
 from typing import Protocol
 
 
 class Progress(Protocol):
-    def task(self, description: str, total: int) -> contextmanager[Callable[[int], None]]:
+    def task(self, description: str, total: int) -> AbstractContextManager[Callable[[int], None]]:
         """Context manager yielding ``advance(n)`` for a task of ``total`` items."""
 
     def message(self, text: str) -> None:
         """A one-line message (cache hit, warning, where the artefact is)."""
+
+
+def _no_advance(n: int = 1) -> None:
+    return None
 
 
 class SilentProgress:
@@ -27,7 +31,7 @@ class SilentProgress:
 
     @contextmanager
     def task(self, description: str, total: int) -> Iterator[Callable[[int], None]]:
-        yield lambda n=1: None
+        yield _no_advance
 
     def message(self, text: str) -> None:
         self.messages.append(text)

@@ -53,17 +53,17 @@ def simulate(
     bind(pol, sim)
     obs, alive = sim.observe(), np.ones(n, bool)
     keys = ["ego_speed", "lead_speed", "gap", "d_min", "d_max", "throttle", "brake", "theta_detected", "d_rel", "v_rel"]
-    tr = {k: [] for k in keys}
+    steps: dict[str, list] = {k: [] for k in keys}
     collisions = np.zeros(n, bool)
     for _ in range(sim.n_decisions):
         obs, r, term, trunc, info = sim.step(pol(obs))
         for k in keys:
-            tr[k].append(np.where(alive, info[k], np.nan))
+            steps[k].append(np.where(alive, info[k], np.nan))
         collisions |= alive & term
         alive &= ~(term | trunc)
         if not alive.any():
             break
-    tr = {k: np.array(v) for k, v in tr.items()}
+    tr = {k: np.array(v) for k, v in steps.items()}
     out.mkdir(parents=True, exist_ok=True)
     t = np.arange(tr["gap"].shape[0]) * step_s
     for i, sd in enumerate(seeds):

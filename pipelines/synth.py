@@ -36,6 +36,7 @@ import shutil
 import uuid
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from joblib import Parallel, delayed
@@ -124,10 +125,10 @@ def draw_events(rng, duration_s: float, s: dict) -> np.ndarray:
     for x in t[1:]:
         if x - keep[-1] >= s["events_min_gap_s"]:
             keep.append(x)
-    keep = np.array(keep)
-    if keep.size > n:
-        keep = np.sort(rng.choice(keep, size=n, replace=False))
-    return np.round(keep, 3)
+    kept = np.array(keep)
+    if kept.size > n:
+        kept = np.sort(rng.choice(kept, size=n, replace=False))
+    return np.round(kept, 3)
 
 
 def drowsiness_level(t: np.ndarray, events: np.ndarray, rng, s: dict) -> tuple[np.ndarray, list]:
@@ -283,7 +284,7 @@ def synth_trial(subject: Subject, index: int, trial: int, cfg: dict, dest: Path)
 
     signals = _other_channels(rng, n, fs) + [ecg * 1000.0]  # ECG in µV
     labels = EEG_LABELS + EOG_LABELS + [ECG_LABEL]
-    headers = []
+    headers: list[dict[str, Any]] = []
     for label, x in zip(labels, signals):
         lim = float(np.ceil(np.abs(x).max() * 1.05 + 1))
         headers.append(

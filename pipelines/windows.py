@@ -94,7 +94,7 @@ def nsrw_slots(duration_s: float, length_s: float, forbidden: np.ndarray, rng: n
     spread between them at random, so positions vary with the seed while no room is
     wasted (a recording yields as many NSRWs as it can, which keeps the balance).
     """
-    starts = []
+    starts: list[float] = []
     for a, b in free_stretches(duration_s, forbidden):
         k = int((b - a) // length_s)
         if k == 0:
@@ -103,7 +103,7 @@ def nsrw_slots(duration_s: float, length_s: float, forbidden: np.ndarray, rng: n
         gaps = rng.dirichlet(np.ones(k + 1)) * slack
         placed = a + np.cumsum(gaps[:k]) + length_s * np.arange(k)
         starts.extend(np.clip(np.round(placed, 3), a, b - length_s))  # millisecond grid, inside the stretch
-    return rng.permutation(np.asarray(starts, dtype=float))
+    return rng.permutation(np.asarray(starts, dtype=np.float64))
 
 
 def overlaps(a_start: float, b_start: float, length_s: float) -> bool:

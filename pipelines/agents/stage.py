@@ -188,7 +188,7 @@ def train_one(
 
     def _train(tmp: Path) -> dict:
         agent, env = Agent(c), make_env(cfg, c, theta_provider)
-        best = {"episode": None, "score": None, "trace": [], "weights": None}
+        best: dict = {"episode": None, "score": None, "trace": [], "weights": None}
         state = None
         if resume and ck_file.exists():
             ck = torch.load(ck_file, weights_only=True)

@@ -17,6 +17,7 @@ import pandas as pd
 
 from ..cache import Artifact, ArtifactStore
 from ..config import require
+from ..data import Recording
 from ..errors import DataError, DrowsyError
 from ..hrv import options_from_config as hrv_options
 from ..plotting import pyplot
@@ -228,8 +229,9 @@ class Detector:
 
 def detect_recording(
     path: str | Path, detector: Detector, cfg: dict, *, overlap: float, progress: Progress | None = None
-) -> pd.DataFrame:
-    """Slide 2-minute windows over a whole recording; returns the drowsiness timeline θ(t)."""
+) -> tuple[pd.DataFrame, Recording]:
+    """Slide 2-minute windows over a whole recording; returns the drowsiness timeline θ(t) and the
+    recording it was computed on."""
     from .. import hrv
     from ..data import read_recording
     from ..extract import detect_rpeaks

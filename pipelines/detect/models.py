@@ -14,6 +14,8 @@ dense layer only: ``l2 * sum(W**2)`` is added to the loss (``l2_penalty``).
 
 from __future__ import annotations
 
+from typing import Any
+
 import torch
 from torch import nn
 
@@ -73,7 +75,7 @@ class AELSTMClassifier(nn.Module):
 
 
 def build_model(name: str, n_features: int, hp: dict) -> nn.Module:
-    args = {
+    args: dict[str, Any] = {
         "n_features": n_features,
         "units": int(hp["units"]),
         "layers": int(hp["layers"]),
@@ -89,4 +91,6 @@ def build_model(name: str, n_features: int, hp: dict) -> nn.Module:
 
 
 def l2_penalty(model: nn.Module) -> torch.Tensor:
-    return (model.head.weight**2).sum()
+    head = model.head
+    assert isinstance(head, nn.Linear), "every classifier ends in one dense unit"
+    return (head.weight**2).sum()

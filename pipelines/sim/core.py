@@ -270,7 +270,7 @@ class BatchedSimulator:
             self.lead_start,
         )
         terms = dict(zip(REWARD_TERMS, terms))
-        reward = sum(terms.values())
+        reward = np.asarray(sum(terms.values()), dtype=np.float64)
         thr_cmd, brk_cmd = ACTIONS[executed, 0], ACTIONS[executed, 1]
         phase = PHASES[np.where(thr_cmd > 0, 0, np.where(brk_cmd > 0, 1, 2))]
         self.prev_action = chosen
@@ -294,7 +294,7 @@ class BatchedSimulator:
             "d_rel": self.d_rel.copy(),
             "v_rel": self.v_rel.copy(),
         }
-        return self.observe(), reward.astype(np.float64), collided, truncated, info
+        return self.observe(), reward, collided, truncated, info
 
 
 @njit(cache=True)

@@ -144,7 +144,7 @@ def cluster_batch(
 
 def canonical(labels: np.ndarray) -> tuple:
     """A partition independent of label names: clusters as sorted tuples of point indices, and the noise."""
-    groups = {}
+    groups: dict[int, list[int]] = {}
     for i, lab in enumerate(labels):
         if lab >= 0:
             groups.setdefault(int(lab), []).append(i)
