@@ -223,3 +223,24 @@ def test_catch_up_pays_the_metres_of_excess_gap_closed_and_zero_disables_it(drow
     off = VectorLongitudinalEnv(4, cfg_with(reward={"catch_up": 0.0}), seed=5)
     off.reset(seed=5)
     assert not off.step(np.full(4, 5))[4]["reward_terms"]["catch_up"].any()
+
+
+def test_kernel_parameters_are_named_and_complete():
+    """The compiled kernels read their parameters by name: every reward index is a ``sim.reward``
+    key, the reward terms are the TERM rows, and the radar array is built in GEOM order."""
+    from pipelines.config import load_config
+    from pipelines.sim import radar
+    from pipelines.sim.core import REWARD_TERMS, RW, TERM, VEH, BatchedSimulator
+
+    cfg = load_config(None)
+    assert {f.name for f in RW} <= set(cfg["sim"]["reward"])
+    assert REWARD_TERMS == [t.name for t in TERM] and [int(t) for t in TERM] == list(range(len(TERM)))
+    for enum in (RW, VEH, TERM, radar.GEOM):
+        assert [int(f) for f in enum] == list(range(len(enum))), enum
+    r = cfg["sim"]["radar"]
+    geom = radar.geometry(r)
+    assert geom[radar.GEOM.range_m] == r["range_m"]
+    assert geom[radar.GEOM.half_hfov_rad] == pytest.approx(np.deg2rad(r["horizontal_fov_deg"]) / 2)
+    sim = BatchedSimulator(cfg, 2, seed=0)
+    assert sim._reward[RW.collision] == cfg["sim"]["reward"]["collision"]
+    assert sim._vehicle[VEH.mass_kg] == cfg["sim"]["vehicle"]["mass_kg"]

@@ -15,8 +15,8 @@ Collision when the bumper-to-bumper gap reaches 0 (termination); truncation at
 
 from __future__ import annotations
 
-from collections import namedtuple
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 from numba import njit
@@ -26,42 +26,43 @@ from .radar import sense
 from .scenarios import Scenario, lead_speed_profile, lead_switch_step
 from .scenarios import validate as validate_scenarios
 
-# The compiled kernel's parameters, by name: numba compiles a namedtuple of floats into a struct,
-# so ``rw.collision`` costs what ``rw[3]`` did, and a reordering cannot silently swap two terms.
-VehicleParams = namedtuple(
-    "VehicleParams",
-    [
-        "mass_kg",
-        "max_tractive_force_n",
-        "max_power_w",
-        "max_brake_force_n",
-        "drag_n_per_mps2",  # 0.5 rho c_d A: aerodynamic drag force per (m/s)^2
-        "rolling_resistance",
-        "mu_g",  # the road's default tyre-road limit (m/s^2); scenarios may lower it per slot
-        "gravity",
-    ],
-)
-RewardParams = namedtuple(  # the ``sim.reward`` keys the kernel reads
-    "RewardParams",
-    [
-        "d_min_floor_m",
-        "headway_s",
-        "buffer_m",
-        "collision",
-        "pressure_change",
-        "unsafe_distance",
-        "safe_distance",
-        "smooth_braking",
-        "smooth_threshold",
-        "start_bonus",
-        "idle_penalty",
-        "lagging",
-        "lagging_margin_m",
-        "catch_up",
-        "completion_bonus",
-        "drowsy_headway_s",
-    ],
-)
+
+# The compiled kernel's parameters, by name: positions in the float arrays it receives, as
+# IntEnums, which numba folds into constant indices (``rw[RW.collision]`` compiles to what
+# ``rw[3]`` did, with no dispatch cost), so a reordering cannot silently swap two terms.
+class VEH(IntEnum):
+    """Positions in the kernel's vehicle array."""
+
+    mass_kg = 0
+    max_tractive_force_n = 1
+    max_power_w = 2
+    max_brake_force_n = 3
+    drag_n_per_mps2 = 4  # 0.5 rho c_d A: aerodynamic drag force per (m/s)^2
+    rolling_resistance = 5
+    mu_g = 6  # the road's default tyre-road limit (m/s^2); scenarios may lower it per slot
+    gravity = 7
+
+
+class RW(IntEnum):
+    """Positions in the kernel's reward array: the ``sim.reward`` keys it reads."""
+
+    d_min_floor_m = 0
+    headway_s = 1
+    buffer_m = 2
+    collision = 3
+    pressure_change = 4
+    unsafe_distance = 5
+    safe_distance = 6
+    smooth_braking = 7
+    smooth_threshold = 8
+    start_bonus = 9
+    idle_penalty = 10
+    lagging = 11
+    lagging_margin_m = 12
+    catch_up = 13
+    completion_bonus = 14
+    drowsy_headway_s = 15
+
 
 # the six actions of the paper: (throttle, brake pressure)
 ACTIONS = np.array([[0.0, 1.0], [0.0, 0.7], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0], [1.0, 0.0]])
@@ -69,17 +70,24 @@ ACTION_NAMES = ["brake 1.0", "brake 0.7", "brake 0.4", "brake 0.2", "coast", "fu
 FULL_THROTTLE = 5
 COAST = 4
 N_ACTIONS = len(ACTIONS)
-REWARD_TERMS = [
-    "collision",
-    "pressure_change",
-    "unsafe_distance",
-    "safe_distance",
-    "smooth_braking",
-    "start",
-    "lagging",
-    "catch_up",
-    "completion",
-]
+
+
+class TERM(IntEnum):
+    """The reward's terms: rows of the kernel's ``terms``."""
+
+    collision = 0
+    pressure_change = 1
+    unsafe_distance = 2
+    safe_distance = 3
+    smooth_braking = 4
+    start = 5
+    lagging = 6
+    catch_up = 7
+    completion = 8
+
+
+REWARD_TERMS = [t.name for t in TERM]  # per-term rewards, as ``info['reward_terms']`` names them
+N_TERMS = len(TERM)
 OBS_SCALE = np.array([30.0, 5.0, 100.0, 30.0, 1.0])
 OBS_NAMES = ["ego_speed", "prev_action", "d_rel", "v_rel", "theta"]
 THETA = OBS_NAMES.index("theta")  # the drowsiness column of an observation
@@ -153,23 +161,24 @@ class BatchedSimulator:
         self.a_thr = 1 - np.exp(-self.dt / v["throttle_lag_s"]) if v["throttle_lag_s"] > 0 else 1.0
         self.a_brk = 1 - np.exp(-self.dt / v["brake_lag_s"]) if v["brake_lag_s"] > 0 else 1.0
         road, rw = s["road"], s["reward"]
-        self._vehicle = VehicleParams(
-            mass_kg=float(v["mass_kg"]),
-            max_tractive_force_n=float(v["max_tractive_force_n"]),
-            max_power_w=float(v["max_power_w"]),
-            max_brake_force_n=float(v["max_brake_force_n"]),
-            drag_n_per_mps2=0.5 * v["air_density"] * v["drag_coefficient"] * v["frontal_area_m2"],
-            rolling_resistance=float(v["rolling_resistance"]),
-            mu_g=float(road["mu"] * road["gravity"]),
-            gravity=float(road["gravity"]),
-        )
-        self._reward = RewardParams(*(float(rw[k]) for k in RewardParams._fields))
+        vehicle = {
+            "mass_kg": v["mass_kg"],
+            "max_tractive_force_n": v["max_tractive_force_n"],
+            "max_power_w": v["max_power_w"],
+            "max_brake_force_n": v["max_brake_force_n"],
+            "drag_n_per_mps2": 0.5 * v["air_density"] * v["drag_coefficient"] * v["frontal_area_m2"],
+            "rolling_resistance": v["rolling_resistance"],
+            "mu_g": road["mu"] * road["gravity"],
+            "gravity": road["gravity"],
+        }
+        self._vehicle = np.array([vehicle[f.name] for f in VEH], dtype=float)
+        self._reward = np.array([rw[f.name] for f in RW], dtype=float)
         z = np.zeros(batch)
         self.t = np.zeros(batch, dtype=np.int64)
         self.ego_x, self.ego_v, self.lead_x, self.thr, self.brk = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
         self.prev_brake_cmd, self.lead_start, self.prev_excess = z.copy(), z.copy(), z.copy()
         # per scenario: tyre-road friction (mu g), IDM's desired speed, the cut-in step and fraction
-        self.mu_g = np.full(batch, self._vehicle.mu_g)
+        self.mu_g = np.full(batch, self._vehicle[VEH.mu_g])
         self.speed_limit = np.full(batch, s["scenario"]["speed_limit_mps"])
         self.cut_step = np.full(batch, -1, dtype=np.int64)
         self.cut_frac = z.copy()
@@ -328,14 +337,19 @@ def _advance(
 ):
     """One decision step of every slot, in place: the FIFO of decisions, ``k`` simulation steps of
     the dynamics and the reward terms (rows in ``REWARD_TERMS`` order)."""
-    m, fmax, pmax, fbmax = veh.mass_kg, veh.max_tractive_force_n, veh.max_power_w, veh.max_brake_force_n
-    rho_cda, crr, grav = veh.drag_n_per_mps2, veh.rolling_resistance, veh.gravity
+    m, fmax, pmax, fbmax = (
+        veh[VEH.mass_kg],
+        veh[VEH.max_tractive_force_n],
+        veh[VEH.max_power_w],
+        veh[VEH.max_brake_force_n],
+    )
+    rho_cda, crr, grav = veh[VEH.drag_n_per_mps2], veh[VEH.rolling_resistance], veh[VEH.gravity]
     B = chosen.shape[0]
     executed = np.empty(B, np.int64)
     collided = np.zeros(B, np.bool_)
     truncated = np.zeros(B, np.bool_)
     gap, lead_v, d_min, d_max = np.empty(B), np.empty(B), np.empty(B), np.empty(B)
-    terms = np.zeros((9, B))
+    terms = np.zeros((N_TERMS, B))
     for b in range(B):
         for j in range(delay, 0, -1):  # FIFO of decisions: column j holds the choice j steps ago
             history[b, j] = history[b, j - 1]
@@ -371,30 +385,34 @@ def _advance(
         v = ego_v[b]
         g = lead_x[b] - ego_x[b] - length
         lv = lead_v_all[b, min(t[b] * k, n_sim)]
-        lo = max(rw.d_min_floor_m, rw.headway_s * v)  # the paper's d_min (reported, and the evaluation's metric)
-        hi = lo + rw.buffer_m
+        lo = max(
+            rw[RW.d_min_floor_m], rw[RW.headway_s] * v
+        )  # the paper's d_min (reported, and the evaluation's metric)
+        hi = lo + rw[RW.buffer_m]
         # the reward's band: while the executed actions are delayed, the two-second rule grows by
         # drowsy_headway_s (0: the paper's band); the reaction time it budgets for is longer
-        lo_r = max(rw.d_min_floor_m, (rw.headway_s + rw.drowsy_headway_s * impaired[b]) * v)
-        hi_r = lo_r + rw.buffer_m
+        lo_r = max(rw[RW.d_min_floor_m], (rw[RW.headway_s] + rw[RW.drowsy_headway_s] * impaired[b]) * v)
+        hi_r = lo_r + rw[RW.buffer_m]
         excess = max(g - hi_r, 0.0)
         dp = abs(brk_cmd - prev_brake_cmd[b])
         trunc = t[b] >= n_decisions and not hit
-        terms[0, b] = -rw.collision * hit
-        terms[1, b] = -rw.pressure_change * dp
-        terms[2, b] = -rw.unsafe_distance * (g < lo_r)
-        terms[3, b] = rw.safe_distance * (lo_r <= g <= hi_r)
-        terms[4, b] = rw.smooth_braking * (brk_cmd > 0 and dp <= rw.smooth_threshold and lv - v < 0)
+        terms[TERM.collision, b] = -rw[RW.collision] * hit
+        terms[TERM.pressure_change, b] = -rw[RW.pressure_change] * dp
+        terms[TERM.unsafe_distance, b] = -rw[RW.unsafe_distance] * (g < lo_r)
+        terms[TERM.safe_distance, b] = rw[RW.safe_distance] * (lo_r <= g <= hi_r)
+        terms[TERM.smooth_braking, b] = rw[RW.smooth_braking] * (
+            brk_cmd > 0 and dp <= rw[RW.smooth_threshold] and lv - v < 0
+        )
         # start shaping only while the lead is moving away: never a push towards a stopped lead
         if v < 0.5 and g > hi_r and lv > 0.5:
-            terms[5, b] = rw.start_bonus if thr_cmd > 0 else -rw.idle_penalty
+            terms[TERM.start, b] = rw[RW.start_bonus] if thr_cmd > 0 else -rw[RW.idle_penalty]
         # beyond the paper (0 disables it): falling behind a moving lead is not "safe", it is not following
-        terms[6, b] = -rw.lagging * (g > hi_r + rw.lagging_margin_m and lv > 0.5)
+        terms[TERM.lagging, b] = -rw[RW.lagging] * (g > hi_r + rw[RW.lagging_margin_m] and lv > 0.5)
         # beyond the paper (0 disables it): metres of excess gap (beyond d_max) closed this step.
         # With gamma 0.9-0.95 (0.5-1 s of horizon at 20 Hz) a flat lagging penalty cannot tell the agent
         # that throttle now shortens the gap seconds later; this term pays for it immediately.
-        terms[7, b] = rw.catch_up * (prev_excess[b] - excess)
-        terms[8, b] = rw.completion_bonus * trunc
+        terms[TERM.catch_up, b] = rw[RW.catch_up] * (prev_excess[b] - excess)
+        terms[TERM.completion, b] = rw[RW.completion_bonus] * trunc
         prev_brake_cmd[b] = brk_cmd
         prev_excess[b] = excess
         collided[b], truncated[b], gap[b], lead_v[b], d_min[b], d_max[b] = hit, trunc, g, lv, lo, hi

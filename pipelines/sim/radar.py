@@ -19,31 +19,31 @@ of its points ``v_rel``. With no lead cluster the estimate reads "nothing ahead"
 
 from __future__ import annotations
 
-from collections import namedtuple
+from enum import IntEnum
 
 import numpy as np
 from numba import njit
 
 from .dbscan import cluster_batch
 
-# the sensor's geometry and noise, by name (a struct in the compiled kernel, as fast as an array)
-RadarGeometry = namedtuple(
-    "RadarGeometry",
-    [
-        "range_m",
-        "lead_width_m",
-        "lead_height_m",
-        "lane_half_width_m",
-        "height_m",
-        "pitch_rad",
-        "half_hfov_rad",
-        "half_vfov_rad",
-        "depth_noise_m",
-        "azimuth_noise_rad",
-        "altitude_noise_rad",
-        "velocity_noise_mps",
-    ],
-)
+
+# the sensor's geometry and noise: positions in the array the compiled kernel receives, by name
+# (numba folds IntEnum members into constant indices: as fast as literal positions)
+class GEOM(IntEnum):
+    """Positions in the kernel's geometry array."""
+
+    range_m = 0
+    lead_width_m = 1
+    lead_height_m = 2
+    lane_half_width_m = 3
+    height_m = 4
+    pitch_rad = 5
+    half_hfov_rad = 6
+    half_vfov_rad = 7
+    depth_noise_m = 8
+    azimuth_noise_rad = 9
+    altitude_noise_rad = 10
+    velocity_noise_mps = 11
 
 
 def radar_counts(r: dict, dt: float) -> tuple[int, int]:
@@ -66,6 +66,44 @@ def sense(
     )
 
 
+_GEOMETRY: dict[tuple, np.ndarray] = {}
+
+
+def geometry(r: dict) -> np.ndarray:
+    """The ``sim.radar`` settings as the kernel's array (``GEOM`` order), built once per setting."""
+    raw = (
+        r["range_m"],
+        r["lead_width_m"],
+        r["lead_height_m"],
+        r["lane_half_width_m"],
+        r["height_m"],
+        r["pitch_deg"],
+        r["horizontal_fov_deg"],
+        r["vertical_fov_deg"],
+        r["depth_noise_m"],
+        r["azimuth_noise_deg"],
+        r["altitude_noise_deg"],
+        r["velocity_noise_mps"],
+    )
+    if raw not in _GEOMETRY:
+        by_name = {
+            "range_m": r["range_m"],
+            "lead_width_m": r["lead_width_m"],
+            "lead_height_m": r["lead_height_m"],
+            "lane_half_width_m": r["lane_half_width_m"],
+            "height_m": r["height_m"],
+            "pitch_rad": np.deg2rad(r["pitch_deg"]),
+            "half_hfov_rad": np.deg2rad(r["horizontal_fov_deg"]) / 2,
+            "half_vfov_rad": np.deg2rad(r["vertical_fov_deg"]) / 2,
+            "depth_noise_m": r["depth_noise_m"],
+            "azimuth_noise_rad": np.deg2rad(r["azimuth_noise_deg"]),
+            "altitude_noise_rad": np.deg2rad(r["altitude_noise_deg"]),
+            "velocity_noise_mps": r["velocity_noise_mps"],
+        }
+        _GEOMETRY[raw] = np.array([by_name[f.name] for f in GEOM], dtype=np.float64)
+    return _GEOMETRY[raw]
+
+
 def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: dict, dt: float):
     """One step of radar returns for B vehicles: points (B x P x 3, Cartesian, z from the road),
     radial velocities (B x P) and which returns are real detections (B x P).
@@ -78,20 +116,7 @@ def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: dict, dt
     nr, ns, nsp = r["clutter_road"], r["clutter_roadside"], r["clutter_spurious"]
     u = rng.random((B, 2 * n_lead + 2 * nr + 4 * ns + 4 * nsp))
     g = rng.standard_normal((B, n_lead + nr + ns + nsp, 4))
-    geom = RadarGeometry(
-        range_m=float(r["range_m"]),
-        lead_width_m=float(r["lead_width_m"]),
-        lead_height_m=float(r["lead_height_m"]),
-        lane_half_width_m=float(r["lane_half_width_m"]),
-        height_m=float(r["height_m"]),
-        pitch_rad=float(np.deg2rad(r["pitch_deg"])),
-        half_hfov_rad=float(np.deg2rad(r["horizontal_fov_deg"]) / 2),
-        half_vfov_rad=float(np.deg2rad(r["vertical_fov_deg"]) / 2),
-        depth_noise_m=float(r["depth_noise_m"]),
-        azimuth_noise_rad=float(np.deg2rad(r["azimuth_noise_deg"])),
-        altitude_noise_rad=float(np.deg2rad(r["altitude_noise_deg"])),
-        velocity_noise_mps=float(r["velocity_noise_mps"]),
-    )
+    geom = geometry(r)
     return _synthesize(
         np.asarray(gap, np.float64),
         np.asarray(v_ego, np.float64),
@@ -109,13 +134,18 @@ def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: dict, dt
 
 @njit(cache=True)
 def _synthesize(gap, v_ego, rel_v, in_view, u, g, n_lead, nr, ns, nsp, geom):
-    rng_m, lead_w, lead_h, lane = geom.range_m, geom.lead_width_m, geom.lead_height_m, geom.lane_half_width_m
-    h, pitch, hfov, vfov = geom.height_m, geom.pitch_rad, geom.half_hfov_rad, geom.half_vfov_rad
+    rng_m, lead_w, lead_h, lane = (
+        geom[GEOM.range_m],
+        geom[GEOM.lead_width_m],
+        geom[GEOM.lead_height_m],
+        geom[GEOM.lane_half_width_m],
+    )
+    h, pitch, hfov, vfov = geom[GEOM.height_m], geom[GEOM.pitch_rad], geom[GEOM.half_hfov_rad], geom[GEOM.half_vfov_rad]
     sd_depth, sd_az, sd_alt, sd_vel = (
-        geom.depth_noise_m,
-        geom.azimuth_noise_rad,
-        geom.altitude_noise_rad,
-        geom.velocity_noise_mps,
+        geom[GEOM.depth_noise_m],
+        geom[GEOM.azimuth_noise_rad],
+        geom[GEOM.altitude_noise_rad],
+        geom[GEOM.velocity_noise_mps],
     )
     B = gap.shape[0]
     P = n_lead + nr + ns + nsp
