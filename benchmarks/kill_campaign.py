@@ -3,12 +3,13 @@ time, must end with exactly the artefacts of an uninterrupted run.
 
 1. An uninterrupted run of the quick chain (extract, sweep-configs, features, train-agent --algo
    all, evaluate) on an empty artefact root: the reference, and each command's duration.
-2. On a second empty root, ``--kills`` times: the commands before the target run to completion
-   (cache hits after the first time), then the target command is started in its own process
-   group and the whole group (joblib workers included) gets SIGKILL at a moment drawn uniformly
-   inside that command's reference duration. The stage builds in progress at that moment (their
-   ``.tmp-*`` directories) are recorded. A command that finished before its moment does not
-   count as a kill; the draw is repeated. ``train-agent`` always runs with ``--resume``, so kills
+2. On a second empty root, command by command (``--kills`` in all, shared out by duration):
+   the commands before it run to completion (cache hits), then it is started in its own process
+   group and the whole group (joblib workers included) gets SIGKILL at a random moment inside
+   the work it still has to do (the reference duration, less what earlier kills of it let it
+   finish), then again, until its kills are spent. A command that finishes before its moment
+   passes its remaining kills to the next one. The stage builds in progress at each kill (their
+   ``.tmp-*`` directories) are recorded. ``train-agent`` always runs with ``--resume``, so kills
    between its checkpoints exercise the resume path.
 3. The chain is then run to completion and compared with the reference: the same artefacts
    (stage, key) and, file by file, the same SHA-256 (manifests are compared on their file lists,
@@ -46,7 +47,7 @@ CHAIN = [
     ["evaluate"],
 ]
 # how many of the kills go to each command (20 in all by default): the long ones get more
-SHARE = {"extract": 3, "sweep-configs": 5, "features": 2, "train-agent": 5, "evaluate": 5}
+SHARE = {"extract": 3, "sweep-configs": 4, "features": 2, "train-agent": 5, "evaluate": 6}
 
 
 def profile(results: Path) -> Path:
@@ -78,7 +79,8 @@ def in_progress(root: Path) -> list[str]:
 
 
 def kill_at(root: Path, results: Path, args: list[str], at_s: float) -> tuple[bool, list[str]]:
-    """Run ``args`` and SIGKILL its process group after ``at_s`` s; (killed?, builds in progress)."""
+    """Run ``args`` and SIGKILL its whole process group after ``at_s`` s. Returns (killed, the
+    stage builds in progress at that moment); a command that finishes first is not a kill."""
     proc = subprocess.Popen(
         drowsy(root, results, args),
         cwd=REPO,
@@ -88,7 +90,7 @@ def kill_at(root: Path, results: Path, args: list[str], at_s: float) -> tuple[bo
     )
     try:
         proc.wait(timeout=at_s)
-        return False, []  # finished first: not a kill
+        return False, []
     except subprocess.TimeoutExpired:
         building = in_progress(root)
         os.killpg(proc.pid, signal.SIGKILL)
@@ -112,7 +114,6 @@ def main() -> None:
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
     scale = a.kills / sum(SHARE.values())
-    plan = [c for c in CHAIN for _ in range(max(1, round(SHARE[c[0]] * scale)))][: a.kills]
 
     from pipelines.cache import ArtifactStore
 
@@ -127,19 +128,26 @@ def main() -> None:
             durations[args[0]] = run(ref, res_ref, args)
         print("uninterrupted: " + ", ".join(f"{k} {v:.1f} s" for k, v in durations.items()))
 
-        delivered, rows = 0, []
-        for target in plan:
-            for _attempt in range(6):
+        delivered, rows, carry = 0, [], 0
+        for target in CHAIN:
+            name = target[0]
+            left = round(SHARE[name] * scale) + carry  # kills a command could not take move on
+            remaining = durations[name]  # the command's work still to do, in reference seconds
+            while left > 0:
                 for args in CHAIN[: CHAIN.index(target)]:
-                    run(root, res, args)  # what the target needs, to completion
-                at = float(rng.uniform(0.05, 0.95) * durations[target[0]])
+                    run(root, res, args)  # what the target needs, to completion (cache hits)
+                # start-up, then a moment inside the work still to do, spread over the kills left
+                at = 1.0 + float(rng.uniform(0.2, 1.0) * remaining / left)
                 killed, building = kill_at(root, res, target, at)
-                if killed:
-                    delivered += 1
-                    rows.append((target[0], at, building))
-                    print(f"kill {delivered:2d}: {target[0]:13s} at {at:5.1f} s; building: {', '.join(building) or '-'}")
+                if not killed:
+                    print(f"   ({name} finished before {at:.1f} s: its {left} remaining kill(s) move on)")
                     break
-                print(f"   ({target[0]} finished before {at:.1f} s: not a kill; drawing again)")
+                delivered += 1
+                left -= 1
+                remaining = max(remaining - 0.7 * (at - 1.0), 0.1 * durations[name])
+                rows.append((name, at, building))
+                print(f"kill {delivered:2d}: {name:13s} at {at:5.1f} s; building: {', '.join(building) or '-'}")
+            carry = left
 
         for args in CHAIN:
             run(root, res, args)
@@ -155,7 +163,7 @@ def main() -> None:
             f"files differing: {differing or 'none'}; .tmp-* left: {leftovers or 'none'}; "
             f"failing verify: {[r['key'] for r in bad] or 'none'}"
         )
-        ok = same_keys and not differing and not leftovers and not bad and delivered == len(plan)
+        ok = same_keys and not differing and not leftovers and not bad
         print("PASS" if ok else "FAIL")
         sys.exit(0 if ok else 1)
 

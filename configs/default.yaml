@@ -34,33 +34,51 @@ synth:
   hr_sd_bpm: 7.0
   lf_ms: 28.0                # LF (baroreflex) RR oscillation, std in ms
   hf_ms: 20.0                # HF (respiratory sinus arrhythmia) RR oscillation, std in ms
-  hrv_between_subject_sd: 0.22   # log-normal spread of LF/HF amplitudes between subjects
+  hrv_between_subject_sd: 0.45   # log-normal spread of LF/HF amplitudes between subjects: ln HF power
+                                 # varies with an SD of ~1 between healthy adults (Nunan et al. 2010)
   lf_hz: [0.08, 0.12]        # centre of the LF oscillation
   resp_hz: [0.2, 0.3]        # breathing rate (HF band 0.15-0.4 Hz)
   trend_ms: 25.0             # slow RR trend (std, ms; periods of 4-40 min)
   jitter_ms: 6.0             # white beat-to-beat jitter (std, ms)
-  ectopic_per_beat: 0.0015   # premature ventricular beats (followed by a compensatory pause)
+  ectopic_per_beat: 0.003    # premature ventricular beats (followed by a compensatory pause)
   r_amp_mv: [0.7, 1.4]       # R-wave amplitude in lead DIII
-  # drowsiness: button presses and the autonomic shift that precedes them
+  # drowsiness: button presses and the autonomic shift that precedes them. The shift is
+  # calibrated to what HRV studies of drowsiness and sleep onset report: small on average, of
+  # either sign in some drivers, and swamped by other influences on the heart (posture, stress,
+  # boredom; Persson et al. 2021, IEEE T-ITS 22(6); Vicente et al. 2016, Med Biol Eng Comput
+  # 54:927; Fujiwara et al. 2019, IEEE TBME 66(6)): subject-independent detectors reach
+  # accuracies of ~0.6-0.75 where the same features reach 0.85-0.92 within subjects
+  # (Persson 2021; Kundinger et al. 2020, Sensors 20:1029). See the README's cohort section.
   events_per_hour: [4.0, 9.0]    # rate per trial, drawn uniformly; density rises over the drive
   events_quiet_start_s: 600.0    # no presses in the first 10 minutes
   events_min_gap_s: 45.0
   drowsy:
-    episode_s: [100.0, 240.0]    # drowsy episode length before a press
-    ramp_s: 45.0                 # time to reach the full drowsy shift
-    recovery_s: 40.0             # back to alert after the press
-    hr_drop_bpm: 2.5             # heart-rate drop when drowsy (mean, sd across subjects)
-    hr_drop_sd_bpm: 1.5
-    hf_gain: 2.0                 # HF amplitude multiplier when drowsy (median across subjects)
-    lf_gain: 0.7                 # LF amplitude multiplier when drowsy
-    gain_sd: 0.15                # log-normal spread of both gains between subjects
-    resp_slowing: 0.12           # relative drop in breathing rate when drowsy
+    episode_s: [100.0, 240.0]    # length of the physiological drowsy episode
+    ramp_s: [30.0, 150.0]        # gradual onset: time to the full shift, drawn per episode
+    press_latency_s: [-30.0, 60.0]   # the press comes this long after the episode ends (drawn per
+                                     # press; < 0: before its end): self-report is late and noisy
+    recovery_s: 40.0             # back to alert after the episode
+    # the full drowsy shift per subject: [mean, sd] across subjects, each drawn once per subject
+    hr_change_bpm: [-1.5, 2.0]   # heart rate (negative: slower); some drivers speed up
+    log_hf_gain: [0.15, 0.20]    # ln of the HF (vagal) amplitude multiplier: ~ +35 % HF power on
+                                 # average, no change or a drop in about a quarter of the drivers
+    log_lf_gain: [-0.05, 0.20]   # ln of the LF amplitude multiplier
+    resp_slowing: [0.05, 0.04]   # relative drop in breathing rate
+  nuisance:                      # slow autonomic changes unrelated to drowsiness, in every stretch
+    hr_bpm: 2.5                  # std of the heart-rate fluctuation
+    log_hf_sd: 0.25              # std of ln HF amplitude
+    log_lf_sd: 0.25              # std of ln LF amplitude
+    period_s: [120.0, 1200.0]    # their time scales
+  time_on_task:                  # drift over the drive, present in alert and drowsy stretches alike
+    hr_bpm_per_hour: -2.0        # (so "late in the drive" looks drowsy: see extract.nsrw_time_matched)
+    log_hf_per_hour: 0.10
+    log_lf_per_hour: 0.05
   noise:
     baseline_mv: 0.15            # baseline wander (0.05-0.5 Hz), std
     mains_mv: 0.03               # mains interference amplitude
     mains_hz: 50.0
     muscle_mv: 0.02              # EMG (20+ Hz), std
-    artefacts_per_hour: 2.0      # motion artefact bursts
+    artefacts_per_hour: 4.0      # motion artefact bursts
     artefact_s: [1.0, 4.0]
     artefact_mv: 0.8
 
@@ -74,6 +92,8 @@ extract:
   dew_min_gap_s: 120.0       # keep an event only this long after the previous kept one
   nsrw_guard_s: 60.0         # NSRWs keep this gap from every event and from every DEW
   nsrw_per_dew: 1            # balance: NSRWs per DEW in each recording, where possible
+  nsrw_time_matched: true    # each DEW's NSRW is the free slot nearest to it in time (same time on
+                             # task); false: anywhere far from the presses, as the paper
   reject:
     min_beats: 60            # fewer beats in a window: "too_few_beats"
     min_rr_s: 0.3            # RR outside [min, max]: "impossible_rr"
@@ -124,7 +144,8 @@ features:
   rf_trees: 200
   permutation_repeats: 5
   rfe_step: 1
-  top_k: null                # null: the model stage uses every feature; k: the k best by mean rank
+  top_k: null                # null: every feature; k: the CV, the search, the LOSO study and the final detector
+                             # use the k best by mean rank, ranked inside each training fold (never on test windows)
 
 detect:
   protocol: subject          # which protocol selects the final detector: subject | paper (both are always reported)
@@ -137,6 +158,13 @@ detect:
   patience: 10               # early stopping: epochs without a better validation loss
   threshold: 0.5            # decision threshold of the cross-validation metrics
   tune_threshold: true       # final detector: the threshold with the best F1 on its validation split
+  calibration: platt         # platt | isotonic | none: fitted on the detector's validation split (never test data)
+  outer: loso                # subject protocol's headline: loso (nested leave-one-subject-out) | holdout (two-subject hold-out only)
+  loso:                      # the nested leave-one-subject-out study (outer: loso)
+    configs: [C6400_N6_M72, C10240_N2_M50, C5120_N11_M80, C9600_N13_M95]   # the candidate set, fixed in advance
+    models: [rnn, lstm, gru, cnn_lstm, ae_lstm]
+    inner_folds: 3           # subject-grouped folds over the outer training subjects (selection)
+    bootstrap: 2000          # subject-level bootstrap resamples for the 95 % intervals
   device: auto               # auto: CUDA when present, else CPU
   n_jobs: 0                  # 0: all cores (one torch thread per worker)
   phase1_batch_size: 0       # phase 1 batch size: 0 = full-batch epochs (fast on small data); null = each model's

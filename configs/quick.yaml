@@ -12,6 +12,11 @@ detect:
   folds: 3
   max_epochs: 8
   patience: 3
+  loso:
+    configs: [C6400_N6_M72, C10240_N2_M50]
+    models: [rnn, gru]
+    inner_folds: 2
+    bootstrap: 200
   search:
     top_k: 1
     models: [rnn]

@@ -285,6 +285,21 @@ def sweep_configs(
     if hrv_only:
         return
     _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress))
+    if cfg["detect"]["outer"] == "loso":
+        from pipelines.pipeline import export_results, loso_stage
+
+        lo = loso_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
+        s = lo.summary
+        results = export_results(cfg, [lo], ["loso.md", "loso_subjects.csv", "loso_selection.csv", "loso_subjects.png"])
+
+        def ci(k: str) -> str:
+            return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
+
+        out.print(
+            f"nested leave-one-subject-out ({s['subjects']} subjects, mean [subject bootstrap 95 % CI]): "
+            f"ROC-AUC {ci('roc_auc')}, F1 {ci('f1')}, accuracy {ci('accuracy')}, Brier {ci('brier')}; "
+            f"inner-CV optimism (F1) {ci('optimism_f1')} -> {results}/loso.md"
+        )
 
 
 def _report_detector(cfg: dict, st: State, det) -> None:
@@ -303,6 +318,7 @@ def _report_detector(cfg: dict, st: State, det) -> None:
             "selection.json",
             "confusion_matrix.png",
             "roc_pr.png",
+            "reliability.png",
         ],
     )
     s = det.summary
@@ -329,6 +345,21 @@ def train_detector(
     st: State = ctx.obj
     cfg = st.config()
     _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress))
+    if cfg["detect"]["outer"] == "loso":
+        from pipelines.pipeline import export_results, loso_stage
+
+        lo = loso_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
+        s = lo.summary
+        results = export_results(cfg, [lo], ["loso.md", "loso_subjects.csv", "loso_selection.csv", "loso_subjects.png"])
+
+        def ci(k: str) -> str:
+            return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
+
+        out.print(
+            f"nested leave-one-subject-out ({s['subjects']} subjects, mean [subject bootstrap 95 % CI]): "
+            f"ROC-AUC {ci('roc_auc')}, F1 {ci('f1')}, accuracy {ci('accuracy')}, Brier {ci('brier')}; "
+            f"inner-CV optimism (F1) {ci('optimism_f1')} -> {results}/loso.md"
+        )
 
 
 @app.command()

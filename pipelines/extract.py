@@ -104,11 +104,22 @@ def process_recording(path: Path, cfg: dict) -> dict:
     rng = np.random.default_rng([cfg["seed"], zlib.crc32(rec.stem.encode())])
     wanted = len(kept_dews) * e["nsrw_per_dew"]
     chosen: list[float] = []
-    for start in W.nsrw_slots(rec.duration_s, L_s, forbidden, rng):  # disjoint by construction
-        if len(chosen) >= wanted:
-            break
-        if take(W.Window(float(start), 0, float("nan"))):
-            chosen.append(float(start))
+    slots = list(W.nsrw_slots(rec.duration_s, L_s, forbidden, rng))  # disjoint by construction
+    if e["nsrw_time_matched"]:
+        # each DEW gets the usable free slot nearest to it in time, so NSRWs have the DEWs'
+        # time-on-task distribution and "late in the drive" is no shortcut to the label
+        for target in [w.start_s for w in kept_dews for _ in range(e["nsrw_per_dew"])]:
+            while slots:
+                start = slots.pop(int(np.argmin([abs(x - target) for x in slots])))
+                if take(W.Window(float(start), 0, float("nan"))):
+                    chosen.append(float(start))
+                    break
+    else:  # the paper's way: anywhere far enough from every press
+        for start in slots:
+            if len(chosen) >= wanted:
+                break
+            if take(W.Window(float(start), 0, float("nan"))):
+                chosen.append(float(start))
     row = {
         "recording": path.name,
         "subject": rec.subject,

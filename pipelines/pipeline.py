@@ -61,6 +61,8 @@ def benchmark_stage(
     """HRV sweep -> phase 1 -> phase 2 -> selection; returns (hrv artefacts, benchmark artefact)."""
     from .detect.benchmark import benchmark
 
+    check_cohort_for_outer(cfg, data_dir)
+
     hrv_arts = hrv_stage(cfg, store, data_dir, progress=progress)
     return hrv_arts, benchmark(cfg, store, hrv_arts, force=force, progress=progress)
 
@@ -74,6 +76,42 @@ def detector_stage(
     hrv_arts, bench = benchmark_stage(cfg, store, data_dir, progress=progress)
     selection = bench.summary["selection"]
     return train_detector(cfg, store, hrv_arts[selection["cnm"]], selection, force=force, progress=progress)
+
+
+def check_cohort_for_outer(cfg: dict, data_dir=None) -> None:
+    """``detect.outer: loso`` needs at least 3 subjects: checked from the recordings' names (or,
+    for the synthetic cohort not yet generated, ``synth.subjects``) before any work."""
+    from .data import list_recordings
+    from .errors import ConfigError
+
+    if cfg["detect"]["outer"] != "loso":
+        return
+    explicit = data_dir or cfg["paths"]["data_dir"]
+    dddb = Path(cfg["paths"]["dddb_dir"])
+    if explicit or (dddb.is_dir() and any(dddb.glob("*.edf"))):
+        source = Path(explicit) if explicit else dddb
+        n = len({p.stem.split("_")[0] for p in list_recordings(source)})
+    else:
+        source, n = Path(cfg["paths"]["synth_dir"]), cfg["synth"]["subjects"]
+    if n < 3:
+        raise ConfigError(
+            f"detect.outer loso needs at least 3 subjects; {source} has {n} (set detect.outer: holdout, "
+            "or use more subjects)"
+        )
+
+
+def loso_stage(
+    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+) -> Artifact:
+    """The nested leave-one-subject-out study over ``detect.loso``'s candidate configurations."""
+    from .cnm import by_name
+    from .detect.loso import nested_loso
+    from .features import sweep
+
+    check_cohort_for_outer(cfg, data_dir)
+    ext = extract_stage(cfg, store, data_dir, progress=progress)
+    arts = sweep(cfg, store, ext, by_name(cfg["detect"]["loso"]["configs"], cfg), progress=progress)
+    return nested_loso(cfg, store, arts, force=force, progress=progress)
 
 
 def export_results(cfg: dict, arts: list[Artifact], names: list[str]) -> Path:
@@ -93,37 +131,59 @@ def export_results(cfg: dict, arts: list[Artifact], names: list[str]) -> Path:
 
 @stage_function("timelines")
 def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress: Progress | None = None) -> Artifact:
-    """Drowsiness timelines of the final detector over the recordings of its hold-out windows."""
+    """Drowsiness timelines θ(t) that the agents see, every one out of sample: under
+    ``detect.outer: loso`` each subject's recordings through the outer-fold detector that never
+    saw that subject (all subjects); under ``holdout``, the final detector over the recordings of
+    its hold-out subjects."""
     import pandas as pd
 
     from .data import list_recordings
-    from .detect.final import Detector, detect_recording
+    from .detect.final import Detector
     from .extract import resolve_data_dir
 
-    det_art = detector_stage(cfg, store, data_dir, progress=progress)
-    held = pd.read_csv(det_art.file("holdout_predictions.csv"))
-    stems = sorted({"_".join(w.split("_")[:2]) for w in held.window_id})
+    check_cohort_for_outer(cfg, data_dir)
+    if cfg["detect"]["outer"] == "loso":
+        det_art = loso_stage(cfg, store, data_dir, progress=progress)
+        stems = None  # every recording
+    else:
+        det_art = detector_stage(cfg, store, data_dir, progress=progress)
+        held = pd.read_csv(det_art.file("holdout_predictions.csv"))
+        stems = sorted({"_".join(w.split("_")[:2]) for w in held.window_id})
     data_path = resolve_data_dir(cfg, data_dir, progress)
-    files = [p for p in list_recordings(data_path) if p.stem in stems]
+    files = [p for p in list_recordings(data_path) if stems is None or p.stem in stems]
     overlap = cfg["evaluate"]["detector_overlap"]
 
+    def detector_for(stem: str) -> Detector:
+        if cfg["detect"]["outer"] != "loso":
+            return Detector(det_art)
+        subject = stem.split("_")[0]
+        return Detector(det_art, f"outer_{subject}.json", f"outer_{subject}.pt")
+
     def build(tmp: Path) -> dict:
-        det = Detector(det_art)
         rows = []
-        for path in files:
-            tl, rec = detect_recording(path, det, cfg, overlap=overlap)
-            ends = tl.time_s.to_numpy()
-            truth = np.zeros(len(tl), dtype=int)
-            for e in rec.events_s:
-                truth |= (ends >= e - cfg["extract"]["window_s"]) & (ends <= e)
-            tl.assign(truth=truth).to_csv(tmp / f"{rec.stem}.csv", index=False)
-            (tmp / f"{rec.stem}.events.json").write_text(json.dumps([float(e) for e in rec.events_s]))
-            rows.append({"recording": rec.stem, "windows": len(tl), "flagged": float(tl.decision.mean())})
-        return {"recordings": rows, "overlap": overlap}
+        with ensure(progress).task(f"timelines: {len(files)} recordings", total=len(files)) as adv:
+            for path in files:
+                rows.append(timeline_of(path, detector_for(path.stem), cfg, overlap, tmp))
+                adv(1)
+        return {"recordings": rows, "overlap": overlap, "detectors": cfg["detect"]["outer"]}
 
     return store.publish(
         "timelines", cache_params(cfg, "timelines"), {"detector": det_art.key}, build, progress=progress
     )
+
+
+def timeline_of(path: Path, det, cfg: dict, overlap: float, tmp: Path) -> dict:
+    """One recording's timeline CSV (with the truth of each window) and its events, into ``tmp``."""
+    from .detect.final import detect_recording
+
+    tl, rec = detect_recording(path, det, cfg, overlap=overlap)
+    ends = tl.time_s.to_numpy()
+    truth = np.zeros(len(tl), dtype=bool)
+    for e in rec.events_s:
+        truth |= (ends >= e - cfg["extract"]["window_s"]) & (ends <= e)
+    tl.assign(truth=truth.astype(int)).to_csv(tmp / f"{rec.stem}.csv", index=False)
+    (tmp / f"{rec.stem}.events.json").write_text(json.dumps([float(e) for e in rec.events_s]))
+    return {"recording": rec.stem, "windows": len(tl), "flagged": float(tl.decision.mean())}
 
 
 def theta_provider(cfg: dict, timelines: Artifact, part: str):

@@ -33,7 +33,13 @@ def validate(cfg: dict) -> None:
     require(f["folds"] >= 2, "features.folds", "at least 2", f["folds"])
     require(f["rf_trees"] >= 1, "features.rf_trees", "at least 1", f["rf_trees"])
     require(f["permutation_repeats"] >= 1, "features.permutation_repeats", "at least 1", f["permutation_repeats"])
-    require(f["top_k"] is None or f["top_k"] >= 1, "features.top_k", "null or at least 1", f["top_k"])
+    n = len(cfg["detect"]["features"] or cfg["hrv"]["features"])
+    require(
+        f["top_k"] is None or (isinstance(f["top_k"], int) and 1 <= f["top_k"] <= n),
+        "features.top_k",
+        f"null or an integer from 1 to the number of features ({n})",
+        f["top_k"],
+    )
 
 
 def capsule_rows(X: np.ndarray, windows: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -60,10 +66,14 @@ def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: d
     rows, y, groups = capsule_rows(X, windows)
     usable = ~np.all(np.isnan(rows), axis=0)
     n_groups = len(np.unique(groups))
-    folds = GroupKFold(n_splits=min(f["folds"], n_groups))
+    if n_groups >= 2:
+        splits = GroupKFold(n_splits=min(f["folds"], n_groups)).split(rows, y, groups)
+    else:  # one subject (a small training fold): folds over its windows' capsules, by window
+        window_of = np.repeat(np.arange(X.shape[0]), X.shape[1])
+        splits = GroupKFold(n_splits=min(f["folds"], X.shape[0])).split(rows, y, window_of)
     scores = {m: np.zeros(len(names)) for m in METHODS}
     n_folds = 0
-    for fold, (train, test) in enumerate(folds.split(rows, y, groups)):
+    for fold, (train, test) in enumerate(splits):
         imputer = SimpleImputer(strategy="median", keep_empty_features=True).fit(rows[train])
         scaler = StandardScaler().fit(imputer.transform(rows[train]))
         Xtr = scaler.transform(imputer.transform(rows[train]))
@@ -84,6 +94,14 @@ def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: d
     norm["mean"] = norm[METHODS].mean(axis=1)
     norm.index.name = "feature"
     return norm.sort_values(["mean"] + METHODS, ascending=False)
+
+
+def top_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: dict, k: int) -> list[int]:
+    """Column indices of the ``k`` best features by the four methods' mean rank, ranked on the
+    windows given (a training fold's, never its test windows), in the original column order."""
+    table = rank_features(X, names, windows, cfg)
+    best = set(table.index[:k])
+    return [i for i, n in enumerate(names) if n in best]
 
 
 def plot_ranking(table: pd.DataFrame, path: Path, title: str) -> None:

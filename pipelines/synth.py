@@ -15,11 +15,16 @@ The beat-to-beat interval is an integral-pulse-frequency-modulation style sum of
 * respiratory sinus arrhythmia at the subject's breathing rate (HF band),
 * small white beat-to-beat jitter,
 
-and drowsiness before each button press shifts the autonomic balance: the
-interval lengthens (heart rate down), vagal HF amplitude grows and LF amplitude
-shrinks, each by a subject-specific gain drawn with overlap between subjects,
-so that mean heart rate alone separates the classes poorly and a handful of
-HRV features separate them well. Each beat is drawn with a sum-of-Gaussians
+and drowsiness before each button press shifts the autonomic balance by a
+subject-specific amount whose size and sign vary between drivers (on average
+the heart slows a little, vagal HF amplitude grows, LF amplitude shrinks), with
+a gradual onset and a press that comes late or early relative to the episode.
+Two influences unrelated to drowsiness act in alert and drowsy stretches alike:
+slow fluctuations of heart rate and HRV (posture, stress, talking) and a drift
+with time on task. The effect sizes are of the order HRV studies of drowsiness
+report (see the config's comments), so that the classes overlap as they do in
+real drivers: mean heart rate alone is near chance across drivers, HRV features
+are better, and nothing is perfect. Each beat is drawn with a sum-of-Gaussians
 P-QRS-T morphology (McSharry et al. 2003) whose QT scales with the interval,
 plus baseline wander, mains interference, muscle noise, occasional premature
 ventricular beats with a compensatory pause, and short motion artefacts.
@@ -66,6 +71,23 @@ def validate(cfg: dict) -> None:
     require(s["sampling_rate"] >= 64, "synth.sampling_rate", "at least 64 Hz", s["sampling_rate"])
     lo, hi = s["events_per_hour"]
     require(0 <= lo <= hi, "synth.events_per_hour", "[low, high] with 0 <= low <= high", s["events_per_hour"])
+    d, nu = s["drowsy"], s["nuisance"]
+    for key in ("episode_s", "ramp_s", "press_latency_s"):
+        v = d[key]
+        ok = isinstance(v, list) and len(v) == 2 and v[0] <= v[1] and (key == "press_latency_s" or v[0] > 0)
+        require(ok, f"synth.drowsy.{key}", "[low, high] seconds with low <= high (positive, but the latency)", v)
+    for key in ("hr_change_bpm", "log_hf_gain", "log_lf_gain", "resp_slowing"):
+        v = d[key]
+        require(isinstance(v, list) and len(v) == 2 and v[1] >= 0, f"synth.drowsy.{key}", "[mean, sd >= 0]", v)
+    p = nu["period_s"]
+    require(
+        isinstance(p, list) and len(p) == 2 and 0 < p[0] < p[1],
+        "synth.nuisance.period_s",
+        "[shortest, longest] seconds with 0 < shortest < longest",
+        p,
+    )
+    for key in ("hr_bpm", "log_hf_sd", "log_lf_sd"):
+        require(nu[key] >= 0, f"synth.nuisance.{key}", "non-negative", nu[key])
 
 
 # --------------------------------------------------------------------------- subject model
@@ -77,9 +99,10 @@ class Subject:
     hf_ms: float
     resp_hz: float
     lf_hz: float
-    drowsy_hr_drop_bpm: float
-    drowsy_hf_gain: float
-    drowsy_lf_gain: float
+    drowsy_hr_change_bpm: float  # the full drowsy shift of this driver (its sign varies)
+    drowsy_log_hf_gain: float
+    drowsy_log_lf_gain: float
+    drowsy_resp_slowing: float
     r_amp_mv: float
 
 
@@ -93,9 +116,10 @@ def draw_subject(sid: str, index: int, s: dict, seed: int) -> Subject:
         hf_ms=float(s["hf_ms"] * rng.lognormal(0, s["hrv_between_subject_sd"])),
         resp_hz=float(rng.uniform(*s["resp_hz"])),
         lf_hz=float(rng.uniform(*s["lf_hz"])),
-        drowsy_hr_drop_bpm=float(rng.normal(d["hr_drop_bpm"], d["hr_drop_sd_bpm"])),
-        drowsy_hf_gain=float(d["hf_gain"] * rng.lognormal(0, d["gain_sd"])),
-        drowsy_lf_gain=float(d["lf_gain"] * rng.lognormal(0, d["gain_sd"])),
+        drowsy_hr_change_bpm=float(rng.normal(*d["hr_change_bpm"])),
+        drowsy_log_hf_gain=float(rng.normal(*d["log_hf_gain"])),
+        drowsy_log_lf_gain=float(rng.normal(*d["log_lf_gain"])),
+        drowsy_resp_slowing=float(np.clip(rng.normal(*d["resp_slowing"]), -0.2, 0.5)),
         r_amp_mv=float(rng.uniform(*s["r_amp_mv"])),
     )
 
@@ -132,19 +156,22 @@ def draw_events(rng, duration_s: float, s: dict) -> np.ndarray:
 
 
 def drowsiness_level(t: np.ndarray, events: np.ndarray, rng, s: dict) -> tuple[np.ndarray, list]:
-    """d(t) in [0, 1]: ramps up over each pre-press episode, recovers after the press."""
+    """d(t) in [0, 1] and the exact episodes ``[onset, end]``: each press ends an episode that
+    ramps up gradually (its own ramp time) and ends ``press_latency_s`` before the press (a
+    drawn latency, negative: the press comes before the episode's end), then recovers."""
     d = np.zeros_like(t)
     episodes = []
     dd = s["drowsy"]
     for e in events:
         dur = rng.uniform(*dd["episode_s"])
-        onset = max(0.0, e - dur)
-        ramp = dd["ramp_s"]
-        level = np.clip((t - onset) / ramp, 0, 1) * (t <= e)
-        after = (t > e) & (t < e + dd["recovery_s"])
-        level[after] = 1 - (t[after] - e) / dd["recovery_s"]
+        end = e - rng.uniform(*dd["press_latency_s"])
+        onset = max(0.0, end - dur)
+        ramp = min(rng.uniform(*dd["ramp_s"]), max(end - onset, 1e-3))
+        level = np.clip((t - onset) / ramp, 0, 1) * (t <= end)
+        after = (t > end) & (t < end + dd["recovery_s"])
+        level[after] = 1 - (t[after] - end) / dd["recovery_s"]
         d = np.maximum(d, level)
-        episodes.append([round(float(onset), 3), round(float(e), 3)])
+        episodes.append([round(float(onset), 3), round(float(end), 3)])
     return d, episodes
 
 
@@ -154,16 +181,30 @@ def beat_times(subject: Subject, duration_s: float, d_fn, rng, s: dict) -> tuple
     n = int(duration_s * grid_fs) + 8
     tg = np.arange(n) / grid_fs
     d = d_fn(tg)
-    rr0 = 60.0 / subject.hr_bpm
-    rr_drowsy = 60.0 / max(subject.hr_bpm - subject.drowsy_hr_drop_bpm, 35.0) - rr0
+    hours = tg / 3600.0
+    nu, tot = s["nuisance"], s["time_on_task"]
+    slow = (1.0 / nu["period_s"][1], 1.0 / nu["period_s"][0])  # the nuisance band (Hz)
+    # heart rate: the subject's rest, the drowsy shift, time on task and unrelated slow changes
+    hr = (
+        subject.hr_bpm
+        + subject.drowsy_hr_change_bpm * d
+        + tot["hr_bpm_per_hour"] * hours
+        + nu["hr_bpm"] * _band_noise(rng, n, grid_fs, *slow)
+    )
+    rr_base = 60.0 / np.clip(hr, 35.0, 150.0)
     trend = s["trend_ms"] / 1000.0 * _band_noise(rng, n, grid_fs, 1e-4 * 4, 0.004)
     lf = _band_noise(rng, n, grid_fs, max(0.04, subject.lf_hz - 0.02), subject.lf_hz + 0.02)
     resp_rate = subject.resp_hz * (1 + 0.05 * _band_noise(rng, n, grid_fs, 0.001, 0.02))
-    resp_rate = resp_rate * (1 - s["drowsy"]["resp_slowing"] * d)
+    resp_rate = resp_rate * (1 - subject.drowsy_resp_slowing * d)
     resp_phase = 2 * np.pi * np.cumsum(resp_rate) / grid_fs
-    lf_amp = subject.lf_ms / 1000.0 * (1 + (subject.drowsy_lf_gain - 1) * d)
-    hf_amp = subject.hf_ms / 1000.0 * (1 + (subject.drowsy_hf_gain - 1) * d)
-    rr_grid = rr0 + trend + rr_drowsy * d + lf_amp * lf + hf_amp * np.sqrt(2) * np.sin(resp_phase)
+    # the oscillations' amplitudes, multiplicatively (ln units): the same three influences
+    log_lf = subject.drowsy_log_lf_gain * d + tot["log_lf_per_hour"] * hours
+    log_hf = subject.drowsy_log_hf_gain * d + tot["log_hf_per_hour"] * hours
+    log_lf = log_lf + nu["log_lf_sd"] * _band_noise(rng, n, grid_fs, *slow)
+    log_hf = log_hf + nu["log_hf_sd"] * _band_noise(rng, n, grid_fs, *slow)
+    lf_amp = subject.lf_ms / 1000.0 * np.exp(log_lf)
+    hf_amp = subject.hf_ms / 1000.0 * np.exp(log_hf)
+    rr_grid = rr_base + trend + lf_amp * lf + hf_amp * np.sqrt(2) * np.sin(resp_phase)
 
     jitter = s["jitter_ms"] / 1000.0
     n_beats_max = int(duration_s / 0.3) + 10

@@ -40,6 +40,9 @@ def validate(cfg: dict) -> None:
     require(e["dew_min_gap_s"] >= 0, "extract.dew_min_gap_s", "non-negative", e["dew_min_gap_s"])
     require(e["nsrw_guard_s"] >= 0, "extract.nsrw_guard_s", "non-negative", e["nsrw_guard_s"])
     require(e["nsrw_per_dew"] >= 1, "extract.nsrw_per_dew", "at least 1", e["nsrw_per_dew"])
+    require(
+        isinstance(e["nsrw_time_matched"], bool), "extract.nsrw_time_matched", "true or false", e["nsrw_time_matched"]
+    )
     r = e["reject"]
     require(0 < r["min_rr_s"] < r["max_rr_s"], "extract.reject.min_rr_s", "positive and below max_rr_s", r["min_rr_s"])
     require(

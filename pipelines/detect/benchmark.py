@@ -80,13 +80,37 @@ def plans(y: np.ndarray, groups: np.ndarray, cfg: dict) -> dict[str, Plan]:
 
 
 # --------------------------------------------------------------------------- one fit
+def fold_columns(X: np.ndarray, rows: pd.DataFrame, feats: list[str], train: np.ndarray, cfg: dict) -> list[int] | None:
+    """``features.top_k``: the k best feature columns ranked on the fold's training windows only
+    (``None``: every feature)."""
+    k = cfg["features"]["top_k"]
+    if k is None:
+        return None
+    from ..ranking import top_features
+
+    return top_features(X[train], feats, rows.iloc[train].reset_index(drop=True), cfg, k)
+
+
 def fit_fold(
-    X: np.ndarray, y: np.ndarray, model: str, hp: dict, train, val, test, holdout, settings: dict, seed: int
+    X: np.ndarray,
+    y: np.ndarray,
+    model: str,
+    hp: dict,
+    train,
+    val,
+    test,
+    holdout,
+    settings: dict,
+    seed: int,
+    columns: list[int] | None = None,
 ) -> dict:
-    """Fit on ``train`` (early stopping on ``val``); score ``test``; predict ``holdout``."""
+    """Fit on ``train`` (early stopping on ``val``); score ``test``; predict ``holdout``. ``columns``:
+    the feature subset of this fold (ranked on its training windows), or all."""
     from ..threads import torch_threads
     from .training import SequenceScaler, fit_model, predict_proba
 
+    if columns is not None:
+        X = X[:, :, columns]
     with torch_threads(1):  # one thread per worker: the workers are the parallelism
         scaler = SequenceScaler.fit(X[train])
         net, hist = fit_model(
@@ -172,6 +196,11 @@ def phase1(
         X, y, groups, rows, feats = window_data(hrv_arts[name], cfg)
         pl = plans(y, groups, cfg)
         tasks = [(m, p, f) for m in models for p in PROTOCOLS for f in range(len(pl[p].folds))]
+        cols = {
+            (p, f): fold_columns(X, rows, feats, pl[p].folds[f].train, cfg)
+            for p in PROTOCOLS
+            for f in range(len(pl[p].folds))
+        }
         results = {}
         with progress.task(f"cv {name}: {len(tasks)} fits", total=len(tasks)) as advance:
             gen = _parallel(cfg)(
@@ -186,6 +215,7 @@ def phase1(
                     pl[p].holdout,
                     settings,
                     cfg["seed"] + 1000 * f,
+                    cols[(p, f)],
                 )
                 for m, p, f in tasks
             )
@@ -278,8 +308,9 @@ def phase2(
     def build(tmp: Path) -> dict:
         rows = []
         for name in top:
-            X, y, groups, _, _ = window_data(hrv_arts[name], cfg)
+            X, y, groups, wrows, feats = window_data(hrv_arts[name], cfg)
             plan = plans(y, groups, cfg)[protocol]
+            cols = [fold_columns(X, wrows, feats, fo.train, cfg) for fo in plan.folds]
             tasks = [(m, c, f) for m in s["models"] for c in range(len(cands)) for f in range(len(plan.folds))]
             hps = {(m, c): {**d["models"][m], **cands[c]} for m in s["models"] for c in range(len(cands))}
             fits: dict = {}
@@ -296,6 +327,7 @@ def phase2(
                         plan.holdout,
                         settings,
                         cfg["seed"] + 1000 * f,
+                        cols[f],
                     )
                     for m, c, f in tasks
                 )

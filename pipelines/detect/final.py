@@ -24,6 +24,7 @@ from ..plotting import pyplot
 from ..progress import Progress, ensure
 from ..stages import cache_params, stage_function
 from .benchmark import _settings, window_data
+from .calibration import brier, calibrate, fit_calibration, reliability
 from .models import build_model
 from .protocol import _inner_split, make_plan, metrics
 
@@ -41,7 +42,7 @@ def train_detector(
     """Train the selected model on every non-test window; evaluate on the hold-out set."""
     import torch
 
-    from .training import SequenceScaler, fit_model, predict_proba
+    from .training import predict_proba
 
     progress = ensure(progress)
     d = cfg["detect"]
@@ -59,54 +60,40 @@ def train_detector(
             seed=cfg["seed"],
         )
         rest = np.setdiff1d(np.arange(len(y)), plan.holdout)
-        train, val = _inner_split(rest, y, groups, selection["protocol"], d["val_fraction"], cfg["seed"] + 99)
-        scaler = SequenceScaler.fit(X[train])
-        settings = _settings(cfg)
-        net, hist = fit_model(
+        fit = fit_detector(
+            X,
+            y,
+            groups,
+            rest,
             selection["model"],
             selection["hparams"],
-            scaler.transform(X[train]),
-            y[train],
-            scaler.transform(X[val]),
-            y[val],
-            max_epochs=d["max_epochs"],
-            patience=d["patience"],
-            seed=cfg["seed"],
-            device=settings["device"],
+            cfg,
+            selection["protocol"],
+            rows=rows,
+            features=feats,
         )
-        threshold = d["threshold"]
-        if d["tune_threshold"]:
-            threshold = tune_threshold(
-                y[val], predict_proba(net, scaler.transform(X[val]), settings["device"]), d["threshold"]
-            )
-        prob = predict_proba(net, scaler.transform(X[plan.holdout]), settings["device"])
+        feats = fit["features"]
+        if fit["columns"] is not None:
+            X = X[:, :, fit["columns"]]
+        net, scaler, threshold, cal = fit["net"], fit["scaler"], fit["threshold"], fit["calibration"]
+        raw = predict_proba(net, scaler.transform(X[plan.holdout]), fit["device"])
+        prob = calibrate(cal, raw)
         y_hold = y[plan.holdout]
         scores = metrics(y_hold, prob, threshold)
+        scores["brier_uncalibrated"] = brier(y_hold, raw)
+        rel = pd.DataFrame(
+            [
+                dict(r, probabilities=k)
+                for k, p in (("calibrated", prob), ("uncalibrated", raw))
+                for r in reliability(y_hold, p)
+            ]
+        )
+        rel.to_csv(tmp / "reliability.csv", index=False)
+        plot_reliability(y_hold, {"uncalibrated": raw, f"calibrated ({cal['method']})": prob}, tmp / "reliability.png")
         torch.save({k: v.cpu() for k, v in net.state_dict().items()}, tmp / "model.pt")
         info = json.loads(hrv_art.file("features.json").read_text())
-        meta = {
-            "model": selection["model"],
-            "hparams": selection["hparams"],
-            "features": feats,
-            "cnm": {
-                "name": info["cnm"],
-                "C": info["C"],
-                "N": info["N"],
-                "M": info["M"],
-                "capsule_starts": info["capsule_starts"],
-            },
-            "sampling_rate": cfg["data"]["sampling_rate"],
-            "window_s": cfg["extract"]["window_s"],
-            "hrv_options": hrv_options(cfg),
-            "threshold": threshold,
-            "scaler": scaler.to_dict(),
-            "protocol": selection["protocol"],
-            "holdout_metrics": scores,
-            "n_train": int(len(train)),
-            "n_val": int(len(val)),
-            "n_holdout": int(len(y_hold)),
-            "epochs": hist["epochs"],
-        }
+        meta = detector_meta(hrv_art, cfg, selection["model"], selection["hparams"], fit, selection["protocol"], feats)
+        meta.update(holdout_metrics=scores, n_holdout=int(len(y_hold)))
         (tmp / "detector.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
         pd.DataFrame(
             {
@@ -120,6 +107,7 @@ def train_detector(
             "model": selection["model"],
             "cnm": info["cnm"],
             "threshold": round(float(threshold), 4),
+            "calibration": cal["method"],
             "holdout": {k: round(v, 4) for k, v in scores.items()},
             "confusion_matrix": cm,
             "n_holdout": int(len(y_hold)),
@@ -127,6 +115,94 @@ def train_detector(
         }
 
     return store.publish("detector", params, {"hrv": hrv_art.key}, build, force=force, progress=progress)
+
+
+def detector_meta(
+    hrv_art: Artifact, cfg: dict, model: str, hparams: dict, fit: dict, protocol: str, features: list[str]
+) -> dict:
+    """``detector.json``: everything ``Detector`` needs to rebuild the detector and apply it to a
+    new recording (features, capsules, HRV options, scaler, calibration, threshold)."""
+    info = json.loads(hrv_art.file("features.json").read_text())
+    return {
+        "model": model,
+        "hparams": hparams,
+        "features": list(features),
+        "cnm": {k: info[k] for k in ("C", "N", "M", "capsule_starts")} | {"name": info["cnm"]},
+        "sampling_rate": cfg["data"]["sampling_rate"],
+        "window_s": cfg["extract"]["window_s"],
+        "hrv_options": hrv_options(cfg),
+        "threshold": fit["threshold"],
+        "calibration": fit["calibration"],
+        "scaler": fit["scaler"].to_dict(),
+        "protocol": protocol,
+        "n_train": int(len(fit["train"])),
+        "n_val": int(len(fit["val"])),
+        "epochs": fit["history"]["epochs"],
+    }
+
+
+def fit_detector(
+    X: np.ndarray,
+    y: np.ndarray,
+    groups: np.ndarray,
+    pool: np.ndarray,
+    model: str,
+    hparams: dict,
+    cfg: dict,
+    protocol: str,
+    seed: int | None = None,
+    rows: pd.DataFrame | None = None,
+    features: list[str] | None = None,
+) -> dict:
+    """One deployable detector from the windows ``pool`` only: a (grouped, under the subject
+    protocol) validation split of the pool stops training early, and the same validation
+    windows fit the calibration and then tune the threshold on calibrated probabilities.
+    Nothing outside ``pool`` is read. Returns the network, scaler, calibration, threshold, and
+    which indices trained and validated. With ``features.top_k`` the features are ranked on the
+    training windows (``rows``/``features`` name them) and ``columns`` says which were kept."""
+    from .benchmark import fold_columns
+    from .training import SequenceScaler, fit_model, predict_proba
+
+    d = cfg["detect"]
+    seed = cfg["seed"] if seed is None else seed
+    train, val = _inner_split(np.asarray(pool), y, groups, protocol, d["val_fraction"], seed + 99)
+    columns = None
+    if cfg["features"]["top_k"] is not None:
+        if rows is None or features is None:
+            raise ValueError("features.top_k needs the windows' rows and feature names")
+        columns = fold_columns(X, rows, features, train, cfg)
+        X = X[:, :, columns]
+    scaler = SequenceScaler.fit(X[train])
+    settings = _settings(cfg)
+    net, hist = fit_model(
+        model,
+        hparams,
+        scaler.transform(X[train]),
+        y[train],
+        scaler.transform(X[val]),
+        y[val],
+        max_epochs=d["max_epochs"],
+        patience=d["patience"],
+        seed=seed,
+        device=settings["device"],
+    )
+    raw_val = predict_proba(net, scaler.transform(X[val]), settings["device"])
+    cal = fit_calibration(y[val], raw_val, d["calibration"])
+    threshold = d["threshold"]
+    if d["tune_threshold"]:
+        threshold = tune_threshold(y[val], calibrate(cal, raw_val), d["threshold"])
+    return {
+        "net": net,
+        "scaler": scaler,
+        "calibration": cal,
+        "threshold": float(threshold),
+        "train": train,
+        "val": val,
+        "history": hist,
+        "device": settings["device"],
+        "columns": columns,
+        "features": [features[i] for i in columns] if columns is not None and features else features,
+    }
 
 
 def tune_threshold(y: np.ndarray, prob: np.ndarray, default: float) -> float:
@@ -185,13 +261,37 @@ def plot_holdout(y: np.ndarray, prob: np.ndarray, threshold: float, out: Path, t
     return cm.tolist()
 
 
+def plot_reliability(y: np.ndarray, probs: dict[str, np.ndarray], path: Path) -> None:
+    """Reliability diagram (observed fraction of drowsy windows per predicted-probability bin)."""
+    plt = pyplot()
+
+    fig, ax = plt.subplots(figsize=(4.6, 4.2))
+    ax.plot([0, 1], [0, 1], "k--", lw=0.8, label="perfectly calibrated")
+    for name, p in probs.items():
+        rows = reliability(y, p)
+        ax.plot(
+            [r["mean_predicted"] for r in rows],
+            [r["observed"] for r in rows],
+            "o-",
+            label=f"{name}: Brier {brier(y, p):.3f}",
+        )
+    ax.set(xlabel="predicted P(drowsy)", ylabel="observed fraction drowsy", xlim=(0, 1), ylim=(0, 1))
+    ax.set_title("reliability (hold-out windows)", fontsize=10)
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120, metadata={"Software": None})
+    plt.close(fig)
+
+
 class Detector:
     """A loaded detector: features, scaler, network, threshold."""
 
-    def __init__(self, art: Artifact):
+    def __init__(self, art: Artifact, meta_file: str = "detector.json", model_file: str = "model.pt"):
+        """The final detector of a ``detector`` artefact, or (``meta_file``/``model_file``) one of
+        the outer-fold detectors a ``loso`` artefact keeps."""
         import torch
 
-        self.meta = json.loads(art.file("detector.json").read_text())
+        self.meta = json.loads(art.file(meta_file).read_text())
         for key in ("model", "hparams", "features", "cnm", "scaler", "threshold", "sampling_rate"):
             if key not in self.meta:
                 raise DrowsyError(f"{art.path}: detector.json lacks '{key}' (not a drowsy detector artefact)")
@@ -204,7 +304,7 @@ class Detector:
                 f"features, the feature list {len(self.meta['features'])}"
             )
         self.net = build_model(self.meta["model"], len(self.meta["features"]), self.meta["hparams"])
-        state = torch.load(art.file("model.pt"), map_location="cpu", weights_only=True)
+        state = torch.load(art.file(model_file), map_location="cpu", weights_only=True)
         try:
             self.net.load_state_dict(state)
         except RuntimeError as exc:
@@ -222,9 +322,10 @@ class Detector:
             )
 
     def predict(self, X: np.ndarray) -> np.ndarray:
+        """Calibrated P(drowsy) per window (the probability the threshold was tuned on)."""
         from .training import predict_proba
 
-        return predict_proba(self.net, self.scaler.transform(X))
+        return calibrate(self.meta.get("calibration"), predict_proba(self.net, self.scaler.transform(X)))
 
 
 def detect_recording(

@@ -6,6 +6,7 @@ from ..config import require
 from .protocol import PROTOCOLS
 
 MODELS = ["rnn", "lstm", "gru", "cnn_lstm", "ae_lstm"]
+OUTER = ["loso", "holdout"]  # the subject protocol's headline evaluation
 
 
 def validate_hparams(name: str, hp: dict, key: str) -> None:
@@ -43,3 +44,28 @@ def validate(cfg: dict) -> None:
         require(isinstance(values, list) and len(values) > 0, f"detect.search.space.{key}", "a non-empty list", values)
     for m in s["models"]:
         require(m in MODELS, "detect.search.models", f"models from {', '.join(MODELS)}", m)
+    require(
+        d["calibration"] in ("platt", "isotonic", "none"),
+        "detect.calibration",
+        "platt, isotonic or none",
+        d["calibration"],
+    )
+    require(d["outer"] in OUTER, "detect.outer", f"one of {', '.join(OUTER)}", d["outer"])
+    lo = d["loso"]
+    require(
+        isinstance(lo["configs"], list) and len(lo["configs"]) >= 1,
+        "detect.loso.configs",
+        "a non-empty list of CNM configuration names",
+        lo["configs"],
+    )
+    from ..cnm import by_name
+
+    by_name(lo["configs"], cfg)  # unknown names fail here, naming the nearest valid ones
+    require(
+        isinstance(lo["models"], list) and len(lo["models"]) >= 1 and set(lo["models"]) <= set(MODELS),
+        "detect.loso.models",
+        f"a non-empty list of models from {', '.join(MODELS)}",
+        lo["models"],
+    )
+    require(lo["inner_folds"] >= 2, "detect.loso.inner_folds", "at least 2", lo["inner_folds"])
+    require(lo["bootstrap"] >= 100, "detect.loso.bootstrap", "at least 100 resamples", lo["bootstrap"])
