@@ -59,15 +59,17 @@ synth:
                                      # press; < 0: before its end): self-report is late and noisy
     recovery_s: 40.0             # back to alert after the episode
     # the full drowsy shift per subject: [mean, sd] across subjects, each drawn once per subject
-    hr_change_bpm: [-1.5, 2.0]   # heart rate (negative: slower); some drivers speed up
-    log_hf_gain: [0.15, 0.20]    # ln of the HF (vagal) amplitude multiplier: ~ +35 % HF power on
-                                 # average, no change or a drop in about a quarter of the drivers
-    log_lf_gain: [-0.05, 0.20]   # ln of the LF amplitude multiplier
+    hr_change_bpm: [-2.0, 2.0]   # heart rate (negative: slower); about a sixth of the drivers speed up
+    log_hf_gain: [0.45, 0.20]    # ln of the HF (vagal) amplitude multiplier at the episode's peak: HF
+                                 # power x2.5 on average (of the order of the wake -> N1/N2 rise, Bonnet &
+                                 # Arand 1997; Trinder et al. 2001), x1.5-x4 across drivers; a DEW holds
+                                 # only part of an episode, so its window-level shift is much smaller
+    log_lf_gain: [-0.20, 0.20]   # ln of the LF amplitude multiplier (LF/HF falls in most drivers)
     resp_slowing: [0.05, 0.04]   # relative drop in breathing rate
   nuisance:                      # slow autonomic changes unrelated to drowsiness, in every stretch
     hr_bpm: 2.5                  # std of the heart-rate fluctuation
-    log_hf_sd: 0.25              # std of ln HF amplitude
-    log_lf_sd: 0.25              # std of ln LF amplitude
+    log_hf_sd: 0.20              # std of ln HF amplitude
+    log_lf_sd: 0.20              # std of ln LF amplitude
     period_s: [120.0, 1200.0]    # their time scales
   time_on_task:                  # drift over the drive, present in alert and drowsy stretches alike
     hr_bpm_per_hour: -2.0        # (so "late in the drive" looks drowsy: see extract.nsrw_time_matched)

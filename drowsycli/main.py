@@ -279,6 +279,10 @@ def sweep_configs(
         )
         out.print(f"{len(table)} configuration(s)")
         return
+    if not hrv_only:
+        from pipelines.pipeline import check_cohort_for_outer
+
+        check_cohort_for_outer(cfg, data_dir)  # before the sweep, not after it
     arts = hrv_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
     n_caps = sum(a.summary["shape"][0] * a.summary["shape"][1] for a in arts.values())
     out.print(f"hrv: {len(arts)} configuration(s), {n_caps:,} capsules -> {st.store().root / 'hrv'}")

@@ -21,6 +21,13 @@ def validate_config(cfg: dict) -> dict:
     from .windows import validate as windows
 
     require(isinstance(cfg["seed"], int) and cfg["seed"] >= 0, "seed", "a non-negative integer", cfg["seed"])
+    # checks across sections (the sections' own validators run inside their stages too)
+    from .cnm import by_name
+
+    by_name(cfg["detect"]["loso"]["configs"], cfg)  # unknown names fail here, naming the nearest valid ones
+    n = len(cfg["detect"]["features"] or cfg["hrv"]["features"])
+    k = cfg["features"]["top_k"]
+    require(k is None or (isinstance(k, int) and 1 <= k <= n), "features.top_k", f"null or 1 to {n} (the features)", k)
     synth(cfg)
     windows(cfg)
     cnm(cfg)

@@ -33,11 +33,10 @@ def validate(cfg: dict) -> None:
     require(f["folds"] >= 2, "features.folds", "at least 2", f["folds"])
     require(f["rf_trees"] >= 1, "features.rf_trees", "at least 1", f["rf_trees"])
     require(f["permutation_repeats"] >= 1, "features.permutation_repeats", "at least 1", f["permutation_repeats"])
-    n = len(cfg["detect"]["features"] or cfg["hrv"]["features"])
     require(
-        f["top_k"] is None or (isinstance(f["top_k"], int) and 1 <= f["top_k"] <= n),
+        f["top_k"] is None or (isinstance(f["top_k"], int) and f["top_k"] >= 1),
         "features.top_k",
-        f"null or an integer from 1 to the number of features ({n})",
+        "null or a positive integer",
         f["top_k"],
     )
 

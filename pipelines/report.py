@@ -21,11 +21,18 @@ SECTIONS = [
         [],
     ),
     (
+        "loso",
+        "Detection across drivers: nested leave-one-subject-out (the headline)",
+        "drowsy sweep-configs",
+        ["loso.md"],
+        ["loso_subjects.png"],
+    ),
+    (
         "detector",
-        "Selected detector (hold-out set)",
+        "Selected detector (hold-out set, calibrated)",
         "drowsy train-detector",
         [],
-        ["confusion_matrix.png", "roc_pr.png"],
+        ["confusion_matrix.png", "roc_pr.png", "reliability.png"],
     ),
     ("agent-comparison", "Agent training comparison", "drowsy train-agent --algo all", [], ["training_comparison.png"]),
     (
@@ -62,12 +69,25 @@ def _headline(stage: str, s: dict) -> list[str]:
     if stage == "benchmark":
         sel = s["selection"]
         return [f"Selected {sel['model'].upper()} + {sel['cnm']}: {sel['why']}"]
+    if stage == "loso":
+
+        def ci(k: str) -> str:
+            return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
+
+        return [
+            f"{s['subjects']} left-out subjects, mean [subject bootstrap 95 % CI]: ROC-AUC {ci('roc_auc')}, "
+            f"F1 {ci('f1')}, accuracy {ci('accuracy')}, Brier {ci('brier')}; pooled ROC-AUC "
+            f"{s['pooled_roc_auc']:.3f}",
+            f"Optimism of the inner CV (inner best F1 - outer F1): {ci('optimism_f1')}",
+        ]
     if stage == "detector":
         h = s["holdout"]
         return [
             f"{s['model'].upper()} + {s['cnm']} on {s['n_holdout']} hold-out windows ({s['protocol']} protocol): "
             f"accuracy {h['accuracy']:.3f}, F1 {h['f1']:.3f}, ROC-AUC {h['roc_auc']:.3f}, "
-            f"confusion {s['confusion_matrix']}"
+            f"confusion {s['confusion_matrix']}",
+            f"Calibration ({s.get('calibration', 'none')}, fitted on its validation split): Brier "
+            f"{h['brier']:.3f} calibrated vs {h.get('brier_uncalibrated', float('nan')):.3f} uncalibrated",
         ]
     if stage == "agent-comparison":
         return [f"{a}: " + ", ".join(f"{k} {v}" for k, v in m.items()) for a, m in s["algorithms"].items()] + [

@@ -181,7 +181,8 @@ STAGES: dict[str, Stage] = {
             "drowsy train-agent",
             reads=("evaluate.detector_overlap", "data", "extract", "hrv", "detect.outer"),
             upstream=("detector", "loso"),
-            ignores=("paths", "extract.n_jobs", "synth.subjects"),
+            # the loso artefact's key covers which configurations it ran (detect.loso, cnm)
+            ignores=("paths", "extract.n_jobs", "synth.subjects", "detect.loso", "cnm"),
             modules=("pipeline.py", "detect/final.py", "detect/calibration.py"),
             in_report=False,
         ),

@@ -228,3 +228,25 @@ def test_time_matched_nsrws_follow_the_dews_through_the_drive(tmp_path):
     gap = abs(matched[matched.label == 1].start_s.mean() - matched[matched.label == 0].start_s.mean())
     gap_any = abs(anywhere[anywhere.label == 1].start_s.mean() - anywhere[anywhere.label == 0].start_s.mean())
     assert gap < gap_any
+
+
+@pytest.mark.parametrize("yaml_text, needle", [
+    ("detect:\n  outer: sometimes\n", "detect.outer"),
+    ("features:\n  top_k: 0\n", "features.top_k"),
+    ("features:\n  top_k: 99\n", "features.top_k"),
+    ("detect:\n  calibration: magic\n", "detect.calibration"),
+    ("detect:\n  loso:\n    configs: [C1_N1_M1]\n", "unknown CNM configuration"),
+    ("detect:\n  loso:\n    inner_folds: 1\n", "detect.loso.inner_folds"),
+    ("synth:\n  subjects: 2\n", "at least 3 subjects"),
+])
+def test_bad_detection_settings_fail_in_one_line_before_any_work(tmp_path, yaml_text, needle):
+    from typer.testing import CliRunner
+
+    from drowsycli.main import app
+
+    profile = tmp_path / "p.yaml"
+    profile.write_text(yaml_text + f"paths:\n  synth_dir: {tmp_path / 'cohort'}\n  dddb_dir: {tmp_path / 'none'}\n")
+    res = CliRunner().invoke(app, ["--config", str(profile), "--artifacts", str(tmp_path / "art"), "sweep-configs"])
+    assert res.exit_code == 2, res.output
+    assert needle in res.output and len(res.output.strip().splitlines()) == 1 and "Traceback" not in res.output
+    assert not (tmp_path / "cohort").exists() and not (tmp_path / "art").exists()

@@ -17,13 +17,14 @@ from pipelines.stages import STAGES, TrackedConfig, cache_params, covered, finge
 def reads(tmp_path_factory):
     """Run every stage once (quick settings) on a config that records each key read."""
     from pipelines.config import merge
-    from pipelines.pipeline import agents_stage, evaluate_stage, features_stage
+    from pipelines.pipeline import agents_stage, detector_stage, evaluate_stage, features_stage
     from pipelines.synth import synthesize
 
     base = tiny_config(subjects=5, minutes=30.0, events_per_hour=[8.0, 10.0])
     cohort = tmp_path_factory.mktemp("cohort") / "dddb-synth"
     synthesize(cohort, base)
-    over = {"detect": {"max_epochs": 3, "folds": 2, "search": {"top_k": 1, "budget": 1, "max_epochs": 2}},
+    over = {"detect": {"max_epochs": 3, "folds": 2, "search": {"top_k": 1, "budget": 1, "max_epochs": 2},
+                       "loso": {"configs": ["C6400_N6_M72"], "models": ["rnn"], "inner_folds": 2}},
             "cnm": {"configs": ["C6400_N6_M72"]},
             "agent": {"episodes": 3, "learning_starts": 200, "num_envs": 4, "guided_episodes": 1,
                       "epsilon_decay_episodes": 2, "checkpoint_every": 2, "select_after": 2, "select_every": 1,
@@ -45,8 +46,9 @@ def reads(tmp_path_factory):
     cache._CONTENT_HASHES.clear()
     cache.file_sha256 = counting
     try:
-        # three entry points, each resolving the whole chain above it, as the CLI's commands do
+        # four entry points, each resolving the whole chain above it, as the CLI's commands do
         features_stage(cfg, store, "C6400_N6_M72", data_dir=cohort)
+        detector_stage(cfg, store, data_dir=cohort)
         agents_stage(cfg, store, ["dd-dqn", "dqn"], data_dir=cohort)
         evaluate_stage(cfg, store, ["dd-dqn", "idm"], 4, data_dir=cohort)
     finally:
@@ -79,8 +81,8 @@ def test_a_changed_file_is_hashed_again(tmp_path):
 
 def test_every_key_a_stage_reads_is_in_its_cache_key(reads):
     stages = {s for s, _ in reads}
-    assert stages >= {"extract", "hrv", "features", "cv", "search", "benchmark", "detector", "timelines", "agent",
-                      "evaluate"}
+    assert stages >= {"extract", "hrv", "features", "cv", "search", "benchmark", "detector", "loso", "timelines",
+                      "agent", "evaluate"}
     missing = sorted(f"{s}: {p}" for s, p in reads if not covered(s, p))
     assert not missing, "read but not declared in pipelines/stages.py: " + ", ".join(missing)
 

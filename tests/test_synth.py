@@ -62,15 +62,20 @@ def test_rerun_generates_nothing_and_changed_config_regenerates(tmp_path):
 
 
 @pytest.mark.slow
-def test_classes_separable_by_hrv_but_not_by_heart_rate(tmp_path):
-    """Subject-grouped CV: mean HR alone <= 75 %, a handful of HRV features >= 80 %."""
+def test_classes_overlap_as_in_real_drivers(tmp_path):
+    """Across drivers (leave-one-subject-out, logistic regression on five whole-window HRV
+    features): mean HR alone is near chance, the HRV features are clearly better but far from
+    perfect, within a driver they separate better still, and with time-matched NSRWs the time
+    in the drive tells little (bounds from benchmarks/cohort_difficulty.py on this cohort,
+    with margins for its size)."""
     import neurokit2 as nk
     from sklearn.linear_model import LogisticRegression
-    from sklearn.model_selection import GroupKFold, cross_val_score
+    from sklearn.metrics import roc_auc_score
+    from sklearn.model_selection import LeaveOneGroupOut, cross_val_predict
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
-    cfg = tiny_config(subjects=8, minutes=60.0, events_per_hour=[6.0, 9.0])
+    cfg = tiny_config(subjects=8, trials=1, minutes=90.0, events_per_hour=[6.0, 9.0])
     cfg["paths"]["synth_dir"] = str(tmp_path / "cohort")
     art = extract(cfg, ArtifactStore(tmp_path / "art"))
     meta, _, peaks = load_windows(art)
@@ -79,15 +84,26 @@ def test_classes_separable_by_hrv_but_not_by_heart_rate(tmp_path):
         warnings.simplefilter("ignore")
         for p in peaks:
             t = nk.hrv_time(p, sampling_rate=128)
-            f = nk.hrv_frequency(p, sampling_rate=128)
+            f = nk.hrv_frequency(p, sampling_rate=128, normalize=False)
             rows.append({"HR": 60000.0 / t.HRV_MeanNN.iloc[0], "RMSSD": t.HRV_RMSSD.iloc[0],
-                         "SDNN": t.HRV_SDNN.iloc[0], "LFHF": f.HRV_LFHF.iloc[0], "HF": f.HRV_HF.iloc[0]})
+                         "SDNN": t.HRV_SDNN.iloc[0], "LnHF": np.log(f.HRV_HF.iloc[0]),
+                         "LFHF": np.log(f.HRV_LFHF.iloc[0])})
     X, y, groups = pd.DataFrame(rows), meta.label.to_numpy(), meta.subject.to_numpy()
-    assert len(X) >= 60 and abs(y.mean() - 0.5) < 0.05
-    model = make_pipeline(StandardScaler(), LogisticRegression())
-    cv = GroupKFold(n_splits=4)
-    hr_only = cross_val_score(model, X[["HR"]], y, groups=groups, cv=cv).mean()
-    hrv = cross_val_score(model, X, y, groups=groups, cv=cv).mean()
-    print(f"HR-only accuracy {hr_only:.3f}, HRV accuracy {hrv:.3f}")
-    assert hr_only <= 0.75, hr_only
-    assert hrv >= 0.80, hrv
+    X["time"] = meta.start_s.to_numpy()
+    assert len(X) >= 80 and abs(y.mean() - 0.5) < 0.05
+    model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=1000))
+
+    def auc(cols):
+        p = cross_val_predict(model, X[cols], y, groups=groups, cv=LeaveOneGroupOut(), method="predict_proba")[:, 1]
+        per = np.mean([roc_auc_score(y[groups == g], p[groups == g]) for g in np.unique(groups)])
+        return roc_auc_score(y, p), per
+
+    hr, _ = auc(["HR"])
+    hrv, hrv_within = auc(["HR", "RMSSD", "SDNN", "LnHF", "LFHF"])
+    time_only, _ = auc(["time"])
+    print(f"LOSO ROC-AUC: HR {hr:.3f}, HRV {hrv:.3f} (within subjects {hrv_within:.3f}), time {time_only:.3f}")
+    assert hr <= 0.65, hr
+    assert 0.58 <= hrv <= 0.85, hrv
+    assert hrv >= hr + 0.03
+    assert hrv_within >= hrv  # a driver's own baseline helps: the cross-driver problem is harder
+    assert time_only <= 0.70, time_only

@@ -58,9 +58,6 @@ def validate(cfg: dict) -> None:
         "a non-empty list of CNM configuration names",
         lo["configs"],
     )
-    from ..cnm import by_name
-
-    by_name(lo["configs"], cfg)  # unknown names fail here, naming the nearest valid ones
     require(
         isinstance(lo["models"], list) and len(lo["models"]) >= 1 and set(lo["models"]) <= set(MODELS),
         "detect.loso.models",
