@@ -384,3 +384,8 @@ evaluate:
   robustness_scenarios: 100  # evaluation scenarios per setting, suite and policy (first training seed)
   delays_s: [0.0, 0.25, 0.5, 0.75, 1.0, 1.5]
   frictions: {dry: 0.9, wet: 0.6, snow: 0.3}
+  # the held-out-family study (with robustness): heldout_algo is trained once more (its first
+  # seed) on the training mix without each family, so neither training nor policy selection
+  # ever meets it, then compared on that family with the same seed trained on the whole mix
+  heldout_families: [low_friction_stop]
+  heldout_algo: dd-dqn

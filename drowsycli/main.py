@@ -526,6 +526,7 @@ def evaluate(
         "robustness_delay_s.png",
         "robustness_impairment_from.png",
         "robustness_road_mu.png",
+        "heldout_families.csv",
     ]
     results = export_results(cfg, [art], files)
     for row in art.summary["table"]:

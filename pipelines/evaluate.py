@@ -90,6 +90,18 @@ def validate(cfg: dict, suite: str, n_scenarios: int) -> None:
             f"non-negative multiples of the decision step ({step:g} s)",
             e["delays_s"],
         )
+    kinds = cfg["sim"]["scenario"]["kinds"]
+    require(
+        isinstance(e["heldout_families"], list)
+        and set(e["heldout_families"]) <= set(kinds)
+        and len(set(kinds) - set(e["heldout_families"])) >= 1,
+        "evaluate.heldout_families",
+        f"a list of families from sim.scenario.kinds ({', '.join(kinds)}), leaving at least one to train on",
+        e["heldout_families"],
+    )
+    from .agents.settings import ALGOS
+
+    require(e["heldout_algo"] in ALGOS, "evaluate.heldout_algo", f"one of {', '.join(ALGOS)}", e["heldout_algo"])
     require(
         all(0 < m <= 1.5 for m in e["frictions"].values()),
         "evaluate.frictions",
@@ -401,10 +413,25 @@ def markdown(
     for _, r in paired.iterrows():
         out.append(f"| {r.suite} | {r.policy} | {r.metric} | {r.drowsy_minus_alert_mean:+.4f} | {r.wilcoxon_p:.3g} |")
     if robust is not None and not robust.empty:
+        held = robust[robust.study == "heldout_family"]
+        robust = robust[robust.study != "heldout_family"]
         out += ["", "## Robustness (drowsy condition)", ""]
         out += _md_table(
             robust, ["suite", "study", "value", "policy", "success_paper", "success_ours", "time_below_dmin_s"]
         )
+        if not held.empty:
+            out += [
+                "",
+                "## Held-out family (generalisation to a scenario family never seen in training)",
+                "",
+                "The same algorithm and seed, trained on the whole mix and on the mix without the family "
+                "(neither its training nor its policy selection met it), on that family's evaluation scenarios.",
+                "",
+            ]
+            out += _md_table(
+                held.rename(columns={"suite": "family"}),
+                ["family", "value", "policy", "success_paper", "success_ours", "time_below_dmin_s"],
+            )
     return "\n".join(out) + "\n"
 
 
@@ -491,9 +518,13 @@ def evaluate(
     suite: str = "all",
     force: bool = False,
     progress: Progress | None = None,
+    heldout_runs: dict | None = None,
 ) -> Artifact:
+    """The paired evaluation (and, with ``evaluate.robustness``, the robustness studies and, given
+    ``heldout_runs`` ({family: agent artefact trained without it}), the held-out-family study)."""
     progress = ensure(progress)
     validate(cfg, suite, n_scenarios)
+    heldout_runs = heldout_runs or {}
     check_policies(cfg, policies)
     suites = suites_for(suite)
     seeds = evaluation_seeds(cfg, n_scenarios)
@@ -505,6 +536,7 @@ def evaluate(
     resolved = resolve_policies(cfg, policies, agent_runs)
     params = cache_params(cfg, STAGE, policies=policies, n=n_scenarios, suites=suites, drowsiness=provider_key)
     inputs = {f"{p}/{s}": art.key for p in policies if p in agent_runs for s, art in agent_runs[p].items()}
+    inputs.update({f"heldout/{f}": art.key for f, art in sorted(heldout_runs.items())})
     step_s = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
     batch = cfg["evaluate"]["batch"]
     impairment = (
@@ -553,6 +585,19 @@ def evaluate(
         robust = None
         if cfg["evaluate"]["robustness"]:
             robust = robustness(cfg, {k: v[min(v)] for k, v in resolved.items()}, provider, tmp, progress)
+            algo = cfg["evaluate"]["heldout_algo"]
+            if heldout_runs and algo in resolved:
+                from .agents.policy import greedy_from
+
+                held = heldout_study(
+                    cfg,
+                    resolved[algo][min(resolved[algo])],
+                    {f: greedy_from(a) for f, a in heldout_runs.items()},
+                    provider,
+                    progress,
+                )
+                held.to_csv(tmp / "heldout_families.csv", index=False)
+                robust = pd.concat([robust, held], ignore_index=True)
         (tmp / "evaluation.md").write_text(
             markdown(table, paired, families, seeds_table, abl, mix, n_scenarios, source, impairment, robust)
         )
@@ -655,6 +700,33 @@ def _robust_runs(cfg, provider, policies, seeds, tasks, advance):
     for res in gen:
         advance(1)
         yield res
+
+
+def heldout_study(cfg: dict, trained_with: object, held_out: dict, provider, progress) -> pd.DataFrame:
+    """Each held-out family, drowsy and alert, on ``robustness_scenarios`` evaluation scenarios of
+    that family only: the agent trained on the whole mix vs the same algorithm and seed trained
+    without the family (``held_out[family]``)."""
+    e = cfg["evaluate"]
+    seeds = evaluation_seeds(cfg, e["robustness_scenarios"])
+    rows = []
+    with progress.task("evaluate: held-out families", total=4 * len(held_out)) as adv:
+        for fam, pol in held_out.items():
+            for label, policy in (("trained with it", trained_with), ("held out in training", pol)):
+                for cond in ("drowsy", "alert"):
+                    d = pd.DataFrame(_rollout(cfg, provider, policy, seeds, cond, [fam], 0)[0])
+                    rows.append(
+                        {
+                            "suite": fam,
+                            "study": "heldout_family",
+                            "value": f"{label}, {cond}",
+                            "policy": e["heldout_algo"],
+                            "success_paper": round(d.success_paper.mean(), 4),
+                            "success_ours": round(d.success_ours.mean(), 4),
+                            "time_below_dmin_s": round(d.time_below_dmin_s.mean(), 3),
+                        }
+                    )
+                    adv(1)
+    return pd.DataFrame(rows)
 
 
 def robustness(cfg: dict, policies: dict, provider, out: Path, progress) -> pd.DataFrame:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .cache import Artifact, ArtifactStore
+from .config import merge
 from .progress import Progress, ensure
 from .stages import cache_params, stage_function
 
@@ -266,6 +267,19 @@ def _train_quietly(cfg, store, algo, seed, resume, provider, key) -> str:
     return train_one(cfg, store, algo, seed, resume=resume, theta_provider=provider, theta_key=key).key
 
 
+def heldout_config(cfg: dict, family: str) -> dict:
+    """The config of an agent that never meets ``family``: the family leaves the training mix
+    (``sim.scenario.kinds`` / ``weights``), so neither training nor policy selection draws it;
+    its parameters stay, so it can still be evaluated."""
+    s = cfg["sim"]["scenario"]
+    keep = [i for i, k in enumerate(s["kinds"]) if k != family]
+    return merge(
+        cfg,
+        {"sim": {"scenario": {"kinds": [s["kinds"][i] for i in keep], "weights": [s["weights"][i] for i in keep]}}},
+        f"held-out {family}",
+    )
+
+
 def agents_stage(
     cfg: dict,
     store: ArtifactStore,
@@ -275,29 +289,38 @@ def agents_stage(
     force: bool = False,
     data_dir=None,
     progress: Progress | None = None,
+    extra: dict | None = None,
 ):
-    """Train every (algo, seed); with several algorithms, also the comparison figure."""
+    """Train every (algo, seed); with several algorithms, also the comparison figure. ``extra``:
+    ``{tag: (cfg, algo, seed)}`` runs of other configs (the held-out-family agents), trained in
+    the same worker pool; their artefacts come back in ``runs[tag]``."""
     from .agents.stage import STAGE as STAGE_AGENT
     from .agents.stage import algo_seeds, comparison, train_one, train_params, validate
 
     validate(cfg, algos)
     progress = ensure(progress)
     provider, key = drowsiness_source(cfg, store, cfg["agent"]["drowsiness"], "train", data_dir, progress)
-    todo = [(algo, seed) for algo in algos for seed in algo_seeds(cfg, algo)]
-    n_jobs = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(todo))
+    jobs = [(cfg, algo, seed, (algo, seed)) for algo in algos for seed in algo_seeds(cfg, algo)]
+    jobs += [(c, algo, seed, tag) for tag, (c, algo, seed) in (extra or {}).items()]
+    n_jobs = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(jobs))
     if n_jobs > 1 and not force:
         # independent runs (one torch thread each) on separate cores: the same artefacts as one
         # after the other, since every run seeds its own streams; the loop below then loads them
         from joblib import Parallel, delayed
 
-        missing = [r for r in todo if not store.has(STAGE_AGENT, train_params(cfg, *r, key))]
+        missing = [j for j in jobs if not store.has(STAGE_AGENT, train_params(j[0], j[1], j[2], key))]
         if missing:
             with progress.task(f"train-agent: {len(missing)} run(s) on {n_jobs} cores", total=len(missing)) as adv:
                 for _ in Parallel(n_jobs=min(n_jobs, len(missing)), return_as="generator_unordered")(
-                    delayed(_train_quietly)(cfg, store, algo, seed, resume, provider, key) for algo, seed in missing
+                    delayed(_train_quietly)(c, store, algo, seed, resume, provider, key) for c, algo, seed, _ in missing
                 ):
                     adv(1)
     runs = {}
+    for c, algo, seed, tag in jobs[len(jobs) - len(extra or {}) :]:
+        runs[tag] = train_one(
+            c, store, algo, seed, resume=resume, force=force, theta_provider=provider, theta_key=key, progress=progress
+        )
+    todo = [(algo, seed) for algo in algos for seed in algo_seeds(cfg, algo)]
     for algo, seed in todo:
         runs[(algo, seed)] = train_one(
             cfg,
@@ -310,7 +333,8 @@ def agents_stage(
             theta_key=key,
             progress=progress,
         )
-    comp = comparison(cfg, store, runs, progress=progress) if len(algos) > 1 else None
+    main_runs = {k: v for k, v in runs.items() if k in set(todo)}
+    comp = comparison(cfg, store, main_runs, progress=progress) if len(algos) > 1 else None
     return runs, comp
 
 
@@ -328,6 +352,7 @@ def evaluate_stage(
     """Check everything, train (or reuse) the agents the policies need, then the paired evaluation."""
     from .agents.settings import ALGOS
     from .agents.settings import validate as validate_agents
+    from .agents.stage import algo_seeds
     from .evaluate import check_policies, evaluate, validate
 
     suite = suite or cfg["evaluate"]["suite"]
@@ -335,11 +360,33 @@ def evaluate_stage(
     check_policies(cfg, policies)
     algos = [p for p in policies if p in ALGOS]
     validate_agents(cfg, algos)
-    runs, _ = agents_stage(cfg, store, algos, data_dir=data_dir, progress=progress) if algos else ({}, None)
+    e = cfg["evaluate"]
+    study = e["heldout_algo"]
+    extra = {}
+    if e["robustness"] and e["heldout_families"] and study in algos:
+        first = algo_seeds(cfg, study)[0]
+        extra = {f"heldout:{f}": (heldout_config(cfg, f), study, first) for f in e["heldout_families"]}
+    runs, _ = (
+        agents_stage(cfg, store, algos, data_dir=data_dir, progress=progress, extra=extra) if algos else ({}, None)
+    )
     agent_runs: dict = {}
-    for (algo, seed), art in runs.items():
-        agent_runs.setdefault(algo, {})[seed] = art
+    heldout = {}
+    for tag, art in runs.items():
+        if isinstance(tag, str):
+            heldout[tag.split(":", 1)[1]] = art
+        else:
+            agent_runs.setdefault(tag[0], {})[tag[1]] = art
     provider, key = drowsiness_source(cfg, store, cfg["evaluate"]["drowsiness"], "evaluate", data_dir, progress)
     return evaluate(
-        cfg, store, policies, agent_runs, n_scenarios, provider, key, suite=suite, force=force, progress=progress
+        cfg,
+        store,
+        policies,
+        agent_runs,
+        n_scenarios,
+        provider,
+        key,
+        suite=suite,
+        force=force,
+        progress=progress,
+        heldout_runs=heldout,
     )

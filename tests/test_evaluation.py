@@ -329,3 +329,45 @@ def test_bad_arguments_are_refused_before_the_heavy_libraries_load(tmp_path, arg
     assert line[2:] == ["False", "False"], f"heavy imports before the check: torch, scipy.signal = {line[2:]}"
     assert "error:" in res.stderr + res.stdout and "Traceback" not in res.stderr
     assert not (tmp_path / "art").exists() and not (tmp_path / "results").exists()
+
+
+def test_a_held_out_family_is_never_drawn_in_training_or_selection_and_is_reported(tmp_path):
+    """heldout_config removes the family from the training mix (training and selection scenarios
+    never draw it) but keeps it evaluable; the study compares both agents on that family only."""
+    import json
+
+    import pandas as pd
+    import torch
+
+    from pipelines.agents.dqn import QNetwork
+    from pipelines.cache import ArtifactStore
+    from pipelines.evaluate import evaluate
+    from pipelines.pipeline import heldout_config
+    from pipelines.rollout import validation_seeds
+    from pipelines.seeds import scenario_ids
+    from pipelines.sim.scenarios import draw_scenario
+
+    cfg = load_config(None, {"evaluate": {"robustness": True, "robustness_scenarios": 6, "delays_s": [0.0],
+                                          "batch": 8, "hard_fraction_min": 0.0, "n_jobs": 1}})
+    held = heldout_config(cfg, "cut_in")
+    train_kinds = {draw_scenario(s, held).kind for s in scenario_ids("train", 0, 400)}
+    select_kinds = {draw_scenario(s, held).kind for s in validation_seeds(held, 200)}
+    assert "cut_in" not in train_kinds | select_kinds and "highway_stop" in train_kinds
+    assert {draw_scenario(s, held, ["cut_in"]).kind for s in scenario_ids("train", 0, 20)} == {"cut_in"}
+    runs, tagged = {}, {}
+    for name, seed in (("full", 0), ("held", 1)):
+        d = tmp_path / name
+        d.mkdir()
+        torch.manual_seed(seed)
+        torch.save(QNetwork(5, 6, [8], [8], dueling=True).state_dict(), d / "policy.pt")
+        (d / "policy.json").write_text(json.dumps({"algo": "dd-dqn", "n_obs": 5, "n_actions": 6, "shared_layers": [8],
+                                                   "stream_layers": [8], "dueling": True, "blind": False}))
+        tagged[name] = dataclasses.make_dataclass("A", ["path", "key"])(d, f"k-{name}")
+    runs["dd-dqn"] = {0: tagged["full"]}
+    art = evaluate(cfg, ArtifactStore(tmp_path / "store"), ["dd-dqn", "idm"], runs, 8,
+                   heldout_runs={"cut_in": tagged["held"]})
+    assert art.manifest["inputs"]["heldout/cut_in"] == "k-held"
+    h = pd.read_csv(art.file("heldout_families.csv"))
+    assert set(h.suite) == {"cut_in"} and len(h) == 4
+    assert set(h.value) == {f"{a}, {c}" for a in ("trained with it", "held out in training") for c in ("drowsy", "alert")}
+    assert "Held-out family" in art.file("evaluation.md").read_text()
