@@ -300,7 +300,7 @@ def sweep_configs(
             return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
 
         out.print(
-            f"nested leave-one-subject-out ({s['subjects']} subjects, mean [subject bootstrap 95 % CI]): "
+            f"nested leave-one-subject-out ({s['subjects']} subjects; mean, subject-bootstrap 95 % CI): "
             f"ROC-AUC {ci('roc_auc')}, F1 {ci('f1')}, accuracy {ci('accuracy')}, Brier {ci('brier')}; "
             f"inner-CV optimism (F1) {ci('optimism_f1')} -> {results}/loso.md"
         )
@@ -360,7 +360,7 @@ def train_detector(
             return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
 
         out.print(
-            f"nested leave-one-subject-out ({s['subjects']} subjects, mean [subject bootstrap 95 % CI]): "
+            f"nested leave-one-subject-out ({s['subjects']} subjects; mean, subject-bootstrap 95 % CI): "
             f"ROC-AUC {ci('roc_auc')}, F1 {ci('f1')}, accuracy {ci('accuracy')}, Brier {ci('brier')}; "
             f"inner-CV optimism (F1) {ci('optimism_f1')} -> {results}/loso.md"
         )
