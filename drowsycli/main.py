@@ -289,21 +289,28 @@ def sweep_configs(
     if hrv_only:
         return
     _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress))
-    if cfg["detect"]["outer"] == "loso":
-        from pipelines.pipeline import export_results, loso_stage
+    _report_loso(cfg, st, data_dir, force)
 
-        lo = loso_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
-        s = lo.summary
-        results = export_results(cfg, [lo], ["loso.md", "loso_subjects.csv", "loso_selection.csv", "loso_subjects.png"])
 
-        def ci(k: str) -> str:
-            return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
+def _report_loso(cfg: dict, st: State, data_dir, force: bool) -> None:
+    """The nested leave-one-subject-out study (``detect.outer: loso``): run or reuse, one line."""
+    if cfg["detect"]["outer"] != "loso":
+        return
+    from pipelines.pipeline import export_results, loso_stage
 
-        out.print(
-            f"nested leave-one-subject-out ({s['subjects']} subjects; mean, subject-bootstrap 95 % CI): "
-            f"ROC-AUC {ci('roc_auc')}, F1 {ci('f1')}, accuracy {ci('accuracy')}, Brier {ci('brier')}; "
-            f"inner-CV optimism (F1) {ci('optimism_f1')} -> {results}/loso.md"
-        )
+    lo = loso_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
+    s = lo.summary
+    results = export_results(cfg, [lo], ["loso.md", "loso_subjects.csv", "loso_selection.csv", "loso_subjects.png"])
+
+    def ci(k: str) -> str:
+        return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
+
+    out.print(
+        f"nested leave-one-subject-out ({s['subjects']} subjects; mean, subject-bootstrap 95 % CI): "
+        f"ROC-AUC {ci('roc_auc')}, F1 {ci('f1')}, accuracy {ci('accuracy')}, Brier {ci('brier')}; "
+        f"inner-CV optimism (F1) {ci('optimism_f1')} -> {results}/loso.md",
+        markup=False,
+    )
 
 
 def _report_detector(cfg: dict, st: State, det) -> None:
@@ -349,21 +356,7 @@ def train_detector(
     st: State = ctx.obj
     cfg = st.config()
     _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress))
-    if cfg["detect"]["outer"] == "loso":
-        from pipelines.pipeline import export_results, loso_stage
-
-        lo = loso_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
-        s = lo.summary
-        results = export_results(cfg, [lo], ["loso.md", "loso_subjects.csv", "loso_selection.csv", "loso_subjects.png"])
-
-        def ci(k: str) -> str:
-            return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
-
-        out.print(
-            f"nested leave-one-subject-out ({s['subjects']} subjects; mean, subject-bootstrap 95 % CI): "
-            f"ROC-AUC {ci('roc_auc')}, F1 {ci('f1')}, accuracy {ci('accuracy')}, Brier {ci('brier')}; "
-            f"inner-CV optimism (F1) {ci('optimism_f1')} -> {results}/loso.md"
-        )
+    _report_loso(cfg, st, data_dir, force)
 
 
 @app.command()

@@ -47,7 +47,14 @@ SIM = (
     "sim/controllers.py",
 )
 ECG = ("data.py", "synth.py", "windows.py")
-DETECT = ("detect/benchmark.py", "detect/models.py", "detect/training.py", "detect/protocol.py")
+DETECT = (
+    "detect/benchmark.py",
+    "detect/models.py",
+    "detect/training.py",
+    "detect/protocol.py",
+    "detect/settings.py",
+    "threads.py",
+)
 LEARN = ("numpy", "scikit-learn", "torch")
 STAGES: dict[str, Stage] = {
     s.name: s
@@ -149,6 +156,8 @@ STAGES: dict[str, Stage] = {
                 "detect/training.py",
                 "detect/protocol.py",
                 "detect/calibration.py",
+                "detect/settings.py",
+                "threads.py",
             ),
             figures=("confusion_matrix.png", "roc_pr.png", "reliability.png"),
             libraries=LEARN,
@@ -201,7 +210,16 @@ STAGES: dict[str, Stage] = {
                 "agent.smoothing",
                 "agent.drowsiness",
             ),
-            modules=("agents/dqn.py", "agents/stage.py", "agents/policy.py", "rollout.py", "seeds.py") + SIM,
+            modules=(
+                "agents/dqn.py",
+                "agents/stage.py",
+                "agents/policy.py",
+                "agents/settings.py",
+                "rollout.py",
+                "seeds.py",
+                "threads.py",
+            )
+            + SIM,
             in_report=False,
             libraries=("numpy", "torch", "numba"),
         ),
@@ -227,7 +245,17 @@ STAGES: dict[str, Stage] = {
                 "evaluate.drowsiness",
                 "evaluate.n_jobs",
             ),
-            modules=("evaluate.py", "rollout.py", "seeds.py", "stats.py", "agents/policy.py", "agents/dqn.py") + SIM,
+            modules=(
+                "evaluate.py",
+                "rollout.py",
+                "seeds.py",
+                "stats.py",
+                "threads.py",
+                "agents/policy.py",
+                "agents/dqn.py",
+                "agents/settings.py",
+            )
+            + SIM,
             tables=("evaluation.md",),
             figures=(
                 "vehicle_dynamics.png",

@@ -140,3 +140,20 @@ def test_reads_outside_stage_functions_are_not_attributed():
         return c["a"]["b"]
 
     assert body(cfg) == 1 and log == {("extract", "a"), ("extract", "a.b")}
+
+
+def test_every_module_that_computes_is_some_stage_s_code():
+    """A module missing from every declaration would change results without changing any key
+    (``agents/settings.py`` holds the DQN variants' switches, for one). Only infrastructure
+    that cannot change an artefact (or is in every key: stages, cache, config) is left out."""
+    from pipelines.stages import PACKAGE
+
+    declared = {m for s in STAGES.values() for m in s.modules}
+    every = {p.relative_to(PACKAGE).as_posix() for p in PACKAGE.rglob("*.py")}
+    infrastructure = {
+        "__init__.py", "agents/__init__.py", "detect/__init__.py", "sim/__init__.py",
+        "stages.py", "cache.py", "config.py",  # in every stage's fingerprint
+        "checks.py", "errors.py", "progress.py", "plotting.py",  # checks, messages, the backend
+        "download.py", "report.py", "simulate.py",  # commands that publish no cached artefact
+    }
+    assert every - declared == infrastructure
