@@ -3,6 +3,7 @@
 # key that is not here is rejected. A value of null means "optional / automatic".
 
 seed: 0                      # one seed for every stage (each derives its own streams)
+smoke: false                 # true: a smoke-test profile (quick): the report says its numbers are not results
 
 paths:
   data_dir: null             # null: the downloaded DDDB if present, else the synthetic cohort

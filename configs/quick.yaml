@@ -1,4 +1,5 @@
 # quick profile: a tiny cohort for tests and CI (`make quick`). Only changes are listed.
+smoke: true
 paths:
   synth_dir: data/dddb-synth-quick
 synth:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,6 +77,12 @@ def guarded(fn: Callable) -> Callable:
         except KeyboardInterrupt:
             console.print("[red]interrupted[/red]")
             raise typer.Exit(130)
+        except (PermissionError, NotADirectoryError, FileExistsError, IsADirectoryError) as exc:
+            if debug:
+                raise
+            # an output location the user named (or the default results/) cannot be written
+            console.print(f"[red]error:[/red] cannot write {exc.filename}: {exc.strerror}", highlight=False)
+            raise typer.Exit(2)
         except Exception as exc:  # a bug: still one line unless --debug
             if debug:
                 raise
@@ -178,6 +185,7 @@ def inspect(
 
     st: State = ctx.obj
     cfg = st.config()
+    _check_recording(path)
     info = describe(
         path, sampling_rate=cfg["data"]["sampling_rate"], ecg_channel=ecg_channel or cfg["data"]["ecg_channel"]
     )
@@ -610,10 +618,23 @@ def cache_verify(ctx: typer.Context, stage: Optional[str] = typer.Argument(None,
 
 @cache_app.command("clear")
 @guarded
-def cache_clear(ctx: typer.Context, stage: Optional[str] = typer.Argument(None, help="Only this stage.")) -> None:
+def cache_clear(
+    ctx: typer.Context,
+    stage: Optional[str] = typer.Argument(None, help="Only this stage."),
+    yes: bool = typer.Option(False, "--yes", "-y", help="Do not ask for confirmation."),
+) -> None:
     """Delete cached artefacts and checkpoints (all, or one stage's); builds in progress are left alone."""
     st: State = ctx.obj
-    n = st.store().clear(stage)
+    store = st.store()
+    rows = store.list(stage) if stage is None or stage in store.stages() else None
+    if rows is not None and not yes:
+        what = f"{len(rows)} artefact(s)" + (f" of stage {stage}" if stage else "") + f" in {store.root}"
+        if not sys.stdin.isatty():
+            from pipelines.errors import DrowsyError
+
+            raise DrowsyError(f"cache clear would delete {what}; rerun with --yes (no terminal to ask)")
+        typer.confirm(f"delete {what} and their checkpoints?", abort=True)
+    n = store.clear(stage)
     out.print(f"removed {n} artefact(s)" + (f" of stage {stage}" if stage else ""))
 
 
@@ -621,6 +642,17 @@ def _check_recording(path: Path) -> None:
     """An EDF/EDF+/BDF file, or a WFDB record (``.hea`` beside it), that exists and is readable."""
     from pipelines.errors import DataError
 
+    if path.is_dir():
+        raise DataError(
+            f"{path}: is a directory; give one recording (an .edf/.bdf file or a WFDB record), "
+            f"e.g. {path / '01M_1.edf'}"
+        )
+    if path.name.endswith("_annotations.edf"):
+        rec = path.with_name(path.name.replace("_annotations.edf", ".edf"))
+        raise DataError(
+            f"{path}: is a DDDB annotation file (the button presses), not a recording; give {rec.name}, "
+            "whose events are read from it"
+        )
     base = path.with_suffix("") if path.suffix in (".hea", ".dat") else path
     candidates = [path] if path.suffix.lower() in (".edf", ".bdf") else [base.with_suffix(".hea")]
     if not any(c.is_file() for c in candidates):
@@ -657,5 +689,35 @@ def _size(n: float) -> str:
     return str(n)
 
 
+GLOBAL_OPTIONS = {"--config": 1, "--artifacts": 1, "--seed": 1, "--quiet": 0, "-q": 0, "--debug": 0}
+
+
+def hoist_globals(argv: list[str]) -> list[str]:
+    """Global options given after the subcommand (``drowsy extract --config quick.yaml``) are
+    moved before it, where the parser expects them; everything else keeps its order."""
+    front, rest, i, seen_command = [], [], 0, False
+    while i < len(argv):
+        arg = argv[i]
+        name = arg.split("=", 1)[0]
+        if seen_command and name in GLOBAL_OPTIONS:
+            take = 1 + (GLOBAL_OPTIONS[name] if "=" not in arg else 0)
+            front += argv[i : i + take]
+            i += take
+            continue
+        if not arg.startswith("-") and not seen_command:
+            # the subcommand: the first word that is not a global option's value
+            prev = argv[i - 1].split("=", 1)[0] if i else ""
+            if not (prev in GLOBAL_OPTIONS and GLOBAL_OPTIONS[prev] and "=" not in argv[i - 1]):
+                seen_command = True
+        rest.append(arg)
+        i += 1
+    return front + rest
+
+
+def run() -> None:
+    """The ``drowsy`` entry point."""
+    app(args=hoist_globals(sys.argv[1:]), prog_name="drowsy")
+
+
 if __name__ == "__main__":
-    app()
+    run()

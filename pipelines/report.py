@@ -51,6 +51,43 @@ SECTIONS = [
 ]
 
 
+def summary_block(store: ArtifactStore, cfg: dict) -> list[str]:
+    """The numbers that matter, first: detection across drivers, and the braking agent against
+    the delay-unaware baseline in the stress suite's drowsy condition."""
+    import pandas as pd
+
+    lines = ["## Summary", ""]
+    lo = for_config(store, "loso", cfg)[0]
+    if lo is not None:
+        r = lo.summary["roc_auc"]
+        lines.append(
+            f"- **Detection on unseen drivers** (nested leave-one-subject-out, {lo.summary['subjects']} subjects): "
+            f"ROC-AUC {r['mean']:.3f} [{r['ci95'][0]:.3f}, {r['ci95'][1]:.3f}] (subject bootstrap 95 % CI)."
+        )
+    ev = for_config(store, "evaluate", cfg)[0]
+    if ev is not None and {"evaluation_seeds.csv", "evaluation_summary.csv"} <= set(ev.manifest["files"]):
+        seeds = pd.read_csv(ev.file("evaluation_seeds.csv"))
+        table = pd.read_csv(ev.file("evaluation_summary.csv"))
+
+        def pick(t: pd.DataFrame, policy: str) -> pd.DataFrame:
+            return t[(t.suite == "stress") & (t.condition == "drowsy") & (t.policy == policy)]
+
+        for policy in ("dd-dqn", "dd-dqn-blind", "idm", "idm-aware"):
+            learned, pooled = pick(seeds, policy), pick(table, policy)
+            if not learned.empty:
+                x = learned.iloc[0]
+                lines.append(
+                    f"- Stress suite, drowsy driver, **{policy}**: success {x.success_paper_mean:.1%} "
+                    f"(mean of {int(x.seeds)} training seeds, t 95 % CI "
+                    f"{x.success_paper_ci_low:.1%}-{x.success_paper_ci_high:.1%}; per seed {x.per_seed_success_paper})."
+                )
+            elif not pooled.empty:
+                lines.append(
+                    f"- Stress suite, drowsy driver, **{policy}**: success {pooled.iloc[0].success_paper:.1%}."
+                )
+    return lines + [""] if len(lines) > 2 else []
+
+
 def _headline(stage: str, s: dict) -> list[str]:
     if stage == "extract":
         out = [
@@ -149,6 +186,13 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
         f"`{_shown(store.root)}`",
         "",
     ]
+    if cfg.get("smoke"):
+        md += [
+            "> **Smoke-test profile.** A tiny cohort and short training: these numbers show that the "
+            "pipeline runs end to end; they are not results. Run the default profile (`make all`) for those.",
+            "",
+        ]
+    md += summary_block(store, cfg)
     html_figs: dict[str, str] = {}
     missing = []
     for stage, title, command, tables, figures in SECTIONS:

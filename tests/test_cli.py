@@ -51,7 +51,10 @@ def test_extract_then_cache_hit_then_list_and_clear(tiny_cohort, tmp_path):
     assert second.returncode == 0 and "cache hit" in second.stderr and "built" not in second.stderr
     listing = drowsy(*base, "cache", "list")
     assert "extract" in listing.stdout and "1 artefact(s)" in listing.stdout
-    cleared = drowsy(*base, "cache", "clear", "extract")
+    refused = drowsy(*base, "cache", "clear", "extract")  # no terminal to confirm on: nothing deleted
+    assert_clean_failure(refused, "--yes")
+    assert not no_artifacts(art)
+    cleared = drowsy(*base, "cache", "clear", "extract", "--yes")
     assert "removed 1 artefact(s)" in cleared.stdout
     assert no_artifacts(art)
 
@@ -164,3 +167,30 @@ def test_download_offline_suggests_synth(tmp_path):
     cfg.write_text(f"download:\n  zenodo_api: http://127.0.0.1:{port}/z\n  dryad_api: http://127.0.0.1:{port}/d\n")
     res = drowsy("--config", cfg, "download", "--dest", tmp_path / "dl")
     assert_clean_failure(res, "drowsy synth")
+
+
+def test_global_options_are_accepted_after_the_subcommand(tmp_path):
+    from drowsycli.main import hoist_globals
+
+    assert hoist_globals(["extract", "--config", "q.yaml", "--n-jobs", "2", "-q"]) == [
+        "--config", "q.yaml", "-q", "extract", "--n-jobs", "2"]
+    assert hoist_globals(["--artifacts", "a", "cache", "list", "--seed=3"]) == ["--seed=3", "--artifacts", "a",
+                                                                               "cache", "list"]
+    assert hoist_globals(["--config", "extract", "extract"]) == ["--config", "extract", "extract"]
+    res = drowsy("cache", "list", "--artifacts", tmp_path / "art", "--config", ROOT / "configs" / "quick.yaml")
+    assert res.returncode == 0, res.stderr
+
+
+def test_inspect_says_what_a_directory_or_an_annotation_file_is(tiny_cohort):
+    dest, _ = tiny_cohort
+    assert_clean_failure(drowsy("inspect", dest), "is a directory")
+    assert_clean_failure(drowsy("inspect", dest / "01F_1_annotations.edf"), "annotation file", "01F_1.edf")
+
+
+def test_an_unwritable_output_is_one_line_not_a_traceback(tiny_cohort, tmp_path):
+    """``--out`` shadowed by a file: 'cannot write', exit 2, no traceback."""
+    blocker = tmp_path / "blocker"
+    blocker.write_text("a file where a directory should be")
+    res = drowsy("--config", ROOT / "configs" / "quick.yaml", "--artifacts", tmp_path / "art",
+                 "simulate", "--policy", "idm", "--scenarios", "1", "--out", blocker / "sub")
+    assert_clean_failure(res, "cannot write", "blocker")

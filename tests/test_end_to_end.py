@@ -34,8 +34,14 @@ def test_quick_pipeline_end_to_end(tmp_path):
                  "evaluation_ablation.csv", "robustness_delay_s.png", "vehicle_dynamics.png", "drowsiness_impact.png",
                  "report.md", "report.html"):
         assert (results / name).is_file(), name
+    for name in ("loso.md", "loso_subjects.csv", "reliability.png", "heldout_families.csv"):
+        assert (results / name).is_file(), name
     report = (results / "report.md").read_text()
     assert "Missing" not in report and "Selected" in report and str(tmp_path) not in report
+    assert "Smoke-test profile" in report  # quick.yaml says smoke: true
+    summary = report.split("## Summary")[1].split("\n## ")[0]
+    assert "Detection on unseen drivers" in summary and "dd-dqn" in summary and "idm" in summary
+    assert "Held-out family" in report and "Nested leave-one-subject-out" in report
     html = (results / "report.html").read_text()
     assert "data:image/png;base64," in html and "http" not in html.split("<body>")[1][:200]
     for step in steps[:-1]:  # second pass: nothing recomputed
