@@ -371,3 +371,46 @@ def test_a_held_out_family_is_never_drawn_in_training_or_selection_and_is_report
     assert set(h.suite) == {"cut_in"} and len(h) == 4
     assert set(h.value) == {f"{a}, {c}" for a in ("trained with it", "held out in training") for c in ("drowsy", "alert")}
     assert "Held-out family" in art.file("evaluation.md").read_text()
+
+
+def test_summarise_intervals_and_paired_tests_from_first_principles():
+    """``summarise`` on a hand-made table: success rates, Wilson intervals from the quadratic they
+    solve, and Wilcoxon signed-rank p-values by enumerating every sign assignment (exact, small
+    n, no ties), each computed here without the code under test."""
+    import itertools
+
+    import pandas as pd
+
+    from pipelines.evaluate import summarise
+
+    rng = np.random.default_rng(4)
+    n = 9
+    base = {"suite": "stress", "policy": "p", "agent_seed": 0, "collision": False, "mean_following_distance_m": 20.0,
+            "mean_brake": 0.2, "mean_throttle": 0.3, "acceleration_s": 5.0, "braking_s": 5.0, "following_s": 20.0,
+            "min_ttc_s": 3.0, "rms_jerk": 1.0, "brake_changes": 2.0, "drowsy_detected_fraction": 0.5}
+    drowsy_ret = rng.normal(0, 1, n).round(6)
+    alert_ret = (drowsy_ret + rng.normal(0.7, 1, n)).round(6)
+    success = {"drowsy": [1, 1, 0, 1, 0, 1, 1, 1, 0], "alert": [1] * 8 + [0]}
+    rows = []
+    for cond, ret in (("drowsy", drowsy_ret), ("alert", alert_ret)):
+        for i in range(n):
+            rows.append(dict(base, condition=cond, scenario_id=i, success_paper=success[cond][i],
+                             success_ours=success[cond][i], time_below_dmin_s=float(i), **{"return": ret[i]}))
+    table, paired = summarise(pd.DataFrame(rows))
+    z = 1.959964
+    for cond in ("drowsy", "alert"):
+        r = table[table.condition == cond].iloc[0]
+        k = sum(success[cond])
+        assert r.success_paper == k / n
+        p_hat = k / n  # Wilson: the p with (p_hat - p)^2 = z^2 p (1 - p) / n
+        roots = sorted(np.roots([1 + z * z / n, -(2 * p_hat + z * z / n), p_hat * p_hat]).real)
+        assert r.success_paper_ci == f"[{roots[0]:.3f}, {roots[1]:.3f}]"
+    d = drowsy_ret - alert_ret
+    ranks = pd.Series(np.abs(d)).rank().to_numpy()
+    w_obs = ranks[d > 0].sum()
+    stats = [sum(r for r, s in zip(ranks, signs) if s) for signs in itertools.product([0, 1], repeat=n)]
+    mean = ranks.sum() / 2
+    p_exact = np.mean([abs(s - mean) >= abs(w_obs - mean) - 1e-9 for s in stats])
+    got = paired[paired.metric == "return"].wilcoxon_p.iloc[0]
+    assert got == pytest.approx(p_exact, rel=1e-9)
+    assert paired[paired.metric == "return"].drowsy_minus_alert_mean.iloc[0] == pytest.approx(d.mean(), abs=1e-4)
