@@ -114,6 +114,13 @@ def main(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
 ) -> None:
     ctx.obj = State(config, artifacts, seed, quiet, debug)
+    if not debug:
+        import warnings
+
+        # loky restarting a worker under its memory-growth heuristic: the job is resubmitted and
+        # the results are unchanged (checked bit for bit by the sweep's backend tests), but the
+        # warning lands in the middle of progress bars. --debug shows it.
+        warnings.filterwarnings("ignore", message="A worker stopped while some jobs were given to the executor")
 
 
 # ----------------------------------------------------------------------------- data
@@ -470,8 +477,9 @@ def train_agent(
     for (a, sd), art in runs.items():
         s = art.summary
         out.print(
-            f"{a} (seed {sd}): {s['episodes']} episodes, final mean10 return {s['final_return_mean10']:.1f}, "
-            f"min10 {s['final_return_min10']:.1f}, collisions in the last 100: {s['collisions_last100']}"
+            f"{a} (seed {sd}): episodes {s['episodes']}, final_return_mean10 {s['final_return_mean10']:.1f}, "
+            f"final_return_min10 {s['final_return_min10']:.1f}, collisions_last100 {s['collisions_last100']} "
+            "(the names of log.csv and summary.json)"
         )
     if comp is not None:
         results = export_results(cfg, [comp], ["training_comparison.png", "training_curves.csv"])
