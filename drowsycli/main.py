@@ -509,7 +509,6 @@ def evaluate(
     force: bool = typer.Option(False, help="Recompute even on a cache hit."),
 ) -> None:
     """Paired drowsy / alert evaluation: success (two definitions), safety metrics, figures."""
-    from pipelines.pipeline import evaluate_stage, export_results
 
     st: State = ctx.obj
     over: dict = {}
@@ -520,6 +519,13 @@ def evaluate(
     cfg = st.config({"evaluate": over} if over else None)
     names = [p.strip() for p in policies.split(",")] if policies else cfg["evaluate"]["policies"]
     n = cfg["evaluate"]["scenarios"] if scenarios is None else scenarios
+    from pipelines.evaluate import check_policies
+    from pipelines.evaluate import validate as validate_evaluation
+
+    validate_evaluation(cfg, suite or cfg["evaluate"]["suite"], n)  # before torch and the upstream stages
+    check_policies(cfg, names)
+    from pipelines.pipeline import evaluate_stage, export_results
+
     art = evaluate_stage(cfg, st.store(), names, n, suite=suite, force=force, progress=st.progress)
     files = [
         "evaluation.csv",
