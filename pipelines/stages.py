@@ -55,6 +55,10 @@ DETECT = (
     "detect/settings.py",
     "threads.py",
 )
+# what no detection artefact depends on: how many processes, which device, and the settings that
+# belong to another detection stage (the final detector's calibration, the LOSO study's outer loop)
+DETECT_RUN = ("detect.n_jobs", "detect.device")
+DETECT_OTHER = ("detect.calibration", "detect.loso", "detect.outer")
 LEARN = ("numpy", "scikit-learn", "torch")
 STAGES: dict[str, Stage] = {
     s.name: s
@@ -98,16 +102,9 @@ STAGES: dict[str, Stage] = {
             reads=("seed", "detect", "features"),
             upstream=("hrv",),
             ignores=(
-                "features.cnm",
-                "detect.n_jobs",
-                "detect.device",
-                "detect.search",
-                "detect.protocol",
-                "detect.tie_break",
-                "detect.tune_threshold",
-                "detect.calibration",
-                "detect.loso",
-                "detect.outer",
+                ("features.cnm", "detect.search", "detect.protocol", "detect.tie_break", "detect.tune_threshold")
+                + DETECT_RUN
+                + DETECT_OTHER
             ),
             modules=DETECT,
             in_report=False,
@@ -119,16 +116,7 @@ STAGES: dict[str, Stage] = {
             "drowsy sweep-configs",
             reads=("seed", "detect", "features"),
             upstream=("cv",),
-            ignores=(
-                "features.cnm",
-                "detect.n_jobs",
-                "detect.device",
-                "detect.tie_break",
-                "detect.tune_threshold",
-                "detect.calibration",
-                "detect.loso",
-                "detect.outer",
-            ),
+            ignores=("features.cnm", "detect.tie_break", "detect.tune_threshold") + DETECT_RUN + DETECT_OTHER,
             modules=DETECT,
             in_report=False,
             libraries=LEARN,
@@ -139,7 +127,7 @@ STAGES: dict[str, Stage] = {
             "drowsy sweep-configs",
             reads=("seed", "detect"),
             upstream=("cv", "search"),
-            ignores=("detect.n_jobs", "detect.device", "detect.calibration", "detect.loso", "detect.outer"),
+            ignores=DETECT_RUN + DETECT_OTHER,
             modules=("detect/benchmark.py",),
             tables=("cv_table.md", "best_configurations.md"),
         ),
@@ -149,7 +137,7 @@ STAGES: dict[str, Stage] = {
             "drowsy train-detector",
             reads=("seed", "detect", "data", "extract.window_s", "hrv", "features"),
             upstream=("hrv", "benchmark"),
-            ignores=("features.cnm", "detect.n_jobs", "detect.device", "detect.search", "detect.loso", "detect.outer"),
+            ignores=("features.cnm", "detect.search", "detect.loso", "detect.outer") + DETECT_RUN,
             modules=(
                 "detect/final.py",
                 "detect/models.py",
@@ -170,15 +158,14 @@ STAGES: dict[str, Stage] = {
             upstream=("hrv",),
             ignores=(
                 "features.cnm",
-                "detect.n_jobs",
-                "detect.device",
                 "detect.search",
                 "detect.protocol",
                 "detect.benchmark_models",
                 "detect.tie_break",
                 "detect.folds",
                 "detect.test_size",
-            ),
+            )
+            + DETECT_RUN,
             modules=DETECT + ("detect/loso.py", "detect/final.py", "detect/calibration.py"),
             tables=("loso.md",),
             figures=("loso_subjects.png",),

@@ -107,19 +107,18 @@ def fit_fold(
     """Fit on ``train`` (early stopping on ``val``); score ``test``; predict ``holdout``. ``columns``:
     the feature subset of this fold (ranked on its training windows), or all."""
     from ..threads import torch_threads
-    from .training import SequenceScaler, fit_model, predict_proba
+    from .training import fit_scaled, predict_proba
 
     if columns is not None:
         X = X[:, :, columns]
     with torch_threads(1):  # one thread per worker: the workers are the parallelism
-        scaler = SequenceScaler.fit(X[train])
-        net, hist = fit_model(
+        net, scaler, hist = fit_scaled(
+            X,
+            y,
             model,
             hp,
-            scaler.transform(X[train]),
-            y[train],
-            scaler.transform(X[val]),
-            y[val],
+            train,
+            val,
             max_epochs=settings["max_epochs"],
             patience=settings["patience"],
             seed=seed,

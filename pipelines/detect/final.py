@@ -161,7 +161,7 @@ def fit_detector(
     which indices trained and validated. With ``features.top_k`` the features are ranked on the
     training windows (``rows``/``features`` name them) and ``columns`` says which were kept."""
     from .benchmark import fold_columns
-    from .training import SequenceScaler, fit_model, predict_proba
+    from .training import fit_scaled, predict_proba
 
     d = cfg["detect"]
     seed = cfg["seed"] if seed is None else seed
@@ -172,15 +172,14 @@ def fit_detector(
             raise ValueError("features.top_k needs the windows' rows and feature names")
         columns = fold_columns(X, rows, features, train, cfg)
         X = X[:, :, columns]
-    scaler = SequenceScaler.fit(X[train])
     settings = _settings(cfg)
-    net, hist = fit_model(
+    net, scaler, hist = fit_scaled(
+        X,
+        y,
         model,
         hparams,
-        scaler.transform(X[train]),
-        y[train],
-        scaler.transform(X[val]),
-        y[val],
+        train,
+        val,
         max_epochs=d["max_epochs"],
         patience=d["patience"],
         seed=seed,

@@ -127,6 +127,25 @@ def _fit(name, hp, X_train, y_train, X_val, y_val, max_epochs, patience, gen, de
     return model, {"epochs": len(history), "best_val_loss": best}
 
 
+def fit_scaled(X, y, model: str, hp: dict, train, val, *, max_epochs: int, patience: int, seed: int, device: str):
+    """The scaler fitted on the ``train`` windows only, then ``fit_model`` on the standardised
+    ``train`` windows with early stopping on ``val``: (network, scaler, history)."""
+    scaler = SequenceScaler.fit(X[train])
+    net, hist = fit_model(
+        model,
+        hp,
+        scaler.transform(X[train]),
+        y[train],
+        scaler.transform(X[val]),
+        y[val],
+        max_epochs=max_epochs,
+        patience=patience,
+        seed=seed,
+        device=device,
+    )
+    return net, scaler, hist
+
+
 def predict_proba(model: nn.Module, X: np.ndarray, device: str = "cpu") -> np.ndarray:
     model.eval()
     with torch.no_grad():
