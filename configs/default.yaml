@@ -22,7 +22,10 @@ download:
 
 data:
   sampling_rate: 128         # Hz; recordings at other rates are resampled to this
-  ecg_channel: null          # null: the channel whose label contains ECG or EKG (any case)
+  ecg_channel: null          # null: the channel whose label contains ECG or EKG (any case), else
+                             # the first standard lead name (I, II, III, aVR..aVF, V1-V6, MLII, "Lead II")
+  event_annotation: null     # WFDB only: the annotation extension holding drowsiness events (null:
+                             # none; a .atr file holds beat labels, not drowsiness)
 
 synth:
   subjects: 10

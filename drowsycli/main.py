@@ -27,6 +27,8 @@ app = typer.Typer(
 )
 cache_app = typer.Typer(no_args_is_help=True, help="List or clear cached stage artefacts.")
 app.add_typer(cache_app, name="cache")
+config_app = typer.Typer(no_args_is_help=True, help="Show the merged config or write a starter profile.")
+app.add_typer(config_app, name="config")
 
 
 @dataclass
@@ -104,7 +106,11 @@ def _version(value: bool) -> None:
 @app.callback()
 def main(
     ctx: typer.Context,
-    config: Optional[Path] = typer.Option(None, "--config", help="YAML profile (default: configs/default.yaml)."),
+    config: Optional[Path] = typer.Option(
+        None,
+        "--config",
+        help="A shipped profile by name (default, quick, paper) or a YAML file (default: the default profile).",
+    ),
     artifacts: Path = typer.Option(
         Path("artifacts"), "--artifacts", envvar="DROWSY_ARTIFACTS", help="Artefact cache root."
     ),
@@ -194,7 +200,10 @@ def inspect(
     cfg = st.config()
     _check_recording(path)
     info = describe(
-        path, sampling_rate=cfg["data"]["sampling_rate"], ecg_channel=ecg_channel or cfg["data"]["ecg_channel"]
+        path,
+        sampling_rate=cfg["data"]["sampling_rate"],
+        ecg_channel=ecg_channel or cfg["data"]["ecg_channel"],
+        event_annotation=cfg["data"]["event_annotation"],
     )
     if as_json:
         out.print_json(json.dumps(info))
@@ -594,6 +603,42 @@ def report(ctx: typer.Context) -> None:
 
 
 # ----------------------------------------------------------------------------- cache
+@config_app.command("show")
+@guarded
+def config_show(
+    ctx: typer.Context,
+    profile: Optional[str] = typer.Option(None, "--profile", help="Shipped profile or YAML file (default: --config)."),
+) -> None:
+    """Print the merged, validated config as YAML (a profile over the defaults)."""
+    import yaml
+
+    from pipelines.checks import validate_config
+    from pipelines.config import load_config
+
+    st: State = ctx.obj
+    cfg = validate_config(load_config(profile)) if profile is not None else st.config()
+    out.print(yaml.safe_dump(cfg, sort_keys=False).rstrip(), highlight=False, markup=False)
+
+
+@config_app.command("init")
+@guarded
+def config_init(
+    path: Path = typer.Argument(..., help="Where to write the starter profile (.yaml)."),
+    force: bool = typer.Option(False, "--force", help="Overwrite an existing file."),
+) -> None:
+    """Write an editable starter profile: every setting of the defaults, commented out."""
+    from pipelines.config import starter_profile
+
+    if path.exists() and not force:
+        raise DrowsyError(f"{path}: already exists (pass --force to overwrite)")
+    if path.suffix not in (".yaml", ".yml"):
+        raise DrowsyError(f"{path}: a profile's name must end in .yaml or .yml")
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(starter_profile())
+    tmp.replace(path)
+    out.print(f"wrote {path}: uncomment what you change (with its section line), then --config {path}")
+
+
 @cache_app.command("list")
 @guarded
 def cache_list(ctx: typer.Context) -> None:

@@ -18,8 +18,60 @@ import yaml
 
 from .errors import ConfigError
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+def profile_dir() -> Path:
+    """Where the shipped profiles are: inside the installed package (a wheel copies
+    ``configs/`` to ``pipelines/profiles/`` at build time), else the checkout's ``configs/``."""
+    here = Path(__file__).resolve().parent
+    shipped = here / "profiles"
+    return shipped if (shipped / "default.yaml").is_file() else here.parent / "configs"
+
+
+CONFIG_DIR = profile_dir()
 DEFAULT_CONFIG = CONFIG_DIR / "default.yaml"
+
+
+def profiles() -> list[str]:
+    """Names of the shipped profiles (``default``, ``quick``, ``paper``)."""
+    return sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+
+
+def resolve_profile(value: str | Path) -> Path:
+    """``--config`` value -> file: a bare name (``quick``) is a shipped profile; anything with a
+    suffix or a directory part is a path."""
+    text = str(value)
+    if text and "/" not in text and "\\" not in text and not text.endswith((".yaml", ".yml")):
+        candidate = CONFIG_DIR / f"{text}.yaml"
+        if candidate.is_file():
+            return candidate
+        if not Path(text).exists():
+            raise ConfigError(
+                f"--config {text}: no shipped profile of that name (shipped: {', '.join(profiles())}) and no such file"
+            )
+    return Path(text)
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """PyYAML keeps the last of two equal keys; a repeated section would silently replace the
+    first (a second ``detect:`` resetting ``max_epochs``). Rejected instead, with both lines."""
+
+
+def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False) -> dict:
+    seen: dict = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None,
+                None,
+                f"duplicate key '{key}' (line {key_node.start_mark.line + 1}; first at line {seen[key] + 1})",
+                key_node.start_mark,
+            )
+        seen[key] = key_node.start_mark.line
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
 
 
 def _read_yaml(path: Path) -> dict:
@@ -30,7 +82,11 @@ def _read_yaml(path: Path) -> dict:
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read config file ({exc.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.constructor.ConstructorError as exc:
+        if "duplicate key" in str(exc.problem):
+            raise ConfigError(f"{path}: {exc.problem}") from None
+        raise ConfigError(f"{path}: is not valid YAML ({exc.problem})") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" line {mark.line + 1}" if mark is not None else ""
@@ -111,11 +167,31 @@ def load_config(path: str | Path | None = None, overrides: dict | None = None) -
     """
     defaults = _read_yaml(DEFAULT_CONFIG)
     cfg = defaults
+    if path is not None:
+        path = resolve_profile(path)
     if path is not None and Path(path).resolve() != DEFAULT_CONFIG.resolve():
         cfg = merge(defaults, _read_yaml(Path(path)), str(path))
     if overrides:
         cfg = merge(cfg, overrides, "command line")
     return cfg
+
+
+def starter_profile() -> str:
+    """A profile that changes nothing yet: the defaults' text with every setting commented out,
+    so a user uncomments what they change (and its section line) and keeps the rest."""
+    lines = [
+        "# drowsy profile: merged over the shipped defaults (`drowsy config show` prints the result).",
+        "# Uncomment a setting and its section line to change it; a key the defaults lack is rejected.",
+        "",
+    ]
+    for line in DEFAULT_CONFIG.read_text().splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            lines.append(f"# {line}")
+        elif line.strip():
+            lines.append(f"#{line}")
+        else:
+            lines.append("")
+    return "\n".join(lines) + "\n"
 
 
 def digest(obj: Any) -> str:

@@ -2,8 +2,12 @@
 
 DDDB layout: ``{ID}_{trial}.edf`` with the signals and ``{ID}_{trial}_annotations.edf``
 with the EDF+ annotations of the drowsiness button presses. A WFDB record is a
-``.hea``/``.dat`` pair with an annotation file beside it (extension from the
-config, default ``atr``), whose annotation sample indices are the events.
+``.hea``/``.dat`` pair. Events (drowsiness marks) are optional: they come from the
+``_annotations.edf`` file or the inline EDF+ annotations, or, for WFDB, from the
+annotation file whose extension ``data.event_annotation`` names (default none: a
+WFDB ``.atr`` file holds *beat* annotations, not drowsiness). Only ``extract``
+needs events (``require_events=True``); ``inspect``, ``detect`` and ``monitor``
+read any recording.
 """
 
 from __future__ import annotations
@@ -19,6 +23,12 @@ import numpy as np
 from .errors import DataError
 
 ECG_PATTERN = re.compile(r"(ecg|ekg)", re.IGNORECASE)
+# Standard lead names, taken as ECG when no label says ECG/EKG: limb and augmented leads,
+# precordial V1-V6, MIT-BIH's modified leads (MLII, MLIII, ML...), "Lead II", CM5-style
+# bipolar chest leads, and the DDDB's DIII.
+LEAD_PATTERN = re.compile(
+    r"^(lead\s*)?(i{1,3}|avr|avl|avf|v[1-6]|ml\w*|d(i{1,3})|cm\d|cc\d|modified\s+lead\s+\w+)$", re.IGNORECASE
+)
 STEM_PATTERN = re.compile(r"^(?P<subject>.+?)_(?P<trial>\d+)$")
 
 
@@ -61,11 +71,17 @@ def find_ecg_channel(labels: list[str], wanted: str | None, path: Path) -> int:
         raise DataError(f"{path}: no channel named '{wanted}' (--ecg-channel); channels found: {', '.join(labels)}")
     matches = [i for i, label in enumerate(labels) if ECG_PATTERN.search(label)]
     if not matches:
+        matches = [i for i, label in enumerate(labels) if LEAD_PATTERN.match(label.strip())]
+    if not matches:
         raise DataError(
-            f"{path}: no ECG channel (no label contains ECG or EKG); channels found: "
+            f"{path}: no ECG channel (no label contains ECG or EKG or is a standard lead name); channels found: "
             f"{', '.join(labels) or 'none'}; name one with --ecg-channel"
         )
     return matches[0]
+
+
+def _no_events(path: Path, what: str) -> DataError:
+    return DataError(f"{path}: no drowsiness events ({what}); extract needs them to place the drowsy windows")
 
 
 def resample(x: np.ndarray, rate: float, target: float) -> np.ndarray:
@@ -114,8 +130,10 @@ def read_edf(
     sampling_rate: float = 128,
     ecg_channel: str | None = None,
     annotations: str | Path | None = None,
+    require_events: bool = True,
 ) -> Recording:
-    """Read an EDF/EDF+ recording and its annotation file.
+    """Read an EDF/EDF+/BDF recording and its events (``_annotations.edf`` beside it, else the
+    inline EDF+ annotations; with ``require_events=False`` a recording without either has none).
 
     Examples
     --------
@@ -158,6 +176,8 @@ def read_edf(
     ann = Path(annotations) if annotations is not None else annotation_path(path)
     if annotations is None and not ann.exists() and len(inline):
         events = np.asarray(inline, dtype=float)  # EDF+ with inline annotations
+    elif annotations is None and not ann.exists() and not require_events:
+        events = np.zeros(0)
     else:
         events = read_edf_annotations(ann)
     subject, trial = subject_and_trial(path)
@@ -167,9 +187,22 @@ def read_edf(
 
 
 def read_wfdb(
-    path: str | Path, *, sampling_rate: float = 128, ecg_channel: str | None = None, annotation_ext: str = "atr"
+    path: str | Path,
+    *,
+    sampling_rate: float = 128,
+    ecg_channel: str | None = None,
+    event_annotation: str | None = None,
+    require_events: bool = True,
 ) -> Recording:
-    """Read a WFDB record (``.hea`` + signal file) and its annotations."""
+    """Read a WFDB record (``.hea`` + signal file); events from the annotation file with extension
+    ``event_annotation`` (its sample indices), none when that is ``None``.
+
+    Examples
+    --------
+    >>> rec = read_wfdb("tests/data/mitdb/100_5min", require_events=False)  # doctest: +SKIP
+    >>> rec.original_rate, rec.sampling_rate, rec.events_s.size  # doctest: +SKIP
+    (360.0, 128.0, 0)
+    """
     import wfdb
 
     path = Path(path)
@@ -185,14 +218,26 @@ def read_wfdb(
     units = (record.units[idx] or "mV").strip().lower()
     ecg = record.p_signal[:, idx].astype(float) * {"uv": 1e-3, "v": 1e3}.get(units, 1.0)
     rate = float(record.fs)
-    ann_file = base.with_suffix(f".{annotation_ext}")
-    if not ann_file.is_file():
-        raise DataError(f"{ann_file}: annotation file not found (expected beside the WFDB record)")
-    try:
-        ann = wfdb.rdann(str(base), annotation_ext)
-    except Exception as exc:
-        raise DataError(f"{ann_file}: annotation file unreadable ({exc})") from None
-    events = np.asarray(ann.sample, dtype=float) / rate
+    if event_annotation is None:
+        if require_events:
+            raise _no_events(
+                base.with_suffix(".hea"),
+                "a WFDB record's events come from the annotation file that data.event_annotation names; it is null",
+            )
+        events = np.zeros(0)
+        ann_file = base.with_suffix(".hea")
+    else:
+        ann_file = base.with_suffix(f".{event_annotation}")
+        if not ann_file.is_file():
+            if require_events:
+                raise DataError(f"{ann_file}: annotation file not found (expected beside the WFDB record)")
+            events = np.zeros(0)
+        else:
+            try:
+                ann = wfdb.rdann(str(base), event_annotation)
+            except Exception as exc:
+                raise DataError(f"{ann_file}: annotation file unreadable ({exc})") from None
+            events = np.asarray(ann.sample, dtype=float) / rate
     ecg = resample(ecg, rate, sampling_rate)
     subject, trial = subject_and_trial(base)
     events, dropped = _clean_events(events, ecg.size / sampling_rate, ann_file)
@@ -201,14 +246,28 @@ def read_wfdb(
     )
 
 
-def read_recording(path: str | Path, *, sampling_rate: float = 128, ecg_channel: str | None = None) -> Recording:
-    """EDF/EDF+ or WFDB, chosen by the file's extension."""
+def read_recording(
+    path: str | Path,
+    *,
+    sampling_rate: float = 128,
+    ecg_channel: str | None = None,
+    event_annotation: str | None = None,
+    require_events: bool = False,
+) -> Recording:
+    """EDF/EDF+/BDF or WFDB, chosen by the file's extension. Events are optional unless
+    ``require_events`` (``extract``)."""
     path = Path(path)
     if path.suffix.lower() in (".edf", ".bdf"):
-        return read_edf(path, sampling_rate=sampling_rate, ecg_channel=ecg_channel)
+        return read_edf(path, sampling_rate=sampling_rate, ecg_channel=ecg_channel, require_events=require_events)
     if path.suffix.lower() in (".hea", ".dat", ""):
-        return read_wfdb(path, sampling_rate=sampling_rate, ecg_channel=ecg_channel)
-    raise DataError(f"{path}: unknown recording format (expected .edf or a WFDB .hea record)")
+        return read_wfdb(
+            path,
+            sampling_rate=sampling_rate,
+            ecg_channel=ecg_channel,
+            event_annotation=event_annotation,
+            require_events=require_events,
+        )
+    raise DataError(f"{path}: unknown recording format (expected .edf, .bdf or a WFDB .hea record)")
 
 
 def list_recordings(data_dir: str | Path) -> list[Path]:
@@ -216,7 +275,7 @@ def list_recordings(data_dir: str | Path) -> list[Path]:
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         raise DataError(f"{data_dir}: data directory does not exist")
-    edf = [p for p in data_dir.glob("*.edf") if not p.stem.endswith("_annotations")]
+    edf = [p for ext in ("*.edf", "*.bdf") for p in data_dir.glob(ext) if not p.stem.endswith("_annotations")]
     hea = list(data_dir.glob("*.hea"))
     found = sorted(edf + hea)
     if not found:
@@ -224,9 +283,11 @@ def list_recordings(data_dir: str | Path) -> list[Path]:
     return found
 
 
-def describe(path: str | Path, *, sampling_rate: float = 128, ecg_channel: str | None = None) -> dict:
-    """What ``drowsy inspect`` prints: channels, rates, duration, events."""
-    rec = read_recording(path, sampling_rate=sampling_rate, ecg_channel=ecg_channel)
+def describe(
+    path: str | Path, *, sampling_rate: float = 128, ecg_channel: str | None = None, event_annotation: str | None = None
+) -> dict:
+    """What ``drowsy inspect`` prints: channels, rates, duration, events (none is fine)."""
+    rec = read_recording(path, sampling_rate=sampling_rate, ecg_channel=ecg_channel, event_annotation=event_annotation)
     return {
         "path": str(rec.path),
         "subject": rec.subject,

@@ -73,7 +73,13 @@ def process_recording(path: Path, cfg: dict) -> dict:
     e, fs = cfg["extract"], float(cfg["data"]["sampling_rate"])
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        rec = read_recording(path, sampling_rate=fs, ecg_channel=cfg["data"]["ecg_channel"])
+        rec = read_recording(
+            path,
+            sampling_rate=fs,
+            ecg_channel=cfg["data"]["ecg_channel"],
+            event_annotation=cfg["data"]["event_annotation"],
+            require_events=True,
+        )
     notes = [str(w.message) for w in caught]
     detected, peaks = detect_rpeaks(rec.ecg, fs, e["clean_method"], e["peak_method"], e["correct_peaks"])
     L_s = e["window_s"]

@@ -56,3 +56,31 @@ def test_merge_does_not_mutate_defaults():
     base = load_config(DEFAULT_CONFIG)
     merged = merge(base, {"seed": 5}, "test")
     assert merged["seed"] == 5 and base["seed"] == 0
+
+
+def test_a_repeated_section_is_rejected_with_both_lines(tmp_path):
+    from pipelines.errors import ConfigError
+
+    p = tmp_path / "dup.yaml"
+    p.write_text("detect:\n  max_epochs: 8\nseed: 1\ndetect:\n  patience: 3\n")
+    with pytest.raises(ConfigError, match=r"dup.yaml: duplicate key 'detect' \(line 4; first at line 1\)"):
+        load_config(p)
+    p.write_text("agent:\n  gamma: 0.9\n  gamma: 0.99\n")
+    with pytest.raises(ConfigError, match=r"duplicate key 'gamma' \(line 3; first at line 2\)"):
+        load_config(p)
+
+
+def test_shipped_profiles_by_name_and_starter_profile(tmp_path):
+    from pipelines.config import profiles, starter_profile
+    from pipelines.errors import ConfigError
+
+    assert {"default", "quick", "paper"} <= set(profiles())
+    assert load_config("quick") == load_config(ROOT / "configs" / "quick.yaml")
+    with pytest.raises(ConfigError, match="--config quik: no shipped profile"):
+        load_config("quik")
+    starter = tmp_path / "mine.yaml"
+    starter.write_text(starter_profile())
+    assert load_config(starter) == load_config(None)  # changes nothing until uncommented
+    text = starter.read_text().replace("# seed: 0", "seed: 5", 1)
+    starter.write_text(text)
+    assert load_config(starter)["seed"] == 5

@@ -100,13 +100,34 @@ def test_wfdb_record_reads_like_edf(tmp_path):
     wfdb.wrsamp("09F_1", fs=fs, units=["mV", "mV"], sig_name=["ECG", "RESP"],
                 p_signal=np.column_stack([x, x * 0.1]), write_dir=str(tmp_path))
     wfdb.wrann("09F_1", "atr", np.array([fs * 10, fs * 25]), np.array(["N", "N"]), write_dir=str(tmp_path))
-    rec = read_recording(tmp_path / "09F_1.hea")
+    rec = read_recording(tmp_path / "09F_1.hea", event_annotation="atr")
     assert rec.subject == "09F" and rec.original_rate == 250 and rec.sampling_rate == 128
     assert rec.ecg.size == 40 * 128
     assert np.allclose(rec.events_s, [10.0, 25.0])
+    assert read_recording(tmp_path / "09F_1.hea").events_s.size == 0  # default: no event annotation
     (tmp_path / "09F_1.atr").unlink()
     with pytest.raises(DataError, match="09F_1.atr: annotation file not found"):
-        read_wfdb(tmp_path / "09F_1")
+        read_wfdb(tmp_path / "09F_1", event_annotation="atr")
+    assert read_wfdb(tmp_path / "09F_1", event_annotation="atr", require_events=False).events_s.size == 0
+
+
+@pytest.mark.parametrize("labels, expected", [
+    (["Resp", "MLII", "V5"], 1), (["Lead II", "EEG"], 0), (["PPG", "aVF"], 1), (["DIII"], 0),
+    (["V1", "ECG chest"], 1),  # a label that says ECG wins over a lead name
+])
+def test_standard_lead_names_are_ecg_channels(labels, expected):
+    from pathlib import Path
+
+    from pipelines.data import find_ecg_channel
+
+    assert find_ecg_channel(labels, None, Path("r.hea")) == expected
+
+
+def test_a_recording_without_events_reads_unless_events_are_required(tmp_path):
+    write_edf(tmp_path / "e_1.edf", [sine_ecg(128, 30)], ["II"], 128)
+    assert read_recording(tmp_path / "e_1.edf").events_s.size == 0
+    with pytest.raises(DataError, match="annotation file not found"):
+        read_recording(tmp_path / "e_1.edf", require_events=True)
 
 
 def test_list_and_describe(tiny_cohort, tmp_path):

@@ -212,3 +212,35 @@ def test_threshold_is_tuned_on_validation_only():
     t = tune_threshold(y, prob, 0.5)
     assert 0.62 < t <= 0.8  # separates the classes, which 0.5 does not
     assert tune_threshold(np.ones(4, int), prob[:4], 0.5) == 0.5
+
+
+def test_detect_reads_a_real_format_wfdb_record_without_events(trained, world, tmp_path):
+    """A PhysioNet-style record: 360 Hz, leads MLII and V1 (no label says ECG), a .atr file of
+    *beat* labels, a name outside the DDDB pattern. detect reads it (events: none) and gives
+    the timeline of the same ECG read from EDF at 128 Hz."""
+    import wfdb
+    from scipy import signal
+
+    from pipelines.data import read_edf, read_recording
+
+    cfg, _, _, det_art = trained
+    det = Detector(det_art)
+    edf = world[3] / "cohort" / "01F_1.edf"
+    ecg = read_edf(edf).ecg[: 128 * 600]
+    up = signal.resample_poly(ecg, 45, 16)  # 128 Hz -> 360 Hz
+    wfdb.wrsamp("208", fs=360, units=["mV", "mV"], sig_name=["MLII", "V1"],
+                p_signal=np.column_stack([up, -0.5 * up]), write_dir=str(tmp_path), fmt=["16", "16"])
+    beats = np.arange(100, up.size - 100, 300)
+    wfdb.wrann("208", "atr", beats, np.array(["N"] * beats.size), write_dir=str(tmp_path))
+    rec = read_recording(tmp_path / "208.hea", sampling_rate=128)
+    assert rec.subject == "208" and rec.channels[0] == "MLII" and rec.original_rate == 360
+    assert rec.events_s.size == 0  # beat labels are not drowsiness events
+    timeline, _ = detect_recording(tmp_path / "208.hea", det, cfg, overlap=0.9)
+    from test_data import write_edf
+
+    write_edf(tmp_path / "x_1.edf", [ecg], ["ECG"], 128)
+    reference, _ = detect_recording(tmp_path / "x_1.edf", det, cfg, overlap=0.9)
+    assert len(timeline) == len(reference) == 41
+    assert np.abs(timeline.probability - reference.probability).max() < 0.02
+    with pytest.raises(DataError, match="208.hea: no drowsiness events .*extract needs them"):
+        read_recording(tmp_path / "208.hea", require_events=True)

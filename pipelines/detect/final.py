@@ -339,7 +339,9 @@ def detect_recording(
     require(0 <= overlap < 1, "--overlap", "in [0, 1)", overlap)
     meta = detector.meta
     fs = float(meta["sampling_rate"])
-    rec = read_recording(path, sampling_rate=fs, ecg_channel=cfg["data"]["ecg_channel"])
+    rec = read_recording(
+        path, sampling_rate=fs, ecg_channel=cfg["data"]["ecg_channel"], event_annotation=cfg["data"]["event_annotation"]
+    )
     L = int(round(meta["window_s"] * fs))
     if rec.ecg.size < L:
         raise DataError(
