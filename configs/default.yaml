@@ -88,6 +88,17 @@ synth:
     artefact_s: [1.0, 4.0]
     artefact_mv: 0.8
 
+monitor:
+  # `drowsy monitor` and `drowsy detect` (one engine): R-peaks are detected segment by segment
+  # on a sliding buffer, each segment with a pad of context on both sides
+  segment_s: 15.0            # a beat is final segment_s + pad_s after it at the latest
+  pad_s: 10.0
+  flat_s: 2.0                # a run this long without flat_mv of deflection: flat line / leads off
+  flat_mv: 0.02
+  min_beats: 3               # a capsule with fewer beats: theta unknown
+  rate_tolerance: 0.05       # live stdin: arrival rate this far from --rate is flagged
+  stall_s: 2.0               # live stdin: no sample for this long is flagged as a gap
+
 extract:
   n_jobs: 0                  # 0: all cores (one recording per worker)
   window_s: 120.0            # L = 15360 samples at 128 Hz

@@ -431,6 +431,145 @@ def detect(
     )
 
 
+def _detector_for(st: State, cfg: dict, detector: Optional[Path]):
+    """The given detector artefact, else the current config's (trained if missing)."""
+    from pipelines.detect.final import Detector
+    from pipelines.pipeline import detector_stage
+    from pipelines.report import for_config
+
+    if detector is not None:
+        return Detector(st.store().load_path(detector, "detector"))
+    art = for_config(st.store(), "detector", cfg)[0] or detector_stage(cfg, st.store(), progress=st.progress)
+    return Detector(art)
+
+
+@app.command()
+@guarded
+def monitor(
+    ctx: typer.Context,
+    source: str = typer.Argument(..., help="An EDF/EDF+/BDF or WFDB recording to replay, or - for standard input."),
+    detector: Optional[Path] = typer.Option(None, "--detector", help="Detector artefact directory (default: latest)."),
+    speed: float = typer.Option(1.0, "--speed", help="Replay speed x real time (0: as fast as possible)."),
+    rate: Optional[float] = typer.Option(
+        None, "--rate", help="Sampling rate of standard input (default: the detector's)."
+    ),
+    fmt: str = typer.Option("text", "--format", help="Standard input: text (one value per line) or f32 (float32 LE)."),
+    overlap: Optional[float] = typer.Option(
+        None, "--overlap", help="Window overlap as in detect (default: one update per new capsule)."
+    ),
+    out_csv: Optional[Path] = typer.Option(None, "--out", help="CSV with one row per update."),
+    ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
+) -> None:
+    """Live drowsiness estimation: the final detector run causally over a replayed or live ECG."""
+    import sys
+    import time as _time
+
+    from pipelines.errors import ConfigError
+
+    st: State = ctx.obj
+    cfg = st.config({"data": {"ecg_channel": ecg_channel}} if ecg_channel else None)
+    if speed < 0:
+        raise ConfigError(f"--speed {speed:g}: expected 0 (as fast as possible) or a positive factor")
+    if fmt not in ("text", "f32"):
+        raise ConfigError(f"--format {fmt}: expected text or f32")
+    if rate is not None and not rate > 0:
+        raise ConfigError(f"--rate {rate:g}: expected a positive sampling rate in Hz")
+    if overlap is not None and not 0 <= overlap < 1:
+        raise ConfigError(f"--overlap {overlap}: expected a fraction in [0, 1)")
+    if source != "-":
+        _check_recording(Path(source))
+    if out_csv is not None:
+        if out_csv.is_dir():
+            raise DrowsyError(f"--out {out_csv}: is a directory; give a .csv file")
+        out_csv.parent.mkdir(parents=True, exist_ok=True)
+    from pipelines import monitor as M
+
+    det = _detector_for(st, cfg, detector)
+    fs = float(det.meta["sampling_rate"])
+    L = int(round(det.meta["window_s"] * fs))
+    stride = None if overlap is None else max(1, int(round(L * (1 - overlap))))
+    mon = M.DrowsinessMonitor(det, cfg, stride=stride)
+    resampler = rate_watch = None
+    if source == "-":
+        rate = rate or fs
+        if abs(rate - fs) > 1e-9:
+            resampler = M.StreamResampler(rate, fs)
+        rate_watch = M.RateWatch(rate, cfg["monitor"]["rate_tolerance"])
+        chunks = M.read_stdin(sys.stdin.buffer, fmt, cfg["monitor"]["stall_s"])
+        label = f"standard input at {rate:g} Hz"
+    else:
+        from pipelines.data import read_recording
+
+        rec = read_recording(
+            source,
+            sampling_rate=fs,
+            ecg_channel=cfg["data"]["ecg_channel"],
+            event_annotation=cfg["data"]["event_annotation"],
+        )
+        chunks = M.replay(rec.ecg, fs, speed)
+        label = f"{rec.path.name} ({rec.duration_s / 60:.1f} min) at " + ("full speed" if speed == 0 else f"{speed:g}x")
+    if not st.quiet:
+        console.print(
+            f"monitor: {det.meta['model'].upper()} + {det.meta['cnm']['name']} on {label}; an update every "
+            f"{mon.stride / fs:.1f} s once the first {L / fs:.0f} s window is complete",
+            highlight=False,
+        )
+    handle = None
+    if out_csv is not None:
+        tmp_path = out_csv.with_name(f".{out_csv.name}.tmp")
+        handle = tmp_path.open("w")
+        handle.write(",".join(M.CSV_COLUMNS) + "\n")  # the header before any row: never a headless CSV
+        handle.flush()
+        tmp_path.replace(out_csv)  # the header is on disk under its name; rows are appended whole
+    from rich.live import Live
+    from rich.text import Text
+
+    def line(u, flags) -> Text:
+        t = Text()
+        if u is not None:
+            state = "unknown" if u.theta is None else ("DROWSY" if u.theta else "alert")
+            style = "yellow" if u.theta is None else ("bold red" if u.theta else "green")
+            t.append(f"t={u.time_s / 60:6.2f} min  θ=")
+            t.append(f"{state:<7}", style=style)
+            prob = "  -  " if u.theta is None else f"{u.probability:.3f}"
+            hr = "  - " if u.hr_bpm != u.hr_bpm else f"{u.hr_bpm:5.1f}"
+            t.append(f"  P={prob}  HR={hr} bpm  signal={u.quality}  {u.latency_s * 1e3:.1f} ms")
+        if flags["stalled"]:
+            t.append("  [no samples: stream stalled]", style="yellow")
+        if flags["rate_hz"] is not None:
+            t.append(f"  [arrival {flags['rate_hz']:.1f} Hz, declared {rate:g} Hz]", style="yellow")
+        return t
+
+    last: list = [None]
+    t_start = _time.perf_counter()
+    try:
+        import contextlib
+
+        live = None if st.quiet else Live(Text("waiting for the first window ..."), console=console, auto_refresh=False)
+        with live or contextlib.nullcontext():
+
+            def on_update(u, flags) -> None:
+                if u is not None:
+                    last[0] = u
+                if live is not None:
+                    live.update(line(last[0], flags), refresh=True)
+
+            summary = M.run(mon, chunks, out=handle, on_update=on_update, resampler=resampler, rate_watch=rate_watch)
+    finally:
+        if handle is not None:
+            handle.close()
+    wall = _time.perf_counter() - t_start
+    if not st.quiet:
+        out.print(
+            f"monitor: {summary['updates']} update(s) in {wall:.1f} s, {summary['decided']} with θ known, "
+            f"{summary['drowsy_fraction'] * 100:.1f} % drowsy; compute latency per update median "
+            f"{summary['latency_ms_median']:.1f} ms, p99 {summary['latency_ms_p99']:.1f} ms (stride "
+            f"{summary['stride_s']:.1f} s); {summary['capsules_computed']} capsule(s) computed for "
+            f"{summary['capsules_used']} used" + (f" -> {out_csv}" if out_csv else ""),
+            highlight=False,
+        )
+
+
 @app.command()
 @guarded
 def features(

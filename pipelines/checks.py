@@ -16,6 +16,7 @@ def validate_config(cfg: dict) -> dict:
     from .detect.settings import validate as detect
     from .evaluate import validate as evaluate
     from .features import validate as sweep
+    from .monitor import validate as monitor
     from .ranking import validate as ranking
     from .synth import validate as synth
     from .windows import validate as windows
@@ -34,6 +35,7 @@ def validate_config(cfg: dict) -> dict:
     sweep(cfg)
     ranking(cfg)
     detect(cfg)
+    monitor(cfg)
     agents(cfg, [])
     evaluate(cfg, cfg["evaluate"]["suite"], cfg["evaluate"]["scenarios"])  # sim and scenarios included
     return cfg

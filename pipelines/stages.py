@@ -175,11 +175,20 @@ STAGES: dict[str, Stage] = {
             "timelines",
             "Detector timelines",
             "drowsy train-agent",
-            reads=("evaluate.detector_overlap", "data", "extract", "hrv", "detect.outer"),
+            reads=("evaluate.detector_overlap", "data", "extract", "hrv", "detect.outer", "monitor"),
             upstream=("detector", "loso"),
-            # the loso artefact's key covers which configurations it ran (detect.loso, cnm)
-            ignores=("paths", "extract.n_jobs", "synth.subjects", "detect.loso", "cnm"),
-            modules=("pipeline.py", "detect/final.py", "detect/calibration.py"),
+            # the loso artefact's key covers which configurations it ran (detect.loso, cnm); the
+            # live stream's rate and stall checks do not touch a recording read from disk
+            ignores=(
+                "paths",
+                "extract.n_jobs",
+                "synth.subjects",
+                "detect.loso",
+                "cnm",
+                "monitor.rate_tolerance",
+                "monitor.stall_s",
+            ),
+            modules=("pipeline.py", "detect/final.py", "detect/calibration.py", "monitor.py"),
             in_report=False,
         ),
         # seed: the validation scenarios of policy selection; the phase tolerance: selection's rollouts

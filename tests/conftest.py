@@ -42,3 +42,42 @@ def cohort_copy(tiny_cohort, tmp_path) -> tuple[Path, dict]:
     dest = tmp_path / "data"
     shutil.copytree(src, dest)
     return dest, cfg
+
+
+# A trained detector on a 6-subject cohort, shared by the detection, monitor and export tests.
+def detect_cfg(**detect):
+    cfg = tiny_config(subjects=6, minutes=40.0, events_per_hour=[8.0, 10.0])
+    d = {"folds": 3, "max_epochs": 3, "patience": 2, "n_jobs": 2, "search": {"top_k": 0}}
+    d.update(detect)
+    cfg["detect"] = {**cfg["detect"], **{k: v for k, v in d.items() if k != "search"},
+                     "search": {**cfg["detect"]["search"], **d["search"]}}
+    return cfg
+
+
+@pytest.fixture(scope="session")
+def world(tmp_path_factory):
+    from pipelines.cache import ArtifactStore
+    from pipelines.cnm import by_name
+    from pipelines.extract import extract
+    from pipelines.features import sweep
+
+    root = tmp_path_factory.mktemp("detect")
+    cfg = detect_cfg()
+    synthesize(root / "cohort", cfg)
+    store = ArtifactStore(root / "art")
+    ext = extract(cfg, store, root / "cohort")
+    hrv_arts = sweep(cfg, store, ext, by_name(["C6400_N6_M72", "C10240_N2_M50"], cfg))
+    return cfg, store, hrv_arts, root
+
+
+@pytest.fixture(scope="session")
+def trained(world):
+    from pipelines.detect.benchmark import benchmark
+    from pipelines.detect.final import train_detector
+
+    cfg, store, hrv_arts, _ = world
+    bench = benchmark(cfg, store, hrv_arts)
+    sel = bench.summary["selection"]
+    cfg_final = dict(cfg, detect=dict(cfg["detect"], max_epochs=40, patience=8))
+    det = train_detector(cfg_final, store, hrv_arts[sel["cnm"]], sel)
+    return cfg_final, store, bench, det

@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 import torch
 
-from conftest import tiny_config
+from conftest import detect_cfg
 from pipelines.cache import ArtifactStore
 from pipelines.cnm import by_name
 from pipelines.config import load_config
@@ -17,26 +17,6 @@ from pipelines.errors import ConfigError, DataError, DrowsyError
 from pipelines.extract import extract
 from pipelines.features import sweep
 from pipelines.synth import synthesize
-
-
-def detect_cfg(**detect):
-    cfg = tiny_config(subjects=6, minutes=40.0, events_per_hour=[8.0, 10.0])
-    d = {"folds": 3, "max_epochs": 3, "patience": 2, "n_jobs": 2, "search": {"top_k": 0}}
-    d.update(detect)
-    cfg["detect"] = {**cfg["detect"], **{k: v for k, v in d.items() if k != "search"},
-                     "search": {**cfg["detect"]["search"], **d["search"]}}
-    return cfg
-
-
-@pytest.fixture(scope="module")
-def world(tmp_path_factory):
-    root = tmp_path_factory.mktemp("detect")
-    cfg = detect_cfg()
-    synthesize(root / "cohort", cfg)
-    store = ArtifactStore(root / "art")
-    ext = extract(cfg, store, root / "cohort")
-    hrv_arts = sweep(cfg, store, ext, by_name(["C6400_N6_M72", "C10240_N2_M50"], cfg))
-    return cfg, store, hrv_arts, root
 
 
 @pytest.mark.parametrize("name", M.MODELS)
@@ -85,16 +65,6 @@ def test_protocols_keep_training_and_test_apart(world):
                 assert not seen & set(groups[plan.holdout]), "a subject is in training and the hold-out set"
         tested = np.concatenate([f.test for f in plan.folds])
         assert np.array_equal(np.sort(tested), np.setdiff1d(np.arange(len(y)), plan.holdout))
-
-
-@pytest.fixture(scope="module")
-def trained(world):
-    cfg, store, hrv_arts, _ = world
-    bench = benchmark(cfg, store, hrv_arts)
-    sel = bench.summary["selection"]
-    cfg_final = dict(cfg, detect=dict(cfg["detect"], max_epochs=40, patience=8))
-    det = train_detector(cfg_final, store, hrv_arts[sel["cnm"]], sel)
-    return cfg_final, store, bench, det
 
 
 def test_benchmark_tables_and_selection(trained):

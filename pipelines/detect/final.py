@@ -332,9 +332,8 @@ def detect_recording(
 ) -> tuple[pd.DataFrame, Recording]:
     """Slide 2-minute windows over a whole recording; returns the drowsiness timeline θ(t) and the
     recording it was computed on."""
-    from .. import hrv
     from ..data import read_recording
-    from ..extract import detect_rpeaks
+    from ..monitor import DrowsinessMonitor
 
     require(0 <= overlap < 1, "--overlap", "in [0, 1)", overlap)
     meta = detector.meta
@@ -347,23 +346,20 @@ def detect_recording(
         raise DataError(
             f"{path}: recording is {rec.duration_s:.0f} s long, shorter than one {meta['window_s']:.0f} s window"
         )
-    e = cfg["extract"]
-    _, peaks = detect_rpeaks(rec.ecg, fs, e["clean_method"], e["peak_method"], e["correct_peaks"])
     stride = max(1, int(round(L * (1 - overlap))))
-    starts = np.arange(0, rec.ecg.size - L + 1, stride)
-    offsets = np.asarray(meta["cnm"]["capsule_starts"], dtype=np.int64)
-    capsule_starts = starts[:, None] + offsets[None, :]
-    unique, inverse = np.unique(capsule_starts, return_inverse=True)  # overlapping windows share capsules
-    table = hrv.hrv_capsules(peaks, fs, unique, int(meta["cnm"]["C"]), meta["features"], meta["hrv_options"])
-    values = table[meta["features"]].to_numpy()
-    X = values[inverse.reshape(capsule_starts.shape)].astype(np.float32)
-    prob = detector.predict(X)
+    # the monitor's engine on the whole recording: the live `drowsy monitor` gives these numbers
+    mon = DrowsinessMonitor(detector, cfg, stride=stride)
+    updates = mon.push(rec.ecg) + mon.close()
+    prob = np.array([u.probability for u in updates])
     return pd.DataFrame(
         {
-            "time_s": np.round((starts + L) / fs, 3),
-            "window_start_s": np.round(starts / fs, 3),
+            "time_s": [u.time_s for u in updates],
+            "window_start_s": [u.window_start_s for u in updates],
             "probability": np.round(prob, 6),
-            "decision": (prob >= meta["threshold"]).astype(int),
+            # θ unknown (bad signal, too few beats) is not a drowsy decision
+            "decision": np.nan_to_num(prob >= meta["threshold"], nan=0).astype(int),
+            "hr_bpm": np.round([u.hr_bpm for u in updates], 2),
+            "quality": [u.quality for u in updates],
         }
     ), rec
 
