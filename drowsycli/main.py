@@ -570,6 +570,38 @@ def monitor(
         )
 
 
+@app.command("export")
+@guarded
+def export(
+    ctx: typer.Context,
+    what: str = typer.Argument(..., help="detector or policy."),
+    out_file: Path = typer.Argument(..., help="Output file (.pt for TorchScript, .onnx for ONNX)."),
+    fmt: str = typer.Option("torchscript", "--format", help="torchscript or onnx (needs the export extra)."),
+    source: Optional[Path] = typer.Option(
+        None, "--from", help="Detector or agent artefact directory (detector default: the current config's)."
+    ),
+) -> None:
+    """A standalone model file: the detector (scaler, features, threshold, calibration inside) or the
+    greedy policy (observation scaling inside), described in OUT.json."""
+    from pipelines.errors import ConfigError
+
+    if what not in ("detector", "policy"):
+        raise ConfigError(f"export {what}: expected detector or policy")
+    from pipelines.export import _check_format, export_detector, export_policy
+
+    _check_format(fmt)  # an unknown or uninstalled format fails before any artefact is read
+    if out_file.is_dir():
+        raise DrowsyError(f"{out_file}: is a directory; give the file to write")
+    st: State = ctx.obj
+    if what == "detector":
+        path = export_detector(_detector_for(st, st.config(), source), fmt, out_file)
+    else:
+        if source is None:
+            raise DrowsyError("export policy: name the agent artefact with --from DIR (`drowsy cache list` lists them)")
+        path = export_policy(st.store().load_path(source, "agent"), fmt, out_file)
+    out.print(f"export: {what} as {fmt} -> {path} (described in {path.name}.json)")
+
+
 @app.command()
 @guarded
 def features(

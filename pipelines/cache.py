@@ -219,6 +219,14 @@ class ArtifactStore:
         manifest = json.loads((path / MANIFEST).read_text())
         if manifest.get("stage") != stage:
             raise CacheError(f"{path}: a {manifest.get('stage')!r} artefact, expected {stage!r}")
+        made_by = str(manifest.get("versions", {}).get("drowsy", "unknown"))
+        if made_by.split(".")[:2] != __version__.split(".")[:2]:
+            # a named artefact bypasses the key (which covers the version): the file formats of
+            # another minor release are not promised to be readable
+            raise CacheError(
+                f"{path}: {stage} artefact written by drowsy {made_by}; this is drowsy {__version__} "
+                "(rebuild it with this version)"
+            )
         return Artifact(stage, path.name, path, manifest, cached=True)
 
     def latest(self, stage: str) -> Artifact | None:

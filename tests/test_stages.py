@@ -154,6 +154,6 @@ def test_every_module_that_computes_is_some_stage_s_code():
         "__init__.py", "agents/__init__.py", "detect/__init__.py", "sim/__init__.py",
         "stages.py", "cache.py", "config.py",  # in every stage's fingerprint
         "checks.py", "errors.py", "progress.py", "plotting.py",  # checks, messages, the backend
-        "download.py", "report.py", "simulate.py",  # commands that publish no cached artefact
+        "download.py", "report.py", "simulate.py", "export.py",  # commands that publish no cached artefact
     }
     assert every - declared == infrastructure
