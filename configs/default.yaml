@@ -10,6 +10,8 @@ paths:
   dddb_dir: data/dddb        # where `drowsy download` puts the real database
   synth_dir: data/dddb-synth # where `drowsy synth` writes the synthetic cohort
   results_dir: results       # human-facing tables and figures (copies of artefact files)
+  tensorboard_dir: null      # a directory: train-agent / sweep-configs / train-detector also write
+                             # TensorBoard runs there (the tensorboard extra); --tensorboard DIR
 
 download:
   # Public deposit of the Drivers Drowsiness Database (CC0): Zenodo record 8284057,

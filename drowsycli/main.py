@@ -273,6 +273,9 @@ def sweep_configs(
     data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: see extract)."),
     hrv_only: bool = typer.Option(False, "--hrv-only", help="Stop after the HRV features (no models)."),
     force: bool = typer.Option(False, help="Recompute even on a cache hit."),
+    tensorboard: Optional[Path] = typer.Option(
+        None, "--tensorboard", help="Also write the training curves as TensorBoard runs under DIR (tensorboard extra)."
+    ),
 ) -> None:
     """CNM configurations -> HRV features for every capsule -> five models cross-validated -> final detector."""
     from pipelines.cnm import by_name
@@ -292,6 +295,7 @@ def sweep_configs(
     if all_configs:
         over["cnm"] = {"configs": None}
     cfg = st.config(over)
+    tb_dir = _tensorboard_dir(st, tensorboard)  # the extra is checked before the sweep
     if configs:
         by_name(cfg["cnm"]["configs"], cfg)  # unknown names fail before any work
     if list_only:
@@ -312,8 +316,22 @@ def sweep_configs(
     out.print(f"hrv: {len(arts)} configuration(s), {n_caps:,} capsules -> {st.store().root / 'hrv'}")
     if hrv_only:
         return
-    _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress))
+    _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress), tb_dir)
     _report_loso(cfg, st, data_dir, force)
+
+
+def _tensorboard_dir(st: State, option: Optional[Path]) -> Optional[Path]:
+    """``--tensorboard DIR`` or ``paths.tensorboard_dir``; the extra is checked before any work."""
+    target = option if option is not None else st.config()["paths"]["tensorboard_dir"]
+    if target is None:
+        return None
+    from pipelines.tensorboard import check_available
+
+    check_available()
+    target = Path(target)
+    if target.exists() and not target.is_dir():
+        raise DrowsyError(f"--tensorboard {target}: exists and is not a directory")
+    return target
 
 
 def _report_loso(cfg: dict, st: State, data_dir, force: bool) -> None:
@@ -337,9 +355,15 @@ def _report_loso(cfg: dict, st: State, data_dir, force: bool) -> None:
     )
 
 
-def _report_detector(cfg: dict, st: State, det) -> None:
+def _report_detector(cfg: dict, st: State, det, tb_dir: Optional[Path] = None) -> None:
     from pipelines.pipeline import export_results
     from pipelines.report import for_config
+
+    if tb_dir is not None:
+        from pipelines.tensorboard import write_detector_run
+
+        run = write_detector_run(tb_dir, f"detector-{det.key[:8]}", det.path)
+        out.print(f"tensorboard: detector learning curve -> {run} (tensorboard --logdir {tb_dir})")
 
     bench = for_config(st.store(), "benchmark", cfg)[0]
     sel = bench.summary["selection"] if bench else {}
@@ -373,13 +397,18 @@ def train_detector(
     ctx: typer.Context,
     data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: see extract)."),
     force: bool = typer.Option(False, help="Retrain even on a cache hit."),
+    tensorboard: Optional[Path] = typer.Option(
+        None, "--tensorboard", help="Also write the training curves as TensorBoard runs under DIR (tensorboard extra)."
+    ),
 ) -> None:
     """Train the selected (model, configuration) on all non-test windows and save the detector."""
     from pipelines.pipeline import detector_stage
 
     st: State = ctx.obj
     cfg = st.config()
-    _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress))
+    tb_dir = _tensorboard_dir(st, tensorboard)
+    det = detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
+    _report_detector(cfg, st, det, tb_dir)
     _report_loso(cfg, st, data_dir, force)
 
 
@@ -634,9 +663,13 @@ def train_agent(
     ),
     resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its checkpoint."),
     force: bool = typer.Option(False, help="Retrain (or resume despite a changed config)."),
+    tensorboard: Optional[Path] = typer.Option(
+        None, "--tensorboard", help="Also write the training curves as TensorBoard runs under DIR (tensorboard extra)."
+    ),
 ) -> None:
     """Train DQN, Double-DQN, Dueling-DQN and/or DD-DQN on the simulator."""
     st: State = ctx.obj
+    tb_dir = _tensorboard_dir(st, tensorboard)
     over: dict = {"agent": {}}
     if episodes is not None:
         over["agent"]["episodes"] = episodes
@@ -661,6 +694,12 @@ def train_agent(
             f"final_return_min10 {s['final_return_min10']:.1f}, collisions_last100 {s['collisions_last100']} "
             "(the names of log.csv and summary.json)"
         )
+        if tb_dir is not None:
+            from pipelines.tensorboard import write_agent_run
+
+            write_agent_run(tb_dir, f"agent-{a}-seed{sd}-{art.key[:8]}", art.path)
+    if tb_dir is not None:
+        out.print(f"tensorboard: {len(runs)} run(s) -> {tb_dir} (tensorboard --logdir {tb_dir})")
     if comp is not None:
         results = export_results(cfg, [comp], ["training_comparison.png", "training_curves.csv"])
         out.print(

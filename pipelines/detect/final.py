@@ -138,6 +138,7 @@ def detector_meta(
         "n_train": int(len(fit["train"])),
         "n_val": int(len(fit["val"])),
         "epochs": fit["history"]["epochs"],
+        "learning_curve": {k: fit["history"][k] for k in ("train_loss", "val_loss")},
     }
 
 

@@ -96,10 +96,11 @@ def _fit(name, hp, X_train, y_train, X_val, y_val, max_epochs, patience, gen, de
     batch = int(hp["batch_size"]) or len(Xt)
     ae_weight = float(hp.get("ae_weight", 0.0))
     l2 = float(hp["l2"])
-    best, best_state, wait, history = np.inf, None, 0, []
+    best, best_state, wait, history, train_curve = np.inf, None, 0, [], []
     for _epoch in range(max_epochs):
         model.train()
         order = torch.randperm(len(Xt), generator=gen)
+        seen, total = 0, 0.0
         for start in range(0, len(Xt), batch):
             idx = order[start : start + batch].to(device)
             logit, recon = model(Xt[idx])
@@ -109,6 +110,9 @@ def _fit(name, hp, X_train, y_train, X_val, y_val, max_epochs, patience, gen, de
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
+            total += float(loss.detach()) * len(idx)
+            seen += len(idx)
+        train_curve.append(total / max(1, seen))
         model.eval()
         with torch.no_grad():
             val_logit, _ = model(Xv)
@@ -124,7 +128,12 @@ def _fit(name, hp, X_train, y_train, X_val, y_val, max_epochs, patience, gen, de
     if best_state is not None:
         model.load_state_dict(best_state)
     model.eval()
-    return model, {"epochs": len(history), "best_val_loss": best}
+    return model, {
+        "epochs": len(history),
+        "best_val_loss": best,
+        "train_loss": [round(v, 6) for v in train_curve],  # per epoch (the training objective)
+        "val_loss": [round(v, 6) for v in history],  # per epoch (BCE on the early-stopping split)
+    }
 
 
 def fit_scaled(X, y, model: str, hp: dict, train, val, *, max_epochs: int, patience: int, seed: int, device: str):
