@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 CONFIG ?= configs/default.yaml
 DROWSY := $(BIN)/drowsy --config $(CONFIG)
 
-.PHONY: all quick paper test venv clean
+.PHONY: all quick paper test venv clean browser-check
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -39,6 +39,11 @@ test: $(STAMP)
 	$(BIN)/ruff format --check pipelines drowsycli
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q -p no:cacheprovider
+
+# The report in a real browser: Debian's Chromium (root or sudo), then the browser test.
+browser-check: $(STAMP)
+	command -v chromium >/dev/null || (apt-get install -y chromium || sudo apt-get install -y chromium)
+	$(BIN)/python -m pytest -q -p no:cacheprovider tests/test_end_to_end.py -k browser -rs
 
 clean:
 	rm -rf artifacts results

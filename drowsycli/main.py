@@ -38,16 +38,20 @@ class State:
     seed: Optional[int]
     quiet: bool
     debug: bool
+    no_upstream: bool = False
+    results: Optional[Path] = None
     _cfg: Optional[dict] = None
+    _store: Optional[object] = None
 
     def config(self, overrides: Optional[dict] = None) -> dict:
         from pipelines.checks import validate_config
         from pipelines.config import load_config, merge
 
         if self._cfg is None:
-            self._cfg = validate_config(
-                load_config(self.config_path, {"seed": self.seed} if self.seed is not None else None)
-            )
+            over: dict = {"seed": self.seed} if self.seed is not None else {}
+            if self.results is not None:
+                over["paths"] = {"results_dir": str(self.results)}
+            self._cfg = validate_config(load_config(self.config_path, over or None))
         return validate_config(merge(self._cfg, overrides, "command line")) if overrides else self._cfg
 
     @property
@@ -55,9 +59,51 @@ class State:
         return RichProgress(quiet=self.quiet)
 
     def store(self):
+        """One store per command: its resolver remembers what this command verified or built."""
         from pipelines.cache import ArtifactStore
 
-        return ArtifactStore(self.artifacts)
+        if self._store is None:
+            self._store = ArtifactStore(self.artifacts)
+        return self._store
+
+    def announce(self, command: str, own: set, targets: set, call: Callable) -> None:
+        """Say what ``call`` will build before it starts (upstream stages with an estimate); with
+        --no-upstream, refuse instead when an upstream stage is missing. Cached stages it
+        resolves print their one status line here, and not again when the command runs."""
+        from pipelines.pipeline import build_order, estimate_s, plan
+        from pipelines.stages import STAGES
+
+        _, missing = plan(self.store(), call)
+        if missing is None:
+            return
+        order = build_order(missing.stage, targets)
+        upstream = [s for s in order if s not in own]
+        if not upstream:
+            return  # only the command's own stages: that is what was asked for
+        shown = [f"{s} ({missing.count} runs)" if s == missing.stage and missing.count > 1 else s for s in upstream]
+        if self.no_upstream:
+            first = "drowsy synth" if missing.stage == "synth" else STAGES[missing.stage].command
+            raise DrowsyError(
+                f"{command} --no-upstream: {shown[0]} is missing for this config (and what needs it: "
+                f"{', '.join(shown[1:]) or 'nothing else'}); build it first (`{first}`) or drop --no-upstream"
+            )
+        est = estimate_s(self.store(), [s for s in order if s != "synth"], missing.count)
+        when = (
+            f"about {est / 60:.0f} min, from the last builds in {self.artifacts}"
+            if est is not None and est >= 60
+            else (
+                f"about {est:.0f} s, from the last builds here"
+                if est is not None
+                else "no earlier build here to estimate from"
+            )
+        )
+        console.print(
+            f"{command}: {shown[0]} is missing upstream, so this first builds it and what follows it as "
+            f"needed ({', '.join(shown[1:]) or 'nothing else'})"
+            + (f", then {', '.join(s for s in order if s in own)}" if any(s in own for s in order) else "")
+            + f"; {when}. --no-upstream refuses instead",
+            highlight=False,
+        )
 
 
 def guarded(fn: Callable) -> Callable:
@@ -117,9 +163,26 @@ def main(
     seed: Optional[int] = typer.Option(None, "--seed", help="Override the profile's seed."),
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or messages."),
     debug: bool = typer.Option(False, "--debug", help="Show tracebacks."),
+    no_upstream: bool = typer.Option(
+        False, "--no-upstream", help="Fail, listing them, instead of building missing upstream stages."
+    ),
+    results: Optional[Path] = typer.Option(
+        None,
+        "--results",
+        envvar="DROWSY_RESULTS",
+        help="Where every command copies its tables and figures (default: paths.results_dir, 'results' "
+        "relative to the current directory).",
+    ),
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
 ) -> None:
-    ctx.obj = State(config, artifacts, seed, quiet, debug)
+    ctx.obj = State(config, artifacts, seed, quiet, debug, no_upstream, results)
+    import shlex
+
+    import pipelines.cache
+
+    # what the manifests record and the report credits: the command as typed (paths shown
+    # relative to the working directory where they lie inside it, else by name)
+    pipelines.cache.COMMAND = "drowsy " + " ".join(shlex.quote(_shown_arg(a)) for a in sys.argv[1:])
     if not debug:
         import warnings
 
@@ -311,6 +374,10 @@ def sweep_configs(
         from pipelines.pipeline import check_cohort_for_outer
 
         check_cohort_for_outer(cfg, data_dir)  # before the sweep, not after it
+    own = {"hrv", "cv", "search", "benchmark", "detector", "loso"}
+    st.announce(
+        "sweep-configs", own, {"hrv"} if hrv_only else own, lambda: _detection_chain(cfg, st, data_dir, hrv_only)
+    )
     arts = hrv_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
     n_caps = sum(a.summary["shape"][0] * a.summary["shape"][1] for a in arts.values())
     out.print(f"hrv: {len(arts)} configuration(s), {n_caps:,} capsules -> {st.store().root / 'hrv'}")
@@ -332,6 +399,18 @@ def _tensorboard_dir(st: State, option: Optional[Path]) -> Optional[Path]:
     if target.exists() and not target.is_dir():
         raise DrowsyError(f"--tensorboard {target}: exists and is not a directory")
     return target
+
+
+def _detection_chain(cfg: dict, st: State, data_dir, hrv_only: bool = False) -> None:
+    """What sweep-configs / train-detector resolve (for the announcement)."""
+    from pipelines.pipeline import detector_stage, hrv_stage, loso_stage
+
+    if hrv_only:
+        hrv_stage(cfg, st.store(), data_dir, progress=st.progress)
+        return
+    detector_stage(cfg, st.store(), data_dir, progress=st.progress)
+    if cfg["detect"]["outer"] == "loso":
+        loso_stage(cfg, st.store(), data_dir, progress=st.progress)
 
 
 def _report_loso(cfg: dict, st: State, data_dir, force: bool) -> None:
@@ -407,6 +486,9 @@ def train_detector(
     st: State = ctx.obj
     cfg = st.config()
     tb_dir = _tensorboard_dir(st, tensorboard)
+    st.announce(
+        "train-detector", {"detector", "loso"}, {"detector", "loso"}, lambda: _detection_chain(cfg, st, data_dir)
+    )
     det = detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
     _report_detector(cfg, st, det, tb_dir)
     _report_loso(cfg, st, data_dir, force)
@@ -439,6 +521,7 @@ def detect(
         from pipelines.report import for_config
 
         # the detector of the current config (never another profile's), trained if missing
+        st.announce("detect", set(), {"detector"}, lambda: detector_stage(cfg, st.store(), progress=st.progress))
         art = for_config(st.store(), "detector", cfg)[0] or detector_stage(cfg, st.store(), progress=st.progress)
     det = Detector(art)
     timeline, rec = detect_recording(recording, det, cfg, overlap=overlap, progress=st.progress)
@@ -460,7 +543,7 @@ def detect(
     )
 
 
-def _detector_for(st: State, cfg: dict, detector: Optional[Path]):
+def _detector_for(st: State, cfg: dict, detector: Optional[Path], command: str):
     """The given detector artefact, else the current config's (trained if missing)."""
     from pipelines.detect.final import Detector
     from pipelines.pipeline import detector_stage
@@ -468,6 +551,7 @@ def _detector_for(st: State, cfg: dict, detector: Optional[Path]):
 
     if detector is not None:
         return Detector(st.store().load_path(detector, "detector"))
+    st.announce(command, set(), {"detector"}, lambda: detector_stage(cfg, st.store(), progress=st.progress))
     art = for_config(st.store(), "detector", cfg)[0] or detector_stage(cfg, st.store(), progress=st.progress)
     return Detector(art)
 
@@ -513,7 +597,7 @@ def monitor(
         out_csv.parent.mkdir(parents=True, exist_ok=True)
     from pipelines import monitor as M
 
-    det = _detector_for(st, cfg, detector)
+    det = _detector_for(st, cfg, detector, "monitor")
     fs = float(det.meta["sampling_rate"])
     L = int(round(det.meta["window_s"] * fs))
     stride = None if overlap is None else max(1, int(round(L * (1 - overlap))))
@@ -623,7 +707,7 @@ def export(
         raise DrowsyError(f"{out_file}: is a directory; give the file to write")
     st: State = ctx.obj
     if what == "detector":
-        path = export_detector(_detector_for(st, st.config(), source), fmt, out_file)
+        path = export_detector(_detector_for(st, st.config(), source, "export"), fmt, out_file)
     else:
         if source is None:
             raise DrowsyError("export policy: name the agent artefact with --from DIR (`drowsy cache list` lists them)")
@@ -645,10 +729,19 @@ def features(
 
     st: State = ctx.obj
     cfg = st.config({"features": {"top_k": top_k}} if top_k is not None else None)
+    st.announce(
+        "features",
+        {"features"},
+        {"features"},
+        lambda: features_stage(cfg, st.store(), cnm, data_dir, progress=st.progress),
+    )
     art = features_stage(cfg, st.store(), cnm, data_dir, force=force, progress=st.progress)
     s = art.summary
+    from pipelines.pipeline import export_results
+
+    results = export_results(cfg, [art], ["ranking.md", "ranking.csv", "ranking.png"])
     out.print(f"features ({s['cnm']}): top {', '.join(n.replace('HRV_', '') for n in s['top_features'][:6])}")
-    out.print(f"table: {art.path / 'ranking.md'}; figure: {art.path / 'ranking.png'}")
+    out.print(f"table: {results / 'ranking.md'}; figure: {results / 'ranking.png'}")
 
 
 @app.command("train-agent")
@@ -686,7 +779,12 @@ def train_agent(
     from pipelines.pipeline import agents_stage, export_results
 
     validate(cfg, algos)  # before torch and the upstream stages
-    runs, comp = agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress)
+
+    def run_training():
+        return agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress)
+
+    st.announce("train-agent", {"timelines", "agent", "agent-comparison"}, {"agent", "agent-comparison"}, run_training)
+    runs, comp = run_training()
     for (a, sd), art in runs.items():
         s = art.summary
         out.print(
@@ -745,7 +843,11 @@ def evaluate(
     check_policies(cfg, names)
     from pipelines.pipeline import evaluate_stage, export_results
 
-    art = evaluate_stage(cfg, st.store(), names, n, suite=suite, force=force, progress=st.progress)
+    def run_evaluation():
+        return evaluate_stage(cfg, st.store(), names, n, suite=suite, force=force, progress=st.progress)
+
+    st.announce("evaluate", {"evaluate"}, {"evaluate"}, run_evaluation)
+    art = run_evaluation()
     files = [
         "evaluation.csv",
         "evaluation.md",
@@ -958,7 +1060,16 @@ def _size(n: float) -> str:
     return str(n)
 
 
-GLOBAL_OPTIONS = {"--config": 1, "--artifacts": 1, "--seed": 1, "--quiet": 0, "-q": 0, "--debug": 0}
+GLOBAL_OPTIONS = {
+    "--config": 1,
+    "--artifacts": 1,
+    "--seed": 1,
+    "--quiet": 0,
+    "-q": 0,
+    "--debug": 0,
+    "--no-upstream": 0,
+    "--results": 1,
+}
 
 
 def hoist_globals(argv: list[str]) -> list[str]:
@@ -981,6 +1092,15 @@ def hoist_globals(argv: list[str]) -> list[str]:
         rest.append(arg)
         i += 1
     return front + rest
+
+
+def _shown_arg(arg: str) -> str:
+    if arg.startswith("/"):
+        try:
+            return str(Path(arg).relative_to(Path.cwd()))
+        except ValueError:
+            return Path(arg).name
+    return arg
 
 
 def run() -> None:

@@ -77,6 +77,20 @@ def content_sha256(path: Path) -> str:
     return _CONTENT_HASHES[ident]
 
 
+COMMAND: str | None = None  # the command line that builds in this process (set by the CLI)
+
+
+class MissingStage(Exception):
+    """Raised by a store in ``plan_only`` mode at the first artefact that would be built."""
+
+    def __init__(self, stage: str, key: str, count: int = 1):
+        super().__init__(stage, key, count)  # args: picklable across worker processes
+        self.stage, self.key, self.count = stage, key, count
+
+    def __str__(self) -> str:
+        return f"{self.stage}/{self.key} is not cached"
+
+
 def library_versions() -> dict[str, str]:
     out = {"python": platform.python_version(), "drowsy": __version__}
     for name in ("numpy", "torch", "neurokit2", "scikit-learn"):
@@ -135,6 +149,9 @@ class ArtifactStore:
         # identity of their files at that moment; a later request for the same key returns the
         # artefact without re-hashing while no file has changed since
         self._resolved: dict[tuple[str, str], tuple[Artifact, tuple]] = {}
+        # plan_only: resolve cached artefacts but raise MissingStage instead of building (what
+        # a command will build is announced before it starts, and --no-upstream refuses it)
+        self.plan_only = False
 
     def _remember(self, art: Artifact) -> Artifact:
         self._resolved[(art.stage, art.key)] = (art, self._stats(art.path))
@@ -157,6 +174,20 @@ class ArtifactStore:
             return dataclasses.replace(art, cached=True)
         del self._resolved[(stage, key)]
         return None
+
+    def lookup(self, stage: str, key: str, progress: Progress | None = None) -> tuple[Artifact | None, bool]:
+        """``(artefact or None, newly resolved)`` for stages that check several keys before
+        building (hrv, cv): what this process resolved already is not announced twice."""
+        known = self.resolved(stage, key)
+        if known is not None:
+            return known, False
+        hit = self.load(stage, key, progress)
+        return hit, hit is not None
+
+    def plan_check(self, stage: str, pending: list) -> None:
+        """Stages that compute before ``publish`` (hrv, cv) stop here when planning."""
+        if self.plan_only and pending:
+            raise MissingStage(stage, str(pending[0]), count=len(pending))
 
     # -- keys and paths -------------------------------------------------------
     def key(self, stage: str, params: dict, inputs: dict[str, str]) -> str:
@@ -239,14 +270,33 @@ class ArtifactStore:
 
     # -- publishing -----------------------------------------------------------
     @contextmanager
-    def _lock(self, stage: str, key: str) -> Iterator[None]:
+    def _lock(self, stage: str, key: str, progress: Progress | None = None) -> Iterator[None]:
         lock_dir = self.root / stage
         lock_dir.mkdir(parents=True, exist_ok=True)
-        with open(lock_dir / f".{key}.lock", "w") as fh:
-            fcntl.flock(fh, fcntl.LOCK_EX)
+        path = lock_dir / f".{key}.lock"
+        with open(path, "a+") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                # another process is building this very artefact: say so, then wait for it
+                fh.seek(0)
+                holder = fh.read().strip() or "another process"
+                t0 = time.perf_counter()
+                ensure(progress).message(
+                    f"{stage}: waiting for {holder} (building {stage}/{key}); its result will be reused"
+                )
+                fcntl.flock(fh, fcntl.LOCK_EX)
+                ensure(progress).message(f"{stage}: waited {time.perf_counter() - t0:.1f} s for the other build")
+            fh.seek(0)
+            fh.truncate()
+            fh.write(f"pid {os.getpid()}")
+            fh.flush()
             try:
                 yield
             finally:
+                fh.seek(0)
+                fh.truncate()
+                fh.flush()
                 fcntl.flock(fh, fcntl.LOCK_UN)
 
     def publish(
@@ -277,7 +327,9 @@ class ArtifactStore:
             if hit is not None:
                 progress.message(f"{stage}: cache hit {hit.path} (nothing recomputed)")
                 return hit
-        with self._lock(stage, key):
+        if self.plan_only:
+            raise MissingStage(stage, key)
+        with self._lock(stage, key, progress):
             if not force:  # another process may have published it while we waited
                 hit = self.load(stage, key, progress)
                 if hit is not None:
@@ -305,6 +357,7 @@ class ArtifactStore:
                     "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
                     "seconds": round(seconds, 3),
                     "versions": library_versions(),
+                    "command": COMMAND,  # what the user ran (the report credits it)
                     "files": files,
                 }
                 write_json(tmp / MANIFEST, manifest)

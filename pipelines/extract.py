@@ -158,10 +158,16 @@ def process_recording(path: Path, cfg: dict) -> dict:
 
 
 def resolve_data_dir(
-    cfg: dict, data_dir: str | Path | None, progress: Progress | None = None, root: Path | None = None
+    cfg: dict,
+    data_dir: str | Path | None,
+    progress: Progress | None = None,
+    root: Path | None = None,
+    plan_only: bool = False,
 ) -> Path:
-    """--data-dir, else ``paths.data_dir``, else the DDDB if downloaded, else the synthetic cohort."""
-    from .synth import synthesize
+    """--data-dir, else ``paths.data_dir``, else the DDDB if downloaded, else the synthetic cohort
+    (generated when missing; with ``plan_only``, ``MissingStage("synth")`` instead)."""
+    from .cache import MissingStage
+    from .synth import existing_cohort, synthesize
 
     explicit = data_dir or cfg["paths"]["data_dir"]
     if explicit:
@@ -172,6 +178,8 @@ def resolve_data_dir(
     if dddb.is_dir() and any(p for p in dddb.glob("*.edf")):
         return dddb
     synth = Path(cfg["paths"]["synth_dir"])
+    if plan_only and existing_cohort(synth, cfg) is None:
+        raise MissingStage("synth", str(synth))
     synthesize(synth, cfg, progress)
     return synth
 
@@ -204,7 +212,7 @@ def extract(
     """Run (or reuse) the extract stage and return its artefact."""
     W.validate(cfg)
     progress = ensure(progress)
-    data_path = resolve_data_dir(cfg, data_dir, progress)
+    data_path = resolve_data_dir(cfg, data_dir, progress, plan_only=store.plan_only)
     files = list_recordings(data_path)
     inputs = input_hashes(files)
 

@@ -120,14 +120,19 @@ def sweep(
     inputs = {"extract": extract_art.key}
     done: dict[str, Artifact] = {}
     pending = []
+    fresh = 0
     for c in configs:
-        hit = None if force else store.load(STAGE, store.key(STAGE, stage_params(cfg, c), inputs), progress)
+        hit, new = (
+            (None, False) if force else store.lookup(STAGE, store.key(STAGE, stage_params(cfg, c), inputs), progress)
+        )
+        fresh += new
         if hit is not None:
             done[c.name] = hit
         else:
             pending.append(c)
-    if done:
+    if fresh or (done and pending):  # one status line per command, not one per caller
         progress.message(f"hrv: {len(done)} configuration(s) cached, {len(pending)} to compute")
+    store.plan_check(STAGE, [c.name for c in pending])
     if not pending:
         return {c.name: done[c.name] for c in configs}
     features = cfg["hrv"]["features"]

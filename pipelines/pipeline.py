@@ -115,6 +115,53 @@ def loso_stage(
     return nested_loso(cfg, store, arts, force=force, progress=progress)
 
 
+def plan(store: ArtifactStore, call):
+    """Run ``call()`` with ``store`` resolving cached artefacts only: returns ``(result, None)``
+    when everything it needs is cached, else ``(None, MissingStage)`` for the first artefact it
+    would build. The cached artefacts it resolved are remembered by the store, so the real run
+    after it neither re-hashes nor re-announces them."""
+    from .cache import MissingStage
+
+    store.plan_only = True
+    try:
+        return call(), None
+    except MissingStage as missing:
+        return None, missing
+    finally:
+        store.plan_only = False
+
+
+def build_order(first: str, targets: set[str]) -> list[str]:
+    """The declared stages from ``first`` down to ``targets``: each is downstream of ``first``
+    (or is it) and upstream of a target (or is one), in the stages' declared order."""
+    from .stages import STAGES
+
+    up: dict[str, set[str]] = {}
+
+    def upstream_closure(name: str) -> set[str]:
+        if name not in up:
+            up[name] = {name}.union(*(upstream_closure(u) for u in STAGES[name].upstream)) if name in STAGES else {name}
+        return up[name]
+
+    if first == "synth":
+        return ["synth"] + [s for s in STAGES if any(s in upstream_closure(t) for t in targets)]
+    needed = set().union(*(upstream_closure(t) for t in targets)) if targets else set()
+    return [s for s in STAGES if s in needed and first in upstream_closure(s)]
+
+
+def estimate_s(store: ArtifactStore, stages: list[str], count: int = 1) -> float | None:
+    """Seconds the listed stages took when last built in this artefact root (their manifests);
+    ``None`` when some stage was never built here."""
+    total = 0.0
+    for i, stage in enumerate(stages):
+        rows = [r for r in store.list(stage) if r["valid"]]
+        if not rows:
+            return None
+        seconds = json.loads((max(rows, key=lambda r: r["created"])["path"] / "manifest.json").read_text())["seconds"]
+        total += float(seconds) * (count if i == 0 and stage == "agent" else 1)
+    return total
+
+
 def export_results(cfg: dict, arts: list[Artifact], names: list[str]) -> Path:
     """Copy the human-facing files of stage artefacts into ``paths.results_dir``."""
     import shutil
@@ -150,7 +197,7 @@ def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress:
         det_art = detector_stage(cfg, store, data_dir, progress=progress)
         held = pd.read_csv(det_art.file("holdout_predictions.csv"))
         stems = sorted({"_".join(w.split("_")[:2]) for w in held.window_id})
-    data_path = resolve_data_dir(cfg, data_dir, progress)
+    data_path = resolve_data_dir(cfg, data_dir, progress, plan_only=store.plan_only)
     files = [p for p in list_recordings(data_path) if stems is None or p.stem in stems]
     overlap = cfg["evaluate"]["detector_overlap"]
 
@@ -303,35 +350,61 @@ def agents_stage(
     jobs = [(cfg, algo, seed, (algo, seed)) for algo in algos for seed in algo_seeds(cfg, algo)]
     jobs += [(c, algo, seed, tag) for tag, (c, algo, seed) in (extra or {}).items()]
     n_jobs = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(jobs))
+    pooled: set = set()  # tags of the runs the worker pool built (announced as built, not as cache hits)
     if n_jobs > 1 and not force:
         # independent runs (one torch thread each) on separate cores: the same artefacts as one
         # after the other, since every run seeds its own streams; the loop below then loads them
         from joblib import Parallel, delayed
 
         missing = [j for j in jobs if not store.has(STAGE_AGENT, train_params(j[0], j[1], j[2], key))]
+        if missing and store.plan_only:
+            from .cache import MissingStage
+
+            raise MissingStage(STAGE_AGENT, "", count=len(missing))
         if missing:
             with progress.task(f"train-agent: {len(missing)} run(s) on {n_jobs} cores", total=len(missing)) as adv:
                 for _ in Parallel(n_jobs=min(n_jobs, len(missing)), return_as="generator_unordered")(
                     delayed(_train_quietly)(c, store, algo, seed, resume, provider, key) for c, algo, seed, _ in missing
                 ):
                     adv(1)
+            pooled = {tag for *_, tag in missing}
+
+    def said(tag, art):
+        if tag in pooled:
+            progress.message(f"agent: built {art.path} in a worker")
+        return art
+
     runs = {}
     for c, algo, seed, tag in jobs[len(jobs) - len(extra or {}) :]:
-        runs[tag] = train_one(
-            c, store, algo, seed, resume=resume, force=force, theta_provider=provider, theta_key=key, progress=progress
+        runs[tag] = said(
+            tag,
+            train_one(
+                c,
+                store,
+                algo,
+                seed,
+                resume=resume,
+                force=force,
+                theta_provider=provider,
+                theta_key=key,
+                progress=None if tag in pooled else progress,
+            ),
         )
     todo = [(algo, seed) for algo in algos for seed in algo_seeds(cfg, algo)]
     for algo, seed in todo:
-        runs[(algo, seed)] = train_one(
-            cfg,
-            store,
-            algo,
-            seed,
-            resume=resume,
-            force=force,
-            theta_provider=provider,
-            theta_key=key,
-            progress=progress,
+        runs[(algo, seed)] = said(
+            (algo, seed),
+            train_one(
+                cfg,
+                store,
+                algo,
+                seed,
+                resume=resume,
+                force=force,
+                theta_provider=provider,
+                theta_key=key,
+                progress=None if (algo, seed) in pooled else progress,
+            ),
         )
     main_runs = {k: v for k, v in runs.items() if k in set(todo)}
     comp = comparison(cfg, store, main_runs, progress=progress) if len(algos) > 1 else None

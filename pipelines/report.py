@@ -208,7 +208,8 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
             missing.append(stage)
             continue
         md += [
-            f"Produced by `{command}`; artefact `{stage}/{art.path.name}`; params digest "
+            f"Produced by `{art.manifest.get('command') or command}`; artefact `{stage}/{art.path.name}`; "
+            "params digest "
             f"`{digest(art.manifest['params'])}`; "
             f"created {art.manifest['created']}.",
             "",

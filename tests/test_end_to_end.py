@@ -11,8 +11,10 @@ import yaml
 from conftest import ROOT
 
 
-@pytest.mark.slow
-def test_quick_pipeline_end_to_end(tmp_path):
+@pytest.fixture(scope="module")
+def e2e(tmp_path_factory):
+    """The quick chain end to end on a small cohort, in a private artefact root."""
+    tmp_path = tmp_path_factory.mktemp("e2e")
     profile = yaml.safe_load((ROOT / "configs" / "quick.yaml").read_text())
     profile["paths"] = {"synth_dir": str(tmp_path / "cohort"), "results_dir": str(tmp_path / "results"),
                         "dddb_dir": str(tmp_path / "no-dddb")}
@@ -28,6 +30,12 @@ def test_quick_pipeline_end_to_end(tmp_path):
     for step in steps:
         res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600)
         assert res.returncode == 0, (step, res.stdout[-2000:], res.stderr[-2000:])
+    return tmp_path, base, steps
+
+
+@pytest.mark.slow
+def test_quick_pipeline_end_to_end(e2e):
+    tmp_path, base, steps = e2e
     results = tmp_path / "results"
     for name in ("cv_table.md", "best_configurations.md", "confusion_matrix.png", "training_comparison.png",
                  "evaluation.md", "evaluation.csv", "evaluation_families.csv", "evaluation_seeds.csv",
@@ -93,3 +101,21 @@ def test_report_never_shows_another_profiles_artefact(tmp_path):
     assert "extract" in missing and "made with another configuration" in md.read_text()
     md, _, missing = build_report(quick, store)
     assert "extract" not in missing
+
+
+@pytest.mark.slow
+def test_report_in_a_real_browser(e2e, tmp_path):
+    """Every figure decodes (natural width > 0), nothing is fetched from outside the file, no
+    console errors. Needs Debian's chromium (`make browser-check` installs it)."""
+    import browser
+
+    if browser.CHROMIUM is None:
+        pytest.skip("no chromium installed (make browser-check installs Debian's chromium and runs this)")
+    html = e2e[0] / "results" / "report.html"
+    seen = browser.probe(html, tmp_path)
+    assert len(seen["images"]) >= 8, seen["images"]
+    bad = [i for i in seen["images"] if i["width"] == 0]
+    assert not bad, f"figures that did not load: {bad}"
+    assert all(r.startswith(("data:", "file:")) for r in seen["resources"]), seen["resources"]
+    assert not [r for r in seen["resources"] if r.startswith("file:")], "the report must not need files beside it"
+    assert seen["errors"] == [], seen["errors"]

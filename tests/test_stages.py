@@ -155,5 +155,6 @@ def test_every_module_that_computes_is_some_stage_s_code():
         "stages.py", "cache.py", "config.py",  # in every stage's fingerprint
         "checks.py", "errors.py", "progress.py", "plotting.py",  # checks, messages, the backend
         "download.py", "report.py", "simulate.py", "export.py",  # commands that publish no cached artefact
+        "tensorboard.py",  # writes views of artefacts, publishes none
     }
     assert every - declared == infrastructure

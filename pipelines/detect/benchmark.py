@@ -181,14 +181,17 @@ def phase1(
     # models' phase-1 settings follow from it
     params = cache_params(cfg, "cv")
     done, pending = {}, []
+    fresh = 0
     for name, art in hrv_arts.items():
-        hit = None if force else store.load("cv", store.key("cv", params, {"hrv": art.key}), progress)
+        hit, new = (None, False) if force else store.lookup("cv", store.key("cv", params, {"hrv": art.key}), progress)
+        fresh += new
         if hit is not None:
             done[name] = hit
         else:
             pending.append(name)
-    if done:
+    if fresh or (done and pending):  # one status line per command
         progress.message(f"cv: {len(done)} configuration(s) cached, {len(pending)} to fit")
+    store.plan_check("cv", pending)
     settings = _settings(cfg)
     for name in pending:
         t_start = time.perf_counter()

@@ -371,7 +371,7 @@ def plot_timeline(timeline: pd.DataFrame, events_s: np.ndarray, threshold: float
     fig, ax = plt.subplots(figsize=(11, 3.2))
     ax.plot(timeline.time_s / 60, timeline.probability, lw=1, label="P(drowsy)")
     ax.fill_between(timeline.time_s / 60, 0, timeline.decision, step="mid", alpha=0.15, label="detected drowsy")
-    ax.axhline(threshold, color="k", lw=0.7, ls="--")
+    ax.axhline(threshold, color="k", lw=0.7, ls="--", label=f"threshold {threshold:.2f}")
     for i, e in enumerate(events_s):
         ax.axvline(e / 60, color="tab:red", lw=0.8, alpha=0.8, label="button press" if i == 0 else None)
     ax.set(xlabel="time (min)", ylabel="P(drowsy)", ylim=(0, 1.02), title=title)
