@@ -87,16 +87,14 @@ class State:
                 f"{command} --no-upstream: {shown[0]} is missing for this config (and what needs it: "
                 f"{', '.join(shown[1:]) or 'nothing else'}); build it first (`{first}`) or drop --no-upstream"
             )
-        est = estimate_s(self.store(), [s for s in order if s != "synth"], missing.count)
-        when = (
-            f"about {est / 60:.0f} min, from the last builds in {self.artifacts}"
-            if est is not None and est >= 60
-            else (
-                f"about {est:.0f} s, from the last builds here"
-                if est is not None
-                else "no earlier build here to estimate from"
+        est, unknown = estimate_s(self.store(), [s for s in order if s != "synth"], missing.count)
+        if len(unknown) == len([s for s in order if s != "synth"]):
+            when = "no earlier build here to estimate from"
+        else:
+            when = f"about {est / 60:.0f} min" if est >= 60 else f"about {est:.0f} s"
+            when += " from the last builds in this artefact root" + (
+                f" (none yet of {', '.join(unknown)})" if unknown else ""
             )
-        )
         console.print(
             f"{command}: {shown[0]} is missing upstream, so this first builds it and what follows it as "
             f"needed ({', '.join(shown[1:]) or 'nothing else'})"

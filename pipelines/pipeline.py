@@ -149,17 +149,18 @@ def build_order(first: str, targets: set[str]) -> list[str]:
     return [s for s in STAGES if s in needed and first in upstream_closure(s)]
 
 
-def estimate_s(store: ArtifactStore, stages: list[str], count: int = 1) -> float | None:
-    """Seconds the listed stages took when last built in this artefact root (their manifests);
-    ``None`` when some stage was never built here."""
-    total = 0.0
+def estimate_s(store: ArtifactStore, stages: list[str], count: int = 1) -> tuple[float, list[str]]:
+    """Seconds the listed stages took when last built in this artefact root (their manifests;
+    the first stage ``count`` times), and the stages never built here (no estimate for them)."""
+    total, unknown = 0.0, []
     for i, stage in enumerate(stages):
         rows = [r for r in store.list(stage) if r["valid"]]
         if not rows:
-            return None
+            unknown.append(stage)
+            continue
         seconds = json.loads((max(rows, key=lambda r: r["created"])["path"] / "manifest.json").read_text())["seconds"]
-        total += float(seconds) * (count if i == 0 and stage == "agent" else 1)
-    return total
+        total += float(seconds) * (count if i == 0 else 1)
+    return total, unknown
 
 
 def export_results(cfg: dict, arts: list[Artifact], names: list[str]) -> Path:
