@@ -33,6 +33,18 @@ def tiny_cohort(tmp_path_factory) -> tuple[Path, dict]:
     return dest, cfg
 
 
+@pytest.fixture(scope="session")
+def tiny_extracted(tiny_cohort, tmp_path_factory):
+    """The tiny cohort extracted once per session: (artefact, its store, cfg, cohort dir). Shared
+    by the extract, HRV and sweep tests instead of each re-extracting the same recordings."""
+    from pipelines.cache import ArtifactStore
+    from pipelines.extract import extract
+
+    dest, cfg = tiny_cohort
+    store = ArtifactStore(tmp_path_factory.mktemp("extracted"))
+    return extract(cfg, store, dest), store, cfg, dest
+
+
 @pytest.fixture()
 def cohort_copy(tiny_cohort, tmp_path) -> tuple[Path, dict]:
     """A private copy of the tiny cohort that a test may damage."""

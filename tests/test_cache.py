@@ -153,13 +153,56 @@ def test_kill_9_mid_build_leaves_nothing_valid_and_rerun_is_identical(tmp_path):
     assert reference.verify(ref) is None
 
 
+BARRIER_WORKER = textwrap.dedent(
+    """
+    import sys, time
+    from pathlib import Path
+    sys.path.insert(0, {root!r})
+    from pipelines.cache import ArtifactStore
+    from pipelines.progress import SilentProgress
+    name = sys.argv[1]
+    class Said(SilentProgress):
+        def message(self, text):
+            with open({said!r}, "a") as fh:
+                fh.write(name + ": " + text + "\\n")
+    def build(tmp):
+        with open({log!r}, "a") as fh:
+            fh.write("build " + name + "\\n")
+        while not Path({go!r}).exists():  # the barrier: hold the lock until the test says go
+            time.sleep(0.01)
+        (tmp / "a.txt").write_text("a")
+        return {{}}
+    art = ArtifactStore({art!r}).publish("slow", {{"p": 1}}, {{}}, build, progress=Said())
+    print(art.path)
+    """
+)
+
+
 def test_two_processes_same_stage_build_once(tmp_path):
-    script = worker_script(tmp_path, sleep=0.1)
-    procs = [subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True) for _ in range(2)]
-    paths = [p.communicate(timeout=60)[0].strip() for p in procs]
-    assert all(p.returncode == 0 for p in procs)
-    assert paths[0] == paths[1]
-    assert (tmp_path / "builds.log").read_text().count("build") == 1
+    """Deterministic: A builds and holds the lock behind a barrier; B is started only once A is
+    inside build(), and the barrier opens only once B has said it waits on the lock."""
+    files = {k: str(tmp_path / f"{k}.txt") for k in ("said", "log", "go")}
+    script = tmp_path / "barrier_worker.py"
+    script.write_text(BARRIER_WORKER.format(root=str(ROOT), art=str(tmp_path / "art"), **files))
+
+    def wait_for(path, text, timeout=60):
+        deadline = time.monotonic() + timeout  # a guard against a hang, not a speed assertion
+        while time.monotonic() < deadline:
+            if Path(path).exists() and text in Path(path).read_text():
+                return
+            time.sleep(0.01)
+        raise AssertionError(f"never saw {text!r} in {path}")
+
+    a = subprocess.Popen([sys.executable, str(script), "A"], stdout=subprocess.PIPE, text=True)
+    wait_for(files["log"], "build A")  # A holds the lock
+    b = subprocess.Popen([sys.executable, str(script), "B"], stdout=subprocess.PIPE, text=True)
+    wait_for(files["said"], "B: slow: waiting for pid")  # B is blocked on A's lock
+    Path(files["go"]).write_text("")
+    paths = [p.communicate(timeout=60)[0].strip() for p in (a, b)]
+    assert a.returncode == b.returncode == 0 and paths[0] == paths[1]
+    assert Path(files["log"]).read_text() == "build A\n"  # built once
+    said = Path(files["said"]).read_text()
+    assert "B: slow: cache hit" in said and "built by another process" in said
     assert ArtifactStore(tmp_path / "art").verify(Path(paths[0])) is None
 
 

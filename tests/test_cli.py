@@ -2,29 +2,11 @@
 input, no traceback unless --debug, and no artefact published."""
 
 import shutil
-import subprocess
-import sys
 
-import numpy as np
 import pytest
 
 from conftest import ROOT
-from test_data import sine_ecg, write_edf
-
-
-def drowsy(*args, env_artifacts=None, cwd=None):
-    cmd = [sys.executable, "-m", "drowsycli.main", *map(str, args)]
-    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd or ROOT, timeout=300)
-
-
-def assert_clean_failure(res, *needles):
-    assert res.returncode != 0, res.stdout + res.stderr
-    err = res.stderr.strip()
-    assert "Traceback" not in res.stderr + res.stdout
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error:"), err
-    for needle in needles:
-        assert needle in lines[0], (needle, lines[0])
+from helpers import assert_clean_failure, drowsy, sine_ecg, write_edf
 
 
 def no_artifacts(art):

@@ -1,37 +1,12 @@
 import shutil
-import warnings
 
 import numpy as np
-import pyedflib
 import pytest
 import wfdb
 
 from pipelines.data import describe, list_recordings, read_edf, read_recording, read_wfdb
+from helpers import sine_ecg, write_edf  # noqa: F401 (re-exported for older imports)
 from pipelines.errors import DataError
-
-
-def write_edf(path, signals, labels, fs, dims=None, events=None):
-    w = pyedflib.EdfWriter(str(path), len(signals), file_type=pyedflib.FILETYPE_EDF)
-    heads = []
-    for i, (x, lab) in enumerate(zip(signals, labels)):
-        lim = float(np.abs(x).max() + 1)
-        heads.append({"label": lab, "dimension": (dims or ["mV"] * len(signals))[i], "sample_frequency": fs,
-                      "physical_max": lim, "physical_min": -lim, "digital_max": 32767, "digital_min": -32768,
-                      "transducer": "", "prefilter": ""})
-    w.setSignalHeaders(heads)
-    w.writeSamples([np.ascontiguousarray(x, dtype=float) for x in signals])
-    w.close()
-    if events is not None:
-        a = pyedflib.EdfWriter(str(path.with_name(path.stem + "_annotations.edf")), 0,
-                               file_type=pyedflib.FILETYPE_EDFPLUS)
-        for e in events:
-            a.writeAnnotation(float(e), -1, "button")
-        a.close()
-
-
-def sine_ecg(fs, seconds):
-    t = np.arange(int(fs * seconds)) / fs
-    return np.sin(2 * np.pi * 1.2 * t)
 
 
 def test_reads_synthetic_edf(tiny_cohort):

@@ -5,18 +5,13 @@ import pandas as pd
 import pytest
 import torch
 
-from conftest import detect_cfg
 from pipelines.cache import ArtifactStore
-from pipelines.cnm import by_name
 from pipelines.config import load_config
 from pipelines.detect import models as M
-from pipelines.detect.benchmark import benchmark, fit_fold, plans, validate, window_data
-from pipelines.detect.final import Detector, detect_recording, train_detector
+from pipelines.detect.benchmark import fit_fold, plans, validate, window_data
+from pipelines.detect.final import Detector, detect_recording
 from pipelines.detect.protocol import PROTOCOLS, make_plan
 from pipelines.errors import ConfigError, DataError, DrowsyError
-from pipelines.extract import extract
-from pipelines.features import sweep
-from pipelines.synth import synthesize
 
 
 @pytest.mark.parametrize("name", M.MODELS)
@@ -76,6 +71,11 @@ def test_benchmark_tables_and_selection(trained):
         assert table[table.protocol == p].RNN_accuracy.is_monotonic_decreasing
     sel = json.loads(bench.file("selection.json").read_text())
     assert sel["protocol"] == "subject" and "highest mean CV F1" in sel["why"]
+    # the winner has the highest mean CV F1 of every phase-1 candidate under its protocol
+    cvs = [a for a in store.list("cv")]
+    best_f1 = max(r["f1_mean"] for a in cvs for k, r in json.loads((a["path"] / "summary.json").read_text())
+                  ["results"].items() if k.endswith("/subject"))
+    assert sel["cv_f1_mean"] >= best_f1 - 1e-9
     cv = store.latest("cv")
     splits = json.loads(cv.file("splits.json").read_text())
     windows = pd.read_csv(next(iter(store.list("hrv")))["path"] / "windows.csv").set_index("window_id")
@@ -90,7 +90,6 @@ def test_detector_round_trips_through_its_artifact(trained):
     meta = det.meta
     hrv_art = [a for a in store.list("hrv") if json.loads((a["path"] / "features.json").read_text())["cnm"]
                == meta["cnm"]["name"]][0]
-    from pipelines.cache import Artifact
 
     art = store.load("hrv", hrv_art["key"])
     X, _, _, rows, feats = window_data(art, cfg)
@@ -122,7 +121,7 @@ def test_detect_scores_drowsy_windows_higher(trained, world):
 
 
 def test_detect_rejects_a_recording_shorter_than_one_window(trained, tmp_path):
-    from test_data import sine_ecg, write_edf
+    from helpers import sine_ecg, write_edf
 
     cfg, _, _, det_art = trained
     write_edf(tmp_path / "s_1.edf", [sine_ecg(128, 90)], ["ECG"], 128, events=[10.0])
@@ -206,7 +205,7 @@ def test_detect_reads_a_real_format_wfdb_record_without_events(trained, world, t
     assert rec.subject == "208" and rec.channels[0] == "MLII" and rec.original_rate == 360
     assert rec.events_s.size == 0  # beat labels are not drowsiness events
     timeline, _ = detect_recording(tmp_path / "208.hea", det, cfg, overlap=0.9)
-    from test_data import write_edf
+    from helpers import write_edf
 
     write_edf(tmp_path / "x_1.edf", [ecg], ["ECG"], 128)
     reference, _ = detect_recording(tmp_path / "x_1.edf", det, cfg, overlap=0.9)
@@ -214,3 +213,63 @@ def test_detect_reads_a_real_format_wfdb_record_without_events(trained, world, t
     assert np.abs(timeline.probability - reference.probability).max() < 0.02
     with pytest.raises(DataError, match="208.hea: no drowsiness events .*extract needs them"):
         read_recording(tmp_path / "208.hea", require_events=True)
+
+
+def _cv(results):
+    """A crafted cv artefact: only ``summary["results"]`` is read by select()."""
+    from types import SimpleNamespace
+
+    full = {}
+    for key, r in results.items():
+        full[key] = {"f1_mean": r[0], "f1_std": 0.01, "accuracy_mean": r[1], "roc_auc_mean": r[2], "brier_mean": r[3]}
+    return SimpleNamespace(summary={"results": full})
+
+
+@pytest.mark.parametrize("tie_break, cvs, expected", [
+    # the highest mean F1 wins, whatever else
+    ([], {"C6400_N6_M72": {"rnn/subject": (0.70, 0.9, 0.9, 0.1), "gru/subject": (0.72, 0.5, 0.5, 0.3)}},
+     ("C6400_N6_M72", "gru")),
+    # another protocol's better F1 does not count
+    ([], {"C6400_N6_M72": {"rnn/subject": (0.70, 0.6, 0.6, 0.2), "gru/paper": (0.99, 0.9, 0.9, 0.1)}},
+     ("C6400_N6_M72", "rnn")),
+    # equal F1: accuracy, then the longer sequence (more capsules)
+    (["accuracy", "longer_sequence"], {"C6400_N6_M72": {"rnn/subject": (0.7, 0.60, 0.5, 0.2)},
+                                       "C10240_N2_M50": {"lstm/subject": (0.7, 0.65, 0.5, 0.2)}},
+     ("C10240_N2_M50", "lstm")),
+    (["accuracy", "longer_sequence"], {"C6400_N6_M72": {"rnn/subject": (0.7, 0.6, 0.5, 0.2)},
+                                       "C10240_N2_M50": {"lstm/subject": (0.7, 0.6, 0.5, 0.2)}},
+     ("C6400_N6_M72", "rnn")),
+    # Brier: lower is better; ROC-AUC: higher
+    (["brier"], {"C6400_N6_M72": {"rnn/subject": (0.7, 0.6, 0.5, 0.25), "gru/subject": (0.7, 0.6, 0.5, 0.20)}},
+     ("C6400_N6_M72", "gru")),
+    (["roc_auc"], {"C6400_N6_M72": {"rnn/subject": (0.7, 0.6, 0.61, 0.2), "gru/subject": (0.7, 0.6, 0.60, 0.2)}},
+     ("C6400_N6_M72", "rnn")),
+    # nothing left to break the tie: configuration, then model name
+    ([], {"C6400_N6_M72": {"rnn/subject": (0.7, 0.6, 0.5, 0.2), "gru/subject": (0.7, 0.6, 0.5, 0.2)},
+          "C5120_N5_M50": {"lstm/subject": (0.7, 0.6, 0.5, 0.2)}},
+     ("C5120_N5_M50", "lstm")),
+])
+def test_select_applies_f1_then_every_tie_break(tie_break, cvs, expected):
+    from pipelines.detect.benchmark import select
+
+    cfg = load_config(None)
+    cfg["detect"] = {**cfg["detect"], "protocol": "subject", "tie_break": tie_break}
+    sel = select(cfg, {name: _cv(res) for name, res in cvs.items()}, None)
+    assert (sel["cnm"], sel["model"]) == expected
+    assert (", ".join(tie_break) or "name") in sel["why"]
+
+
+def test_select_takes_a_tuned_candidate_that_beats_phase_one():
+    from types import SimpleNamespace
+
+    from pipelines.detect.benchmark import select
+
+    cfg = load_config(None)
+    cfg["detect"] = {**cfg["detect"], "protocol": "subject", "tie_break": []}
+    space = cfg["detect"]["search"]["space"]
+    tuned = {"cnm": "C6400_N6_M72", "model": "lstm", "f1_mean": 0.8, "f1_std": 0.0, "accuracy_mean": 0.5,
+             **{k: v[0] for k, v in space.items()}}
+    search = SimpleNamespace(summary={"best": [tuned]})
+    sel = select(cfg, {"C6400_N6_M72": _cv({"rnn/subject": (0.7, 0.9, 0.9, 0.1)})}, search)
+    assert sel["model"] == "lstm" and "phase 2 (tuned)" in sel["why"]
+    assert {k: sel["hparams"][k] for k in space} == {k: v[0] for k, v in space.items()}

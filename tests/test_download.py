@@ -1,8 +1,6 @@
 import hashlib
 import json
 import threading
-import time
-from functools import partial
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
@@ -140,8 +138,10 @@ def test_dryad_fallback(server, tmp_path):
     assert rep["source"] == "dryad" and len(rep["downloaded"]) == 3
 
 
-def test_no_network_fails_fast_and_suggests_synth(tmp_path):
+def test_no_network_fails_fast_and_suggests_synth(tmp_path, monkeypatch):
     import socket
+
+    from pipelines import download as D
 
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
@@ -149,10 +149,15 @@ def test_no_network_fails_fast_and_suggests_synth(tmp_path):
     s.close()  # nothing listens there: connection refused, like an offline machine
     cfg = load_config(None, {"download": {"zenodo_api": f"http://127.0.0.1:{port}/api/records/8284057",
                                           "dryad_api": f"http://127.0.0.1:{port}/dryad"}})
-    t0 = time.time()
+    timeouts = []
+    real_open = D._open
+    monkeypatch.setattr(D, "_open", lambda req, timeout: timeouts.append(timeout) or real_open(req, timeout))
     with pytest.raises(NetworkError, match="drowsy synth"):
         download(tmp_path / "dl", cfg)
-    assert time.time() - t0 < 10
+    # fast by construction, not by a stopwatch: every attempt carries the configured timeout, and
+    # a refused connection is not retried more than download.retries times per source
+    assert timeouts and set(timeouts) == {cfg["download"]["timeout_s"]}
+    assert len(timeouts) <= 2 * (cfg["download"]["retries"] + 1)
 
 
 # ----------------------------------------------------------------------------- untrusted listings

@@ -8,7 +8,7 @@ from pipelines import windows as W
 from pipelines.cache import ArtifactStore
 from pipelines.data import read_edf
 from pipelines.extract import extract, load_windows
-from test_data import write_edf
+from helpers import write_edf
 
 
 def test_dew_selection_keeps_events_two_minutes_after_previous_kept():
@@ -53,10 +53,8 @@ def test_window_quality_reasons():
 
 
 @pytest.fixture(scope="module")
-def extracted(tiny_cohort, tmp_path_factory):
-    dest, cfg = tiny_cohort
-    store = ArtifactStore(tmp_path_factory.mktemp("art"))
-    return extract(cfg, store, dest), store, cfg, dest
+def extracted(tiny_extracted):
+    return tiny_extracted
 
 
 def test_windows_are_disjoint_balanced_and_aligned(extracted):
@@ -101,11 +99,32 @@ def test_rerun_hits_cache_and_force_is_byte_identical(extracted):
     assert before == after
 
 
-def test_changed_parameter_gives_new_artifact(extracted):
+def test_changed_parameter_gives_windows_that_honour_it(extracted):
+    """A new nsrw_guard_s gives a new artefact whose normal windows keep the new guard from every
+    press and every drowsy window (and the old artefact stays)."""
+    from pipelines.data import read_edf
+
     art, store, cfg, dest = extracted
-    other = dict(cfg, extract=dict(cfg["extract"], nsrw_guard_s=90.0))
+
+    def closest(a, guard):
+        meta = load_windows(a)[0]
+        nearest = []
+        for rec, w in meta.groupby("recording"):
+            events = read_edf(dest / rec).events_s
+            dews = w[w.label == 1].start_s.to_numpy()
+            for s in w[w.label == 0].start_s:
+                e, d = s + 120.0, events
+                # distance from the NSRW [s, e] to each press and to each DEW [ds, ds + 120]
+                to_events = np.maximum(0, np.maximum(d - e, s - d))
+                to_dews = np.maximum(0, np.maximum(dews - e, s - (dews + 120.0)))
+                nearest.append(min(to_events.min(initial=np.inf), to_dews.min(initial=np.inf)))
+        return min(nearest)
+
+    assert closest(art, cfg["extract"]["nsrw_guard_s"]) >= cfg["extract"]["nsrw_guard_s"]
+    other = dict(cfg, extract=dict(cfg["extract"], nsrw_guard_s=240.0))
     art2 = extract(other, store, dest)
     assert art2.key != art.key and art.path.exists()
+    assert closest(art2, 240.0) >= 240.0 > closest(art, 60.0)  # the wider guard moved some windows
 
 
 def test_unusable_window_is_rejected_with_reason(cohort_copy, tmp_path):

@@ -7,11 +7,10 @@ import numpy as np
 import pytest
 
 from pipelines import hrv
-from pipelines.cache import ArtifactStore
 from pipelines.cnm import by_name
 from pipelines.config import load_config
 from pipelines.errors import ConfigError
-from pipelines.extract import extract, load_windows
+from pipelines.extract import load_windows
 
 FS = 128
 
@@ -46,10 +45,8 @@ def assert_matches_neurokit(peaks, sampling_rate=FS):
 
 
 @pytest.fixture(scope="module")
-def cohort_windows(tiny_cohort, tmp_path_factory):
-    dest, cfg = tiny_cohort
-    art = extract(cfg, ArtifactStore(tmp_path_factory.mktemp("art")), dest)
-    return load_windows(art)[2]
+def cohort_windows(tiny_extracted):
+    return load_windows(tiny_extracted[0])[2]
 
 
 @pytest.mark.parametrize("cnm", ["C5120_N6_M60", "C6400_N6_M72", "C10240_N2_M50", "C12800_N21_M99"])

@@ -12,7 +12,7 @@ from conftest import ROOT
 from pipelines import monitor as M
 from pipelines.data import read_edf
 from pipelines.detect.final import Detector, detect_recording
-from pipelines.errors import ConfigError, DataError
+from pipelines.errors import ConfigError
 from pipelines.extract import detect_rpeaks
 
 FS = 128

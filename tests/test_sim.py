@@ -13,7 +13,7 @@ from pipelines.errors import ConfigError, DataError
 from pipelines.sim import drowsiness
 from pipelines.seeds import scenario_id
 from pipelines.sim.controllers import IDMController
-from pipelines.sim.core import BatchedSimulator, Episode, make_episode
+from pipelines.sim.core import BatchedSimulator, make_episode
 from pipelines.sim.dbscan import canonical, dbscan_labels
 from pipelines.sim.env import LongitudinalBrakingEnv, VectorLongitudinalEnv
 from pipelines.sim.radar import sense
@@ -130,14 +130,17 @@ def test_dbscan_partitions_equal_sklearn_on_many_random_sets():
         assert np.array_equal(ours, ref)  # same algorithm, same visiting order: same label names too
 
 
-def test_reward_terms_sum_to_the_reward():
+def test_every_step_names_its_phase():
+    # each reward term's value is checked from hand-built states in test_reward_terms.py
     env = VectorLongitudinalEnv(32, seed=3)
     obs, _ = env.reset(seed=3)
     rng = np.random.default_rng(1)
     for _ in range(120):
-        obs, r, term, trunc, info = env.step(rng.integers(0, 6, 32))
-        assert np.allclose(sum(info["reward_terms"].values()), r)
-        assert set(info["phase"]) <= {"acceleration", "braking", "following"}
+        actions = rng.integers(0, 6, 32)
+        obs, r, term, trunc, info = env.step(actions)
+        expected = np.where(actions == 5, "acceleration", np.where(actions == 4, "following", "braking"))
+        impaired = info["executed_action"] != info["chosen_action"]
+        assert np.array_equal(info["phase"][~impaired], expected[~impaired])
 
 
 def test_radar_estimate_error_is_within_target():
@@ -192,10 +195,29 @@ def test_scenarios_replay_from_their_seed():
 def test_stable_baselines3_trains_on_the_env_unchanged():
     sb3 = pytest.importorskip("stable_baselines3")
     env = gymnasium.make("pipelines.sim:drowsy/LongitudinalBraking-v0")
-    model = sb3.DQN("MlpPolicy", env, learning_starts=100, buffer_size=1000, batch_size=32, seed=0, verbose=0)
-    model.learn(total_timesteps=400)
+    model = sb3.DQN("MlpPolicy", env, learning_starts=100, buffer_size=2000, batch_size=32, seed=0, verbose=0)
+    model.learn(total_timesteps=1300)  # more than one 60 s episode (600 decisions)
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(int(action))
+    # what SB3 stored is our environment's own trajectory: replaying its actions on a fresh env
+    # with the same seed gives the same observations, rewards and ends of episode
+    buf = model.replay_buffer
+    n = buf.pos if not buf.full else buf.buffer_size
+    replay = gymnasium.make("pipelines.sim:drowsy/LongitudinalBraking-v0")
+    obs, _ = replay.reset(seed=0)
+    ends = 0
+    for i in range(n):
+        assert np.allclose(buf.observations[i, 0], obs, atol=1e-6), i
+        a = int(buf.actions[i, 0, 0])
+        obs, r, term, trunc, _ = replay.step(a)
+        assert buf.rewards[i, 0] == pytest.approx(r, rel=1e-5, abs=1e-4), i
+        # SB3 stores done = terminated or truncated and the truncations apart (it bootstraps on them)
+        assert bool(buf.dones[i, 0]) == (term or trunc) and bool(buf.timeouts[i, 0]) == (trunc and not term), i
+        assert np.allclose(buf.next_observations[i, 0], obs, atol=1e-6), i
+        if term or trunc:
+            ends += 1
+            obs, _ = replay.reset()
+    assert n >= 1299 and ends >= 1  # at least one episode ended inside the buffer
 
 
 @pytest.mark.parametrize("drowsy_headway", [0.0, 0.5])

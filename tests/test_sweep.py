@@ -1,6 +1,5 @@
 import socket
 import sys
-import time
 
 import numpy as np
 import pandas as pd
@@ -9,7 +8,6 @@ import pytest
 from pipelines.cache import ArtifactStore
 from pipelines.cnm import by_name
 from pipelines.errors import DrowsyError
-from pipelines.extract import extract
 from pipelines.features import load_features, sweep
 from pipelines.progress import SilentProgress
 from pipelines.ranking import METHODS, rank
@@ -18,10 +16,9 @@ NAMES = ["C6400_N6_M72", "C10240_N2_M50", "C5120_N11_M80"]
 
 
 @pytest.fixture(scope="module")
-def base(tiny_cohort, tmp_path_factory):
-    dest, cfg = tiny_cohort
+def base(tiny_extracted, tmp_path_factory):
+    ext, _, cfg, _ = tiny_extracted
     root = tmp_path_factory.mktemp("sweep")
-    ext = extract(cfg, ArtifactStore(root / "ext"), dest)
     configs = by_name(NAMES, cfg)
     ref = sweep(cfg, ArtifactStore(root / "loky"), ext, configs)
     return cfg, ext, configs, ref, root
@@ -100,17 +97,22 @@ def test_interrupted_sweep_resumes_with_the_rest(base, tmp_path):
     assert files_of(resumed) == files_of(ref)
 
 
-def test_unreachable_scheduler_fails_fast(base, tmp_path):
+def test_unreachable_scheduler_fails_fast(base, tmp_path, monkeypatch):
     cfg, ext, configs, _, _ = base
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()
     bad = with_sweep(cfg, backend="dask", scheduler=f"tcp://127.0.0.1:{port}", connect_timeout_s=2.0)
-    t0 = time.time()
-    with pytest.raises(DrowsyError, match=f"--scheduler tcp://127.0.0.1:{port}: cannot reach"):
+    import dask.distributed
+
+    seen = []
+    real = dask.distributed.Client
+    monkeypatch.setattr(dask.distributed, "Client", lambda *a, **k: seen.append(k.get("timeout")) or real(*a, **k))
+    # the configured timeout reaches the client (no stopwatch in a unit test) and is named in the error
+    with pytest.raises(DrowsyError, match=f"--scheduler tcp://127.0.0.1:{port}: cannot reach .* within 2 s"):
         sweep(bad, ArtifactStore(tmp_path), ext, configs[:1])
-    assert time.time() - t0 < 20
+    assert seen == ["2.0s"]
 
 
 def test_dask_backend_without_the_extra_says_which_to_install(base, tmp_path, monkeypatch):
