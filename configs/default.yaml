@@ -186,6 +186,9 @@ detect:
     bootstrap: 2000          # subject-level bootstrap resamples for the 95 % intervals
   device: auto               # auto: CUDA when present, else CPU
   n_jobs: 0                  # 0: all cores (one torch thread per worker)
+  backend: loky              # loky | dask: where the CV, the search and the LOSO fits run (same results)
+  scheduler: null            # tcp://HOST:PORT of a Dask cluster (backend dask); null: a local cluster
+  connect_timeout_s: 10.0    # how long to wait for a Dask scheduler
   phase1_batch_size: 0       # phase 1 batch size: 0 = full-batch epochs (fast on small data); null = each model's
   benchmark_models: [rnn, lstm, gru, cnn_lstm, ae_lstm]
   tie_break: [accuracy, longer_sequence]   # after mean F1: accuracy, roc_auc, brier, longer_sequence
@@ -199,8 +202,11 @@ detect:
   search:
     top_k: 2                 # configurations (by phase-1 best F1) searched; 0: no search
     models: [rnn, lstm, gru]
-    strategy: random         # random (budget candidates) | grid
+    strategy: random         # random (budget candidates) | grid | halving (scikit-learn's successive halving)
     budget: 2
+    halving:                 # strategy halving: every candidate on min_epochs, the best 1/factor on
+      min_epochs: 2          # factor x more, ... up to max_epochs; the winner is then cross-validated
+      factor: 3              # at max_epochs like a grid candidate
     max_epochs: 40           # per search fit (phase 1 and the final detector use detect.max_epochs)
     space:
       units: [40, 50, 100, 150]

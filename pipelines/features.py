@@ -67,9 +67,10 @@ def _task(
 
 
 @contextlib.contextmanager
-def execution(cfg: dict):
-    """joblib's backend as configured; for Dask, connect (or start a local cluster) first."""
-    s = cfg["sweep"]
+def execution(cfg: dict, section: str = "sweep"):
+    """joblib's backend as ``cfg[section]`` configures it (``sweep``: the HRV sweep; ``detect``:
+    the CV, the search and the LOSO loop); for Dask, connect (or start a local cluster) first."""
+    s = cfg[section]
     n_jobs = s["n_jobs"] or os.cpu_count() or 1
     if s["backend"] != "dask":
         with parallel_config(backend=s["backend"], n_jobs=n_jobs):
@@ -78,7 +79,9 @@ def execution(cfg: dict):
     try:
         from dask.distributed import Client, LocalCluster
     except ImportError:
-        raise DrowsyError("--backend dask needs the 'distributed' extra: pip install -e '.[distributed]'") from None
+        raise DrowsyError(
+            f"{section}.backend dask needs the 'distributed' extra: pip install -e '.[distributed]'"
+        ) from None
     cluster = None
     try:
         if s["scheduler"]:

@@ -57,7 +57,13 @@ DETECT = (
 )
 # what no detection artefact depends on: how many processes, which device, and the settings that
 # belong to another detection stage (the final detector's calibration, the LOSO study's outer loop)
-DETECT_RUN = ("detect.n_jobs", "detect.device")
+DETECT_RUN = (
+    "detect.n_jobs",
+    "detect.device",
+    "detect.backend",
+    "detect.scheduler",
+    "detect.connect_timeout_s",
+)
 DETECT_OTHER = ("detect.calibration", "detect.loso", "detect.outer")
 LEARN = ("numpy", "scikit-learn", "torch")
 STAGES: dict[str, Stage] = {

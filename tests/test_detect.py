@@ -273,3 +273,64 @@ def test_select_takes_a_tuned_candidate_that_beats_phase_one():
     sel = select(cfg, {"C6400_N6_M72": _cv({"rnn/subject": (0.7, 0.9, 0.9, 0.1)})}, search)
     assert sel["model"] == "lstm" and "phase 2 (tuned)" in sel["why"]
     assert {k: sel["hparams"][k] for k in space} == {k: v[0] for k, v in space.items()}
+
+
+@pytest.mark.slow
+def test_cv_on_a_dask_local_cluster_is_bit_identical_to_loky(trained, world, tmp_path):
+    """Phase 1 on Dask (a LocalCluster, as a user's cluster would be) gives the very files loky
+    gave: every fit seeds its own streams and runs on one torch / BLAS thread."""
+    from dask.distributed import LocalCluster
+
+    from pipelines.detect.benchmark import phase1
+
+    cfg, store, hrv_arts, _ = world
+    ref = phase1(cfg, store, hrv_arts)  # the loky artefacts the trained fixture built (cache hits)
+    with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                      processes=True) as cluster:
+        dask_cfg = dict(cfg, detect=dict(cfg["detect"], backend="dask", scheduler=cluster.scheduler_address))
+        got = phase1(dask_cfg, ArtifactStore(tmp_path), hrv_arts)
+    assert got.keys() == ref.keys()
+    for name in ref:
+        assert got[name].key == ref[name].key  # the backend is not part of the artefact ...
+        for f in ("folds.csv", "splits.json"):  # ... and does not change it
+            assert got[name].file(f).read_bytes() == ref[name].file(f).read_bytes(), (name, f)
+
+
+def test_unknown_search_strategy_and_unreachable_cv_scheduler(world, tmp_path):
+    import socket
+
+    from pipelines.detect.benchmark import phase1
+
+    cfg, _, hrv_arts, _ = world
+    bad = dict(cfg, detect=dict(cfg["detect"], search=dict(cfg["detect"]["search"], strategy="hyperband")))
+    with pytest.raises(ConfigError, match="detect.search.strategy.*grid, random or halving.*hyperband"):
+        validate(bad)
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    unreachable = dict(cfg, detect=dict(cfg["detect"], backend="dask", scheduler=f"tcp://127.0.0.1:{port}",
+                                        connect_timeout_s=2.0))
+    with pytest.raises(DrowsyError, match=f"--scheduler tcp://127.0.0.1:{port}: cannot reach .* within 2 s"):
+        phase1(unreachable, ArtifactStore(tmp_path), hrv_arts)
+
+
+@pytest.mark.slow
+def test_halving_search_prunes_by_rungs_and_keeps_the_winner_comparable(world, tmp_path):
+    from pipelines.detect.benchmark import phase1, phase2
+
+    cfg, store, hrv_arts, _ = world
+    space = {"units": [8, 16, 32], "layers": [1, 2], "dropout": [0.2], "lr": [0.001, 0.003], "batch_size": [0]}
+    search = {**cfg["detect"]["search"], "strategy": "halving", "top_k": 1, "models": ["rnn"], "max_epochs": 9,
+              "space": space, "halving": {"min_epochs": 1, "factor": 3}}
+    c = dict(cfg, detect=dict(cfg["detect"], search=search))
+    cv = phase1(cfg, store, hrv_arts)
+    art = phase2(c, ArtifactStore(tmp_path), hrv_arts, cv)
+    rungs = pd.read_csv(art.file("halving.csv"))
+    assert rungs.candidates.tolist() == [12, 4, 2] and rungs.epochs.tolist() == [1, 3, 9]
+    n_folds = len(plans(*window_data(hrv_arts[art.summary["top_configurations"][0]], cfg)[1:3], cfg)["subject"].folds)
+    assert art.summary["fit_epochs_budget"] == (12 * 1 + 4 * 3 + 2 * 9 + 9) * n_folds  # rungs + the winner's full CV
+    assert art.summary["grid_fit_epochs_budget"] == 12 * 9 * n_folds
+    best = pd.read_csv(art.file("best.csv"))
+    assert len(best) == 1 and best.f1_mean.notna().all()  # the winner, cross-validated at the full budget
+    assert set(best.columns) >= set(space)

@@ -10,9 +10,9 @@ and the tables (stage ``benchmark``) are cached on top. Work runs in parallel ov
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import json
-import os
 import time
 from pathlib import Path
 
@@ -106,12 +106,15 @@ def fit_fold(
 ) -> dict:
     """Fit on ``train`` (early stopping on ``val``); score ``test``; predict ``holdout``. ``columns``:
     the feature subset of this fold (ranked on its training windows), or all."""
+    from threadpoolctl import threadpool_limits
+
     from ..threads import torch_threads
     from .training import fit_scaled, predict_proba
 
     if columns is not None:
         X = X[:, :, columns]
-    with torch_threads(1):  # one thread per worker: the workers are the parallelism
+    # one torch and one BLAS thread per fit: the workers are the parallelism (on a Dask worker too)
+    with torch_threads(1), threadpool_limits(limits=1):
         net, scaler, hist = fit_scaled(
             X,
             y,
@@ -139,11 +142,18 @@ def _settings(cfg: dict) -> dict:
     }
 
 
+@contextlib.contextmanager
 def _parallel(cfg: dict):
-    n = cfg["detect"]["n_jobs"] or os.cpu_count() or 1
+    """The fits' worker pool: ``detect.backend`` (loky, or Dask on ``detect.scheduler`` / a local
+    cluster), one torch and BLAS thread per fit; one process on CUDA. Every fit seeds its own
+    streams, so the results are bit-identical whatever the backend (tests/test_loso.py)."""
+    from ..features import execution
+
     if device(cfg) == "cuda":
-        n = 1
-    return Parallel(n_jobs=n, return_as="generator")
+        yield Parallel(n_jobs=1, return_as="generator")
+        return
+    with execution(cfg, "detect") as n:
+        yield Parallel(n_jobs=n, return_as="generator")
 
 
 def summarise_fits(y: np.ndarray, plan: Plan, fits: list[dict], threshold: float) -> dict:
@@ -204,8 +214,8 @@ def phase1(
             for f in range(len(pl[p].folds))
         }
         results = {}
-        with progress.task(f"cv {name}: {len(tasks)} fits", total=len(tasks)) as advance:
-            gen = _parallel(cfg)(
+        with _parallel(cfg) as pool, progress.task(f"cv {name}: {len(tasks)} fits", total=len(tasks)) as advance:
+            gen = pool(
                 delayed(fit_fold)(
                     X,
                     y,
@@ -283,6 +293,101 @@ def best_of(results: dict, protocol: str, metric: str = "f1") -> float:
     return max(v[f"{metric}_mean"] for k, v in results.items() if k.endswith(f"/{protocol}"))
 
 
+class _FoldFit:
+    """scikit-learn's estimator protocol around ``fit_fold``, so that scikit-learn's successive
+    halving (``HalvingGridSearchCV``) schedules the search: ``X`` holds window indices; the
+    training rows of a split identify its fold (train / early-stopping validation / test and its
+    feature columns); ``max_epochs`` is the resource the halving grows rung by rung."""
+
+    _estimator_type = "classifier"
+
+    def __init__(self, context=None, max_epochs=40, **hp):
+        self.context = context
+        self.max_epochs = max_epochs
+        self.hp = hp
+
+    def get_params(self, deep=True):
+        return {"context": self.context, "max_epochs": self.max_epochs, **self.hp}
+
+    def set_params(self, **params):
+        for k, v in params.items():
+            if k in ("context", "max_epochs"):
+                setattr(self, k, v)
+            else:
+                self.hp[k] = v
+        return self
+
+    def __sklearn_clone__(self):
+        return _FoldFit(self.context, self.max_epochs, **dict(self.hp))
+
+    def __sklearn_tags__(self):
+        from sklearn.utils import Tags, TargetTags
+
+        return Tags(estimator_type="classifier", target_tags=TargetTags(required=True))
+
+    def fit(self, Xi, y=None):
+        c = self.context
+        fold = c["by_train"][Xi[:, 0].tobytes()]
+        tr, va, te, cols, f = c["folds"][fold]
+        hp = {**c["base_hp"], **self.hp}
+        settings = dict(c["settings"], max_epochs=int(self.max_epochs))
+        res = fit_fold(c["X"], c["y"], c["model"], hp, tr, va, te, c["holdout"], settings, c["seed"] + 1000 * f, cols)
+        self.test_ = te
+        self.f1_ = float(res["test"]["f1"])
+        return self
+
+    def score(self, Xi, y=None):
+        assert np.array_equal(np.sort(Xi[:, 0]), np.sort(self.test_)), "scored on another split than fitted"
+        return self.f1_
+
+
+def halving_search(X, y, model: str, base_hp: dict, plan, cols, settings: dict, seed: int, cfg: dict, n_jobs: int):
+    """Successive halving over the search space (scikit-learn's ``HalvingGridSearchCV``): every
+    candidate on ``min_epochs``, the best 1/``factor`` on ``factor`` x more, ..., up to
+    ``max_epochs``; ranked by mean CV F1 under the selection protocol. Returns the scikit-learn
+    object (``cv_results_``, ``n_candidates_``, ``n_resources_``)."""
+    from sklearn.experimental import enable_halving_search_cv  # noqa: F401
+    from sklearn.model_selection import HalvingGridSearchCV
+
+    s = cfg["detect"]["search"]
+    h = s["halving"]
+    pool = np.unique(np.concatenate([np.r_[fo.train, fo.val, fo.test] for fo in plan.folds]))
+    pos = {int(w): i for i, w in enumerate(pool)}
+    folds, by_train, splits = [], {}, []
+    for f, fo in enumerate(plan.folds):
+        fit_rows = np.sort(np.r_[fo.train, fo.val])
+        by_train[fit_rows.astype(pool.dtype).tobytes()] = f
+        folds.append((fo.train, fo.val, fo.test, cols[f], f))
+        splits.append((np.array([pos[int(w)] for w in fit_rows]), np.array([pos[int(w)] for w in np.sort(fo.test)])))
+    context = {
+        "X": X,
+        "y": y,
+        "model": model,
+        "base_hp": base_hp,
+        "folds": folds,
+        "by_train": by_train,
+        "holdout": plan.holdout,
+        "settings": settings,
+        "seed": seed,
+    }
+    grid = {k: list(v) for k, v in s["space"].items()}
+    search = HalvingGridSearchCV(
+        _FoldFit(context, max_epochs=s["max_epochs"]),
+        grid,
+        resource="max_epochs",
+        min_resources=h["min_epochs"],
+        max_resources=s["max_epochs"],
+        factor=h["factor"],
+        cv=splits,
+        refit=False,
+        return_train_score=False,  # the train rows hold the early-stopping split: never scored
+        n_jobs=n_jobs,
+        error_score="raise",
+    )
+    search.fit(pool.reshape(-1, 1), y[pool])
+    return search
+
+
 @stage_function("search")
 def phase2(
     cfg: dict,
@@ -309,15 +414,43 @@ def phase2(
 
     def build(tmp: Path) -> dict:
         rows = []
+        budget = {"fit_epochs": 0, "grid_fit_epochs": 0}  # upper bounds (early stopping may end fits sooner)
+        rungs = []
+        grid_size = len(candidates(dict(cfg, detect=dict(d, search=dict(s, strategy="grid")))))
         for name in top:
             X, y, groups, wrows, feats = window_data(hrv_arts[name], cfg)
             plan = plans(y, groups, cfg)[protocol]
             cols = [fold_columns(X, wrows, feats, fo.train, cfg) for fo in plan.folds]
-            tasks = [(m, c, f) for m in s["models"] for c in range(len(cands)) for f in range(len(plan.folds))]
-            hps = {(m, c): {**d["models"][m], **cands[c]} for m in s["models"] for c in range(len(cands))}
+            n_folds = len(plan.folds)
+            budget["grid_fit_epochs"] += grid_size * len(s["models"]) * n_folds * s["max_epochs"]
+            model_cands = {m: cands for m in s["models"]}
+            if s["strategy"] == "halving":
+                # scikit-learn's successive halving picks one candidate per model; it is then
+                # cross-validated at the full budget like every grid candidate (comparable rows)
+                for m in s["models"]:
+                    with _parallel(cfg) as pool, progress.task(f"search {name} {m}: halving", total=1) as done:
+                        hs = halving_search(
+                            X, y, m, d["models"][m], plan, cols, settings, cfg["seed"], cfg, pool.n_jobs
+                        )
+                        done(1)
+                    for i, (n_c, n_r) in enumerate(zip(hs.n_candidates_, hs.n_resources_)):
+                        budget["fit_epochs"] += int(n_c) * n_folds * int(n_r)
+                        rungs.append({"cnm": name, "model": m, "rung": i, "candidates": int(n_c), "epochs": int(n_r)})
+                    winner = {k: v for k, v in hs.best_params_.items() if k in s["space"]}
+                    model_cands[m] = [winner]
+                    budget["fit_epochs"] += n_folds * s["max_epochs"]
+            tasks = [(m, c, f) for m in s["models"] for c in range(len(model_cands[m])) for f in range(n_folds)]
+            hps = {
+                (m, c): {**d["models"][m], **model_cands[m][c]} for m in s["models"] for c in range(len(model_cands[m]))
+            }
+            if s["strategy"] != "halving":
+                budget["fit_epochs"] += len(tasks) * s["max_epochs"]
             fits: dict = {}
-            with progress.task(f"search {name}: {len(tasks)} fits", total=len(tasks)) as advance:
-                gen = _parallel(cfg)(
+            with (
+                _parallel(cfg) as pool,
+                progress.task(f"search {name}: {len(tasks)} fits", total=len(tasks)) as advance,
+            ):
+                gen = pool(
                     delayed(fit_fold)(
                         X,
                         y,
@@ -337,7 +470,7 @@ def phase2(
                     fits[task] = res
                     advance(1)
             for m in s["models"]:
-                for c in range(len(cands)):
+                for c in range(len(model_cands[m])):
                     summ = summarise_fits(
                         y, plan, [fits[(m, c, f)] for f in range(len(plan.folds))], settings["threshold"]
                     )
@@ -346,7 +479,7 @@ def phase2(
                             "cnm": name,
                             "model": m,
                             "candidate": c,
-                            **cands[c],
+                            **model_cands[m][c],
                             **{k: round(v, 6) for k, v in summ.items()},
                         }
                     )
@@ -359,8 +492,13 @@ def phase2(
             .sort_values(["model", "cnm"])
         )
         best.to_csv(tmp / "best.csv", index=False)
+        if rungs:
+            pd.DataFrame(rungs).to_csv(tmp / "halving.csv", index=False)
         return {
             "top_configurations": top,
+            "strategy": s["strategy"],
+            "fit_epochs_budget": budget["fit_epochs"],
+            "grid_fit_epochs_budget": budget["grid_fit_epochs"],
             "candidates": len(cands),
             "protocol": protocol,
             "best": best.to_dict(orient="records"),

@@ -120,8 +120,11 @@ def nested_loso(
         from joblib import delayed
 
         fits = {}
-        with progress.task(f"loso: {len(subjects)} outer folds, {len(tasks)} inner fits", total=len(tasks)) as adv:
-            gen = _parallel(cfg)(
+        with (
+            _parallel(cfg) as pool,
+            progress.task(f"loso: {len(subjects)} outer folds, {len(tasks)} inner fits", total=len(tasks)) as adv,
+        ):
+            gen = pool(
                 delayed(fit_fold)(
                     X[c], y, m, model_hparams(cfg, m, True), tr, va, te, te, settings, cfg["seed"] + f, cols[(s, f, c)]
                 )

@@ -37,9 +37,24 @@ def validate(cfg: dict) -> None:
         require(m in MODELS, "detect.benchmark_models", f"models from {', '.join(MODELS)}", m)
     for name, hp in d["models"].items():
         validate_hparams(name, hp, f"detect.models.{name}")
+    require(d["backend"] in ("loky", "dask"), "detect.backend", "loky or dask", d["backend"])
+    require(d["connect_timeout_s"] > 0, "detect.connect_timeout_s", "positive", d["connect_timeout_s"])
     s = d["search"]
-    require(s["strategy"] in ("grid", "random"), "detect.search.strategy", "grid or random", s["strategy"])
+    require(
+        s["strategy"] in ("grid", "random", "halving"),
+        "detect.search.strategy",
+        "grid, random or halving",
+        s["strategy"],
+    )
     require(s["max_epochs"] >= 1, "detect.search.max_epochs", "at least 1", s["max_epochs"])
+    h = s["halving"]
+    require(
+        1 <= h["min_epochs"] <= s["max_epochs"],
+        "detect.search.halving.min_epochs",
+        f"1 to detect.search.max_epochs ({s['max_epochs']})",
+        h["min_epochs"],
+    )
+    require(h["factor"] >= 2, "detect.search.halving.factor", "at least 2", h["factor"])
     for key, values in s["space"].items():
         require(isinstance(values, list) and len(values) > 0, f"detect.search.space.{key}", "a non-empty list", values)
     for m in s["models"]:
