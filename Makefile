@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed
 CONFIG ?= configs/default.yaml
 DROWSY := $(BIN)/drowsy --config $(CONFIG)
 
-.PHONY: all quick paper test venv clean browser-check
+.PHONY: all quick paper test test-fast venv clean browser-check
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -39,6 +39,11 @@ test: $(STAMP)
 	$(BIN)/ruff format --check pipelines drowsycli
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q -p no:cacheprovider
+
+# The edit loop: every test not marked slow (the slow tier runs whole stages or the CLI chain);
+# `make test` (and CI) runs both tiers.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow"
 
 # The report in a real browser: Debian's Chromium (root or sudo), then the browser test.
 browser-check: $(STAMP)

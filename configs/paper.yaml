@@ -20,7 +20,11 @@ detect:
     lstm: {units: 40, layers: 1, dropout: 0.25, l2: 0.28, lr: 0.001, batch_size: 64}   # C10240: 100, 1, 0.20, 0.001, 80
     gru: {units: 100, layers: 2, dropout: 0.2, l2: 0.28, lr: 0.002, batch_size: 64}    # C10240: 50, 2, 0.25, 0.002, 64
   search:
-    strategy: grid           # the full grid: 216 settings per model and configuration
+    # the paper's full grid (216 settings per model and configuration), searched by successive
+    # halving: 216 -> 72 -> 24 -> 8 candidates on 2, 6, 18, 54 epochs, the winner cross-validated
+    # on 100 (0.085 of the grid's fit-epochs); on a 24-setting sub-grid halving found the grid's
+    # own winner at 0.198 of its fit-epochs (benchmarks/bench_cv.py --search, README)
+    strategy: halving
     max_epochs: 100
 agent:
   episodes: 500              # the paper's training length

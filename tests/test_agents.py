@@ -141,6 +141,7 @@ def test_exported_policy_is_the_validation_best_snapshot(tmp_path):
     assert not set(validation_seeds(cfg, 6)) & set(evaluation_seeds(cfg, 1000))
 
 
+@pytest.mark.slow
 def test_quick_dd_dqn_learns(tmp_path):
     cfg = load_config(None, {"agent": {"num_envs": 16, "learning_starts": 2000, "guided_episodes": 20,
                                        "epsilon_decay_episodes": 40}})

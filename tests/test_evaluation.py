@@ -244,6 +244,7 @@ def test_bad_evaluation_arguments_fail_before_any_work(tmp_path, args, needle):
     assert not (tmp_path / "art").exists() or not any((tmp_path / "art").rglob("manifest.json"))
 
 
+@pytest.mark.slow
 def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     """A tiny evaluation from saved policies: every table is there and the numbers agree."""
     import torch

@@ -203,6 +203,7 @@ def test_top_k_features_are_ranked_on_training_windows_only(world, monkeypatch):
     assert trained and all(c is not None and len(c) == 3 for c, *_ in trained)
 
 
+@pytest.mark.slow
 def test_time_matched_nsrws_follow_the_dews_through_the_drive(tmp_path):
     """extract.nsrw_time_matched: each DEW's NSRW is the usable slot nearest to it, so the NSRWs'
     time in the drive follows the DEWs' (presses come late in the drive; NSRWs anywhere do not)."""

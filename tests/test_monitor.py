@@ -37,6 +37,7 @@ def feed(mon, x, rng):
     return updates + mon.close()
 
 
+@pytest.mark.slow
 def test_live_updates_equal_the_offline_timeline(setup):
     cfg, det, _, path = setup
     offline, rec = detect_recording(path, det, cfg, overlap=0.9)

@@ -60,6 +60,7 @@ def reads(tmp_path_factory):
 READS: dict = {}
 
 
+@pytest.mark.slow
 def test_one_resolver_per_process_hashes_every_file_once(reads):
     """Every stage re-resolves its upstream chain; the store's resolver answers repeats without
     re-hashing recordings or re-verifying artefacts."""
