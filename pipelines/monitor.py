@@ -218,48 +218,60 @@ class DrowsinessMonitor:
         return self._updates()
 
     def _updates(self) -> list[Update]:
-        out = []
-        while self.next_start + self.L <= self.rpeaks.final_until:
-            out.append(self._window(self.next_start))
-            self.next_start += self.stride
-        return out
-
-    def _window(self, start: int) -> Update:
+        """Every window the final beats now cover, computed together: the capsules none of them
+        has seen yet in one HRV call, the networks' inputs in one batch (a live stream completes
+        one window at a time; a recording pushed whole, as ``drowsy detect`` does, all of them)."""
         from . import hrv
 
+        ready = []
+        while self.next_start + self.L <= self.rpeaks.final_until:
+            ready.append(self.next_start)
+            self.next_start += self.stride
+        if not ready:
+            return []
         t0 = time.perf_counter()
-        starts = start + self.offsets
         peaks = self.rpeaks.all_peaks()
-        missing = [int(s) for s in starts if int(s) not in self.capsules]
+        starts = np.asarray(ready, dtype=np.int64)[:, None] + self.offsets[None, :]
+        missing = sorted({int(s) for s in starts.ravel()} - set(self.capsules))
         if missing:
             table = hrv.hrv_capsules(peaks, self.fs, np.asarray(missing), self.C, self.features, self.options)
             for s, row in zip(missing, table[self.features].to_numpy(dtype=float)):
                 self.capsules[s] = row
             self.capsules_computed += len(missing)
-        for s in [s for s in self.capsules if s < start]:  # no later window starts before this one
+        X = np.stack([np.stack([self.capsules[int(s)] for s in row]) for row in starts]).astype(np.float32)
+        counts = np.array([[len(p) for p in hrv.capsule_peaks(peaks, row, self.C)] for row in starts])
+        quality = []
+        for k, start in enumerate(ready):
+            q = self.rpeaks.quality_between(start, start + self.L)
+            if q == "ok" and (counts[k].min() < self.min_beats or not np.isfinite(X[k]).all()):
+                q = "few_beats"
+            quality.append(q)
+        ok = np.array([q == "ok" for q in quality])
+        prob = np.full(len(ready), np.nan)
+        if ok.any():
+            prob[ok] = self.detector.predict(X[ok])
+        latency = (time.perf_counter() - t0) / len(ready)
+        out = []
+        for k, start in enumerate(ready):
+            newest = hrv.capsule_peaks(peaks, starts[k, -1:], self.C)[0]
+            hr = float(60 * self.fs / np.median(np.diff(newest))) if newest.size >= 2 else float("nan")
+            theta = int(prob[k] >= self.threshold) if ok[k] else None
+            out.append(
+                Update(
+                    time_s=round((start + self.L) / self.fs, 3),
+                    window_start_s=round(start / self.fs, 3),
+                    probability=float(prob[k]),
+                    theta=theta,
+                    hr_bpm=hr,
+                    quality=quality[k],
+                    latency_s=latency,
+                )
+            )
+        self.updates += len(ready)
+        oldest = self.next_start  # no later window starts before this one
+        for s in [s for s in self.capsules if s < oldest]:
             del self.capsules[s]
-        X = np.stack([self.capsules[int(s)] for s in starts])[None].astype(np.float32)
-        quality = self.rpeaks.quality_between(start, start + self.L)
-        counts = [len(p) for p in hrv.capsule_peaks(peaks, starts, self.C)]
-        if quality == "ok" and (min(counts) < self.min_beats or not np.isfinite(X).all()):
-            quality = "few_beats"
-        newest = hrv.capsule_peaks(peaks, starts[-1:], self.C)[0]
-        hr = float(60 * self.fs / np.median(np.diff(newest))) if newest.size >= 2 else float("nan")
-        if quality == "ok":
-            prob = float(self.detector.predict(X)[0])
-            theta: int | None = int(prob >= self.threshold)
-        else:
-            prob, theta = float("nan"), None
-        self.updates += 1
-        return Update(
-            time_s=round((start + self.L) / self.fs, 3),
-            window_start_s=round(start / self.fs, 3),
-            probability=prob,
-            theta=theta,
-            hr_bpm=hr,
-            quality=quality,
-            latency_s=time.perf_counter() - t0,
-        )
+        return out
 
 
 class RateWatch:
