@@ -969,6 +969,16 @@ def cache_list(ctx: typer.Context) -> None:
         )
     out.print(table, width=max(out.width, 140))
     out.print(f"{len(rows)} artefact(s) under {st.store().root}")
+    cks = st.store().checkpoints()
+    if cks:
+        live = sum(c["live"] for c in cks)
+        out.print(
+            f"{len(cks)} checkpoint(s) of training runs, {_size(sum(c['size'] for c in cks))}"
+            + (f", {live} of a run in progress" if live else "")
+            + ": "
+            + ", ".join(f"{c['stage']}/{c['key']}{' (live)' if c['live'] else ''}" for c in cks)
+            + "; `cache clear STAGE` removes those of finished or dead runs"
+        )
 
 
 @cache_app.command("verify")

@@ -427,6 +427,30 @@ class ArtifactStore:
                 )
         return rows
 
+    def _build_is_live(self, stage: str, key: str) -> bool:
+        """Whether a process holds ``key``'s build lock right now (a training run writing its
+        checkpoints, a stage building)."""
+        lock = self.root / stage / f".{key}.lock"
+        if not lock.exists():
+            return False
+        with open(lock, "a+") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                return True
+            fcntl.flock(fh, fcntl.LOCK_UN)
+        return False
+
+    def checkpoints(self, stage: str | None = None) -> list[dict]:
+        """Checkpoint directories (interrupted or running training runs): stage, key, size, live."""
+        rows = []
+        for name in [stage] if stage else self.stages():
+            base = self.root / name / ".checkpoints"
+            for d in sorted(base.iterdir()) if base.is_dir() else []:
+                size = sum(p.stat().st_size for p in d.rglob("*") if p.is_file())
+                rows.append({"stage": name, "key": d.name, "size": size, "live": self._build_is_live(name, d.name)})
+        return rows
+
     def clear(self, stage: str | None = None) -> int:
         """Delete every artefact (of one stage) and its checkpoints; returns how many artefacts were
         removed. Builds in progress in live processes (``.tmp-<key>-<pid>-…``) are left alone."""
@@ -439,7 +463,9 @@ class ArtifactStore:
         self._resolved = {k: v for k, v in self._resolved.items() if stage is not None and k[0] != stage}
         for name in [stage] if stage else self.stages():
             self._sweep_stale(name)
-            shutil.rmtree(self.root / name / ".checkpoints", ignore_errors=True)
+            for ck in self.checkpoints(name):
+                if not ck["live"]:  # a running training run keeps its checkpoints
+                    shutil.rmtree(self.root / name / ".checkpoints" / ck["key"], ignore_errors=True)
         return len(rows)
 
 

@@ -120,3 +120,23 @@ def test_duplicate_yaml_section_is_one_line_from_the_cli(tmp_path):
 def test_new_commands_refuse_nonsense_in_one_line(args, needle, tmp_path):
     one_line_error(drowsy("--artifacts", str(tmp_path / "art"), *args, cwd=tmp_path), needle)
     assert not (tmp_path / "art").exists()
+
+
+def test_cache_list_shows_checkpoints_and_clear_keeps_a_live_runs(tmp_path):
+    store = ArtifactStore(tmp_path / "art")
+    store.publish("agent", {"a": 1}, {}, lambda tmp: (tmp / "x.txt").write_text("x") and {})
+    for key in ("deadbeef00000001", "deadbeef00000002"):
+        ck = tmp_path / "art" / "agent" / ".checkpoints" / key
+        ck.mkdir(parents=True)
+        (ck / "checkpoint.pt").write_bytes(b"0" * 2048)
+    other = ArtifactStore(tmp_path / "art")
+    with other._lock("agent", "deadbeef00000002"):  # a training run in progress holds its build lock
+        res = drowsy("--artifacts", str(tmp_path / "art"), "cache", "list")
+        assert res.returncode == 0 and "2 checkpoint(s) of training runs" in res.stdout
+        assert "agent/deadbeef00000002 (live)" in res.stdout and "1 of a run in progress" in res.stdout
+        res = drowsy("--artifacts", str(tmp_path / "art"), "cache", "clear", "agent", "--yes")
+        assert res.returncode == 0, res.stdout + res.stderr
+    left = sorted(p.name for p in (tmp_path / "art" / "agent" / ".checkpoints").iterdir())
+    assert left == ["deadbeef00000002"]  # the dead run's checkpoint went, the live one stayed
+    res = drowsy("--artifacts", str(tmp_path / "art"), "cache", "clear", "nosuch", "--yes")
+    one_line_error(res, "cache clear: no stage 'nosuch'")
