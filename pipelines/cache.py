@@ -21,6 +21,7 @@ Why it is safe:
 
 from __future__ import annotations
 
+import builtins
 import dataclasses
 import datetime as _dt
 import fcntl
@@ -441,7 +442,7 @@ class ArtifactStore:
             fcntl.flock(fh, fcntl.LOCK_UN)
         return False
 
-    def checkpoints(self, stage: str | None = None) -> list[dict]:
+    def checkpoints(self, stage: str | None = None) -> builtins.list[dict]:
         """Checkpoint directories (interrupted or running training runs): stage, key, size, live."""
         rows = []
         for name in [stage] if stage else self.stages():
