@@ -467,6 +467,9 @@ class ArtifactStore:
             for ck in self.checkpoints(name):
                 if not ck["live"]:  # a running training run keeps its checkpoints
                     shutil.rmtree(self.root / name / ".checkpoints" / ck["key"], ignore_errors=True)
+            base = self.root / name / ".checkpoints"
+            if base.is_dir() and not any(base.iterdir()):
+                base.rmdir()
         return len(rows)
 
 
