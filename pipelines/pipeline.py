@@ -370,43 +370,27 @@ def agents_stage(
                     adv(1)
             pooled = {tag for *_, tag in missing}
 
-    def said(tag, art):
+    def run(c: dict, algo: str, seed: int, tag):
+        """One run: trained here, or loaded after the pool built it (said as built, not as a hit)."""
+        art = train_one(
+            c,
+            store,
+            algo,
+            seed,
+            resume=resume,
+            force=force,
+            theta_provider=provider,
+            theta_key=key,
+            progress=None if tag in pooled else progress,
+        )
         if tag in pooled:
             progress.message(f"agent: built {art.path} in a worker")
         return art
 
-    runs = {}
-    for c, algo, seed, tag in jobs[len(jobs) - len(extra or {}) :]:
-        runs[tag] = said(
-            tag,
-            train_one(
-                c,
-                store,
-                algo,
-                seed,
-                resume=resume,
-                force=force,
-                theta_provider=provider,
-                theta_key=key,
-                progress=None if tag in pooled else progress,
-            ),
-        )
+    runs = {tag: run(c, algo, seed, tag) for c, algo, seed, tag in jobs[len(jobs) - len(extra or {}) :]}
     todo = [(algo, seed) for algo in algos for seed in algo_seeds(cfg, algo)]
     for algo, seed in todo:
-        runs[(algo, seed)] = said(
-            (algo, seed),
-            train_one(
-                cfg,
-                store,
-                algo,
-                seed,
-                resume=resume,
-                force=force,
-                theta_provider=provider,
-                theta_key=key,
-                progress=None if (algo, seed) in pooled else progress,
-            ),
-        )
+        runs[(algo, seed)] = run(cfg, algo, seed, (algo, seed))
     main_runs = {k: v for k, v in runs.items() if k in set(todo)}
     comp = comparison(cfg, store, main_runs, progress=progress) if len(algos) > 1 else None
     return runs, comp
