@@ -19,6 +19,9 @@ from pipelines.errors import DrowsyError
 
 from .ui import RichProgress, console, out
 
+# typer shows a flag's type as <bool>, and users then type `--quiet true`: a flag shows none
+FLAG = ""
+
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
@@ -159,10 +162,10 @@ def main(
         Path("artifacts"), "--artifacts", envvar="DROWSY_ARTIFACTS", help="Artefact cache root."
     ),
     seed: Optional[int] = typer.Option(None, "--seed", help="Override the profile's seed."),
-    quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or messages."),
-    debug: bool = typer.Option(False, "--debug", help="Show tracebacks."),
+    quiet: bool = typer.Option(False, "--quiet", "-q", metavar=FLAG, help="No progress bars or messages."),
+    debug: bool = typer.Option(False, "--debug", metavar=FLAG, help="Show tracebacks."),
     no_upstream: bool = typer.Option(
-        False, "--no-upstream", help="Fail, listing them, instead of building missing upstream stages."
+        False, "--no-upstream", metavar=FLAG, help="Fail, listing them, instead of building missing upstream stages."
     ),
     results: Optional[Path] = typer.Option(
         None,
@@ -171,7 +174,9 @@ def main(
         help="Where every command copies its tables and figures (default: paths.results_dir, 'results' "
         "relative to the current directory).",
     ),
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, metavar=FLAG, help="Print the version."
+    ),
 ) -> None:
     ctx.obj = State(config, artifacts, seed, quiet, debug, no_upstream, results)
     import shlex
@@ -200,7 +205,7 @@ def synth(
     trials: Optional[int] = typer.Option(None, help="Trials per subject."),
     minutes: Optional[float] = typer.Option(None, help="Minutes per trial."),
     seed: Optional[int] = typer.Option(None, help="Cohort seed (default: the global seed)."),
-    force: bool = typer.Option(False, help="Regenerate even if the cohort exists."),
+    force: bool = typer.Option(False, metavar=FLAG, help="Regenerate even if the cohort exists."),
 ) -> None:
     """Generate a synthetic cohort shaped exactly like DDDB (EDF + EDF+ annotations)."""
     from pipelines.synth import synthesize
@@ -252,7 +257,7 @@ def inspect(
     ctx: typer.Context,
     path: Path = typer.Argument(..., help="An EDF/EDF+ file or a WFDB record (.hea)."),
     ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
-    as_json: bool = typer.Option(False, "--json", help="Machine-readable output."),
+    as_json: bool = typer.Option(False, "--json", metavar=FLAG, help="Machine-readable output."),
 ) -> None:
     """Print a recording's channels, rates, duration and events."""
     from pipelines.data import describe
@@ -294,7 +299,7 @@ def extract(
     ),
     ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
     n_jobs: Optional[int] = typer.Option(None, "--n-jobs", help="Parallel workers (default: all cores)."),
-    force: bool = typer.Option(False, help="Recompute even on a cache hit."),
+    force: bool = typer.Option(False, metavar=FLAG, help="Recompute even on a cache hit."),
 ) -> None:
     """R-peaks, 2-minute drowsy-event windows (DEW) and balanced normal windows (NSRW)."""
     from pipelines.extract import extract as run_extract
@@ -325,15 +330,15 @@ def extract(
 @guarded
 def sweep_configs(
     ctx: typer.Context,
-    list_only: bool = typer.Option(False, "--list", help="Print the CNM configurations and stop."),
+    list_only: bool = typer.Option(False, "--list", metavar=FLAG, help="Print the CNM configurations and stop."),
     configs: Optional[str] = typer.Option(None, "--configs", help="Comma-separated names (default: cnm.configs)."),
-    all_configs: bool = typer.Option(False, "--all", help="Every candidate configuration."),
+    all_configs: bool = typer.Option(False, "--all", metavar=FLAG, help="Every candidate configuration."),
     n_jobs: Optional[int] = typer.Option(None, "--n-jobs", help="Parallel workers (default: all cores)."),
     backend: Optional[str] = typer.Option(None, "--backend", help="loky | threading | dask."),
     scheduler: Optional[str] = typer.Option(None, "--scheduler", help="Dask scheduler, tcp://HOST:PORT."),
     data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: see extract)."),
-    hrv_only: bool = typer.Option(False, "--hrv-only", help="Stop after the HRV features (no models)."),
-    force: bool = typer.Option(False, help="Recompute even on a cache hit."),
+    hrv_only: bool = typer.Option(False, "--hrv-only", metavar=FLAG, help="Stop after the HRV features (no models)."),
+    force: bool = typer.Option(False, metavar=FLAG, help="Recompute even on a cache hit."),
     tensorboard: Optional[Path] = typer.Option(
         None, "--tensorboard", help="Also write the training curves as TensorBoard runs under DIR (tensorboard extra)."
     ),
@@ -473,7 +478,7 @@ def _report_detector(cfg: dict, st: State, det, tb_dir: Optional[Path] = None) -
 def train_detector(
     ctx: typer.Context,
     data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: see extract)."),
-    force: bool = typer.Option(False, help="Retrain even on a cache hit."),
+    force: bool = typer.Option(False, metavar=FLAG, help="Retrain even on a cache hit."),
     tensorboard: Optional[Path] = typer.Option(
         None, "--tensorboard", help="Also write the training curves as TensorBoard runs under DIR (tensorboard extra)."
     ),
@@ -720,7 +725,7 @@ def features(
     cnm: Optional[str] = typer.Option(None, "--cnm", help="Configuration to rank (default: features.cnm)."),
     top_k: Optional[int] = typer.Option(None, "--top-k", help="Select the k best features for the model stage."),
     data_dir: Optional[Path] = typer.Option(None, "--data-dir", help="Recordings (default: see extract)."),
-    force: bool = typer.Option(False, help="Recompute even on a cache hit."),
+    force: bool = typer.Option(False, metavar=FLAG, help="Recompute even on a cache hit."),
 ) -> None:
     """Rank HRV features (RFE, mutual information, random forest, permutation) with subject-grouped CV."""
     from pipelines.pipeline import features_stage
@@ -752,8 +757,10 @@ def train_agent(
     seeds: Optional[str] = typer.Option(
         None, "--seeds", help="Comma-separated seeds (default: agent.seeds / agent.algo_seeds)."
     ),
-    resume: bool = typer.Option(False, "--resume", help="Continue an interrupted run from its checkpoint."),
-    force: bool = typer.Option(False, help="Retrain (or resume despite a changed config)."),
+    resume: bool = typer.Option(
+        False, "--resume", metavar=FLAG, help="Continue an interrupted run from its checkpoint."
+    ),
+    force: bool = typer.Option(False, metavar=FLAG, help="Retrain (or resume despite a changed config)."),
     tensorboard: Optional[Path] = typer.Option(
         None, "--tensorboard", help="Also write the training curves as TensorBoard runs under DIR (tensorboard extra)."
     ),
@@ -821,7 +828,7 @@ def evaluate(
     drowsiness: Optional[str] = typer.Option(
         None, "--drowsiness", help="detector | scripted (θ = truth; default: evaluate.drowsiness)."
     ),
-    force: bool = typer.Option(False, help="Recompute even on a cache hit."),
+    force: bool = typer.Option(False, metavar=FLAG, help="Recompute even on a cache hit."),
 ) -> None:
     """Paired drowsy / alert evaluation: success (two definitions), safety metrics, figures."""
 
@@ -934,7 +941,7 @@ def config_show(
 @guarded
 def config_init(
     path: Path = typer.Argument(..., help="Where to write the starter profile (.yaml)."),
-    force: bool = typer.Option(False, "--force", help="Overwrite an existing file."),
+    force: bool = typer.Option(False, "--force", metavar=FLAG, help="Overwrite an existing file."),
 ) -> None:
     """Write an editable starter profile: every setting of the defaults, commented out."""
     from pipelines.config import starter_profile
@@ -1000,7 +1007,7 @@ def cache_verify(ctx: typer.Context, stage: Optional[str] = typer.Argument(None,
 def cache_clear(
     ctx: typer.Context,
     stage: Optional[str] = typer.Argument(None, help="Only this stage."),
-    yes: bool = typer.Option(False, "--yes", "-y", help="Do not ask for confirmation."),
+    yes: bool = typer.Option(False, "--yes", "-y", metavar=FLAG, help="Do not ask for confirmation."),
 ) -> None:
     """Delete cached artefacts and checkpoints (all, or one stage's); builds in progress are left alone."""
     st: State = ctx.obj

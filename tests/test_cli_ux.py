@@ -140,3 +140,14 @@ def test_cache_list_shows_checkpoints_and_clear_keeps_a_live_runs(tmp_path):
     assert left == ["deadbeef00000002"]  # the dead run's checkpoint went, the live one stayed
     res = drowsy("--artifacts", str(tmp_path / "art"), "cache", "clear", "nosuch", "--yes")
     one_line_error(res, "cache clear: no stage 'nosuch'")
+
+
+def test_flags_show_no_value_type_in_help():
+    import os
+
+    res = subprocess.run([sys.executable, "-m", "drowsycli.main", "--help"], capture_output=True, text=True,
+                         cwd=ROOT, env={**os.environ, "COLUMNS": "150"})
+    lines = {line.split()[1]: line for line in res.stdout.splitlines() if line.strip().startswith("│ --")}
+    for flag in ("--quiet", "--debug", "--no-upstream", "--version"):
+        assert "<bool>" not in lines[flag], lines[flag]  # a flag: nothing to type after it
+    assert "<path>" in lines["--config"]  # options that take a value still say what
