@@ -23,7 +23,7 @@ Incremental work only:
 Signal quality is judged per segment: NaN samples (lost samples, a gap), a flat line or leads
 off (no deflection for ``monitor.flat_s``), a stream whose arrival rate does not match its
 declared rate (``RateWatch``). A window touching a bad segment, or with a capsule without
-enough beats for its features, gets θ unknown (probability NaN) and the flag; never a crash.
+enough beats for HRV (``monitor.min_beats``), gets θ unknown (probability NaN) and the flag; never a crash.
 
 Examples
 --------
@@ -243,7 +243,9 @@ class DrowsinessMonitor:
         quality = []
         for k, start in enumerate(ready):
             q = self.rpeaks.quality_between(start, start + self.L)
-            if q == "ok" and (counts[k].min() < self.min_beats or not np.isfinite(X[k]).all()):
+            # too few beats for HRV at all; a feature that is NaN for a capsule with beats (as in
+            # training) is the detector's to impute with its training median, not a bad signal
+            if q == "ok" and counts[k].min() < self.min_beats:
                 q = "few_beats"
             quality.append(q)
         ok = np.array([q == "ok" for q in quality])
