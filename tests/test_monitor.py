@@ -168,3 +168,24 @@ def test_monitor_cli_rejects_bad_arguments_before_work(tmp_path):
         res = cli(["--artifacts", str(tmp_path / "art"), *args])
         assert res.returncode == 2 and needle in (res.stdout + res.stderr).decode(), args
     assert not (tmp_path / "art").exists()
+
+
+def test_a_nan_feature_is_imputed_by_the_detector_not_a_bad_signal(setup, monkeypatch):
+    """Some HRV features are NaN for some capsules with plenty of beats, in training too; the
+    detector imputes them with its training median. The monitor must not call that signal loss
+    (a stricter check once marked 12 % of the default cohort's windows unknown)."""
+    from pipelines import hrv
+
+    cfg, det, _, path = setup
+    real = hrv.hrv_capsules
+
+    def with_a_nan(*args, **kwargs):
+        table = real(*args, **kwargs)
+        table[det.meta["features"][0]] = np.nan
+        return table
+
+    monkeypatch.setattr(hrv, "hrv_capsules", with_a_nan)
+    x = read_edf(path).ecg[: FS * 600]
+    ups = M.DrowsinessMonitor(det, cfg).push(x)
+    assert ups and all(u.quality == "ok" and u.theta in (0, 1) for u in ups)
+    assert all(np.isfinite(u.probability) for u in ups)
