@@ -7,7 +7,10 @@ dueling head: its Q-network is our trunk and stream stacked, 128-256-128-128-64)
 twice: with the settings the RL Baselines3 Zoo documents for a comparable discrete-control task
 (DQN on LunarLander: lr 6.3e-4, batch 128, buffer 50k, train_freq 4, gradient_steps -1, target
 every 250 steps, gamma 0.99, exploration 12 % to 0.1) and with ours where SB3 has them. Success
-is the paper's (no collision), over the validation scenarios of the default mix, drowsy and alert;
+is the evaluation's own (no collision *and* keeping up with the lead) over the validation
+scenarios of the default mix, drowsy and alert. Not the paper's (no collision alone): an
+untrained network that only ever brakes never collides, and scores 1.000 on it (measured; the
+script prints the untrained score for both definitions);
 the clock stops while a policy is being evaluated, and each side stops at ``--budget`` s of
 training. The last line reads ``time-to-target: ours X s, sb3 Y s, ratio R`` (``>`` where a side
 never reached the target within the budget; then the best success it reached is printed).
@@ -50,11 +53,11 @@ class Clock:
         return self.spent + time.perf_counter() - self.t0
 
 
-def success(cfg, policy, seeds) -> float:
+def success(cfg, policy, seeds, key: str = "success_ours") -> float:
     rows = []
     for condition in ("drowsy", "alert"):
         rows += run_episodes(cfg, policy, seeds, condition, None)[0]
-    return float(np.mean([r["success_paper"] for r in rows]))
+    return float(np.mean([r[key] for r in rows]))
 
 
 class Reached(Exception):
@@ -135,8 +138,10 @@ def main() -> None:
                 target_update_interval=a["target_sync"] * a["num_envs"] * a["train_every"],
                 exploration_fraction=decay_steps / 10**8 * 1.0, exploration_final_eps=a["epsilon_end"],
                 policy_kwargs=net)
-    untrained = success(cfg, GreedyPolicy(Agent(DQNConfig.from_config(cfg, "dd-dqn", 0)).online), seeds)
-    print(f"an untrained DD-DQN network already scores {untrained:.3f} on these {2 * len(seeds)} validation episodes")
+    blank = GreedyPolicy(Agent(DQNConfig.from_config(cfg, "dd-dqn", 0)).online)
+    print(f"an untrained DD-DQN network scores {success(cfg, blank, seeds, 'success_paper'):.3f} (paper definition) "
+          f"and {success(cfg, blank, seeds):.3f} (ours, the one used here) on these {2 * len(seeds)} "
+          "validation episodes")
     results = {}
     for name, fn in (("ours", lambda: ours(cfg, seeds, args.budget, args.target, args.every_episodes)),
                      ("sb3 (zoo settings)", lambda: sb3(cfg, seeds, args.budget, args.target, every_steps, zoo)),
@@ -148,6 +153,15 @@ def main() -> None:
         status = f"reached {args.target:.2f} after {hit:.0f} s" if hit is not None else "not reached"
         print(f"{name:>20}: {status}; best validation success {best:.3f}; {len(trace)} evaluations, "
               f"{last[1]:,} env steps in {last[0]:.0f} s", flush=True)
+
+    levels = [0.5, 0.7, 0.8, 0.9, args.target]
+    print("training seconds to reach a validation success of " + ", ".join(f"{v:.2f}" for v in levels) + ":")
+    for name, (_, _, trace) in results.items():
+        cells = []
+        for v in levels:
+            hit = reached(trace, v)[0]
+            cells.append(f"{hit:6.0f}" if hit is not None else f">{args.budget:5.0f}")
+        print(f"{name:>20}: " + " ".join(cells))
 
     def shown(hit):
         return f"{hit:.0f}" if hit is not None else f">{args.budget:.0f}"
