@@ -1,19 +1,26 @@
-"""DD-DQN training speed: our trainer vs Stable-Baselines3's DQN, side by side in one run.
+"""DQN-family training speed, measured side by side in one run.
 
-Both train for the same number of environment steps on ``drowsy/LongitudinalBraking-v0``
-dynamics with the same network sizes (shared 128-256-128, then 128-64), batch size,
-learning rate, gamma, buffer, learning-starts and one gradient update per environment
-step of a vector step (SB3: ``train_freq=1, gradient_steps=1`` on a single env; ours:
-``num_envs`` scenarios per vector step and ``gradient_steps = num_envs``, i.e. the same
-updates per environment step). SB3's DQN has no dueling head; it trains the plain
-Q-network of the same trunk. Prints env-steps/s for both and the ratio.
+**Seeds trained together** (the default): S = 1, 3 and 5 DD-DQN seeds trained for the same
+episodes as ``drowsy train-agent`` trains them: runs that share a network batched into one
+``Learner`` (stacked networks, one backward pass and one fused Adam step for all), the
+batches spread over the cores (``pipeline.seed_batches``: S = 5 on 2 cores is a batch of 3
+and a batch of 2, one process and one torch thread each). Beside them, S = 5 trained as
+independent single-seed runs on the same cores (how the stage trained before). Prints wall
+time, seeds per hour and the ratio to S = 1; each seed's result is the same either way
+(tests/test_seed_batch.py).
 
-Run: ``.venv/bin/python benchmarks/bench_agent.py [--steps 20000]``
+``--sb3``: also our env-steps/s against Stable-Baselines3's DQN at one gradient update per
+environment step (the same network sizes, batch, learning rate, gamma, buffer and
+learning-starts; SB3's DQN has no dueling head), with the bound any trainer meets there.
+
+Run: ``.venv/bin/python benchmarks/bench_agent.py [--episodes 48] [--workers 2] [--repeat 3] [--sb3]``
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 import time
 from pathlib import Path
@@ -22,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import torch  # noqa: E402
 
-from pipelines.agents.dqn import Agent, DQNConfig, train  # noqa: E402
+from pipelines.agents.dqn import DQNConfig, Learner, train  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.sim.env import LongitudinalBrakingEnv, VectorLongitudinalEnv  # noqa: E402
 
@@ -31,17 +38,70 @@ def ours(cfg, steps: int) -> float:
     c = DQNConfig.from_config(cfg, "dd-dqn", 0)
     c.gradient_steps = c.num_envs  # one update per environment step, as SB3 below
     env = VectorLongitudinalEnv(c.num_envs, cfg, seed=0)
-    agent = Agent(c)
-    agent.c.episodes = 10 ** 9
+    learner = Learner([c])
     t0 = time.perf_counter()
-    state = None
-    obs, _ = env.reset(seed=0)
-    state = {"obs": obs, "episodes": 0, "steps": 0, "log": [], "below": __import__("numpy").zeros(c.num_envs),
-             "last_loss": float("nan"), "t0": t0, "next_checkpoint": 0}
-    while state["steps"] < steps:
-        target = state["episodes"] + 1
-        state = train(agent, env, episodes=target, state=state)
-    return state["steps"] / (time.perf_counter() - t0)
+    states = None
+    episodes = 0
+    while states is None or states[0]["steps"] < steps:
+        episodes += 1
+        states = train(learner, [env], episodes=episodes, states=states)
+    return states[0]["steps"] / (time.perf_counter() - t0)
+
+
+def batch_wall(cfg, seeds: list[int], episodes: int, threads: int = 1) -> float:
+    """Seconds to train ``seeds`` (DD-DQN) as one batch for ``episodes`` episodes each."""
+    torch.set_num_threads(threads)
+    configs = [DQNConfig.from_config(cfg, "dd-dqn", s) for s in seeds]
+    envs = [VectorLongitudinalEnv(c.num_envs, cfg, seed=c.seed) for c in configs]
+    t0 = time.perf_counter()
+    train(Learner(configs), envs, episodes=episodes)
+    return time.perf_counter() - t0
+
+
+def seeds_study(cfg, episodes: int, workers: int, repeat: int) -> None:
+    from joblib import Parallel, delayed
+
+    from pipelines.pipeline import seed_batches
+
+    from pipelines.threads import worker_pool
+
+    stack = contextlib.ExitStack()
+    stack.enter_context(worker_pool(workers, ("torch", "numba", "pipelines.agents.dqn")))  # as the stage's
+    Parallel(n_jobs=workers)(delayed(time.sleep)(0.5) for _ in range(workers))  # start them before timing
+
+    def timed(batches: list[list[int]], threads: int = 1) -> float:
+        t0 = time.perf_counter()
+        if len(batches) == 1:  # in this process, as the stage trains a lone batch
+            batch_wall(cfg, batches[0], episodes, threads)
+        else:
+            with Parallel(n_jobs=workers) as p:
+                p(delayed(batch_wall)(cfg, b, episodes, 1) for b in batches)
+        return time.perf_counter() - t0
+
+    cases = []
+    for S in (1, 3, 5):
+        runs = [(cfg, "dd-dqn", s) for s in range(S)]
+        batches = [[r[2] for r in b] for b in seed_batches(runs, workers)]
+        cases.append((f"S={S}", batches, S, 1))
+    cases.append(("S=5 independent", [[s] for s in range(5)], 5, 1))
+    # reference: a lone seed given every core (the stage keeps one thread per run: results must
+    # not depend on how many cores a machine has)
+    cases.append((f"S=1, {workers} threads", [[0]], 1, workers))
+    walls: list[list[float]] = [[] for _ in cases]
+    for _ in range(repeat):  # interleaved, the fastest of each kept: machine noise hits all alike
+        for k, (_, batches, _, threads) in enumerate(cases):
+            walls[k].append(timed(batches, threads))
+    rows = [(name, "+".join(str(len(b)) for b in batches), S, min(w)) for (name, batches, S, _), w in zip(cases, walls)]
+    base = rows[0][3]
+    print(f"DD-DQN, {episodes} episodes per seed, {cfg['agent']['num_envs']} scenarios per vector step, "
+          f"{workers} cores, one process and one torch thread per batch; fastest of {repeat}")
+    print(f"{'':18}{'batches':>10}{'wall s':>9}{'seeds/hour':>12}{'wall / S=1':>12}")
+    for name, layout, S, wall in rows:
+        print(f"{name:18}{layout:>10}{wall:9.1f}{S * 3600 / wall:12.0f}{wall / base:12.2f}")
+    s5 = rows[2][3]
+    stack.close()
+    print(f"seeds together: S=5 in {s5 / base:.2f}x the wall time of S=1 ({s5 / rows[4][3]:.2f}x of S=1 on "
+          f"{workers} threads; goal <= 2), {rows[3][3] / s5:.2f}x faster than 5 independent runs")
 
 
 def update_ceiling(cfg, n: int = 300) -> float:
@@ -54,10 +114,10 @@ def update_ceiling(cfg, n: int = 300) -> float:
     import numpy as np
 
     c = DQNConfig.from_config(cfg, "dd-dqn", 0)
-    agent = Agent(c)
+    agent = Learner([c])
     rng = np.random.default_rng(0)
     k = 5000
-    agent.buffer.add(rng.normal(size=(k, 5)).astype(np.float32), rng.integers(0, 6, k),
+    agent.buffers[0].add(rng.normal(size=(k, 5)).astype(np.float32), rng.integers(0, 6, k),
                      rng.normal(size=k).astype(np.float32), rng.normal(size=(k, 5)).astype(np.float32),
                      np.zeros(k, np.float32))
     for _ in range(20):
@@ -84,10 +144,17 @@ def sb3(cfg, steps: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--episodes", type=int, default=48, help="episodes per seed in the seeds study")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="cores to use")
+    ap.add_argument("--repeat", type=int, default=3, help="interleaved repeats of the seeds study")
+    ap.add_argument("--sb3", action="store_true", help="also the per-step comparison with Stable-Baselines3")
+    ap.add_argument("--steps", type=int, default=20000, help="environment steps of the --sb3 comparison")
     args = ap.parse_args()
     torch.set_num_threads(1)
     cfg = load_config(None, {"agent": {"learning_starts": 2000}})
+    seeds_study(cfg, args.episodes, args.workers, args.repeat)
+    if not args.sb3:
+        return
     a = ours(cfg, args.steps)
     b = sb3(cfg, args.steps)
     print(f"{args.steps} environment steps, learning from step 2000, one update per environment step")

@@ -30,7 +30,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from pipelines.agents.dqn import Agent, DQNConfig, train  # noqa: E402
+from pipelines.agents.dqn import DQNConfig, Learner, train  # noqa: E402
 from pipelines.agents.policy import GreedyPolicy  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.rollout import run_episodes, validation_seeds  # noqa: E402
@@ -68,19 +68,19 @@ def ours(cfg, seeds, budget, target, every_episodes):
     torch.set_num_threads(1)
     c = DQNConfig.from_config(cfg, "dd-dqn", 0)
     env = VectorLongitudinalEnv(c.num_envs, cfg, seed=0)
-    agent = Agent(c)
+    learner = Learner([c])
     clock, trace = Clock(), []
 
-    def select(state):
+    def select(_, state):
         clock.pause()
-        s = success(cfg, GreedyPolicy(agent.online), seeds)
+        s = success(cfg, GreedyPolicy(learner.online.network(0)), seeds)
         trace.append((clock.spent, state["steps"], s))
         clock.resume()
         if s >= target or clock.spent >= budget:
             raise Reached
 
     try:
-        train(agent, env, episodes=10**9, select=select, select_every=every_episodes, select_after=every_episodes)
+        train(learner, [env], episodes=10**9, select=select, select_every=every_episodes, select_after=every_episodes)
     except Reached:
         pass
     return trace
@@ -138,7 +138,7 @@ def main() -> None:
                 target_update_interval=a["target_sync"] * a["num_envs"] * a["train_every"],
                 exploration_fraction=decay_steps / 10**8 * 1.0, exploration_final_eps=a["epsilon_end"],
                 policy_kwargs=net)
-    blank = GreedyPolicy(Agent(DQNConfig.from_config(cfg, "dd-dqn", 0)).online)
+    blank = GreedyPolicy(Learner([DQNConfig.from_config(cfg, "dd-dqn", 0)]).online.network(0))
     print(f"an untrained DD-DQN network scores {success(cfg, blank, seeds, 'success_paper'):.3f} (paper definition) "
           f"and {success(cfg, blank, seeds):.3f} (ours, the one used here) on these {2 * len(seeds)} "
           "validation episodes")

@@ -337,13 +337,18 @@ agent:
   # what `train-agent --algo all` trains; dd-dqn-blind is the θ ablation (DD-DQN observing θ = 0)
   algos: [dqn, double, dueling, dd-dqn, dd-dqn-blind]
   episodes: 1000             # paper: 500 (enough for its scenarios, not for the stress suite; README)
-  seeds: [0]                 # training seeds of every algorithm without an entry in algo_seeds
+  seeds: [0, 1, 2]           # training seeds of every algorithm without an entry in algo_seeds
   # per-algorithm seeds: evaluate reports each seed and their mean with a 95 % interval, the
-  # comparison figure the mean with its band. 3 DD-DQN seeds (not 5) keep `make all` under an
-  # hour on 2 cores until seeds train together (the batched-seed issue).
-  algo_seeds: {dd-dqn: [0, 1, 2], dd-dqn-blind: [0, 1, 2]}
+  # comparison figure the mean with its band. Seeds of one network shape train together
+  # (seed_batch below), so 19 runs cost `make all` about what 9 independent runs did.
+  algo_seeds: {dd-dqn: [0, 1, 2, 3, 4], dd-dqn-blind: [0, 1, 2, 3, 4]}
   num_envs: 16               # scenarios stepped at once (the batched simulator)
   n_jobs: 0                  # training runs at once, one core each (0: all cores); results do not depend on it
+  # seeds trained as one batched computation (stacked networks, one optimiser step for all;
+  # each seed's result is exactly what it is trained alone). Runs that share every setting but
+  # seed, double and blind batch together; 0: ceil(runs / workers), so every core gets a batch.
+  # On a GPU, set n_jobs: 1 and leave this 0 (one batch per network shape).
+  seed_batch: 0
   # paper: 0.9. At 20 decisions/s that looks ~10 decisions (0.5 s) ahead, no further than the
   # drowsy delay itself: a brake chosen now acts after the horizon has mostly decayed. 0.97
   # (~1.7 s) against 0.95 on tuning scenarios of the training mix (one seed each; README,

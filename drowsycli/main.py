@@ -186,13 +186,6 @@ def main(
     # what the manifests record and the report credits: the command as typed (paths shown
     # relative to the working directory where they lie inside it, else by name)
     pipelines.cache.COMMAND = "drowsy " + " ".join(shlex.quote(_shown_arg(a)) for a in sys.argv[1:])
-    if not debug:
-        import warnings
-
-        # loky restarting a worker under its memory-growth heuristic: the job is resubmitted and
-        # the results are unchanged (checked bit for bit by the sweep's backend tests), but the
-        # warning lands in the middle of progress bars. --debug shows it.
-        warnings.filterwarnings("ignore", message="A worker stopped while some jobs were given to the executor")
 
 
 # ----------------------------------------------------------------------------- data

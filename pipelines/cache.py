@@ -22,6 +22,7 @@ Why it is safe:
 from __future__ import annotations
 
 import builtins
+import contextlib
 import dataclasses
 import datetime as _dt
 import fcntl
@@ -271,7 +272,7 @@ class ArtifactStore:
 
     # -- publishing -----------------------------------------------------------
     @contextmanager
-    def _lock(self, stage: str, key: str, progress: Progress | None = None) -> Iterator[None]:
+    def lock(self, stage: str, key: str, progress: Progress | None = None) -> Iterator[None]:
         lock_dir = self.root / stage
         lock_dir.mkdir(parents=True, exist_ok=True)
         path = lock_dir / f".{key}.lock"
@@ -330,48 +331,114 @@ class ArtifactStore:
                 return hit
         if self.plan_only:
             raise MissingStage(stage, key)
-        with self._lock(stage, key, progress):
+        with self.lock(stage, key, progress):
             if not force:  # another process may have published it while we waited
                 hit = self.load(stage, key, progress)
                 if hit is not None:
                     progress.message(f"{stage}: cache hit {hit.path} (built by another process)")
                     return hit
             self._sweep_stale(stage)
-            final = self.path(stage, key)
-            tmp = final.parent / f".tmp-{key}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-            tmp.mkdir(parents=True)
+            tmp = self._tmpdir(stage, key)
             try:
                 t0 = started if started is not None else time.perf_counter()
                 summary = build(tmp)
-                seconds = time.perf_counter() - t0
-                write_json(tmp / SUMMARY, summary)
-                files = {
-                    p.name: {"size": p.stat().st_size, "sha256": file_sha256(p)}
-                    for p in sorted(tmp.iterdir())
-                    if p.is_file()
-                }
-                manifest = {
-                    "stage": stage,
-                    "key": key,
-                    "params": params,
-                    "inputs": inputs,
-                    "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-                    "seconds": round(seconds, 3),
-                    "versions": library_versions(),
-                    "command": COMMAND,  # what the user ran (the report credits it)
-                    "files": files,
-                }
-                write_json(tmp / MANIFEST, manifest)
-                _fsync_dir(tmp)
-                if final.exists():
-                    self._discard(final)
-                os.rename(tmp, final)
-                _fsync_dir(final.parent)
+                art = self._commit(stage, key, params, inputs, tmp, summary, time.perf_counter() - t0)
             except BaseException:
                 shutil.rmtree(tmp, ignore_errors=True)
                 raise
-        progress.message(f"{stage}: built {final} in {seconds:.1f} s")
-        return self._remember(Artifact(stage, key, final, manifest, cached=False))
+        progress.message(f"{stage}: built {art.path} in {art.manifest['seconds']:.1f} s")
+        return self._remember(art)
+
+    def publish_many(
+        self,
+        stage: str,
+        entries: list[tuple[dict, dict[str, str]]],
+        build: Callable[[list[int], list[Path]], list[dict]],
+        *,
+        force: bool = False,
+        progress: Progress | None = None,
+    ) -> list[Artifact]:
+        """``publish`` for artefacts that one computation makes together (seeds trained as one
+        batch): ``entries`` are ``(params, inputs)``; ``build(indices, tmpdirs)`` gets the indices of the
+        entries still missing (every entry with ``force``) and one directory for each, and
+        returns their summaries.
+        The build locks of all missing keys are held (in key order: no deadlock between two
+        batches that overlap) until every artefact is renamed into place; each manifest's
+        ``seconds`` is the whole computation's."""
+        progress = ensure(progress)
+        keys = [self.key(stage, p, i) for p, i in entries]
+        found: dict[int, Artifact] = {}
+        if not force:
+            for n, key in enumerate(keys):
+                known = self.resolved(stage, key)
+                if known is not None:  # said once already in this run
+                    found[n] = known
+                    continue
+                hit = self.load(stage, key, progress)
+                if hit is not None:
+                    progress.message(f"{stage}: cache hit {hit.path} (nothing recomputed)")
+                    found[n] = hit
+        missing = [n for n in range(len(keys)) if n not in found]
+        if missing and self.plan_only:
+            raise MissingStage(stage, keys[missing[0]], count=len(missing))
+        with contextlib.ExitStack() as locks:
+            for key in sorted({keys[n] for n in missing}):
+                locks.enter_context(self.lock(stage, key, progress))
+            if not force:  # another process may have published some while we waited
+                for n in list(missing):
+                    hit = self.load(stage, keys[n], progress)
+                    if hit is not None:
+                        found[n] = hit
+                        missing.remove(n)
+            if missing:
+                self._sweep_stale(stage)
+                tmps = [self._tmpdir(stage, keys[n]) for n in missing]
+                try:
+                    t0 = time.perf_counter()
+                    summaries = build(list(missing), tmps)
+                    seconds = time.perf_counter() - t0
+                    for n, tmp, summary in zip(missing, tmps, summaries):
+                        art = self._commit(stage, keys[n], *entries[n], tmp, summary, seconds)
+                        progress.message(f"{stage}: built {art.path} ({len(missing)} together in {seconds:.1f} s)")
+                        found[n] = self._remember(art)
+                except BaseException:
+                    for tmp in tmps:
+                        shutil.rmtree(tmp, ignore_errors=True)
+                    raise
+        return [found[n] for n in range(len(keys))]
+
+    def _tmpdir(self, stage: str, key: str) -> Path:
+        tmp = self.path(stage, key).parent / f".tmp-{key}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        tmp.mkdir(parents=True)
+        return tmp
+
+    def _commit(
+        self, stage: str, key: str, params: dict, inputs: dict, tmp: Path, summary: dict, seconds: float
+    ) -> Artifact:
+        """Seal ``tmp`` (summary, manifest with checksums) and rename it to the artefact's path."""
+        final = self.path(stage, key)
+        write_json(tmp / SUMMARY, summary)
+        files = {
+            p.name: {"size": p.stat().st_size, "sha256": file_sha256(p)} for p in sorted(tmp.iterdir()) if p.is_file()
+        }
+        manifest = {
+            "stage": stage,
+            "key": key,
+            "params": params,
+            "inputs": inputs,
+            "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "seconds": round(seconds, 3),
+            "versions": library_versions(),
+            "command": COMMAND,  # what the user ran (the report credits it)
+            "files": files,
+        }
+        write_json(tmp / MANIFEST, manifest)
+        _fsync_dir(tmp)
+        if final.exists():
+            self._discard(final)
+        os.rename(tmp, final)
+        _fsync_dir(final.parent)
+        return Artifact(stage, key, final, manifest, cached=False)
 
     def _discard(self, path: Path) -> None:
         aside = path.parent / f".trash-{path.name}-{uuid.uuid4().hex[:8]}"

@@ -33,6 +33,7 @@ from .errors import DataError, DrowsyError
 from .extract import load_windows
 from .progress import Progress, ensure
 from .stages import cache_params, stage_function
+from .threads import worker_pool
 
 STAGE = "hrv"
 
@@ -66,12 +67,23 @@ def _task(
         return hrv.hrv_batch(window_peaks, sampling_rate, starts, length, features, options)
 
 
+# what each workload's workers import before their first job (threads.preload)
+WORKER_MODULES = {
+    "sweep": ("numpy", "scipy.signal", "neurokit2", "pipelines.hrv"),
+    "detect": ("torch", "pipelines.detect.benchmark"),
+}
+
+
 @contextlib.contextmanager
 def execution(cfg: dict, section: str = "sweep"):
     """joblib's backend as ``cfg[section]`` configures it (``sweep``: the HRV sweep; ``detect``:
     the CV, the search and the LOSO loop); for Dask, connect (or start a local cluster) first."""
     s = cfg[section]
     n_jobs = s["n_jobs"] or os.cpu_count() or 1
+    if s["backend"] == "loky":
+        with worker_pool(n_jobs, WORKER_MODULES[section]):
+            yield n_jobs
+        return
     if s["backend"] != "dask":
         with parallel_config(backend=s["backend"], n_jobs=n_jobs):
             yield n_jobs

@@ -11,6 +11,7 @@ import numpy as np
 
 from .cache import Artifact, ArtifactStore
 from .config import merge
+from .errors import ConfigError
 from .progress import Progress, ensure
 from .stages import cache_params, stage_function
 
@@ -309,10 +310,67 @@ def drowsiness_source(
     return theta_provider(cfg, tls, part), f"detector:{tls.key}:{part}"
 
 
-def _train_quietly(cfg, store, algo, seed, resume, provider, key) -> str:
-    from .agents.stage import train_one
+def _train_quietly(members, store, resume, force, provider, key) -> list[str]:
+    from .agents.stage import train_batch
 
-    return train_one(cfg, store, algo, seed, resume=resume, theta_provider=provider, theta_key=key).key
+    arts = train_batch(members, store, resume=resume, force=force, theta_provider=provider, theta_key=key)
+    return [a.key for a in arts]
+
+
+def _train_quietly_here(members, store, resume, force, provider, key, progress) -> None:
+    from .agents.stage import train_batch
+
+    train_batch(members, store, resume=resume, force=force, theta_provider=provider, theta_key=key, progress=progress)
+
+
+def seed_batches(runs: list[tuple[dict, str, int]], workers: int, cap: int = 0) -> list[list[tuple[dict, str, int]]]:
+    """Split training runs ``(cfg, algo, seed)`` into batches that train as one computation:
+    runs of one ``batch_signature`` (same network and hyperparameters) together, at most
+    ``cap`` per batch (0: as many as keep ``workers`` cores busy, ceil(runs / workers))."""
+    from .agents.dqn import DQNConfig, batch_signature
+
+    groups: dict[str, list] = {}
+    for c, algo, seed in runs:
+        groups.setdefault(batch_signature(DQNConfig.from_config(c, algo, seed)), []).append((c, algo, seed))
+    size = cap or -(-len(runs) // max(1, workers))
+    batches = [g[i : i + size] for g in groups.values() for i in range(0, len(g), size)]
+    return sorted(batches, key=len, reverse=True)  # largest first: the pool finishes together
+
+
+def check_replay_memory(cfg: dict, batches: list[list], workers: int) -> None:
+    """Refuse, before any training, runs whose replay memories cannot fit at once."""
+    from .agents.dqn import DQNConfig, replay_bytes
+
+    s = cfg["sim"]
+    max_steps = int(round(s["episode_s"] / (s["dt"] * s["decision_every"]))) * cfg["agent"]["num_envs"]
+    at_once = sorted(
+        (sum(replay_bytes(DQNConfig.from_config(c, a, sd), max_steps=max_steps) for c, a, sd in b) for b in batches),
+        reverse=True,
+    )[:workers]
+    need = sum(at_once)
+    have = available_memory()
+    if have is not None and need > 0.8 * have:
+        runs = sum(len(b) for b in sorted(batches, key=len, reverse=True)[:workers])
+        raise ConfigError(
+            f"--seeds / agent.seeds: {runs} runs training at once need {need / 2**30:.1f} GiB of replay memory "
+            f"(agent.buffer_size {cfg['agent']['buffer_size']}, up to {need // max(1, runs) / 2**20:.0f} MiB a run); "
+            f"this machine has {have / 2**30:.1f} GiB available: train fewer seeds at once "
+            "(agent.seed_batch, agent.n_jobs) or lower agent.buffer_size"
+        )
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to new allocations (Linux MemAvailable), or None if unknown."""
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
 
 
 def heldout_config(cfg: dict, family: str) -> dict:
@@ -347,31 +405,49 @@ def agents_stage(
 
     validate(cfg, algos)
     progress = ensure(progress)
-    provider, key = drowsiness_source(cfg, store, cfg["agent"]["drowsiness"], "train", data_dir, progress)
     jobs = [(cfg, algo, seed, (algo, seed)) for algo in algos for seed in algo_seeds(cfg, algo)]
     jobs += [(c, algo, seed, tag) for tag, (c, algo, seed) in (extra or {}).items()]
-    n_jobs = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(jobs))
-    pooled: set = set()  # tags of the runs the worker pool built (announced as built, not as cache hits)
-    if n_jobs > 1 and not force:
-        # independent runs (one torch thread each) on separate cores: the same artefacts as one
-        # after the other, since every run seeds its own streams; the loop below then loads them
-        from joblib import Parallel, delayed
+    workers = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(jobs))
+    # before any work (the timelines below may take minutes): would every run fit if none were cached?
+    check_replay_memory(cfg, seed_batches([j[:3] for j in jobs], workers, cfg["agent"]["seed_batch"]), workers)
+    provider, key = drowsiness_source(cfg, store, cfg["agent"]["drowsiness"], "train", data_dir, progress)
+    missing = [j for j in jobs if force or not store.has(STAGE_AGENT, train_params(j[0], j[1], j[2], key))]
+    if missing and store.plan_only:
+        from .cache import MissingStage
 
-        missing = [j for j in jobs if not store.has(STAGE_AGENT, train_params(j[0], j[1], j[2], key))]
-        if missing and store.plan_only:
-            from .cache import MissingStage
+        raise MissingStage(STAGE_AGENT, "", count=len(missing))
+    pooled: set = set()  # tags of the runs trained in batches here (announced as built, not as hits)
+    if missing:
+        workers = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(missing))
+        batches = seed_batches([(c, a, s) for c, a, s, _ in missing], workers, cfg["agent"]["seed_batch"])
+        members = [[(c, a, s) for c, a, s in b] for b in batches]
+        sizes = ", ".join(str(len(b)) for b in batches)
+        what = f"train-agent: {len(missing)} run(s) in {len(batches)} batch(es) of seeds trained together ({sizes})"
+        if workers > 1 and len(batches) > 1:
+            # independent batches (one torch thread each) on separate cores: the same artefacts as
+            # one after the other, since every run seeds its own streams
+            from joblib import Parallel, delayed
 
-            raise MissingStage(STAGE_AGENT, "", count=len(missing))
-        if missing:
-            with progress.task(f"train-agent: {len(missing)} run(s) on {n_jobs} cores", total=len(missing)) as adv:
-                for _ in Parallel(n_jobs=min(n_jobs, len(missing)), return_as="generator_unordered")(
-                    delayed(_train_quietly)(c, store, algo, seed, resume, provider, key) for c, algo, seed, _ in missing
+            from .threads import worker_pool
+
+            n = min(workers, len(batches))
+            with (
+                worker_pool(n, ("torch", "numba", "pipelines.agents.stage")),
+                progress.task(f"{what} on {workers} cores", total=len(missing)) as adv,
+            ):
+                for done in Parallel(n_jobs=n, return_as="generator_unordered")(
+                    delayed(_train_quietly)(m, store, resume, force, provider, key) for m in members
                 ):
-                    adv(1)
+                    adv(len(done))
             pooled = {tag for *_, tag in missing}
+        else:  # here, with progress: the loop below finds them resolved and says nothing more
+            progress.message(what)
+            for m in members:
+                _train_quietly_here(m, store, resume, force, provider, key, progress)
+        force = False  # built now: the loop below loads them
 
     def run(c: dict, algo: str, seed: int, tag):
-        """One run: trained here, or loaded after the pool built it (said as built, not as a hit)."""
+        """One run, loaded (a cache hit, or built above: said as built, not as a hit)."""
         art = train_one(
             c,
             store,
@@ -384,7 +460,7 @@ def agents_stage(
             progress=None if tag in pooled else progress,
         )
         if tag in pooled:
-            progress.message(f"agent: built {art.path} in a worker")
+            progress.message(f"agent: built {art.path}")
         return art
 
     runs = {tag: run(c, algo, seed, tag) for c, algo, seed, tag in jobs[len(jobs) - len(extra or {}) :]}

@@ -206,6 +206,7 @@ STAGES: dict[str, Stage] = {
             upstream=("timelines",),
             ignores=(
                 "agent.n_jobs",
+                "agent.seed_batch",
                 "agent.algos",
                 "agent.seeds",
                 "agent.algo_seeds",

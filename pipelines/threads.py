@@ -17,3 +17,45 @@ def torch_threads(n: int) -> Iterator[None]:
         yield
     finally:
         torch.set_num_threads(before)
+
+
+@contextmanager
+def denormals_flushed() -> Iterator[None]:
+    """Flush subnormal floats to zero inside the block (CPU), as GPUs do by default.
+
+    Adam's first moments of units that stopped receiving gradient decay geometrically into
+    the subnormal range, where every CPU operation on them is ~100x slower: training slowed
+    by a third once they appeared. The flush is deterministic, and the default is restored.
+    """
+    import torch
+
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
+
+
+def preload(modules: tuple[str, ...]) -> None:
+    """A worker pool's initializer: import the workload's heavy modules before its first job.
+
+    loky restarts a worker whose memory grows 300 MB past what it held after its first job
+    (its leak heuristic) and warns "A worker stopped while some jobs were given to the
+    executor". Importing torch later, or reusing the HRV sweep's workers for the CV, grew
+    them past that. A pool per workload (``worker_pool``) with its imports done up front
+    leaves nothing for the heuristic to mistake for a leak.
+    """
+    import importlib
+
+    for name in modules:
+        importlib.import_module(name)
+
+
+@contextmanager
+def worker_pool(n_jobs: int, modules: tuple[str, ...]) -> Iterator[None]:
+    """joblib's loky backend with workers of their own for this workload (an initializer that
+    differs from the last pool's makes loky start fresh workers instead of reusing them)."""
+    from joblib import parallel_config
+
+    with parallel_config(backend="loky", n_jobs=n_jobs, initializer=preload, initargs=(tuple(modules),)):
+        yield

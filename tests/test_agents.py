@@ -1,10 +1,11 @@
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 import torch
 
-from pipelines.agents.dqn import ALGOS, Agent, DQNConfig, QNetwork, ReplayBuffer, td_target, train
+from pipelines.agents.dqn import ALGOS, DQNConfig, Learner, QNetwork, ReplayBuffer, td_target, train
 from pipelines.agents.policy import GreedyPolicy, load_policy
 from pipelines.agents.stage import restore, snapshot, train_one, validate
 from pipelines.cache import ArtifactStore
@@ -50,11 +51,11 @@ def test_dueling_aggregation_subtracts_the_mean_advantage():
 
 def test_guided_exploration_picks_full_throttle_about_80_percent():
     c = DQNConfig(guided_episodes=50, guided_prob=0.8, epsilon_start=1.0, buffer_size=10, batch_size=2)
-    agent = Agent(c)
-    obs = np.random.default_rng(0).normal(size=(20000, 5)).astype(np.float32)
-    guided = (agent.act(obs, episodes_done=10) == 5).mean()
+    agent = Learner([c])
+    obs = np.random.default_rng(0).normal(size=(1, 20000, 5)).astype(np.float32)
+    guided = (agent.act(obs, episodes_done=[10]) == 5).mean()
     assert guided == pytest.approx(0.8 + 0.2 / 6, abs=0.015)  # 0.8 guided + uniform random otherwise
-    after = (agent.act(obs, episodes_done=400) == 5).mean()
+    after = (agent.act(obs, episodes_done=[400]) == 5).mean()
     assert after < 0.7  # standard epsilon-greedy afterwards
 
 
@@ -86,41 +87,45 @@ def test_torch_threads_restores_the_callers_count():
 
 
 def test_resume_equals_uninterrupted(tmp_path):
+    """A batch of two seeds killed at a checkpoint and resumed into fresh objects (built with
+    other seeds) ends where the uninterrupted batch ends: logs, selections and weights."""
     cfg = small_cfg()
-    c = DQNConfig.from_config(cfg, "dd-dqn", 3)
+    cs = [DQNConfig.from_config(cfg, "dd-dqn", 3), DQNConfig.from_config(cfg, "dueling", 4)]
+    envs = lambda seeds: [VectorLongitudinalEnv(c.num_envs, cfg, seed=sd) for c, sd in zip(cs, seeds)]
 
-    def selector(agent, best):  # what train_one's selection keeps: when it ran and on which weights
-        def select(state):
-            w = float(sum(v.double().sum() for v in agent.online.state_dict().values()))
-            best["trace"].append({"episode": state["episodes"], "weights_sum": w})
+    def selector(learner, bests):  # what train_batch's selection keeps: when it ran and on which weights
+        def select(s, state):
+            w = float(sum(v.double().sum() for v in learner.online.seed_state(s).values()))
+            bests[s]["trace"].append({"episode": state["episodes"], "weights_sum": w})
         return select
 
-    fresh_best = lambda: {"episode": None, "score": None, "trace": [], "weights": None}
+    fresh_best = lambda: [{"episode": None, "score": None, "trace": [], "weights": None} for _ in cs]
     torch.manual_seed(0)
-    a1, best1 = Agent(c), fresh_best()
-    full = train(a1, VectorLongitudinalEnv(c.num_envs, cfg, seed=3), episodes=10, select=selector(a1, best1),
-                 select_every=2, select_after=4)
+    a1, best1 = Learner(cs), fresh_best()
+    full = train(a1, envs([3, 4]), episodes=10, select=selector(a1, best1), select_every=2, select_after=4)
     saved = {}
 
-    def checkpoint(state):
-        torch.save(snapshot(agent, env, state, "d", {}, best), tmp_path / "ck.pt")
-        saved["episodes"] = state["episodes"]
+    def checkpoint(states):
+        torch.save(snapshot(learner, env, states, ["d", "d"], [{}, {}], best), tmp_path / "ck.pt")
+        saved["episodes"] = [st["episodes"] for st in states]
         raise Stop
 
-    agent, env, best = Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=3), fresh_best()
+    learner, env, best = Learner(cs), envs([3, 4]), fresh_best()
     with pytest.raises(Stop):
-        train(agent, env, episodes=10, checkpoint=checkpoint, checkpoint_every=5, select=selector(agent, best),
+        train(learner, env, episodes=10, checkpoint=checkpoint, checkpoint_every=5, select=selector(learner, best),
               select_every=2, select_after=4)
-    agent, env, best = Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=99), fresh_best()  # fresh, other seed
-    state = restore(agent, env, torch.load(tmp_path / "ck.pt", weights_only=True), best)
-    assert state["episodes"] == saved["episodes"] >= 5 and best["trace"]
-    resumed = train(agent, env, episodes=10, state=state, select=selector(agent, best), select_every=2,
+    other = [dataclasses.replace(c, seed=c.seed + 90) for c in cs]  # fresh objects, other seeds
+    learner, env, best = Learner(other), envs([99, 98]), fresh_best()
+    states = restore(learner, env, torch.load(tmp_path / "ck.pt", weights_only=True), best)
+    assert [st["episodes"] for st in states] == saved["episodes"] and max(saved["episodes"]) >= 5
+    resumed = train(learner, env, episodes=10, states=states, select=selector(learner, best), select_every=2,
                     select_after=4)
     strip = lambda log: [{k: v for k, v in r.items() if k != "steps_per_s"} for r in log]
-    assert strip(resumed["log"]) == strip(full["log"])
-    assert best["trace"] == best1["trace"] and best1["trace"][0]["episode"] >= 4
-    for k, v in a1.online.state_dict().items():
-        assert torch.equal(v, agent.online.state_dict()[k])
+    for s in range(2):
+        assert strip(resumed[s]["log"]) == strip(full[s]["log"])
+        assert best[s]["trace"] == best1[s]["trace"] and best1[s]["trace"][0]["episode"] >= 4
+        for k, v in full[s]["final_weights"].items():
+            assert torch.equal(v, resumed[s]["final_weights"][k])
 
 
 def test_exported_policy_is_the_validation_best_snapshot(tmp_path):
@@ -147,7 +152,7 @@ def test_quick_dd_dqn_learns(tmp_path):
                                        "epsilon_decay_episodes": 40}})
     c = DQNConfig.from_config(cfg, "dd-dqn", 0)
     torch.manual_seed(0)
-    state = train(Agent(c), VectorLongitudinalEnv(c.num_envs, cfg, seed=0), episodes=96)
+    (state,) = train(Learner([c]), [VectorLongitudinalEnv(c.num_envs, cfg, seed=0)], episodes=96)
     ret = np.array([r["return"] for r in state["log"]])
     assert ret[-16:].mean() > ret[:16].mean() + 100, (ret[:16].mean(), ret[-16:].mean())
 
@@ -165,8 +170,10 @@ def test_train_one_exports_a_loadable_policy_and_refuses_changed_resume(tmp_path
     # point it at this one to check the refusal
     from pipelines.agents.stage import train_params
 
-    ck_new = tmp_path / "agent" / ".checkpoints" / store.key("agent", train_params(other, "dueling", 0, "scripted"),
-                                                             {}) / "checkpoint.pt"
+    from pipelines.agents.stage import batch_key
+
+    key = store.key("agent", train_params(other, "dueling", 0, "scripted"), {})
+    ck_new = tmp_path / "agent" / ".checkpoints" / batch_key([key]) / "checkpoint.pt"
     ck_new.parent.mkdir(parents=True)
     ck_new.write_bytes(ck.read_bytes())
     with pytest.raises(DrowsyError, match=r"another configuration \(differs in args.dqn.lr"):
@@ -188,7 +195,6 @@ def test_training_leaves_the_process_random_state_and_threads_alone():
     """No process-wide side effects: a detector fit and an agent's construction seed torch only
     inside ``fork_rng``, touch no numpy global state and restore the thread count; and the same
     seed still gives the same weights."""
-    from pipelines.agents.dqn import Agent
     from pipelines.detect.benchmark import fit_fold
 
     torch.manual_seed(12345)
@@ -201,8 +207,8 @@ def test_training_leaves_the_process_random_state_and_threads_alone():
     idx = np.arange(24)
     a = fit_fold(X, y, "lstm", hp, idx[:12], idx[12:18], idx[18:], idx[18:], settings, seed=3)
     b = fit_fold(X, y, "lstm", hp, idx[:12], idx[12:18], idx[18:], idx[18:], settings, seed=3)
-    agent1 = Agent(DQNConfig.from_config(small_cfg(), "dd-dqn", 7))
-    agent2 = Agent(DQNConfig.from_config(small_cfg(), "dd-dqn", 7))
+    agent1 = Learner([DQNConfig.from_config(small_cfg(), "dd-dqn", 7)])
+    agent2 = Learner([DQNConfig.from_config(small_cfg(), "dd-dqn", 7)])
     assert torch.equal(torch.get_rng_state(), torch_state)
     assert np.array_equal(np.random.get_state()[1], np_state)
     assert torch.get_num_threads() == threads

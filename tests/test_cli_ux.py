@@ -89,7 +89,7 @@ def test_a_second_build_of_the_same_key_says_it_waits(tmp_path):
 
     key = store.key("extract", {"x": 1}, {})
     other = ArtifactStore(tmp_path)
-    with other._lock("extract", key):
+    with other.lock("extract", key):
         t = threading.Thread(target=lambda: built.append(
             store.publish("extract", {"x": 1}, {}, lambda tmp: (tmp / "a.txt").write_text("a") and {},
                           progress=Recorder())))
@@ -130,7 +130,7 @@ def test_cache_list_shows_checkpoints_and_clear_keeps_a_live_runs(tmp_path):
         ck.mkdir(parents=True)
         (ck / "checkpoint.pt").write_bytes(b"0" * 2048)
     other = ArtifactStore(tmp_path / "art")
-    with other._lock("agent", "deadbeef00000002"):  # a training run in progress holds its build lock
+    with other.lock("agent", "deadbeef00000002"):  # a training run in progress holds its build lock
         res = drowsy("--artifacts", str(tmp_path / "art"), "cache", "list")
         assert res.returncode == 0 and "2 checkpoint(s) of training runs" in res.stdout
         assert "agent/deadbeef00000002 (live)" in res.stdout and "1 of a run in progress" in res.stdout

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from pipelines.agents.dqn import Agent, DQNConfig, td_target, train
+from pipelines.agents.dqn import DQNConfig, Learner, td_target, train
 from pipelines.config import load_config
 
 
@@ -60,9 +60,9 @@ def small_config(**over) -> DQNConfig:
 
 
 def test_termination_stores_done_truncation_bootstraps_and_both_store_the_final_observation():
-    agent = Agent(small_config())
-    state = train(agent, TwoStepEnv(keep_up=0.5), episodes=2)
-    b = agent.buffer
+    learner = Learner([small_config()])
+    (state,) = train(learner, [TwoStepEnv(keep_up=0.5)], episodes=2)
+    b = learner.buffers[0]
     assert len(b) == 4 and state["episodes"] == 2
     last = {int(b.obs[i, 0]): i for i in range(4) if b.obs[i, 1] == 1}  # the transitions out of step 1
     term_i, trunc_i = last[0], last[1]
@@ -95,9 +95,9 @@ def test_td_target_bootstraps_exactly_when_not_terminal():
 
 @pytest.mark.parametrize("sync", [1, 3, 5])
 def test_target_network_syncs_every_target_sync_updates(sync):
-    agent = Agent(small_config(target_sync=sync, learning_starts=0))
+    agent = Learner([small_config(target_sync=sync, learning_starts=0)])
     rng = np.random.default_rng(0)
-    agent.buffer.add(rng.standard_normal((16, 5)).astype(np.float32), rng.integers(0, 6, 16),
+    agent.buffers[0].add(rng.standard_normal((16, 5)).astype(np.float32), rng.integers(0, 6, 16),
                      rng.standard_normal(16).astype(np.float32), rng.standard_normal((16, 5)).astype(np.float32),
                      np.zeros(16, np.float32))
     for k in range(1, 2 * sync + 2):
@@ -109,7 +109,7 @@ def test_target_network_syncs_every_target_sync_updates(sync):
 
 def test_epsilon_holds_through_guided_episodes_then_decays_linearly():
     c = small_config(guided_episodes=10, epsilon_decay_episodes=20, epsilon_start=1.0, epsilon_end=0.05)
-    agent = Agent(c)
+    agent = Learner([c])
     assert agent.epsilon(0) == agent.epsilon(10) == 1.0
     assert agent.epsilon(20) == pytest.approx(1.0 + 0.5 * (0.05 - 1.0))
     assert agent.epsilon(30) == agent.epsilon(500) == pytest.approx(0.05)
@@ -118,6 +118,6 @@ def test_epsilon_holds_through_guided_episodes_then_decays_linearly():
 @pytest.mark.parametrize("keep_up, kept", [(0.5, True), (0.7, False)])
 def test_the_logged_keep_up_reads_sim_keep_up_fraction(keep_up, kept):
     """ego 60 m vs lead 100 m: kept up at 0.5, not at 0.7 (the fraction comes from the config)."""
-    state = train(Agent(small_config()), TwoStepEnv(keep_up=keep_up), episodes=2)
+    (state,) = train(Learner([small_config()]), [TwoStepEnv(keep_up=keep_up)], episodes=2)
     assert [row["kept_up"] for row in state["log"]] == [kept, kept]
     assert [row["collision"] for row in state["log"]] == [True, False]

@@ -14,6 +14,7 @@ Every hyperparameter lives in ``DQNConfig`` (filled from the ``agent`` section).
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -22,6 +23,7 @@ import torch
 from torch import nn
 
 from ..config import load_config
+from ..threads import denormals_flushed
 from .settings import ALGOS
 
 # the defaults are the `agent` section of configs/default.yaml: one source of defaults
@@ -75,6 +77,7 @@ class QNetwork(nn.Module):
     def __init__(self, n_obs: int, n_actions: int, shared: list[int], stream: list[int], dueling: bool):
         super().__init__()
         self.dueling = dueling
+        self.shape = (n_obs, n_actions, list(shared), list(stream), dueling)
         self.trunk = mlp([n_obs] + list(shared))
         self.advantage = nn.Sequential(mlp([shared[-1]] + list(stream)), nn.Linear(stream[-1], n_actions))
         if dueling:
@@ -88,16 +91,109 @@ class QNetwork(nn.Module):
         return self.value(z) + adv - adv.mean(dim=1, keepdim=True)  # paper Eq. dueling aggregation
 
 
-def td_target(reward, done, next_obs, online: nn.Module, target: nn.Module, gamma: float, double: bool):
-    """``r + γ (1 - done) Q_target(s', a')`` with ``a'`` from the online net (double) or the target net."""
+def td_target(reward, done, next_obs, online: nn.Module, target: nn.Module, gamma: float, double):
+    """``r + γ (1 - done) Q_target(s', a')`` with ``a'`` from the online net (double) or the target net.
+
+    Works on one seed's batch (``(B, A)`` Q-values) and on stacked seeds (``(S, B, A)``);
+    ``double`` may then be a ``(S,)`` boolean tensor, one switch per seed.
+    """
     with torch.no_grad():
         q_next = target(next_obs)
-        if double:
-            a_star = online(next_obs).argmax(dim=1, keepdim=True)
-            best = q_next.gather(1, a_star).squeeze(1)
-        else:
-            best = q_next.max(dim=1).values
+        best = q_next.max(dim=-1).values
+        if isinstance(double, torch.Tensor) or double:
+            a_star = online(next_obs).argmax(dim=-1, keepdim=True)
+            best_double = q_next.gather(-1, a_star).squeeze(-1)
+            if isinstance(double, torch.Tensor):  # per seed: the Double target where set
+                best = torch.where(double.view(-1, *[1] * (best.dim() - 1)), best_double, best)
+            else:
+                best = best_double
         return reward + gamma * (1.0 - done) * best
+
+
+class StackedLinear(nn.Module):
+    """S ``nn.Linear`` layers of one shape as one ``(S, out, in)`` weight: ``(S, n, in) -> (S, n, out)``.
+
+    Each seed's slice is computed exactly as in a stack of one (checked, forward and backward,
+    by tests/test_seed_batch.py), so the seeds batched together do not change one another's
+    results.
+    """
+
+    def __init__(self, layers: list[nn.Linear]):
+        super().__init__()
+        self.weight = nn.Parameter(torch.stack([m.weight.detach() for m in layers]).clone())
+        self.bias = nn.Parameter(torch.stack([m.bias.detach() for m in layers]).clone())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self.weight.shape[1] == 1:
+            # a single output (the value head): one seed alone would take BLAS's matrix-vector
+            # path, a stack the matrix-matrix one, which rounds differently; one small
+            # product per seed keeps every seed on the path it takes alone
+            return torch.stack([torch.addmm(b, xs, w.t()) for xs, w, b in zip(x, self.weight, self.bias)])
+        return torch.baddbmm(self.bias.unsqueeze(1), x, self.weight.transpose(1, 2))
+
+
+def _stack(modules: list[nn.Module]) -> nn.Module:
+    first = modules[0]
+    if isinstance(first, nn.Linear):
+        return StackedLinear(modules)  # type: ignore[arg-type]
+    if isinstance(first, nn.ReLU):
+        return nn.ReLU()
+    if isinstance(first, nn.Sequential):
+        return nn.Sequential(*[_stack([m[i] for m in modules]) for i in range(len(first))])  # type: ignore[index]
+    raise TypeError(f"cannot stack {type(first).__name__}")
+
+
+def _layers(seq: nn.Module) -> list[tuple[StackedLinear, bool]]:
+    out: list[list] = []
+    for m in seq.modules():
+        if isinstance(m, StackedLinear):
+            out.append([m, False])
+        elif isinstance(m, nn.ReLU):
+            out[-1][1] = True
+    return [(m, relu) for m, relu in out]
+
+
+def _run(path: list[tuple[StackedLinear, bool]], x: torch.Tensor) -> torch.Tensor:
+    for layer, relu in path:
+        x = layer.forward(x)
+        if relu:
+            x = torch.relu_(x)  # in place on a fresh product: no backward reads what it overwrites
+    return x
+
+
+class StackedQNetwork(nn.Module):
+    """S ``QNetwork``s of one shape as one module: observations ``(S, n, n_obs)`` to Q-values
+    ``(S, n, n_actions)``. Its state dict has ``QNetwork``'s names with a leading seed axis,
+    so ``network(s)`` is seed s's own ``QNetwork`` (the exported policy)."""
+
+    def __init__(self, nets: list[QNetwork]):
+        super().__init__()
+        self.dueling = nets[0].dueling
+        self.trunk = _stack([n.trunk for n in nets])
+        self.advantage = _stack([n.advantage for n in nets])
+        if self.dueling:
+            self.value = _stack([n.value for n in nets])
+        self.shape = nets[0].shape  # QNetwork's arguments, for network(s)
+
+        # the layers in call order, with whether a ReLU follows: called directly, since
+        # nn.Module's call machinery costs ~1/6 of a training step at these sizes
+        self._paths = [_layers(self.trunk), _layers(self.advantage)] + ([_layers(self.value)] if self.dueling else [])
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        z = _run(self._paths[0], obs)
+        adv = _run(self._paths[1], z)
+        if not self.dueling:
+            return adv
+        return _run(self._paths[2], z) + adv - adv.mean(dim=-1, keepdim=True)
+
+    def seed_state(self, s: int) -> dict[str, torch.Tensor]:
+        """Seed ``s``'s weights under ``QNetwork``'s names (copies)."""
+        return {k: v[s].detach().clone() for k, v in self.state_dict().items()}
+
+    def network(self, s: int) -> QNetwork:
+        net = QNetwork(*self.shape)
+        net.load_state_dict(self.seed_state(s))
+        return net.eval()
 
 
 class ReplayBuffer:
@@ -145,21 +241,68 @@ class ReplayBuffer:
         self.pos, self.full = int(d["pos"]), bool(d["full"])
 
 
-class Agent:
-    """The learner: networks, optimiser, replay memory, exploration schedule."""
+# the settings that must agree for seeds to train as one computation (everything but these)
+PER_SEED = ("seed", "blind", "double")
 
-    def __init__(self, c: DQNConfig, n_obs: int = 5, n_actions: int = 6, device: str = "cpu"):
-        self.c, self.device, self.n_actions = c, device, n_actions
-        with torch.random.fork_rng(devices=[]):  # the initial weights, without seeding the process
-            torch.manual_seed(c.seed)
-            self.online = QNetwork(n_obs, n_actions, c.shared_layers, c.stream_layers, c.dueling).to(device)
-            self.target = QNetwork(n_obs, n_actions, c.shared_layers, c.stream_layers, c.dueling).to(device)
-        self.target.load_state_dict(self.online.state_dict())
+
+def batch_signature(c: DQNConfig) -> str:
+    """Runs with equal signatures can train together in one ``Learner``: the same network
+    shapes and hyperparameters; seed, the θ ablation and the Double switch may differ."""
+    return json.dumps({k: v for k, v in asdict(c).items() if k not in PER_SEED}, sort_keys=True)
+
+
+def replay_bytes(c: DQNConfig, n_obs: int = 5, max_steps: int | None = None) -> int:
+    """The replay memory one run fills at most (its arrays are allocated lazily, as filled)."""
+    per = 4 * (2 * n_obs) + 8 + 4 + 4  # obs, next_obs (float32), action (int64), reward, done
+    cap = c.buffer_size if max_steps is None else min(c.buffer_size, c.episodes * max_steps)
+    return per * cap
+
+
+class Learner:
+    """The learners of S seeds of one network shape, trained as one computation.
+
+    Each seed keeps its own initial weights (``torch.manual_seed(seed)``), replay memory,
+    exploration and sampling generator, target network and Adam moments; the networks are
+    stacked (``StackedQNetwork``), so one forward pass acts for every seed and one backward
+    pass and one fused Adam step update them all. The loss is the sum of the seeds' losses,
+    whose gradients do not mix, and gradients are clipped per seed: every seed computes what
+    it computes alone (``Learner([c])``), bit for bit (tests/test_seed_batch.py).
+    """
+
+    def __init__(self, configs: list[DQNConfig], n_obs: int = 5, n_actions: int = 6, device: str = "cpu"):
+        if not configs:
+            raise ValueError("Learner needs at least one DQNConfig")
+        sig = batch_signature(configs[0])
+        if any(batch_signature(c) != sig for c in configs[1:]):
+            raise ValueError("Learner: seeds of one batch must share every setting but seed, blind and double")
+        self.configs, self.c = list(configs), configs[0]
+        self.device, self.n_actions, self.S = device, n_actions, len(configs)
+        nets = []
+        for c in configs:
+            with torch.random.fork_rng(devices=[]):  # the initial weights, without seeding the process
+                torch.manual_seed(c.seed)
+                nets.append(QNetwork(n_obs, n_actions, c.shared_layers, c.stream_layers, c.dueling))
+        self.online = StackedQNetwork(nets).to(device)
+        self.target = StackedQNetwork(nets).to(device).requires_grad_(False)
         self.params = list(self.online.parameters())
-        # fused: one kernel for all parameters instead of ~10 ops per tensor (3x faster on CPU here)
-        self.opt = torch.optim.Adam(self.params, lr=c.lr, fused=True)
-        self.buffer = ReplayBuffer(c.buffer_size, n_obs)
-        self.rng = np.random.default_rng([c.seed, 5150])
+        # Adam steps one (S, P) buffer holding every seed's parameters in a row of its own, padded
+        # to whole blocks of 64 floats. The fused kernel (one kernel for all parameters, 3x faster
+        # on CPU than per-tensor Adam) vectorises blocks and finishes a ragged end element by
+        # element, which rounds differently; with whole blocks per seed, each element takes the
+        # same path whether its seed trains alone or with others.
+        self.layout, P = [], 0
+        for prm in self.params:
+            n = prm[0].numel()
+            self.layout.append((prm, P, n))
+            P += -(-n // 16) * 16  # each tensor starts on a 64-byte boundary
+        P = -(-P // 64) * 64
+        self.master = nn.Parameter(torch.zeros(self.S, P, device=device))
+        self.master.grad = torch.zeros_like(self.master)
+        self._to_master()
+        self.opt = torch.optim.Adam([self.master], lr=self.c.lr, fused=True)
+        self.double = torch.tensor([c.double for c in configs], device=device)
+        self.buffers = [ReplayBuffer(c.buffer_size, n_obs) for c in configs]
+        self.rngs = [np.random.default_rng([c.seed, 5150]) for c in configs]
         self.updates = 0
 
     def epsilon(self, episodes_done: int) -> float:
@@ -168,119 +311,199 @@ class Agent:
         frac = min(1.0, k / max(1, c.epsilon_decay_episodes))
         return c.epsilon_start + frac * (c.epsilon_end - c.epsilon_start)
 
-    def act(self, obs: np.ndarray, episodes_done: int, greedy: bool = False) -> np.ndarray:
-        n = obs.shape[0]
+    def act(self, obs: np.ndarray, episodes_done: list[int], greedy: bool = False) -> np.ndarray:
+        """Actions ``(S, n)`` for observations ``(S, n, n_obs)``; ``episodes_done`` per seed."""
         with torch.no_grad():
             q = self.online(torch.as_tensor(obs, device=self.device))
-        actions = q.argmax(dim=1).cpu().numpy()
+        actions = q.argmax(dim=-1).cpu().numpy()
         if greedy:
             return actions
-        eps = self.epsilon(episodes_done)
-        u, guide, rand = self.rng.uniform(size=n), self.rng.uniform(size=n), self.rng.integers(0, self.n_actions, n)
-        actions = np.where(u < eps, rand, actions)
-        if episodes_done < self.c.guided_episodes:  # guided exploration (paper): mostly full throttle
-            actions = np.where(guide < self.c.guided_prob, 5, actions)
+        n = obs.shape[1]
+        for s, (rng, done) in enumerate(zip(self.rngs, episodes_done)):
+            eps = self.epsilon(done)
+            u, guide, rand = rng.uniform(size=n), rng.uniform(size=n), rng.integers(0, self.n_actions, n)
+            actions[s] = np.where(u < eps, rand, actions[s])
+            if done < self.c.guided_episodes:  # guided exploration (paper): mostly full throttle
+                actions[s] = np.where(guide < self.c.guided_prob, 5, actions[s])
         return actions
 
-    def update(self) -> float:
+    def update(self) -> np.ndarray:
+        """One gradient step for every seed; returns the seeds' losses ``(S,)``."""
         c = self.c
-        obs, act, rew, nxt, done = (
-            torch.from_numpy(x).to(self.device) for x in self.buffer.sample(c.batch_size, self.rng)
-        )
-        y = td_target(rew, done, nxt, self.online, self.target, c.gamma, c.double)
-        q = self.online(obs).gather(1, act.unsqueeze(1)).squeeze(1)
-        loss = nn.functional.mse_loss(q, y) if c.loss == "mse" else nn.functional.smooth_l1_loss(q, y)
-        self.opt.zero_grad(set_to_none=True)
-        loss.backward()
-        nn.utils.clip_grad_norm_(self.params, c.grad_clip, foreach=True)
+        batch = [b.sample(c.batch_size, rng) for b, rng in zip(self.buffers, self.rngs)]
+        obs, act, rew, nxt, done = (torch.from_numpy(np.stack(x)).to(self.device) for x in zip(*batch))
+        y = td_target(rew, done, nxt, self.online, self.target, c.gamma, self.double)
+        q = self.online(obs).gather(-1, act.unsqueeze(-1)).squeeze(-1)
+        fn = nn.functional.mse_loss if c.loss == "mse" else nn.functional.smooth_l1_loss
+        losses = fn(q, y, reduction="none").mean(dim=-1)
+        for prm in self.params:
+            prm.grad = None
+        losses.sum().backward()  # seed s's parameters get exactly the gradient of seed s's loss
+        g = self.master.grad
+        assert g is not None
+        with torch.no_grad():
+            for prm, off, n in self.layout:
+                assert prm.grad is not None
+                g[:, off : off + n].copy_(prm.grad.reshape(self.S, n))
+            # gradient-norm clipping (``nn.utils.clip_grad_norm_``), each seed on its own
+            norm = torch.linalg.vector_norm(g, dim=1, keepdim=True)
+            g.mul_(torch.clamp(c.grad_clip / (norm + 1e-6), max=1.0))
         self.opt.step()
+        self._from_master()
         self.updates += 1
         if self.updates % c.target_sync == 0:
             self.target.load_state_dict(self.online.state_dict())
-        return float(loss.detach())
+        return losses.detach().cpu().numpy()
+
+    @torch.no_grad()
+    def _to_master(self) -> None:
+        for prm, off, n in self.layout:
+            self.master[:, off : off + n].copy_(prm.reshape(self.S, n))
+
+    @torch.no_grad()
+    def _from_master(self) -> None:
+        for prm, off, n in self.layout:
+            prm.copy_(self.master[:, off : off + n].view_as(prm))
+
+    def state_dict(self) -> dict:
+        """Networks, optimiser and update count (the replay memories and generators are the
+        caller's to save, per seed)."""
+        return {
+            "online": self.online.state_dict(),
+            "target": self.target.state_dict(),
+            "opt": self.opt.state_dict(),
+            "updates": self.updates,
+        }
+
+    def load_state_dict(self, d: dict) -> None:
+        self.online.load_state_dict(d["online"])
+        self.target.load_state_dict(d["target"])
+        self.opt.load_state_dict(d["opt"])
+        self.updates = int(d["updates"])
+        self._to_master()
 
 
 def train(
-    agent: Agent,
-    env,
+    learner: Learner,
+    envs: list,
     *,
     episodes: int,
-    state: dict | None = None,
+    states: list[dict] | None = None,
     on_episode=None,
     checkpoint=None,
     checkpoint_every: int = 0,
     select=None,
     select_every: int = 0,
     select_after: int = 0,
-) -> dict:
-    """Run until ``episodes`` episodes have finished; returns the training state (logs included).
+) -> list[dict]:
+    """Run every seed until it has finished ``episodes`` episodes; returns the seeds' training
+    states (logs included), ``envs[s]`` being seed s's environment.
 
-    ``state`` (from a checkpoint) continues an interrupted run exactly; ``checkpoint(state)``
-    is called at every ``checkpoint_every``-th finished episode; ``select(state)`` (policy
-    selection on validation scenarios) at episode ``select_after`` and every ``select_every``
-    after it, before the checkpoint of the same step.
+    ``states`` (from a checkpoint) continues an interrupted run exactly. Per seed s:
+    ``on_episode(s, row)`` after each finished episode, ``select(s, state)`` (policy selection
+    on validation scenarios) at episode ``select_after`` and every ``select_every`` after it;
+    ``checkpoint(states)`` whenever a seed passes a multiple of ``checkpoint_every``, after
+    that step's selections. A seed that is done keeps its final weights in
+    ``state["final_weights"]`` (the batch may go on updating it while others finish).
     """
-    c = agent.c
-    if state is None:
-        obs, _ = env.reset(seed=c.seed)
-        state = {
-            "obs": obs,
-            "episodes": 0,
-            "steps": 0,
-            "log": [],
-            "below": np.zeros(env.num_envs),
-            "last_loss": float("nan"),
-            "t0": time.perf_counter(),
-            "next_checkpoint": checkpoint_every,
-            "next_select": select_after,
-        }
-    obs = state["obs"]
-    keep_up = env.cfg["sim"]["keep_up_fraction"]
-    while state["episodes"] < episodes:
-        actions = agent.act(obs, state["episodes"])
-        next_obs, reward, term, trunc, info = env.step(actions)
-        done = term | trunc
-        real_next = next_obs.copy()
-        if done.any():
-            real_next[done] = info["final_obs"]
-        agent.buffer.add(obs, actions, reward, real_next, term.astype(np.float32))
-        state["below"] += (info["gap"] < info["d_min"]) * env.sim.step_s
-        state["steps"] += env.num_envs
-        if len(agent.buffer) >= c.learning_starts and (state["steps"] // env.num_envs) % c.train_every == 0:
-            for _ in range(c.gradient_steps):
-                state["last_loss"] = agent.update()
-        if done.any():
-            fin = info["final_info"]
-            for j, i in enumerate(fin["index"]):
-                if state["episodes"] >= episodes:
-                    break
-                state["episodes"] += 1
-                row = {
-                    "episode": state["episodes"],
-                    "return": float(fin["episode_return"][j]),
-                    "length": int(fin["episode_length"][j]),
-                    "collision": bool(fin["collision"][j]),
-                    "time_below_dmin_s": round(float(state["below"][i]), 3),
-                    "kept_up": bool(fin["ego_distance"][j] >= keep_up * fin["lead_distance"][j]),
-                    "epsilon": round(agent.epsilon(state["episodes"] - 1), 4),
-                    "loss": state["last_loss"],
-                    "steps": state["steps"],
-                    "steps_per_s": round(state["steps"] / max(time.perf_counter() - state["t0"], 1e-9), 1),
-                    "scenario_seed": int(fin["scenario_seed"][j]),
+    S = learner.S
+    if len(envs) != S:
+        raise ValueError(f"train: {S} seeds but {len(envs)} environments")
+    if states is None:
+        states = []
+        for cs, env in zip(learner.configs, envs):
+            obs, _ = env.reset(seed=cs.seed)
+            states.append(
+                {
+                    "obs": obs,
+                    "episodes": 0,
+                    "steps": 0,
+                    "log": [],
+                    "below": np.zeros(env.num_envs),
+                    "last_loss": float("nan"),
+                    "next_checkpoint": checkpoint_every,
+                    "next_select": select_after,
                 }
-                state["log"].append(row)
-                state["below"][i] = 0.0
-                if on_episode:
-                    on_episode(row)
-        obs = next_obs
-        state["obs"] = obs
-        if select and select_every and state["episodes"] >= state["next_select"]:
-            state["next_select"] += select_every
-            select(state)
-        if checkpoint and checkpoint_every and state["episodes"] >= state["next_checkpoint"]:
-            state["next_checkpoint"] += checkpoint_every
-            checkpoint(state)
-    return state
+            )
+    with denormals_flushed():
+        return _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_every, select, select_every)
+
+
+def _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_every, select, select_every):
+    c, S = learner.c, learner.S
+    t0 = time.perf_counter()
+    steps0 = [st["steps"] for st in states]
+    live = [s for s in range(S) if states[s]["episodes"] < episodes]
+    for s in range(S):
+        if s not in live and "final_weights" not in states[s]:
+            states[s]["final_weights"] = learner.online.seed_state(s)
+    while live:
+        actions = learner.act(np.stack([st["obs"] for st in states]), [st["episodes"] for st in states])
+        steps = []
+        for s in live:
+            st, env, buf = states[s], envs[s], learner.buffers[s]
+            obs = st["obs"]
+            next_obs, reward, term, trunc, info = env.step(actions[s])
+            done = term | trunc
+            real_next = next_obs.copy()
+            if done.any():
+                real_next[done] = info["final_obs"]
+            buf.add(obs, actions[s], reward, real_next, term.astype(np.float32))
+            st["below"] += (info["gap"] < info["d_min"]) * env.sim.step_s
+            st["steps"] += env.num_envs
+            st["obs"], st["_info"], st["_done"] = next_obs, info, done
+            steps.append((len(buf), st["steps"] // env.num_envs))
+        # seeds step in lockstep: the same buffer fill and step count, so they update together
+        fill, vstep = steps[0]
+        if fill >= c.learning_starts and vstep % c.train_every == 0:
+            for _ in range(c.gradient_steps):
+                losses = learner.update()
+            for s in live:
+                states[s]["last_loss"] = float(losses[s])
+        save = False
+        for s in list(live):
+            st, env = states[s], envs[s]
+            info, done = st.pop("_info"), st.pop("_done")
+            if done.any():
+                _finish_episodes(learner, env, s, st, info, episodes, on_episode, t0, steps0[s])
+            if select and select_every and st["episodes"] >= st["next_select"]:
+                st["next_select"] += select_every
+                select(s, st)
+            if checkpoint_every and st["episodes"] >= st["next_checkpoint"]:
+                st["next_checkpoint"] += checkpoint_every
+                save = True
+            if st["episodes"] >= episodes:
+                st["final_weights"] = learner.online.seed_state(s)
+                live.remove(s)
+        if checkpoint and save:
+            checkpoint(states)
+    return states
+
+
+def _finish_episodes(learner, env, s, st, info, episodes, on_episode, t0, steps0) -> None:
+    keep_up = env.cfg["sim"]["keep_up_fraction"]
+    fin = info["final_info"]
+    for j, i in enumerate(fin["index"]):
+        if st["episodes"] >= episodes:
+            break
+        st["episodes"] += 1
+        row = {
+            "episode": st["episodes"],
+            "return": float(fin["episode_return"][j]),
+            "length": int(fin["episode_length"][j]),
+            "collision": bool(fin["collision"][j]),
+            "time_below_dmin_s": round(float(st["below"][i]), 3),
+            "kept_up": bool(fin["ego_distance"][j] >= keep_up * fin["lead_distance"][j]),
+            "epsilon": round(learner.epsilon(st["episodes"] - 1), 4),
+            "loss": st["last_loss"],
+            "steps": st["steps"],
+            "steps_per_s": round((st["steps"] - steps0) / max(time.perf_counter() - t0, 1e-9), 1),
+            "scenario_seed": int(fin["scenario_seed"][j]),
+        }
+        st["log"].append(row)
+        st["below"][i] = 0.0
+        if on_episode:
+            on_episode(s, row)
 
 
 def config_dict(c: DQNConfig) -> dict:

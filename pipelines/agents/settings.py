@@ -35,6 +35,12 @@ def validate(cfg: dict, algos: list[str]) -> None:
         require(k in ALGOS, "agent.algo_seeds", f"keys among {', '.join(ALGOS)}", k)
     require(ag["episodes"] >= 1, "agent.episodes", "at least 1", ag["episodes"])
     require(ag["n_jobs"] >= 0, "agent.n_jobs", "0 (all cores) or a positive count", ag["n_jobs"])
+    require(
+        isinstance(ag["seed_batch"], int) and ag["seed_batch"] >= 0,
+        "agent.seed_batch",
+        "0 (balance the cores) or a positive count of runs per batch",
+        ag["seed_batch"],
+    )
     require(ag["num_envs"] >= 1, "agent.num_envs", "at least 1", ag["num_envs"])
     require(0 <= ag["gamma"] <= 1, "agent.gamma", "in [0, 1]", ag["gamma"])
     require(ag["loss"] in ("mse", "huber"), "agent.loss", "mse or huber", ag["loss"])

@@ -13,7 +13,6 @@ differ, unless ``--force``.
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +27,7 @@ from ..progress import Progress, ensure
 from ..rollout import run_episodes, validation_seeds
 from ..stages import cache_params, stage_function
 from ..stats import t_interval
-from .dqn import Agent, DQNConfig, config_dict, train
+from .dqn import DQNConfig, Learner, batch_signature, config_dict, train
 from .policy import GreedyPolicy, torch_threads
 from .settings import validate  # noqa: F401  (re-exported: the stage's checks)
 
@@ -66,20 +65,9 @@ def _set_np_state(gen: np.random.Generator, s: str) -> None:
     gen.bit_generator.state = json.loads(s)
 
 
-def snapshot(agent: Agent, env, state: dict, params_digest: str, params: dict, best: dict) -> dict:
+def _env_state(env) -> dict:
     sim = env.sim
     return {
-        "best_json": json.dumps({k: v for k, v in best.items() if k != "weights"}),
-        "best_weights": best["weights"] or {},
-        "params_digest": params_digest,
-        "params_json": json.dumps(params, sort_keys=True, default=str),
-        "online": agent.online.state_dict(),
-        "target": agent.target.state_dict(),
-        "opt": agent.opt.state_dict(),
-        "buffer": agent.buffer.state_dict(),
-        "updates": agent.updates,
-        "agent_rng": _np_state(agent.rng),
-        "torch_rng": torch.get_rng_state(),
         "sim": {k: torch.from_numpy(np.asarray(getattr(sim, k)).copy()) for k in SIM_ARRAYS},
         "sim_rng": _np_state(sim.rng),
         "env_next_seed": env._next_seed,
@@ -87,37 +75,37 @@ def snapshot(agent: Agent, env, state: dict, params_digest: str, params: dict, b
         "env_slot_seed": torch.from_numpy(env.slot_seed.copy()),
         "env_returns": torch.from_numpy(env.returns.copy()),
         "env_lengths": torch.from_numpy(env.lengths.copy()),
-        "state": {
-            "obs": torch.from_numpy(state["obs"].copy()),
-            "episodes": state["episodes"],
-            "steps": state["steps"],
-            "below": torch.from_numpy(state["below"].copy()),
-            "last_loss": state["last_loss"],
-            "next_checkpoint": state["next_checkpoint"],
-            "next_select": state["next_select"],
-            "log_json": json.dumps(state["log"]),
-        },
     }
 
 
-def restore(agent: Agent, env, ck: dict, best: dict) -> dict:
-    best.update(json.loads(ck["best_json"]), weights=ck["best_weights"] or None)
-    agent.online.load_state_dict(ck["online"])
-    agent.target.load_state_dict(ck["target"])
-    agent.opt.load_state_dict(ck["opt"])
-    agent.buffer.load_state_dict(ck["buffer"])
-    agent.updates = int(ck["updates"])
-    _set_np_state(agent.rng, ck["agent_rng"])
-    torch.set_rng_state(ck["torch_rng"])
+def _set_env_state(env, e: dict) -> None:
     for k in SIM_ARRAYS:
-        setattr(env.sim, k, ck["sim"][k].numpy().copy())
-    _set_np_state(env.sim.rng, ck["sim_rng"])
-    env._next_seed, env.stream_seed = int(ck["env_next_seed"]), int(ck["env_stream_seed"])
+        setattr(env.sim, k, e["sim"][k].numpy().copy())
+    _set_np_state(env.sim.rng, e["sim_rng"])
+    env._next_seed, env.stream_seed = int(e["env_next_seed"]), int(e["env_stream_seed"])
     env.slot_seed, env.returns, env.lengths = (
-        ck[k].numpy().copy() for k in ("env_slot_seed", "env_returns", "env_lengths")
+        e[k].numpy().copy() for k in ("env_slot_seed", "env_returns", "env_lengths")
     )
-    s = ck["state"]
-    return {
+
+
+def _state_out(st: dict) -> dict:
+    out = {
+        "obs": torch.from_numpy(st["obs"].copy()),
+        "episodes": st["episodes"],
+        "steps": st["steps"],
+        "below": torch.from_numpy(st["below"].copy()),
+        "last_loss": st["last_loss"],
+        "next_checkpoint": st["next_checkpoint"],
+        "next_select": st["next_select"],
+        "log_json": json.dumps(st["log"]),
+    }
+    if "final_weights" in st:
+        out["final_weights"] = st["final_weights"]
+    return out
+
+
+def _state_in(s: dict) -> dict:
+    st = {
         "obs": s["obs"].numpy().copy(),
         "episodes": int(s["episodes"]),
         "steps": int(s["steps"]),
@@ -126,8 +114,47 @@ def restore(agent: Agent, env, ck: dict, best: dict) -> dict:
         "next_checkpoint": int(s["next_checkpoint"]),
         "next_select": int(s["next_select"]),
         "log": json.loads(s["log_json"]),
-        "t0": time.perf_counter(),
     }
+    if "final_weights" in s:
+        st["final_weights"] = s["final_weights"]
+    return st
+
+
+def snapshot(
+    learner: Learner, envs: list, states: list[dict], digests: list[str], params: list[dict], bests: list[dict]
+) -> dict:
+    """Everything a batch of seeds needs to continue exactly: the stacked networks and Adam
+    moments, and per seed its replay memory, generators, simulator and loop state."""
+    return {
+        "params_digests": list(digests),
+        "params_json": [json.dumps(p, sort_keys=True, default=str) for p in params],
+        "learner": learner.state_dict(),
+        "torch_rng": torch.get_rng_state(),
+        "seeds": [
+            {
+                "best_json": json.dumps({k: v for k, v in best.items() if k != "weights"}),
+                "best_weights": best["weights"] or {},
+                "buffer": buf.state_dict(),
+                "agent_rng": _np_state(rng),
+                "env": _env_state(env),
+                "state": _state_out(st),
+            }
+            for buf, rng, env, st, best in zip(learner.buffers, learner.rngs, envs, states, bests)
+        ],
+    }
+
+
+def restore(learner: Learner, envs: list, ck: dict, bests: list[dict]) -> list[dict]:
+    learner.load_state_dict(ck["learner"])
+    torch.set_rng_state(ck["torch_rng"])
+    states = []
+    for one, buf, rng, env, best in zip(ck["seeds"], learner.buffers, learner.rngs, envs, bests):
+        best.update(json.loads(one["best_json"]), weights=one["best_weights"] or None)
+        buf.load_state_dict(one["buffer"])
+        _set_np_state(rng, one["agent_rng"])
+        _set_env_state(env, one["env"])
+        states.append(_state_in(one["state"]))
+    return states
 
 
 def _differing(a: dict, b: dict, prefix: str = "") -> list[str]:
@@ -141,7 +168,7 @@ def _differing(a: dict, b: dict, prefix: str = "") -> list[str]:
     return out
 
 
-# --------------------------------------------------------------------------- one run
+# --------------------------------------------------------------------------- runs
 def make_env(cfg: dict, c: DQNConfig, theta_provider=None):
     from ..sim.env import VectorLongitudinalEnv
 
@@ -160,6 +187,11 @@ def train_params(cfg: dict, algo: str, seed: int, theta_key: str) -> dict:
     )
 
 
+def batch_key(member_keys: list[str]) -> str:
+    """The checkpoint name of a batch of runs (its members' artefact keys, in order)."""
+    return digest({"batch": list(member_keys)})
+
+
 @stage_function(STAGE)
 def train_one(
     cfg: dict,
@@ -173,115 +205,164 @@ def train_one(
     theta_key: str = "scripted",
     progress: Progress | None = None,
 ) -> Artifact:
+    """One training run (a batch of one)."""
+    return train_batch(
+        [(cfg, algo, seed)],
+        store,
+        resume=resume,
+        force=force,
+        theta_provider=theta_provider,
+        theta_key=theta_key,
+        progress=progress,
+    )[0]
+
+
+@stage_function(STAGE)
+def train_batch(
+    members: list[tuple[dict, str, int]],
+    store: ArtifactStore,
+    *,
+    resume: bool = False,
+    force: bool = False,
+    theta_provider=None,
+    theta_key: str = "scripted",
+    progress: Progress | None = None,
+) -> list[Artifact]:
+    """Train the runs ``(cfg, algo, seed)`` as one batched computation (``dqn.Learner``) and
+    publish one artefact per run, each the artefact that run makes when trained alone.
+
+    The members must share every agent setting but seed, the Double switch and the θ
+    ablation (``dqn.batch_signature``); their configs may differ elsewhere (the held-out
+    family agents train in other scenario mixes). Runs already cached are not retrained.
+    """
     progress = ensure(progress)
-    c = DQNConfig.from_config(cfg, algo, seed)
-    ag = cfg["agent"]
-    selection = {k: ag[k] for k in ("select_every", "select_after", "select_scenarios")}
-    params = train_params(cfg, algo, seed, theta_key)
-    key = store.key(STAGE, params, {})
-    ck_dir = store.root / STAGE / ".checkpoints" / key
-    ck_file = ck_dir / "checkpoint.pt"
+    configs = [DQNConfig.from_config(cfg, algo, seed) for cfg, algo, seed in members]
+    params = [train_params(cfg, algo, seed, theta_key) for cfg, algo, seed in members]
+    entries: list[tuple[dict, dict[str, str]]] = [(p, {}) for p in params]
+    if len({batch_signature(c) for c in configs}) > 1:
+        raise DrowsyError("train_batch: the runs of one batch must share every agent setting but seed, double, blind")
 
-    def build(tmp: Path) -> dict:
-        with torch_threads(1):
-            return _train(tmp)
+    def build(todo: list[int], tmps: list[Path]) -> list[dict]:
+        keys = [store.key(STAGE, params[n], {}) for n in todo]
+        # the batch's own lock: `cache clear` sees its checkpoints as live while it trains
+        with torch_threads(1), store.lock(STAGE, batch_key(keys)):
+            return _train([members[n] for n in todo], [configs[n] for n in todo], [params[n] for n in todo], tmps)
 
-    def _train(tmp: Path) -> dict:
-        agent, env = Agent(c), make_env(cfg, c, theta_provider)
-        best: dict = {"episode": None, "score": None, "trace": [], "weights": None}
-        state = None
+    def _train(ms, cs, ps, tmps) -> list[dict]:
+        keys = [store.key(STAGE, p, {}) for p in ps]
+        ck_dir = store.root / STAGE / ".checkpoints" / batch_key(keys)
+        ck_file = ck_dir / "checkpoint.pt"
+        learner = Learner(cs)
+        envs = [make_env(cfg, c, theta_provider) for (cfg, _, _), c in zip(ms, cs)]
+        bests: list[dict] = [{"episode": None, "score": None, "trace": [], "weights": None} for _ in ms]
+        states = None
+        names = ", ".join(f"{algo} seed {seed}" for _, algo, seed in ms)
         if resume and ck_file.exists():
             ck = torch.load(ck_file, weights_only=True)
-            if ck["params_digest"] != digest(params) and not force:
-                old = json.loads(ck["params_json"])
+            if ck["params_digests"] != [digest(p) for p in ps] and not force:
+                changed = []
+                for old_json, p, d in zip(ck["params_json"], ps, ck["params_digests"]):
+                    if d != digest(p):
+                        changed += _differing(json.loads(old_json), json.loads(json.dumps(p, default=str)))
                 raise DrowsyError(
                     f"{ck_file}: checkpoint was written with another configuration (differs in "
-                    f"{', '.join(_differing(old, json.loads(json.dumps(params, default=str)))[:8])}); "
+                    f"{', '.join(list(dict.fromkeys(changed))[:8])}); "
                     "use --force to start over"
                 )
-            state = restore(agent, env, ck, best)
-            progress.message(f"train-agent {algo}: resuming at episode {state['episodes']}")
+            states = restore(learner, envs, ck, bests)
+            progress.message(
+                f"train-agent {names}: resuming at episode {', '.join(str(st['episodes']) for st in states)}"
+            )
 
-        def save(st):
+        def save(sts):
             ck_dir.mkdir(parents=True, exist_ok=True)
             part = ck_dir / "checkpoint.pt.tmp"
-            torch.save(snapshot(agent, env, st, digest(params), params, best), part)
+            torch.save(snapshot(learner, envs, sts, [digest(p) for p in ps], ps, bests), part)
             part.replace(ck_file)
 
-        val_seeds = validation_seeds(cfg, selection["select_scenarios"])
+        ag = ms[0][0]["agent"]
+        val_seeds = [validation_seeds(cfg, cfg["agent"]["select_scenarios"]) for cfg, _, _ in ms]
 
-        def select(st):
-            success, ret = validation_score(cfg, GreedyPolicy(agent.online, blind=c.blind), val_seeds, theta_provider)
+        def select(s, st):
+            cfg = ms[s][0]
+            policy = GreedyPolicy(learner.online.network(s), blind=cs[s].blind)
+            success, ret = validation_score(cfg, policy, val_seeds[s], theta_provider)
+            best = bests[s]
             best["trace"].append({"episode": st["episodes"], "val_success": success, "val_return": ret})
             if best["score"] is None or [success, ret] > best["score"]:
-                best.update(
-                    episode=st["episodes"],
-                    score=[success, ret],
-                    weights={k: v.detach().clone() for k, v in agent.online.state_dict().items()},
-                )
+                best.update(episode=st["episodes"], score=[success, ret], weights=learner.online.seed_state(s))
 
-        with progress.task(f"train-agent {algo} (seed {seed})", total=c.episodes) as advance:
-            if state is not None:
-                advance(state["episodes"])
-            state = train(
-                agent,
-                env,
-                episodes=c.episodes,
-                state=state,
-                on_episode=lambda row: advance(1),
+        total = sum(c.episodes for c in cs)
+        label = f"train-agent {names}" if len(ms) == 1 else f"train-agent {len(ms)} runs together ({names})"
+        with progress.task(label, total=total) as advance:
+            if states is not None:
+                advance(sum(st["episodes"] for st in states))
+            states = train(
+                learner,
+                envs,
+                episodes=cs[0].episodes,
+                states=states,
+                on_episode=lambda s, row: advance(1),
                 checkpoint=save,
                 checkpoint_every=ag["checkpoint_every"],
-                select=select if selection["select_every"] else None,
-                select_every=selection["select_every"],
-                select_after=selection["select_after"],
+                select=select if ag["select_every"] else None,
+                select_every=ag["select_every"],
+                select_after=ag["select_after"],
             )
-        log = pd.DataFrame(state["log"])
-        w = cfg["agent"]["smoothing"]
-        log["return_mean10"] = log["return"].rolling(w, min_periods=1).mean().round(4)
-        log["return_min10"] = log["return"].rolling(w, min_periods=1).min().round(4)
-        log.drop(columns=["steps_per_s"]).to_csv(tmp / "log.csv", index=False)  # wall-clock rates are not data
-        # the exported policy: the snapshot that did best on the validation scenarios (the last one
-        # when selection is off or never ran)
-        weights = best["weights"] or agent.online.state_dict()
-        torch.save({k: v.cpu() for k, v in weights.items()}, tmp / "policy.pt")
-        if best["trace"]:
-            pd.DataFrame(best["trace"]).to_csv(tmp / "selection.csv", index=False)
-        (tmp / "policy.json").write_text(
-            json.dumps(
-                {
-                    "algo": algo,
-                    "double": c.double,
-                    "dueling": c.dueling,
-                    "blind": c.blind,
-                    "shared_layers": c.shared_layers,
-                    "stream_layers": c.stream_layers,
-                    "n_obs": 5,
-                    "n_actions": 6,
-                    "seed": seed,
-                    "episodes": c.episodes,
-                    "selected_episode": best["episode"] or int(len(log)),
-                },
-                indent=2,
-                sort_keys=True,
-            )
-            + "\n"
-        )
-        last = log.tail(100)
-        return {
-            "algo": algo,
-            "seed": seed,
-            "episodes": int(len(log)),
-            "steps": int(state["steps"]),
-            "final_return_mean10": float(log["return_mean10"].iloc[-1]),
-            "final_return_min10": float(log["return_min10"].iloc[-1]),
-            "collisions_last100": int(last.collision.sum()),
-            "kept_up_last100": int(last.kept_up.sum()),
-            "selected_episode": best["episode"] or int(len(log)),
-            "selected_val_success": best["score"][0] if best["score"] else None,
-        }
+        return [
+            _write_run(tmp, cfg, algo, seed, c, st, best)
+            for (cfg, algo, seed), c, st, best, tmp in zip(ms, cs, states, bests, tmps)
+        ]
 
-    art = store.publish(STAGE, params, {}, build, force=force and not resume, progress=progress)
-    return art
+    return store.publish_many(STAGE, entries, build, force=force and not resume, progress=progress)
+
+
+def _write_run(tmp: Path, cfg: dict, algo: str, seed: int, c: DQNConfig, state: dict, best: dict) -> dict:
+    """One run's artefact files and summary."""
+    log = pd.DataFrame(state["log"])
+    w = cfg["agent"]["smoothing"]
+    log["return_mean10"] = log["return"].rolling(w, min_periods=1).mean().round(4)
+    log["return_min10"] = log["return"].rolling(w, min_periods=1).min().round(4)
+    log.drop(columns=["steps_per_s"]).to_csv(tmp / "log.csv", index=False)  # wall-clock rates are not data
+    # the exported policy: the snapshot that did best on the validation scenarios (the last one
+    # when selection is off or never ran)
+    weights = best["weights"] or state["final_weights"]
+    torch.save({k: v.cpu() for k, v in weights.items()}, tmp / "policy.pt")
+    if best["trace"]:
+        pd.DataFrame(best["trace"]).to_csv(tmp / "selection.csv", index=False)
+    (tmp / "policy.json").write_text(
+        json.dumps(
+            {
+                "algo": algo,
+                "double": c.double,
+                "dueling": c.dueling,
+                "blind": c.blind,
+                "shared_layers": c.shared_layers,
+                "stream_layers": c.stream_layers,
+                "n_obs": 5,
+                "n_actions": 6,
+                "seed": seed,
+                "episodes": c.episodes,
+                "selected_episode": best["episode"] or int(len(log)),
+            },
+            indent=2,
+            sort_keys=True,
+        )
+        + "\n"
+    )
+    last = log.tail(100)
+    return {
+        "algo": algo,
+        "seed": seed,
+        "episodes": int(len(log)),
+        "steps": int(state["steps"]),
+        "final_return_mean10": float(log["return_mean10"].iloc[-1]),
+        "final_return_min10": float(log["return_min10"].iloc[-1]),
+        "collisions_last100": int(last.collision.sum()),
+        "kept_up_last100": int(last.kept_up.sum()),
+        "selected_episode": best["episode"] or int(len(log)),
+        "selected_val_success": best["score"][0] if best["score"] else None,
+    }
 
 
 def validation_score(cfg: dict, policy, seeds: list[int], theta_provider=None) -> tuple[float, float]:

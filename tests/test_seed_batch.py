@@ -1,0 +1,128 @@
+"""Seeds trained together (``dqn.Learner`` over S seeds, ``agents.stage.train_batch``): every
+seed's result is exactly what it is trained alone, kernel by kernel and run by run, and the
+stage publishes the same artefacts however the runs are batched."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from helpers import assert_clean_failure, drowsy
+from pipelines.agents.dqn import DQNConfig, Learner, QNetwork, StackedLinear, StackedQNetwork, train
+from pipelines.agents.stage import train_batch, train_one
+from pipelines.cache import ArtifactStore
+from pipelines.config import load_config
+from pipelines.pipeline import seed_batches
+from pipelines.sim.env import VectorLongitudinalEnv
+
+SMALL = {"num_envs": 4, "learning_starts": 200, "batch_size": 32, "buffer_size": 20000, "target_sync": 50,
+         "guided_episodes": 4, "epsilon_decay_episodes": 8, "shared_layers": [32, 64, 32], "stream_layers": [32, 16]}
+
+
+@pytest.mark.parametrize("shape", [(5, 32), (32, 16), (16, 6), (16, 1), (64, 1), (128, 256), (256, 128), (64, 6)])
+@pytest.mark.parametrize("S", [2, 5])
+@pytest.mark.parametrize("n", [1, 16, 33, 128])
+def test_a_stacked_layer_computes_each_seed_as_a_stack_of_one(shape, S, n):
+    """Forward and all three gradients, bit for bit (the value head's single output included,
+    where BLAS rounds a lone matrix-vector product differently from a batch)."""
+    torch.manual_seed(S * 1000 + n)
+    layers = [torch.nn.Linear(*shape) for _ in range(S)]
+    many, one = StackedLinear(layers), StackedLinear(layers[1:2])
+    x = torch.randn(S, n, shape[0], requires_grad=True)
+    x1 = x[1:2].detach().clone().requires_grad_()
+    g = torch.randn(S, n, shape[1])
+    y, y1 = many(x), one(x1)
+    (y * g).sum().backward()
+    (y1 * g[1:2]).sum().backward()
+    assert torch.equal(y[1], y1[0])
+    assert torch.equal(many.weight.grad[1], one.weight.grad[0])
+    assert torch.equal(many.bias.grad[1], one.bias.grad[0])
+    assert torch.equal(x.grad[1], x1.grad[0])
+
+
+@pytest.mark.parametrize("dueling", [True, False])
+def test_the_stacked_network_is_its_seeds_networks(dueling):
+    torch.manual_seed(0)
+    nets = [QNetwork(5, 6, [32, 64, 32], [32, 16], dueling) for _ in range(3)]
+    stacked = StackedQNetwork(nets)
+    obs = torch.randn(3, 40, 5)
+    q = stacked(obs)
+    for s, net in enumerate(nets):
+        assert torch.allclose(q[s], net(obs[s]), atol=1e-6)  # other kernels (linear vs bmm): to rounding
+        own = stacked.network(s)
+        for k, v in net.state_dict().items():
+            assert torch.equal(own.state_dict()[k], v), k  # the exported weights are the seed's own
+
+
+def envs_for(cfg, configs):
+    return [VectorLongitudinalEnv(c.num_envs, cfg, seed=c.seed, blind=c.blind) for c in configs]
+
+
+def test_a_seed_trained_in_a_batch_of_five_is_the_seed_trained_alone():
+    """Five runs sharing a network shape (DD-DQN x 3, Dueling (no Double target), the blind
+    ablation) train as one computation for 20 episodes (> 1600 updates each); each one's log
+    (returns, losses, collisions, every episode) and final weights equal the run trained alone,
+    bit for bit, and so do its greedy actions on a fixed state set."""
+    cfg = load_config(None, {"agent": SMALL})
+    runs = [("dd-dqn", 0), ("dd-dqn", 1), ("dueling", 2), ("dd-dqn-blind", 3), ("dd-dqn", 4)]
+    configs = [DQNConfig.from_config(cfg, algo, seed) for algo, seed in runs]
+    batch = Learner(configs)
+    together = train(batch, envs_for(cfg, configs), episodes=20)
+    states = torch.from_numpy(np.random.default_rng(0).uniform(0, 1, (1000, 5)).astype(np.float32))
+    strip = lambda log: [{k: v for k, v in r.items() if k != "steps_per_s"} for r in log]
+    for s in (0, 2, 3):  # first, the non-Double one, the blind one (each ~8 s alone)
+        alone = Learner([configs[s]])
+        (own,) = train(alone, envs_for(cfg, configs[s : s + 1]), episodes=20)
+        assert alone.updates > 1600
+        assert strip(together[s]["log"]) == strip(own["log"]), runs[s]
+        for k, v in own["final_weights"].items():
+            assert torch.equal(together[s]["final_weights"][k], v), (runs[s], k)
+        a = QNetwork(5, 6, [32, 64, 32], [32, 16], True)
+        a.load_state_dict(together[s]["final_weights"])
+        b = QNetwork(5, 6, [32, 64, 32], [32, 16], True)
+        b.load_state_dict(own["final_weights"])
+        with torch.no_grad():
+            assert (a(states).argmax(1) == b(states).argmax(1)).float().mean() == 1.0
+
+
+def test_seeds_that_cannot_share_a_network_are_refused_in_one_learner():
+    cfg = load_config(None, {"agent": SMALL})
+    with pytest.raises(ValueError, match="share every setting but seed"):
+        Learner([DQNConfig.from_config(cfg, "dd-dqn", 0), DQNConfig.from_config(cfg, "dqn", 1)])
+
+
+def test_runs_are_batched_by_network_shape_and_spread_over_the_workers():
+    cfg = load_config(None, {"agent": SMALL})
+    runs = [(cfg, a, s) for a in ("dqn", "double", "dueling", "dd-dqn", "dd-dqn-blind") for s in range(3)]
+    batches = seed_batches(runs, workers=2)
+    assert sorted(len(b) for b in batches) == [1, 6, 8]  # 9 dueling-shaped at most 8 (ceil(15 / 2)), 6 plain
+    for b in batches:
+        assert len({DQNConfig.from_config(c, a, s).dueling for c, a, s in b}) == 1
+    assert sorted(r[1:] for b in batches for r in b) == sorted(r[1:] for r in runs)
+    assert [len(b) for b in seed_batches(runs, workers=1, cap=4)] == [4, 4, 4, 2, 1]
+    other = load_config(None, {"agent": dict(SMALL, lr=0.01)})
+    assert len(seed_batches([(cfg, "dd-dqn", 0), (other, "dd-dqn", 1)], workers=1)) == 2
+
+
+def test_the_batch_stage_publishes_the_artefacts_each_run_makes_alone(tmp_path):
+    cfg = load_config(None, {"agent": dict(SMALL, episodes=8, select_after=4, select_every=2, select_scenarios=2,
+                                           checkpoint_every=4)})
+    together = train_batch([(cfg, "dd-dqn", 0), (cfg, "dueling", 1)], ArtifactStore(tmp_path / "a"))
+    alone = [train_one(cfg, ArtifactStore(tmp_path / "b"), "dd-dqn", 0),
+             train_one(cfg, ArtifactStore(tmp_path / "b"), "dueling", 1)]
+    for t, a in zip(together, alone):
+        assert t.key == a.key  # the batch is not part of a run's identity ...
+        for name in ("policy.pt", "policy.json", "log.csv", "selection.csv"):
+            assert t.file(name).read_bytes() == a.file(name).read_bytes(), name  # ... nor of its result
+    again = train_batch([(cfg, "dd-dqn", 0), (cfg, "dueling", 1)], ArtifactStore(tmp_path / "a"))
+    assert all(art.cached for art in again)
+
+
+def test_seeds_whose_replay_memory_cannot_fit_fail_before_any_work(tmp_path):
+    cfg = tmp_path / "big.yaml"
+    cfg.write_text("agent:\n  buffer_size: 100000000000\n  episodes: 100000000\n")
+    res = drowsy("--artifacts", tmp_path / "art", "--config", cfg, "train-agent", "--algo", "dd-dqn",
+                 "--seeds", "0,1,2", "--drowsiness", "scripted")
+    assert_clean_failure(res, "--seeds", "GiB of replay memory", "available")
+    assert not (tmp_path / "art" / "agent").exists()
