@@ -32,6 +32,7 @@ from .sim.controllers import BASELINES, make_baseline
 from .sim.scenarios import draw_scenario, suite_kinds
 from .stages import cache_params, stage_function
 from .stats import mcnemar, t_interval, wilcoxon_p, wilson
+from .threads import released
 
 STAGE = "evaluate"
 SUITES = ["paper", "stress"]
@@ -656,7 +657,8 @@ def rollouts(cfg: dict, provider, jobs: list[tuple], advance=None):
     if n_jobs == 1:
         gen = (_rollout(cfg, provider, *job) for job in jobs)
     else:
-        gen = Parallel(n_jobs=n_jobs, return_as="generator")(delayed(_rollout)(cfg, provider, *job) for job in jobs)
+        rollout = delayed(released(_rollout))
+        gen = Parallel(n_jobs=n_jobs, return_as="generator")(rollout(cfg, provider, *job) for job in jobs)
     for res in gen:
         if advance is not None:
             advance(1)
@@ -717,7 +719,9 @@ def _robust_runs(cfg, provider, policies, seeds, tasks, advance):
     gen = (
         (_robust_one(cfg, provider, *c) for c in calls)
         if n_jobs == 1
-        else Parallel(n_jobs=n_jobs, return_as="generator")(delayed(_robust_one)(cfg, provider, *c) for c in calls)
+        else Parallel(n_jobs=n_jobs, return_as="generator")(
+            delayed(released(_robust_one))(cfg, provider, *c) for c in calls
+        )
     )
     for res in gen:
         advance(1)

@@ -34,6 +34,7 @@ from .data import list_recordings, read_recording
 from .errors import DataError
 from .progress import Progress, ensure
 from .stages import cache_params, stage_function
+from .threads import released
 
 STAGE = "extract"
 
@@ -221,7 +222,7 @@ def extract(
         results = []
         with progress.task(f"extract: {len(files)} recordings", total=len(files)) as advance:
             gen = Parallel(n_jobs=min(n_jobs, len(files)), return_as="generator")(
-                delayed(process_recording)(p, cfg) for p in files
+                delayed(released(process_recording))(p, cfg) for p in files
             )
             for res in gen:
                 results.append(res)

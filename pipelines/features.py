@@ -33,7 +33,7 @@ from .errors import DataError, DrowsyError
 from .extract import load_windows
 from .progress import Progress, ensure
 from .stages import cache_params, stage_function
-from .threads import worker_pool
+from .threads import released, worker_pool
 
 STAGE = "hrv"
 
@@ -60,11 +60,19 @@ def _task(
     features: list[str],
     options: dict,
 ) -> np.ndarray:
-    """One (configuration, batch of windows) task; BLAS pinned to one thread for bit-identical sums."""
+    """One (configuration, batch of windows) task; BLAS pinned to one thread for bit-identical sums.
+
+    The DFT bases cached for this configuration's segment lengths (up to tens of MB each,
+    more the longer the capsule) are dropped at the end: the next task is usually another
+    configuration, and a worker that kept them all grew by gigabytes over the sweep.
+    """
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=1):
-        return hrv.hrv_batch(window_peaks, sampling_rate, starts, length, features, options)
+    try:
+        with threadpool_limits(limits=1):
+            return hrv.hrv_batch(window_peaks, sampling_rate, starts, length, features, options)
+    finally:
+        hrv.clear_caches()
 
 
 # what each workload's workers import before their first job (threads.preload)
@@ -162,7 +170,8 @@ def sweep(
     total = int(sum(len(peaks) * c.N for c in pending))
     with execution(cfg), progress.task(f"hrv: {len(pending)} configurations", total=total) as advance:
         tasks = (
-            delayed(_task)(peaks[sl], fs, pending[i].starts(), pending[i].C, features, options) for i, sl in chunks
+            delayed(released(_task))(peaks[sl], fs, pending[i].starts(), pending[i].C, features, options)
+            for i, sl in chunks
         )
         results = Parallel(return_as="generator")(tasks)
         last = time.perf_counter()

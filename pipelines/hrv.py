@@ -357,6 +357,11 @@ def _welch_full(x: np.ndarray, rate: float, nperseg: int) -> tuple[np.ndarray, n
     )
 
 
+def clear_caches() -> None:
+    """Drop the cached DFT bases (the sweep does after each task; see features._task)."""
+    _dft_basis.cache_clear()
+
+
 @lru_cache(maxsize=192)
 def _dft_basis(nperseg: int, k_max: int) -> tuple[np.ndarray, np.ndarray]:
     """Hann window and the [cos | sin] DFT matrix (nperseg x 2 bins) for nfft = 2 nperseg.

@@ -428,7 +428,7 @@ def agents_stage(
             # one after the other, since every run seeds its own streams
             from joblib import Parallel, delayed
 
-            from .threads import worker_pool
+            from .threads import released, worker_pool
 
             n = min(workers, len(batches))
             with (
@@ -436,7 +436,7 @@ def agents_stage(
                 progress.task(f"{what} on {workers} cores", total=len(missing)) as adv,
             ):
                 for done in Parallel(n_jobs=n, return_as="generator_unordered")(
-                    delayed(_train_quietly)(m, store, resume, force, provider, key) for m in members
+                    delayed(released(_train_quietly))(m, store, resume, force, provider, key) for m in members
                 ):
                     adv(len(done))
             pooled = {tag for *_, tag in missing}

@@ -49,6 +49,7 @@ from joblib import Parallel, delayed
 from .config import digest, require
 from .errors import DataError
 from .progress import Progress, ensure
+from .threads import released
 
 COHORT_FILE = "cohort.json"
 EEG_LABELS = ["EEG Fp1", "EEG Fp2", "EEG C3", "EEG C4"]
@@ -438,7 +439,7 @@ def synthesize(dest: str | Path, cfg: dict, progress: Progress | None = None, fo
         truths = []
         with progress.task("synth: generating trials", total=len(jobs)) as advance:
             results = Parallel(n_jobs=n_jobs, return_as="generator")(
-                delayed(synth_trial)(subj, i, trial, cfg, tmp) for subj, i, trial in jobs
+                delayed(released(synth_trial))(subj, i, trial, cfg, tmp) for subj, i, trial in jobs
             )
             for truth in results:
                 truths.append(truth)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -59,3 +61,34 @@ def worker_pool(n_jobs: int, modules: tuple[str, ...]) -> Iterator[None]:
 
     with parallel_config(backend="loky", n_jobs=n_jobs, initializer=preload, initargs=(tuple(modules),)):
         yield
+
+
+class released:  # noqa: N801  (used like a function: ``delayed(released(fit_fold))(...)``)
+    """``fn`` that hands the heap it freed back to the operating system before returning.
+
+    A worker job's freed memory stays in glibc's heap (fragmented arenas), so a worker's
+    resident size ratchets up job after job; past 300 MB loky takes it for a leak, restarts
+    the worker and warns. Measured on the default HRV sweep's first six configurations:
+    +203 MiB resident without, +97 MiB with (mostly one-time caches). Picklable (for loky
+    and Dask); elsewhere than glibc a no-op beyond ``gc.collect``.
+    """
+
+    def __init__(self, fn):
+        self.fn = fn
+        functools.update_wrapper(self, fn)
+
+    def __call__(self, *args, **kwargs):
+        try:
+            return self.fn(*args, **kwargs)
+        finally:
+            release_memory()
+
+
+def release_memory() -> None:
+    import gc
+
+    gc.collect()
+    try:
+        ctypes.CDLL("libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):  # not glibc
+        pass

@@ -27,9 +27,10 @@ def e2e(tmp_path_factory):
     cfg.write_text(yaml.safe_dump(profile))
     base = [sys.executable, "-m", "drowsycli.main", "--config", str(cfg), "--artifacts", str(tmp_path / "art")]
     steps = [["extract"], ["sweep-configs"], ["features"], ["train-agent", "--algo", "all"], ["evaluate"], ["report"]]
-    for step in steps:
+    for n, step in enumerate(steps):
         res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600)
         assert res.returncode == 0, (step, res.stdout[-2000:], res.stderr[-2000:])
+        (tmp_path / f"step{n}.err").write_text(res.stderr)
     return tmp_path, base, steps
 
 
@@ -52,6 +53,9 @@ def test_quick_pipeline_end_to_end(e2e):
     assert "Held-out family" in report and "Nested leave-one-subject-out" in report
     html = (results / "report.html").read_text()
     assert "data:image/png;base64," in html and "http" not in html.split("<body>")[1][:200]
+    for n, step in enumerate(steps):  # quiet: no library warning among our lines (loky's worker restarts)
+        err = (tmp_path / f"step{n}.err").read_text()
+        assert "Warning" not in err and "A worker stopped" not in err, (step, err[-1500:])
     for step in steps[:-1]:  # second pass: nothing recomputed
         res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600)
         assert res.returncode == 0 and " built " not in res.stderr, (step, res.stderr[-1500:])

@@ -26,6 +26,7 @@ from ..errors import DataError
 from ..features import load_features
 from ..progress import Progress, ensure
 from ..stages import cache_params, stage_function
+from ..threads import released
 from .protocol import PROTOCOLS, Plan, make_plan, metrics
 from .settings import MODELS, validate  # noqa: F401  (validate re-exported: the stage's checks)
 
@@ -216,7 +217,7 @@ def phase1(
         results = {}
         with _parallel(cfg) as pool, progress.task(f"cv {name}: {len(tasks)} fits", total=len(tasks)) as advance:
             gen = pool(
-                delayed(fit_fold)(
+                delayed(released(fit_fold))(
                     X,
                     y,
                     m,
@@ -331,7 +332,8 @@ class _FoldFit:
         tr, va, te, cols, f = c["folds"][fold]
         hp = {**c["base_hp"], **self.hp}
         settings = dict(c["settings"], max_epochs=int(self.max_epochs))
-        res = fit_fold(c["X"], c["y"], c["model"], hp, tr, va, te, c["holdout"], settings, c["seed"] + 1000 * f, cols)
+        seed = c["seed"] + 1000 * f
+        res = released(fit_fold)(c["X"], c["y"], c["model"], hp, tr, va, te, c["holdout"], settings, seed, cols)
         self.test_ = te
         self.f1_ = float(res["test"]["f1"])
         return self
@@ -451,7 +453,7 @@ def phase2(
                 progress.task(f"search {name}: {len(tasks)} fits", total=len(tasks)) as advance,
             ):
                 gen = pool(
-                    delayed(fit_fold)(
+                    delayed(released(fit_fold))(
                         X,
                         y,
                         m,

@@ -30,6 +30,7 @@ from ..cache import Artifact, ArtifactStore
 from ..errors import DataError
 from ..progress import Progress, ensure
 from ..stages import cache_params, stage_function
+from ..threads import released
 from .benchmark import _parallel, _settings, fit_fold, fold_columns, model_hparams, window_data
 from .protocol import _inner_split, metrics
 
@@ -125,7 +126,7 @@ def nested_loso(
             progress.task(f"loso: {len(subjects)} outer folds, {len(tasks)} inner fits", total=len(tasks)) as adv,
         ):
             gen = pool(
-                delayed(fit_fold)(
+                delayed(released(fit_fold))(
                     X[c], y, m, model_hparams(cfg, m, True), tr, va, te, te, settings, cfg["seed"] + f, cols[(s, f, c)]
                 )
                 for s, f, c, m, tr, va, te in tasks

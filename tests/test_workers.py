@@ -1,0 +1,53 @@
+"""Worker pools that stay quiet: each workload gets workers of its own with its imports done,
+jobs hand freed memory back, and the HRV sweep's per-configuration caches do not pile up in a
+worker (what made loky mistake growth for a leak, restart workers and warn)."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+from joblib import Parallel, delayed
+
+from pipelines import hrv
+from pipelines.config import load_config
+from pipelines.features import _task
+from pipelines.threads import released, worker_pool
+
+
+def _square(x):
+    return x * x
+
+
+def _has(module):
+    import sys
+
+    return module in sys.modules
+
+
+def test_released_returns_what_the_function_returns_and_pickles():
+    job = pickle.loads(pickle.dumps(released(_square)))
+    assert job(7) == 49 and job.__name__ == "_square"
+
+
+def test_a_workload_pool_has_its_imports_before_the_first_job():
+    with worker_pool(2, ("json", "pipelines.stats")):
+        seen = Parallel()(delayed(_has)("pipelines.stats") for _ in range(2))
+    assert seen == [True, True]
+
+
+def test_an_hrv_task_leaves_no_cached_bases_behind():
+    """Each configuration's segment lengths give DFT bases of up to tens of MB; a task drops
+    them, so a worker's memory does not grow with every configuration of the sweep."""
+    cfg = load_config(None)
+    rng = np.random.default_rng(0)
+    fs = float(cfg["data"]["sampling_rate"])
+    peaks = [np.cumsum(rng.uniform(0.7, 1.1, 150) * fs).astype(np.int64) for _ in range(2)]
+    length = int(120 * fs)
+    starts = np.array([0, int(10 * fs)])
+    args = (peaks, fs, starts, length, cfg["hrv"]["features"], hrv.options_from_config(cfg))
+    direct = hrv.hrv_batch(*args)
+    assert hrv._dft_basis.cache_info().currsize > 0  # the computation caches bases ...
+    values = _task(*args)
+    assert hrv._dft_basis.cache_info().currsize == 0  # ... which the sweep's task drops
+    np.testing.assert_array_equal(values, direct)
