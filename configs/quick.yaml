@@ -36,6 +36,7 @@ agent:
   select_after: 20
   select_every: 10
   select_scenarios: 20
+  seeds: [0]                 # one seed of DQN, Double and Dueling (the default trains 3)
   algo_seeds: {dd-dqn: [0, 1], dd-dqn-blind: [0]}
 
 evaluate:
