@@ -774,19 +774,24 @@ def train_agent(
             dict(over, agent=dict(over["agent"], seeds=parsed, algo_seeds={a: parsed for a in algos if a in _algos()}))
         )
     from pipelines.agents.settings import validate
-    from pipelines.pipeline import agents_stage, export_results
+    from pipelines.pipeline import agents_stage, export_results, heldout_runs
 
     validate(cfg, algos)  # before torch and the upstream stages
+    # with every algorithm, also the held-out-family agents evaluate's robustness study needs
+    # (batched with the runs of their shape instead of trained alone later)
+    extra = heldout_runs(cfg, algos) if algo == "all" else {}
 
     def run_training():
-        return agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress)
+        return agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress, extra=extra)
 
     st.announce("train-agent", {"timelines", "agent", "agent-comparison"}, {"agent", "agent-comparison"}, run_training)
     runs, comp = run_training()
-    for (a, sd), art in runs.items():
+    for tag, art in runs.items():
         s = art.summary
+        a, sd = (s["algo"], s["seed"]) if isinstance(tag, str) else tag
+        which = f" {tag.split(':', 1)[1]} held out" if isinstance(tag, str) else ""
         out.print(
-            f"{a} (seed {sd}): episodes {s['episodes']}, final_return_mean10 {s['final_return_mean10']:.1f}, "
+            f"{a} (seed {sd}{which}): episodes {s['episodes']}, final_return_mean10 {s['final_return_mean10']:.1f}, "
             f"final_return_min10 {s['final_return_min10']:.1f}, collisions_last100 {s['collisions_last100']} "
             "(the names of log.csv and summary.json)"
         )

@@ -373,6 +373,20 @@ def available_memory() -> int | None:
         return None
 
 
+def heldout_runs(cfg: dict, algos: list[str]) -> dict:
+    """The held-out-family agents the evaluation's robustness study needs, as ``agents_stage``'s
+    ``extra`` (``{"heldout:<family>": (cfg, algo, seed)}``); ``train-agent --algo all`` trains them
+    too, in the same batches as the runs of their network shape."""
+    from .agents.stage import algo_seeds
+
+    e = cfg["evaluate"]
+    study = e["heldout_algo"]
+    if not (e["robustness"] and e["heldout_families"] and study in algos):
+        return {}
+    first = algo_seeds(cfg, study)[0]
+    return {f"heldout:{f}": (heldout_config(cfg, f), study, first) for f in e["heldout_families"]}
+
+
 def heldout_config(cfg: dict, family: str) -> dict:
     """The config of an agent that never meets ``family``: the family leaves the training mix
     (``sim.scenario.kinds`` / ``weights``), so neither training nor policy selection draws it;
@@ -486,7 +500,6 @@ def evaluate_stage(
     """Check everything, train (or reuse) the agents the policies need, then the paired evaluation."""
     from .agents.settings import ALGOS
     from .agents.settings import validate as validate_agents
-    from .agents.stage import algo_seeds
     from .evaluate import check_policies, evaluate, validate
 
     suite = suite or cfg["evaluate"]["suite"]
@@ -494,12 +507,7 @@ def evaluate_stage(
     check_policies(cfg, policies)
     algos = [p for p in policies if p in ALGOS]
     validate_agents(cfg, algos)
-    e = cfg["evaluate"]
-    study = e["heldout_algo"]
-    extra = {}
-    if e["robustness"] and e["heldout_families"] and study in algos:
-        first = algo_seeds(cfg, study)[0]
-        extra = {f"heldout:{f}": (heldout_config(cfg, f), study, first) for f in e["heldout_families"]}
+    extra = heldout_runs(cfg, algos)
     runs, _ = (
         agents_stage(cfg, store, algos, data_dir=data_dir, progress=progress, extra=extra) if algos else ({}, None)
     )
