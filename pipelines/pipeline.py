@@ -340,16 +340,16 @@ def seed_batches(runs: list[tuple[dict, str, int]], workers: int, cap: int = 0) 
 def check_replay_memory(cfg: dict, batches: list[list], workers: int) -> None:
     """Refuse, before any training, runs whose replay memories cannot fit at once."""
     from .agents.dqn import DQNConfig, replay_bytes
+    from .sim.core import decisions_per_episode
 
-    s = cfg["sim"]
-    max_steps = int(round(s["episode_s"] / (s["dt"] * s["decision_every"]))) * cfg["agent"]["num_envs"]
+    max_steps = decisions_per_episode(cfg)
     at_once = sorted(
         (sum(replay_bytes(DQNConfig.from_config(c, a, sd), max_steps=max_steps) for c, a, sd in b) for b in batches),
         reverse=True,
     )[:workers]
     need = sum(at_once)
     have = available_memory()
-    if have is not None and need > 0.8 * have:
+    if have is not None and need > 0.8 * have:  # headroom for the networks, simulators and the OS
         runs = sum(len(b) for b in sorted(batches, key=len, reverse=True)[:workers])
         raise ConfigError(
             f"--seeds / agent.seeds: {runs} runs training at once need {need / 2**30:.1f} GiB of replay memory "

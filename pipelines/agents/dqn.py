@@ -252,9 +252,11 @@ def batch_signature(c: DQNConfig) -> str:
 
 
 def replay_bytes(c: DQNConfig, n_obs: int = 5, max_steps: int | None = None) -> int:
-    """The replay memory one run fills at most (its arrays are allocated lazily, as filled)."""
+    """The replay memory one run fills at most (its arrays are allocated lazily, as filled);
+    ``max_steps``: decisions in one episode."""
     per = 4 * (2 * n_obs) + 8 + 4 + 4  # obs, next_obs (float32), action (int64), reward, done
-    cap = c.buffer_size if max_steps is None else min(c.buffer_size, c.episodes * max_steps)
+    # every finished episode's transitions, and the episodes still running in the other slots
+    cap = c.buffer_size if max_steps is None else min(c.buffer_size, (c.episodes + c.num_envs) * max_steps)
     return per * cap
 
 

@@ -419,6 +419,12 @@ def _advance(
     return executed, collided, truncated, gap, lead_v, d_min, d_max, terms
 
 
+def decisions_per_episode(cfg: dict) -> int:
+    """Agent decisions in one (untruncated) episode: ``episode_s / (dt * decision_every)``."""
+    s = cfg["sim"]
+    return int(round(s["episode_s"] / (s["dt"] * s["decision_every"])))
+
+
 def make_episode(
     scenario: Scenario,
     cfg: dict,
@@ -430,7 +436,7 @@ def make_episode(
 
     s = cfg["sim"]
     step_s = s["dt"] * s["decision_every"]
-    n_dec = int(round(s["episode_s"] / step_s))
+    n_dec = decisions_per_episode(cfg)
     lead_v = lead_speed_profile(scenario, cfg, n_dec * s["decision_every"])
     if theta is None:
         rng = rng or np.random.default_rng([scenario.seed, 999])
