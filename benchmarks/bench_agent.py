@@ -32,6 +32,7 @@ import torch  # noqa: E402
 from pipelines.agents.dqn import DQNConfig, Learner, train  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.sim.env import LongitudinalBrakingEnv, VectorLongitudinalEnv  # noqa: E402
+from pipelines.threads import denormals_flushed  # noqa: E402
 
 
 def ours(cfg, steps: int) -> float:
@@ -48,31 +49,34 @@ def ours(cfg, steps: int) -> float:
     return states[0]["steps"] / (time.perf_counter() - t0)
 
 
-def batch_wall(cfg, seeds: list[int], episodes: int, threads: int = 1) -> float:
-    """Seconds to train ``seeds`` (DD-DQN) as one batch for ``episodes`` episodes each."""
+def batch_wall(cfg, seeds: list[int], episodes: int, threads: int = 1) -> tuple[float, int]:
+    """Seconds to train ``seeds`` (DD-DQN) as one batch for ``episodes`` episodes each, and the
+    gradient updates it made."""
     torch.set_num_threads(threads)
     configs = [DQNConfig.from_config(cfg, "dd-dqn", s) for s in seeds]
     envs = [VectorLongitudinalEnv(c.num_envs, cfg, seed=c.seed) for c in configs]
+    learner = Learner(configs)
     t0 = time.perf_counter()
-    train(Learner(configs), envs, episodes=episodes)
-    return time.perf_counter() - t0
+    train(learner, envs, episodes=episodes)
+    return time.perf_counter() - t0, learner.updates
 
 
 def seeds_study(cfg, episodes: int, workers: int, repeat: int) -> None:
     from joblib import Parallel, delayed
 
     from pipelines.pipeline import seed_batches
-
     from pipelines.threads import worker_pool
 
     stack = contextlib.ExitStack()
     stack.enter_context(worker_pool(workers, ("torch", "numba", "pipelines.agents.dqn")))  # as the stage's
     Parallel(n_jobs=workers)(delayed(time.sleep)(0.5) for _ in range(workers))  # start them before timing
 
+    updates = {}
+
     def timed(batches: list[list[int]], threads: int = 1) -> float:
         t0 = time.perf_counter()
         if len(batches) == 1:  # in this process, as the stage trains a lone batch
-            batch_wall(cfg, batches[0], episodes, threads)
+            updates[len(batches[0])] = batch_wall(cfg, batches[0], episodes, threads)[1]
         else:
             with Parallel(n_jobs=workers) as p:
                 p(delayed(batch_wall)(cfg, b, episodes, 1) for b in batches)
@@ -100,32 +104,47 @@ def seeds_study(cfg, episodes: int, workers: int, repeat: int) -> None:
         print(f"{name:18}{layout:>10}{wall:9.1f}{S * 3600 / wall:12.0f}{wall / base:12.2f}")
     s5 = rows[2][3]
     stack.close()
+    # The arithmetic floor: the largest batch's gradient updates cost what they cost however
+    # little simulating and bookkeeping do. Were every per-seed cost but the updates zero, the
+    # largest batch would take S=1's wall plus its extra update time.
+    largest = max(len(b) for b in cases[2][1])
+    times: dict[int, list[float]] = {1: [], largest: []}
+    for _ in range(repeat):  # interleaved, as above
+        for k in times:
+            times[k].append(update_seconds(cfg, k))
+    per_update = {k: min(t) for k, t in times.items()}
+    floor = 1 + updates[1] * (per_update[largest] - per_update[1]) / base
+    print(f"arithmetic floor: one update {per_update[1] * 1e3:.2f} ms for 1 seed, {per_update[largest] * 1e3:.2f} ms "
+          f"for a batch of {largest}; with {updates[1]} updates per run, S=5 ({rows[2][1]}) "
+          f"takes >= {floor:.2f}x S=1 even if simulating and bookkeeping cost nothing per added seed")
     print(f"seeds together: S=5 in {s5 / base:.2f}x the wall time of S=1 ({s5 / rows[4][3]:.2f}x of S=1 on "
           f"{workers} threads; goal <= 2), {rows[3][3] / s5:.2f}x faster than 5 independent runs")
 
 
-def update_ceiling(cfg, n: int = 300) -> float:
-    """Env-steps/s if simulating and acting cost nothing: one DD-DQN gradient update per step.
+def update_seconds(cfg, seeds: int = 1, n: int = 300) -> float:
+    """Seconds per gradient update of a batch of ``seeds`` DD-DQN seeds on one thread, their
+    replay memories prefilled: the update alone, no simulation, acting or bookkeeping.
 
     The DD-DQN update is dense float32 work (online forward + backward on the batch, two more
-    forwards on the next states for the Double target, dueling streams): this bounds any trainer
+    forwards on the next states for the Double target, dueling streams): it bounds any trainer
     with the same network, batch and update ratio, whatever its overhead.
     """
     import numpy as np
 
-    c = DQNConfig.from_config(cfg, "dd-dqn", 0)
-    agent = Learner([c])
+    agent = Learner([DQNConfig.from_config(cfg, "dd-dqn", s) for s in range(seeds)])
     rng = np.random.default_rng(0)
     k = 5000
-    agent.buffers[0].add(rng.normal(size=(k, 5)).astype(np.float32), rng.integers(0, 6, k),
-                     rng.normal(size=k).astype(np.float32), rng.normal(size=(k, 5)).astype(np.float32),
-                     np.zeros(k, np.float32))
-    for _ in range(20):
-        agent.update()
-    t0 = time.perf_counter()
-    for _ in range(n):
-        agent.update()
-    return n / (time.perf_counter() - t0)
+    for buf in agent.buffers:
+        buf.add(rng.normal(size=(k, 5)).astype(np.float32), rng.integers(0, 6, k),
+                rng.normal(size=k).astype(np.float32), rng.normal(size=(k, 5)).astype(np.float32),
+                np.zeros(k, np.float32))
+    with denormals_flushed():  # as training runs
+        for _ in range(20):
+            agent.update()
+        t0 = time.perf_counter()
+        for _ in range(n):
+            agent.update()
+    return (time.perf_counter() - t0) / n
 
 
 def sb3(cfg, steps: int) -> float:
@@ -160,7 +179,7 @@ def main() -> None:
     print(f"{args.steps} environment steps, learning from step 2000, one update per environment step")
     print(f"stable-baselines3 DQN   {b:9.0f} env-steps/s")
     print(f"ours (DD-DQN, batched)  {a:9.0f} env-steps/s   ratio {a / b:.2f}x")
-    ceiling = update_ceiling(cfg)
+    ceiling = 1 / update_seconds(cfg)
     print(f"ceiling: DD-DQN updates alone {ceiling:9.0f} /s   = at most {ceiling / b:.2f}x SB3 at one update per step")
 
 
