@@ -200,7 +200,8 @@ detect:
     cnn_lstm: {units: 40, layers: 1, dropout: 0.25, l2: 0.28, lr: 0.002, batch_size: 48, filters: 32, kernel: 3}
     ae_lstm: {units: 40, layers: 1, dropout: 0.25, l2: 0.28, lr: 0.002, batch_size: 48, ae_weight: 0.5}
   search:
-    top_k: 2                 # configurations (by phase-1 best F1) searched; 0: no search
+    top_k: 2                 # configurations (by phase-1 best F1) searched; 0: none by rank
+    configs: []              # configurations searched besides the top_k, by name (e.g. a paper's)
     models: [rnn, lstm, gru]
     strategy: random         # random (budget candidates) | grid | halving (scikit-learn's successive halving)
     budget: 2

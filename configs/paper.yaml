@@ -26,6 +26,9 @@ detect:
     # own winner at 0.198 of its fit-epochs (benchmarks/bench_cv.py --search, README)
     strategy: halving
     max_epochs: 100
+    # the two configurations the paper's search names (its Table "best configurations"),
+    # searched besides this cohort's top two by phase 1
+    configs: [C6400_N6_M72, C10240_N2_M50]
 agent:
   episodes: 500              # the paper's training length
   loss: mse                  # the paper's loss

@@ -334,3 +334,40 @@ def test_halving_search_prunes_by_rungs_and_keeps_the_winner_comparable(world, t
     best = pd.read_csv(art.file("best.csv"))
     assert len(best) == 1 and best.f1_mean.notna().all()  # the winner, cross-validated at the full budget
     assert set(best.columns) >= set(space)
+
+
+def test_search_covers_the_named_configurations_besides_the_top_k(world, tmp_path):
+    """detect.search.configs: the named configurations are searched besides the top_k by phase 1
+    (a paper's own), each once; with top_k 0 only they are searched."""
+    from pipelines.detect.benchmark import best_of, phase1, phase2
+
+    cfg, store, hrv_arts, _ = world
+    cv = phase1(cfg, store, hrv_arts)
+    ranked = sorted(cv, key=lambda n: (-best_of(cv[n].summary["results"], "subject"), n))
+    space = {"units": [8], "layers": [1], "dropout": [0.2], "lr": [0.003], "batch_size": [0]}
+
+    def searched(top_k, names):
+        search = {**cfg["detect"]["search"], "strategy": "grid", "top_k": top_k, "configs": names,
+                  "models": ["rnn"], "max_epochs": 2, "space": space}
+        c = dict(cfg, detect=dict(cfg["detect"], search=search))
+        validate(c)
+        art = phase2(c, ArtifactStore(tmp_path / f"{top_k}-{'-'.join(names)}"), hrv_arts, cv)
+        best = pd.read_csv(art.file("best.csv"))
+        assert sorted(best.cnm) == sorted(art.summary["top_configurations"])  # each searched one has its winner
+        return art.summary["top_configurations"]
+
+    assert searched(1, [ranked[1]]) == [ranked[0], ranked[1]]
+    assert searched(1, [ranked[0]]) == [ranked[0]]  # named and ranked: searched once
+    assert searched(0, [ranked[1]]) == [ranked[1]]
+
+
+@pytest.mark.parametrize("names, needle", [
+    (["C6400_N6_M7"], "unknown CNM configuration 'C6400_N6_M7'; nearest valid: C6400_N6_M72"),
+    (["C5120_N5_M50"], "detect.search.configs.*configurations the sweep runs.*C5120_N5_M50"),
+    ("C6400_N6_M72", "detect.search.configs.*a list of CNM configuration names"),
+])
+def test_named_search_configurations_are_checked(names, needle):
+    cfg = load_config(None)
+    cfg["detect"]["search"]["configs"] = names
+    with pytest.raises(ConfigError, match=needle):
+        validate(cfg)

@@ -400,12 +400,14 @@ def phase2(
     force: bool = False,
     progress: Progress | None = None,
 ) -> Artifact:
-    """Hyperparameter search on the top-k configurations for the search models (selection protocol)."""
+    """Hyperparameter search for the search models (selection protocol) on the top-k
+    configurations by phase 1 and on those ``detect.search.configs`` names."""
     progress = ensure(progress)
     d, s = cfg["detect"], cfg["detect"]["search"]
     protocol = d["protocol"]
     ranked = sorted(cv_arts, key=lambda n: (-best_of(cv_arts[n].summary["results"], protocol), n))
     top = ranked[: s["top_k"]]
+    top += [n for n in s["configs"] if n not in top]
     cands = candidates(cfg)
     # the configuration's ranking comes from the cv artefacts (inputs); the settings are the
     # declared `detect` section
@@ -612,11 +614,12 @@ def cv_markdown(table: pd.DataFrame) -> str:
 def best_configurations_markdown(search_art: Artifact | None, selection: dict) -> str:
     out = ["# Best configurations after the hyperparameter search", ""]
     if search_art is None:
-        out.append("No search was run (detect.search.top_k = 0).")
+        out.append("No search was run (detect.search.top_k = 0 and no detect.search.configs).")
     else:
         s = search_art.summary
         out += [
-            f"Search ({s['protocol']} protocol) over the top {len(s['top_configurations'])} configurations, "
+            f"Search ({s['protocol']} protocol) over {len(s['top_configurations'])} configurations "
+            f"({', '.join(s['top_configurations'])}), "
             f"{s['candidates']} candidate settings per model.",
             "",
             "| Model | Configuration | Units | Dropout | Layers | Learning rate | Batch size | Accuracy | F1 |",
@@ -645,7 +648,7 @@ def benchmark(
     progress = ensure(progress)
     cv_arts = phase1(cfg, store, hrv_arts, force=force, progress=progress)
     search_art = None
-    if cfg["detect"]["search"]["top_k"] > 0:
+    if cfg["detect"]["search"]["top_k"] > 0 or cfg["detect"]["search"]["configs"]:
         search_art = phase2(cfg, store, hrv_arts, cv_arts, force=force, progress=progress)
     inputs = {f"cv:{n}": a.key for n, a in cv_arts.items()}
     if search_art is not None:

@@ -59,6 +59,20 @@ def validate(cfg: dict) -> None:
         require(isinstance(values, list) and len(values) > 0, f"detect.search.space.{key}", "a non-empty list", values)
     for m in s["models"]:
         require(m in MODELS, "detect.search.models", f"models from {', '.join(MODELS)}", m)
+    require(isinstance(s["top_k"], int) and s["top_k"] >= 0, "detect.search.top_k", "0 or more", s["top_k"])
+    require(
+        isinstance(s["configs"], list) and all(isinstance(n, str) for n in s["configs"]),
+        "detect.search.configs",
+        "a list of CNM configuration names",
+        s["configs"],
+    )
+    if s["configs"]:
+        from ..cnm import by_name, selected
+
+        by_name(s["configs"], cfg)  # an unknown name: the nearest valid ones
+        swept = {c.name for c in selected(cfg)}
+        for name in s["configs"]:
+            require(name in swept, "detect.search.configs", "configurations the sweep runs (cnm.configs)", name)
     require(
         d["calibration"] in ("platt", "isotonic", "none"),
         "detect.calibration",
