@@ -29,8 +29,9 @@ all: $(STAMP)
 quick: $(STAMP)
 	$(MAKE) all CONFIG=configs/quick.yaml
 
-# Full fidelity: all 66 configurations, the full hyperparameter grid, 500 episodes x 4
-# algorithms, 1000 scenarios and the robustness studies (hours on 2 cores; see README).
+# Full fidelity: all 66 configurations, the full hyperparameter grid (pruned by successive
+# halving), 19 agent runs of 500 episodes, 1000 scenarios and the robustness studies (the
+# README gives its measured time per stage on 2 cores).
 paper: $(STAMP)
 	$(MAKE) all CONFIG=configs/paper.yaml EVALUATE_FLAGS=--robustness
 

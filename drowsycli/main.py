@@ -786,14 +786,17 @@ def train_agent(
 
     st.announce("train-agent", {"timelines", "agent", "agent-comparison"}, {"agent", "agent-comparison"}, run_training)
     runs, comp = run_training()
+    out.print(
+        "training episodes, by summary.json's names: final_return_mean10 / _min10 (the last 10 episodes' "
+        "returns), collisions_last100"
+    )
     for tag, art in runs.items():
         s = art.summary
         a, sd = (s["algo"], s["seed"]) if isinstance(tag, str) else tag
         which = f" {tag.split(':', 1)[1]} held out" if isinstance(tag, str) else ""
         out.print(
             f"{a} (seed {sd}{which}): episodes {s['episodes']}, final_return_mean10 {s['final_return_mean10']:.1f}, "
-            f"final_return_min10 {s['final_return_min10']:.1f}, collisions_last100 {s['collisions_last100']} "
-            "(the names of log.csv and summary.json)"
+            f"final_return_min10 {s['final_return_min10']:.1f}, collisions_last100 {s['collisions_last100']}"
         )
         if tb_dir is not None:
             from pipelines.tensorboard import write_agent_run
