@@ -214,8 +214,18 @@ def per_family(df: pd.DataFrame) -> pd.DataFrame:
     return out.round({"success_paper": 4, "success_ours": 4, "time_below_dmin_mean_s": 3})
 
 
+# the values each per-seed quantity can take (its interval is clipped to them)
+RANGES = {
+    "success_paper": (0.0, 1.0),
+    "success_ours": (0.0, 1.0),
+    "time_below_dmin_s": (0.0, np.inf),
+    "ret": (-np.inf, np.inf),
+}
+
+
 def across_seeds(df: pd.DataFrame) -> pd.DataFrame:
-    """Learned agents: per-seed results and their mean with a 95 % t interval across seeds."""
+    """Learned agents: per-seed results and their mean with a 95 % t interval across seeds,
+    clipped to the values each can take."""
     rows = []
     learned = df[df.agent_seed >= 0]
     for (suite, pol, cond), g in learned.groupby(["suite", "policy", "condition"], sort=False):
@@ -226,8 +236,8 @@ def across_seeds(df: pd.DataFrame) -> pd.DataFrame:
             ret=("return", "mean"),
         )
         row = {"suite": suite, "policy": pol, "condition": cond, "seeds": len(per_seed)}
-        for col in ("success_paper", "success_ours", "time_below_dmin_s", "ret"):
-            m, lo, hi = t_interval(per_seed[col])
+        for col, bounds in RANGES.items():
+            m, lo, hi = t_interval(per_seed[col], bounds)
             name = "return" if col == "ret" else col
             row[f"{name}_mean"], row[f"{name}_ci_low"], row[f"{name}_ci_high"] = round(m, 4), round(lo, 4), round(hi, 4)
         row["per_seed_success_paper"] = " / ".join(f"{v:.3f}" for v in per_seed.success_paper)
@@ -363,7 +373,7 @@ def markdown(
             out.append(f"| {pol} | {cond} | " + " | ".join(f"{v:.3f}" for v in r) + " |")
         out.append("")
     if not seeds_table.empty:
-        out += ["## Learned agents across training seeds (mean, 95 % t interval)", ""]
+        out += ["## Learned agents across training seeds (mean, 95 % t interval clipped to [0, 1] for rates)", ""]
         out += _md_table(
             seeds_table,
             [

@@ -15,8 +15,10 @@ def wilson(k: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     return centre - half, centre + half
 
 
-def t_interval(values) -> tuple[float, float, float]:
-    """Mean and 95 % Student-t interval across training seeds (nan half-width for one seed)."""
+def t_interval(values, bounds: tuple[float, float] = (-np.inf, np.inf)) -> tuple[float, float, float]:
+    """Mean and 95 % Student-t interval across training seeds (nan half-width for one seed),
+    clipped to ``bounds``, the values the quantity can take (a success rate's [0, 1]: with
+    three seeds far apart the t interval alone runs past them)."""
     from scipy.stats import t
 
     x = np.asarray(values, float)
@@ -24,7 +26,7 @@ def t_interval(values) -> tuple[float, float, float]:
     if x.size < 2:
         return m, float("nan"), float("nan")
     half = float(t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
-    return m, m - half, m + half
+    return m, max(m - half, bounds[0]), min(m + half, bounds[1])
 
 
 def mcnemar(a: np.ndarray, b: np.ndarray) -> tuple[int, int, float]:

@@ -224,6 +224,10 @@ def test_mcnemar_and_t_interval_by_hand():
     m, lo, hi = t_interval([0.9, 1.0, 0.95])
     assert m == pytest.approx(0.95) and hi - m == pytest.approx(4.302653 * 0.05 / np.sqrt(3), rel=1e-5)
     assert np.isnan(t_interval([0.9])[1])
+    # three seeds far apart: the t interval alone runs past a rate's [0, 1]; it is clipped there
+    m, lo, hi = t_interval([0.01, 0.9, 0.99], (0.0, 1.0))
+    assert m == pytest.approx(0.6333333) and (lo, hi) == (0.0, 1.0)
+    assert t_interval([0.01, 0.9, 0.99])[1] < 0 < t_interval([0.01, 0.9, 0.99])[2] - 1
 
 
 # ----------------------------------------------------------------------------- bad input
