@@ -49,38 +49,47 @@ def ours(cfg, steps: int) -> float:
     return states[0]["steps"] / (time.perf_counter() - t0)
 
 
-def batch_wall(cfg, seeds: list[int], episodes: int, threads: int = 1) -> tuple[float, int]:
-    """Seconds to train ``seeds`` (DD-DQN) as one batch for ``episodes`` episodes each, and the
-    gradient updates it made."""
+def batch_wall(cfg, seeds: list[int], episodes: int, threads: int = 1) -> tuple[float, int, float]:
+    """Seconds to train ``seeds`` (DD-DQN) as one batch for ``episodes`` episodes each, the
+    gradient updates it made and the seconds those updates took (timed inside the run)."""
     torch.set_num_threads(threads)
     configs = [DQNConfig.from_config(cfg, "dd-dqn", s) for s in seeds]
     envs = [VectorLongitudinalEnv(c.num_envs, cfg, seed=c.seed) for c in configs]
     learner = Learner(configs)
+    update, spent = learner.update, [0.0]
+
+    def timed_update():
+        t = time.perf_counter()
+        out = update()
+        spent[0] += time.perf_counter() - t
+        return out
+
+    learner.update = timed_update  # type: ignore[method-assign]
     t0 = time.perf_counter()
     train(learner, envs, episodes=episodes)
-    return time.perf_counter() - t0, learner.updates
+    return time.perf_counter() - t0, learner.updates, spent[0]
 
 
 def seeds_study(cfg, episodes: int, workers: int, repeat: int) -> None:
     from joblib import Parallel, delayed
 
     from pipelines.pipeline import seed_batches
-    from pipelines.threads import worker_pool
+    from pipelines.threads import released, worker_pool
 
     stack = contextlib.ExitStack()
     stack.enter_context(worker_pool(workers, ("torch", "numba", "pipelines.agents.dqn")))  # as the stage's
     Parallel(n_jobs=workers)(delayed(time.sleep)(0.5) for _ in range(workers))  # start them before timing
 
-    updates = {}
-
-    def timed(batches: list[list[int]], threads: int = 1) -> float:
+    def timed(batches: list[list[int]], threads: int = 1) -> tuple[float, float]:
+        """Wall seconds, and the seconds the largest batch spent in gradient updates."""
         t0 = time.perf_counter()
         if len(batches) == 1:  # in this process, as the stage trains a lone batch
-            updates[len(batches[0])] = batch_wall(cfg, batches[0], episodes, threads)[1]
+            results = [batch_wall(cfg, batches[0], episodes, threads)]
         else:
             with Parallel(n_jobs=workers) as p:
-                p(delayed(batch_wall)(cfg, b, episodes, 1) for b in batches)
-        return time.perf_counter() - t0
+                results = p(delayed(released(batch_wall))(cfg, b, episodes, 1) for b in batches)
+        wall = time.perf_counter() - t0
+        return wall, max(r[2] for r in results)
 
     cases = []
     for S in (1, 3, 5):
@@ -91,11 +100,12 @@ def seeds_study(cfg, episodes: int, workers: int, repeat: int) -> None:
     # reference: a lone seed given every core (the stage keeps one thread per run: results must
     # not depend on how many cores a machine has)
     cases.append((f"S=1, {workers} threads", [[0]], 1, workers))
-    walls: list[list[float]] = [[] for _ in cases]
+    runs_timed: list[list[tuple[float, float]]] = [[] for _ in cases]
     for _ in range(repeat):  # interleaved, the fastest of each kept: machine noise hits all alike
         for k, (_, batches, _, threads) in enumerate(cases):
-            walls[k].append(timed(batches, threads))
-    rows = [(name, "+".join(str(len(b)) for b in batches), S, min(w)) for (name, batches, S, _), w in zip(cases, walls)]
+            runs_timed[k].append(timed(batches, threads))
+    fastest = [min(r) for r in runs_timed]  # (wall, update seconds of the largest batch)
+    rows = [(name, "+".join(str(len(b)) for b in batches), S, f[0]) for (name, batches, S, _), f in zip(cases, fastest)]
     base = rows[0][3]
     print(f"DD-DQN, {episodes} episodes per seed, {cfg['agent']['num_envs']} scenarios per vector step, "
           f"{workers} cores, one process and one torch thread per batch; fastest of {repeat}")
@@ -105,18 +115,23 @@ def seeds_study(cfg, episodes: int, workers: int, repeat: int) -> None:
     s5 = rows[2][3]
     stack.close()
     # The arithmetic floor: the largest batch's gradient updates cost what they cost however
-    # little simulating and bookkeeping do. Were every per-seed cost but the updates zero, the
-    # largest batch would take S=1's wall plus its extra update time.
+    # little simulating and bookkeeping do. Were every per-seed cost but the updates zero, S=5
+    # would take S=1's wall plus the extra update time of its largest batch (timed inside the
+    # runs above, where the other work evicts the networks from cache between updates), and
+    # beside it one update timed alone, back to back on a prefilled memory (hot caches).
     largest = max(len(b) for b in cases[2][1])
+    u1, u_big = fastest[0][1], fastest[2][1]
+    floor = 1 + (u_big - u1) / base
     times: dict[int, list[float]] = {1: [], largest: []}
     for _ in range(repeat):  # interleaved, as above
         for k in times:
             times[k].append(update_seconds(cfg, k))
-    per_update = {k: min(t) for k, t in times.items()}
-    floor = 1 + updates[1] * (per_update[largest] - per_update[1]) / base
-    print(f"arithmetic floor: one update {per_update[1] * 1e3:.2f} ms for 1 seed, {per_update[largest] * 1e3:.2f} ms "
-          f"for a batch of {largest}; with {updates[1]} updates per run, S=5 ({rows[2][1]}) "
-          f"takes >= {floor:.2f}x S=1 even if simulating and bookkeeping cost nothing per added seed")
+    alone = {k: min(t) for k, t in times.items()}
+    print(f"gradient updates: {u1:.1f} s of S=1's {base:.1f} s; {u_big:.1f} s in S=5's batch of {largest} "
+          f"({u_big / u1:.2f}x for {largest}x the seeds; one update timed alone: {alone[1] * 1e3:.2f} ms for 1 "
+          f"seed, {alone[largest] * 1e3:.2f} ms for {largest}, {alone[largest] / alone[1]:.2f}x)")
+    print(f"arithmetic floor: S=5 ({rows[2][1]}) takes >= {floor:.2f}x S=1 even if simulating and bookkeeping "
+          f"cost nothing per added seed")
     print(f"seeds together: S=5 in {s5 / base:.2f}x the wall time of S=1 ({s5 / rows[4][3]:.2f}x of S=1 on "
           f"{workers} threads; goal <= 2), {rows[3][3] / s5:.2f}x faster than 5 independent runs")
 

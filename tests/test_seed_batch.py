@@ -4,6 +4,8 @@ stage publishes the same artefacts however the runs are batched."""
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -84,6 +86,46 @@ def test_a_seed_trained_in_a_batch_of_five_is_the_seed_trained_alone():
         b.load_state_dict(own["final_weights"])
         with torch.no_grad():
             assert (a(states).argmax(1) == b(states).argmax(1)).float().mean() == 1.0
+
+
+def test_an_update_moves_the_networks_through_the_optimisers_buffer_and_is_plain_adam():
+    """The parameters and gradients are views of the (seeds x parameters) master buffers, so
+    Adam's step on the buffer is the networks' step. Checked against torch's own Adam and
+    clipping on one seed's network, from the same batch: equal to float rounding."""
+    cfg = load_config(None, {"agent": dict(SMALL, grad_clip=0.05)})  # clipping active
+    c = DQNConfig.from_config(cfg, "dd-dqn", 0)
+    learner = Learner([c, DQNConfig.from_config(cfg, "dd-dqn", 1)])
+    rng = np.random.default_rng(0)
+    for buf in learner.buffers:
+        k = 500
+        buf.add(rng.normal(size=(k, 5)).astype(np.float32), rng.integers(0, 6, k),
+                rng.normal(size=k).astype(np.float32), rng.normal(size=(k, 5)).astype(np.float32),
+                np.zeros(k, np.float32))
+    net, target = learner.online.network(0).train(), learner.target.network(0)
+    opt = torch.optim.Adam(net.parameters(), lr=c.lr)
+    before = learner.online.seed_state(0)
+    sampler = copy.deepcopy(learner.rngs[0])  # draws the batch seed 0's update will draw
+    learner.update()
+    obs, act, rew, nxt, done = (torch.from_numpy(x) for x in learner.buffers[0].sample(c.batch_size, sampler))
+    with torch.no_grad():
+        a_star = net(nxt).argmax(1, keepdim=True)
+        y = rew + c.gamma * (1 - done) * target(nxt).gather(1, a_star).squeeze(1)
+    assert c.loss == "huber"
+    loss = torch.nn.functional.smooth_l1_loss(net(obs).gather(1, act.unsqueeze(1)).squeeze(1), y)
+    loss.backward()
+    assert torch.nn.utils.clip_grad_norm_(net.parameters(), c.grad_clip) > c.grad_clip
+    grads = {name: prm.grad[0] for name, prm in learner.online.named_parameters()}  # clipped, seed 0's
+    for name, prm in net.named_parameters():
+        assert torch.allclose(grads[name], prm.grad, atol=1e-6, rtol=1e-4), name
+        prm.grad = grads[name].clone()  # Adam's first step moves by ~lr * sign(g): fed the same g
+    opt.step()
+    after = learner.online.seed_state(0)
+    for k, v in net.state_dict().items():
+        assert not torch.equal(after[k], before[k]), k  # the step reached the network
+        assert torch.allclose(after[k], v, atol=1e-7, rtol=1e-6), k
+    for prm in learner.online.parameters():  # views of the master buffers, not copies of them
+        assert prm.untyped_storage().data_ptr() == learner.master.untyped_storage().data_ptr()
+        assert prm.grad.untyped_storage().data_ptr() == learner.master.grad.untyped_storage().data_ptr()
 
 
 def test_seeds_that_cannot_share_a_network_are_refused_in_one_learner():

@@ -300,7 +300,15 @@ class Learner:
         P = -(-P // 64) * 64
         self.master = nn.Parameter(torch.zeros(self.S, P, device=device))
         self.master.grad = torch.zeros_like(self.master)
-        self._to_master()
+        # every parameter and its gradient become views of their rows of the master buffers:
+        # Adam's step moves the networks with it and backward adds each gradient straight into
+        # the master gradient (autograd accumulates in place into an existing .grad), with no
+        # copy either way (copies were a fifth of an update)
+        with torch.no_grad():
+            for prm, off, n in self.layout:
+                self.master[:, off : off + n].copy_(prm.reshape(self.S, n))
+                prm.data = self.master.data[:, off : off + n].view(prm.shape)
+                prm.grad = self.master.grad[:, off : off + n].view(prm.shape)
         self.opt = torch.optim.Adam([self.master], lr=self.c.lr, fused=True)
         self.double = torch.tensor([c.double for c in configs], device=device)
         self.buffers = [ReplayBuffer(c.buffer_size, n_obs) for c in configs]
@@ -338,34 +346,22 @@ class Learner:
         q = self.online(obs).gather(-1, act.unsqueeze(-1)).squeeze(-1)
         fn = nn.functional.mse_loss if c.loss == "mse" else nn.functional.smooth_l1_loss
         losses = fn(q, y, reduction="none").mean(dim=-1)
-        for prm in self.params:
-            prm.grad = None
-        losses.sum().backward()  # seed s's parameters get exactly the gradient of seed s's loss
         g = self.master.grad
         assert g is not None
+        g.zero_()
+        # the gradients are strided views of the master gradient, which autograd adds into in
+        # place; its layout check would warn that such a layout "may impair performance"
+        with torch.autograd.enforce_grad_layout_policy(False):
+            losses.sum().backward()  # seed s's parameters get exactly the gradient of seed s's loss
         with torch.no_grad():
-            for prm, off, n in self.layout:
-                assert prm.grad is not None
-                g[:, off : off + n].copy_(prm.grad.reshape(self.S, n))
             # gradient-norm clipping (``nn.utils.clip_grad_norm_``), each seed on its own
             norm = torch.linalg.vector_norm(g, dim=1, keepdim=True)
             g.mul_(torch.clamp(c.grad_clip / (norm + 1e-6), max=1.0))
         self.opt.step()
-        self._from_master()
         self.updates += 1
         if self.updates % c.target_sync == 0:
             self.target.load_state_dict(self.online.state_dict())
         return losses.detach().cpu().numpy()
-
-    @torch.no_grad()
-    def _to_master(self) -> None:
-        for prm, off, n in self.layout:
-            self.master[:, off : off + n].copy_(prm.reshape(self.S, n))
-
-    @torch.no_grad()
-    def _from_master(self) -> None:
-        for prm, off, n in self.layout:
-            prm.copy_(self.master[:, off : off + n].view_as(prm))
 
     def state_dict(self) -> dict:
         """Networks, optimiser and update count (the replay memories and generators are the
@@ -382,7 +378,6 @@ class Learner:
         self.target.load_state_dict(d["target"])
         self.opt.load_state_dict(d["opt"])
         self.updates = int(d["updates"])
-        self._to_master()
 
 
 def train(
