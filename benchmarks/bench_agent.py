@@ -7,7 +7,9 @@ batches spread over the cores (``pipeline.seed_batches``: S = 5 on 2 cores is a 
 and a batch of 2, one process and one torch thread each). Beside them, S = 5 trained as
 independent single-seed runs on the same cores (how the stage trained before). Prints wall
 time, seeds per hour and the ratio to S = 1; each seed's result is the same either way
-(tests/test_seed_batch.py).
+(tests/test_seed_batch.py). Then the seconds the gradient updates took inside those runs
+(S = 1's, and S = 5's largest batch's) beside one update timed alone, and the floor they set:
+the wall S = 5 would take were simulating and bookkeeping free for every added seed.
 
 ``--sb3``: also our env-steps/s against Stable-Baselines3's DQN at one gradient update per
 environment step (the same network sizes, batch, learning rate, gamma, buffer and
