@@ -5,6 +5,10 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 CONFIG ?= configs/default.yaml
 DROWSY := $(BIN)/drowsy --config $(CONFIG)
+# test files spread over the cores (pytest-xdist), each file on one worker so that its
+# module-scoped fixtures (a whole quick pipeline, for one) are built once
+TEST_WORKERS ?= auto
+PYTEST := $(BIN)/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile
 
 .PHONY: all quick paper test test-fast venv clean browser-check
 
@@ -39,12 +43,12 @@ test: $(STAMP)
 	$(BIN)/ruff check pipelines drowsycli
 	$(BIN)/ruff format --check pipelines drowsycli
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q -p no:cacheprovider
+	$(PYTEST)
 
 # The edit loop: every test not marked slow (the slow tier runs whole stages or the CLI chain);
 # `make test` (and CI) runs both tiers.
 test-fast: $(STAMP)
-	$(BIN)/python -m pytest -q -p no:cacheprovider -m "not slow"
+	$(PYTEST) -m "not slow"
 
 # The report in a real browser: Debian's Chromium (root or sudo), then the browser test.
 browser-check: $(STAMP)
