@@ -119,8 +119,8 @@ def seeds_study(cfg, episodes: int, workers: int, repeat: int) -> None:
     # The arithmetic floor: the largest batch's gradient updates cost what they cost however
     # little simulating and bookkeeping do. Were every per-seed cost but the updates zero, S=5
     # would take S=1's wall plus the extra update time of its largest batch (timed inside the
-    # runs above, where the other work evicts the networks from cache between updates), and
-    # beside it one update timed alone, back to back on a prefilled memory (hot caches).
+    # runs above, where simulating runs between updates), and beside it one update timed alone,
+    # back to back on a prefilled memory.
     largest = max(len(b) for b in cases[2][1])
     u1, u_big = fastest[0][1], fastest[2][1]
     floor = 1 + (u_big - u1) / base
