@@ -286,14 +286,13 @@ class Learner:
                 nets.append(QNetwork(n_obs, n_actions, c.shared_layers, c.stream_layers, c.dueling))
         self.online = StackedQNetwork(nets).to(device)
         self.target = StackedQNetwork(nets).to(device).requires_grad_(False)
-        self.params = list(self.online.parameters())
         # Adam steps one (S, P) buffer holding every seed's parameters in a row of its own, padded
         # to whole blocks of 64 floats. The fused kernel (one kernel for all parameters, 3x faster
         # on CPU than per-tensor Adam) vectorises blocks and finishes a ragged end element by
         # element, which rounds differently; with whole blocks per seed, each element takes the
         # same path whether its seed trains alone or with others.
         self.layout, P = [], 0
-        for prm in self.params:
+        for prm in self.online.parameters():
             n = prm[0].numel()
             self.layout.append((prm, P, n))
             P += -(-n // 16) * 16  # each tensor starts on a 64-byte boundary
