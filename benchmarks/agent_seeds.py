@@ -56,7 +56,7 @@ def main() -> None:
     rows = []
     for seed in args.seeds:
         art = train_one(cfg, store, args.algo, seed, theta_provider=provider, theta_key=key)
-        policy = greedy_from(art)
+        policy = greedy_from(art, cfg)
         for cond in ("drowsy", "alert"):
             d = pd.DataFrame(run_episodes(cfg, policy, seeds, cond, provider)[0])
             k = int(d.success_ours.sum())

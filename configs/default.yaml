@@ -303,6 +303,11 @@ sim:
     lane_half_width_m: 1.75
     dbscan_eps: 1.0          # m
     dbscan_min_samples: 3
+  observation:
+    # 0: the paper's five columns. H > 0 appends the actuators' applied throttle and brake and the
+    # command (throttle - brake) of the last H chosen actions: under the drowsy delay the actions
+    # still to be executed, without which the state is not Markov (README, "Making the agent learn")
+    history: 10
   drowsiness:
     delay_s: 0.5             # reaction delay while drowsy (paper: the shortest drowsy reaction time)
     impairment_from: "true"      # true: the delay follows the driver's real state (default) | detected: the detector (paper)
@@ -327,11 +332,19 @@ sim:
     lagging: 1.0             # beyond the paper: per step more than lagging_margin_m behind d_max of a moving lead
     lagging_margin_m: 10.0   # (0 gives the paper's reward; without it the agent learns to hang back)
     catch_up: 2.0            # beyond the paper: per metre of gap beyond d_max closed in a step (0: paper)
+    catch_up_moving_only: true    # true: catch_up only while the lead moves (as lagging); false pays for creeping up to a stopped car
     # beyond the paper (0: the paper's band): while the executed actions are delayed, the reward's
     # d_min / d_max grow by this x v (the two-second rule budgets a reaction time; a drowsy one is
     # 0.5 s longer). Without it the reward pays a drowsy agent for holding the alert gap, which the
     # stress suite shows is not survivable. Chosen on tuning scenarios (README, "Choosing the agent").
     drowsy_headway_s: 0.5
+    # beyond the paper (0: off): per step, the deceleration still needed to stop the closing in
+    # the gap left (v_rel^2 / 2d, as a fraction of mu g) above required_decel_from, capped at 2.
+    # The paper's terms pay nearly alike for braking at once and braking too late after a
+    # cut-in (README, "Making the agent learn"); this term grows every step the closing goes on.
+    required_decel: 1.0
+    required_decel_from: 0.3
+    smooth_only_when_safe: true    # the smooth-braking bonus only while required_decel is 0
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:
@@ -373,6 +386,23 @@ agent:
   shared_layers: [128, 256, 128]
   stream_layers: [128, 64]
   grad_clip: 10.0
+  # Demonstrations (DQfD, Hester et al. 2018; beyond the paper; episodes 0: off): the expert
+  # drives `episodes` episodes of the training mix on a scenario stream of its own (never
+  # validated or evaluated on); the learner pre-trains on them, then keeps batch_fraction of
+  # every batch expert transitions, with a large-margin loss that keeps the expert's action
+  # ahead by `margin` where the expert went. The expert guides training only: no rule acts
+  # when the agent drives (README, "Making the agent learn").
+  demonstrations:
+    expert: idm-aware        # idm | idm-aware | rule
+    episodes: 500
+    pretrain_updates: 2000
+    batch_fraction: 0.5
+    margin: 0.8
+    weight: 1.0
+    # the expert's standstill gap (null: baselines.min_gap_m). The baselines' IDM stops 4.8 m
+    # behind a stopped car, inside the reward's 5 m d_min floor: the reward then charges every
+    # remaining step, while a slow collision would end the episode (README, "Making the agent learn")
+    min_gap_m: 7.0
   checkpoint_every: 100      # episodes
   # Policy selection (beyond the paper; select_every 0 exports the last network): from episode
   # select_after on, every select_every episodes the greedy policy plays select_scenarios
@@ -382,6 +412,9 @@ agent:
   select_every: 25
   select_after: 250
   select_scenarios: 200
+  # what selection maximises: success (over the whole mix, then return) | worst_family (the
+  # success of the worst family and condition first: one failing family decides)
+  select_by: worst_family
   drowsiness: detector       # detector (timelines of the final detector, the default) | scripted (sim.drowsiness)
   smoothing: 10              # moving window of the reward curves (paper: current + 9 preceding)
 

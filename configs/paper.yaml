@@ -3,9 +3,13 @@ sim:
   drowsiness:
     impairment_from: detected  # the paper's setting: the delay follows the detector's theta
   reward:
-    lagging: 0.0             # the paper's reward exactly (no keep-up terms, no drowsy band)
-    catch_up: 0.0
+    lagging: 0.0             # the paper's reward exactly (no keep-up terms, no drowsy band,
+    catch_up: 0.0            # no danger term, the smooth-braking bonus wherever it applies)
     drowsy_headway_s: 0.0
+    required_decel: 0.0
+    smooth_only_when_safe: false
+  observation:
+    history: 0               # the paper's five observation columns
 synth:
   subjects: 10
   trials: 2
@@ -34,5 +38,7 @@ agent:
   loss: mse                  # the paper's loss
   gamma: 0.9                 # the paper's discount
   select_every: 0            # the paper exports its last network
+  demonstrations:
+    episodes: 0              # no demonstrations: the paper's guided exploration only
 evaluate:
   robustness: true

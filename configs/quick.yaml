@@ -38,6 +38,9 @@ agent:
   select_scenarios: 20
   seeds: [0]                 # one seed of DQN, Double and Dueling (the default trains 3)
   algo_seeds: {dd-dqn: [0, 1], dd-dqn-blind: [0]}
+  demonstrations:
+    episodes: 20             # the default's 500 expert episodes scaled down with the training
+    pretrain_updates: 200
 
 evaluate:
   scenarios: 60

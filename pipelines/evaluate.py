@@ -133,9 +133,9 @@ def resolve_policies(cfg: dict, names: list[str], agent_runs: dict) -> dict:
         if name in BASELINES:
             out[name] = {-1: make_baseline(name, cfg)}
         elif name in agent_runs:
-            out[name] = {seed: greedy_from(art) for seed, art in agent_runs[name].items()}
+            out[name] = {seed: greedy_from(art, cfg) for seed, art in agent_runs[name].items()}
         elif Path(name).is_dir():
-            out[name] = {-1: greedy_from(Path(name))}
+            out[name] = {-1: greedy_from(Path(name), cfg)}
         else:
             raise DrowsyError(
                 f"unknown policy '{name}' (expected one of {', '.join(known_policies(cfg))} "
@@ -491,8 +491,12 @@ def plot_dynamics(traces: dict, path: Path, step_s: float, title: str) -> None:
 
 
 def plot_pair(alert: dict, drowsy: dict, path: Path, step_s: float, title: str) -> None:
+    import textwrap
+
     plt = pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(10, 7.0), sharex=True)
+    # the long description once, wrapped to the figure's width; the panels keep short titles
+    fig.suptitle("\n".join(textwrap.wrap(title, 110)), fontsize=9)
     for ax, tr, name in ((axes[0], alert, "(a) alert driver"), (axes[1], drowsy, "(b) drowsy driver")):
         t = np.arange(tr["ego_speed"].shape[0]) * step_s
         ax.plot(t, tr["ego_speed"], label="ego speed (m/s)")
@@ -517,11 +521,11 @@ def plot_pair(alert: dict, drowsy: dict, path: Path, step_s: float, title: str) 
             alpha=0.15,
             label=f"θ = 1 (detector; {kind}, {th.mean() * 100:.0f} % of the time)",
         )
-        ax.set(ylabel="speed (m/s)", title=f"{name} — {title}")
+        ax.set(ylabel="speed (m/s)", title=name)
         ax.legend(loc="upper left", fontsize=8)
         ax2.legend(loc="upper right", fontsize=8)
     axes[1].set_xlabel("time (s)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     fig.savefig(path, dpi=110, metadata={"Software": None})
     plt.close(fig)
 
@@ -624,7 +628,7 @@ def evaluate(
                 held = heldout_study(
                     cfg,
                     resolved[algo][min(resolved[algo])],
-                    {f: greedy_from(a) for f, a in heldout_runs.items()},
+                    {f: greedy_from(a, cfg) for f, a in heldout_runs.items()},
                     provider,
                     progress,
                 )
@@ -802,13 +806,18 @@ def robustness(cfg: dict, policies: dict, provider, out: Path, progress) -> pd.D
     allrows = pd.DataFrame(rows)
     allrows.to_csv(out / "robustness.csv", index=False)
     plt = pyplot()
+    # one colour per policy (the same in every study), one line style per suite
+    names = list(dict.fromkeys(allrows.policy))
+    palette = plt.get_cmap("tab10" if len(names) <= 10 else "tab20")
+    colour = {n: palette(i % palette.N) for i, n in enumerate(names)}
     for study in studies:
         sub = allrows[allrows.study == study]
         fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
         for (su, name), g in sub.groupby(["suite", "policy"], sort=False):
             ls = "-" if su == "stress" else "--"
-            axes[0].plot(g.value.astype(str), g.success_paper, ls, marker="o", label=f"{name} ({su})")
-            axes[1].plot(g.value.astype(str), g.time_below_dmin_s, ls, marker="o", label=f"{name} ({su})")
+            style = {"color": colour[name], "marker": "o" if su == "stress" else "s", "label": f"{name} ({su})"}
+            axes[0].plot(g.value.astype(str), g.success_paper, ls, **style)
+            axes[1].plot(g.value.astype(str), g.time_below_dmin_s, ls, **style)
         axes[0].set(xlabel=study, ylabel="success (paper definition)", title=f"drowsy: success vs {study}")
         axes[1].set(xlabel=study, ylabel="time below d_min per episode (s)", title=f"time below d_min vs {study}")
         axes[0].legend(fontsize=7)

@@ -178,21 +178,27 @@ def export_detector(detector, fmt: str, out: str | Path) -> Path:
 def export_policy(art_or_dir, fmt: str, out: str | Path) -> Path:
     """Export a policy artefact's greedy policy."""
     from .agents.policy import load_policy
-    from .sim.core import ACTION_NAMES, OBS_NAMES, OBS_SCALE, THETA
+    from .sim.core import ACTION_NAMES, N_BASE_OBS, THETA, observation_scale
 
     _check_format(fmt)
     net, meta = load_policy(art_or_dir)
-    module = PolicyModule(net, OBS_SCALE, bool(meta.get("blind", False)), THETA)
+    names = meta["observation"]
+    scale = observation_scale(names)
+    module = PolicyModule(net, scale, bool(meta.get("blind", False)), THETA)
+    units = ["m/s", "action index", "m", "m/s", "0 alert / 1 drowsy"]
+    units += ["fraction (0-1)"] * min(2, len(names) - N_BASE_OBS) + ["throttle - brake (-1..1)"] * (
+        len(names) - N_BASE_OBS - 2
+    )
     description = {
         "kind": "drowsy policy",
         "format_version": EXPORT_FORMAT_VERSION,
         "drowsy": __version__,
         "input": {
             "name": "observation",
-            "shape": ["batch", len(OBS_NAMES)],
-            "columns": OBS_NAMES,
-            "units": ["m/s", "action index", "m", "m/s", "0 alert / 1 drowsy"],
-            "scale_inside": OBS_SCALE.tolist(),
+            "shape": ["batch", len(names)],
+            "columns": names,
+            "units": units,
+            "scale_inside": scale.tolist(),
         },
         "outputs": [
             {"name": "q_values", "shape": ["batch", len(ACTION_NAMES)]},
@@ -202,7 +208,7 @@ def export_policy(art_or_dir, fmt: str, out: str | Path) -> Path:
         "algo": meta.get("algo"),
         "blind": bool(meta.get("blind", False)),
     }
-    example = torch.zeros(2, len(OBS_NAMES))
+    example = torch.zeros(2, len(names))
     return _save(module, example, fmt, Path(out), description, (("observation",), ("q_values", "action")))
 
 

@@ -10,7 +10,7 @@ each have their own.
 
 from __future__ import annotations
 
-STREAMS = {"train": 0, "validation": 1, "evaluation": 2, "simulate": 3, "tuning": 4}
+STREAMS = {"train": 0, "validation": 1, "evaluation": 2, "simulate": 3, "tuning": 4, "demonstration": 5}
 INDEX_LIMIT = 2**40
 
 

@@ -21,7 +21,7 @@ def make_policy(name: str, cfg: dict):
     if Path(name).is_dir():
         from .agents.policy import greedy_from
 
-        return greedy_from(Path(name))
+        return greedy_from(Path(name), cfg)
     raise DrowsyError(
         f"--policy {name!r}: expected idm, idm-aware, rule, constant, random or a policy artefact directory"
     )

@@ -202,7 +202,8 @@ STAGES: dict[str, Stage] = {
             "agent",
             "Agent training run",
             "drowsy train-agent",
-            reads=("seed", "agent", "sim", "evaluate.phase_speed_tolerance_mps"),
+            # baselines: the demonstrations' expert (agent.demonstrations)
+            reads=("seed", "agent", "sim", "baselines", "evaluate.phase_speed_tolerance_mps"),
             upstream=("timelines",),
             ignores=(
                 "agent.n_jobs",

@@ -140,7 +140,8 @@ def test_exported_policy_is_the_validation_best_snapshot(tmp_path):
     assert sel.episode.iloc[0] >= 8 and sel.episode.is_monotonic_increasing and len(sel) >= 3
     net, meta = load_policy(art)
     again = validation_score(cfg, GreedyPolicy(net), validation_seeds(cfg, 6))
-    best = sel.sort_values(["val_success", "val_return"], ascending=False).iloc[0]
+    order = (["val_worst_family"] if cfg["agent"]["select_by"] == "worst_family" else []) + ["val_success", "val_return"]
+    best = sel.sort_values(order, ascending=False).iloc[0]
     assert meta["selected_episode"] == art.summary["selected_episode"] == int(best.episode)
     assert again == pytest.approx((best.val_success, best.val_return))
     assert not set(validation_seeds(cfg, 6)) & set(evaluation_seeds(cfg, 1000))
@@ -163,7 +164,7 @@ def test_train_one_exports_a_loadable_policy_and_refuses_changed_resume(tmp_path
     art = train_one(cfg, store, "dueling", 0)
     net, meta = load_policy(art)
     assert meta["dueling"] and not meta["double"]
-    assert net(torch.zeros(1, 5)).shape == (1, 6)
+    assert net(torch.zeros(1, meta["n_obs"])).shape == (1, 6)
     ck = next((tmp_path / "agent" / ".checkpoints").glob("*/checkpoint.pt"))
     other = small_cfg(episodes=6, checkpoint_every=3, lr=0.01)
     # same key path is derived from params, so a changed config finds no checkpoint of its own;

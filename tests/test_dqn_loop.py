@@ -55,7 +55,9 @@ class TwoStepEnv:
 
 def small_config(**over) -> DQNConfig:
     c = DQNConfig.from_config(load_config(None), "dqn", 0)
-    base = {"learning_starts": 10**6, "buffer_size": 64, "batch_size": 4, "shared_layers": [8], "stream_layers": [8]}
+    # the hand-built env observes the paper's five columns, and no expert drives it
+    base = {"learning_starts": 10**6, "buffer_size": 64, "batch_size": 4, "shared_layers": [8], "stream_layers": [8],
+            "n_obs": 5, "demo_episodes": 0}
     return dataclasses.replace(c, **{**base, **over})
 
 

@@ -13,6 +13,7 @@ from typer.testing import CliRunner
 
 from drowsycli.main import app
 from pipelines.config import load_config
+from pipelines.sim.core import history_of, observation_names
 from pipelines.errors import ConfigError
 from pipelines.rollout import evaluation_seeds, phases, validation_seeds
 from pipelines.seeds import STREAMS, scenario_id, scenario_ids, stream_of
@@ -265,11 +266,12 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
             d = tmp_path / f"{algo}-{seed}"
             d.mkdir()
             torch.manual_seed(seed)
-            net = QNetwork(5, 6, [8], [8], dueling=True)
+            names = observation_names(history_of(cfg))  # the columns this config observes
+            net = QNetwork(len(names), 6, [8], [8], dueling=True)
             torch.save(net.state_dict(), d / "policy.pt")
             (d / "policy.json").write_text(__import__("json").dumps(
-                {"algo": algo, "n_obs": 5, "n_actions": 6, "shared_layers": [8], "stream_layers": [8],
-                 "dueling": True, "blind": blind}))
+                {"algo": algo, "n_obs": len(names), "observation": names, "n_actions": 6, "shared_layers": [8],
+                 "stream_layers": [8], "dueling": True, "blind": blind}))
             runs.setdefault(algo, {})[seed] = dataclasses.make_dataclass("A", ["path", "key"])(d, f"k{seed}")
     art = evaluate(cfg, ArtifactStore(tmp_path / "store"), ["dd-dqn", "dd-dqn-blind", "idm"], runs, 8)
     import pandas as pd
@@ -364,9 +366,11 @@ def test_a_held_out_family_is_never_drawn_in_training_or_selection_and_is_report
         d = tmp_path / name
         d.mkdir()
         torch.manual_seed(seed)
-        torch.save(QNetwork(5, 6, [8], [8], dueling=True).state_dict(), d / "policy.pt")
-        (d / "policy.json").write_text(json.dumps({"algo": "dd-dqn", "n_obs": 5, "n_actions": 6, "shared_layers": [8],
-                                                   "stream_layers": [8], "dueling": True, "blind": False}))
+        names = observation_names(history_of(cfg))
+        torch.save(QNetwork(len(names), 6, [8], [8], dueling=True).state_dict(), d / "policy.pt")
+        (d / "policy.json").write_text(json.dumps({"algo": "dd-dqn", "n_obs": len(names), "observation": names,
+                                                   "n_actions": 6, "shared_layers": [8], "stream_layers": [8],
+                                                   "dueling": True, "blind": False}))
         tagged[name] = dataclasses.make_dataclass("A", ["path", "key"])(d, f"k-{name}")
     runs["dd-dqn"] = {0: tagged["full"]}
     art = evaluate(cfg, ArtifactStore(tmp_path / "store"), ["dd-dqn", "idm"], runs, 8,

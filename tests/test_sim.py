@@ -13,7 +13,7 @@ from pipelines.errors import ConfigError, DataError
 from pipelines.sim import drowsiness
 from pipelines.seeds import scenario_id
 from pipelines.sim.controllers import IDMController
-from pipelines.sim.core import BatchedSimulator, make_episode
+from pipelines.sim.core import BatchedSimulator, history_of, make_episode, observation_names
 from pipelines.sim.dbscan import canonical, dbscan_labels
 from pipelines.sim.env import LongitudinalBrakingEnv, VectorLongitudinalEnv
 from pipelines.sim.radar import sense
@@ -114,7 +114,8 @@ def test_registered_env_passes_check_env_in_a_fresh_interpreter():
             "check_env(env.unwrapped); print(env.observation_space.shape, env.action_space)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 0, res.stderr
-    assert "(5,) Discrete(6)" in res.stdout
+    width = len(observation_names(history_of(load_config(None))))  # the default observation's columns
+    assert f"({width},) Discrete(6)" in res.stdout
 
 
 def test_dbscan_partitions_equal_sklearn_on_many_random_sets():
@@ -239,7 +240,9 @@ def test_catch_up_pays_the_metres_of_excess_gap_closed_and_zero_disables_it(drow
         if prev is not None:
             same = ~(term | trunc) & ~done_before
             got = info["reward_terms"]["catch_up"][same]
-            assert np.allclose(got, 2.0 * (prev - excess)[same])
+            # catch_up_moving_only (default): nothing for closing on a stopped vehicle
+            moving = (info["lead_speed"] > 0.5) | (not rw["catch_up_moving_only"])
+            assert np.allclose(got, 2.0 * ((prev - excess) * moving)[same])
         prev, done_before = excess, term | trunc
     assert (info["reward_terms"]["catch_up"] != 0).any()
     off = VectorLongitudinalEnv(4, cfg_with(reward={"catch_up": 0.0}), seed=5)

@@ -9,6 +9,14 @@ with probability 0.8, otherwise ε-greedy), then ε-greedy with a linear decay.
 Experience comes from the batched simulator (``VectorLongitudinalEnv``), so many
 scenarios are stepped per network forward pass.
 
+Demonstrations (DQfD, Hester et al. 2018; off unless ``agent.demonstrations.episodes``):
+an expert (``idm-aware``) drives episodes of a stream of its own; the learner pre-trains on
+them for ``pretrain_updates`` updates, then every batch holds ``batch_fraction`` expert
+transitions. On those the loss adds the large-margin term
+``max_a [Q(s, a) + margin (a != a_E)] - Q(s, a_E)``, which keeps the expert's action ahead of
+every other by ``margin`` where the expert went; the TD term decides everywhere else. No rule
+acts when the trained agent drives.
+
 Every hyperparameter lives in ``DQNConfig`` (filled from the ``agent`` section).
 """
 
@@ -54,14 +62,34 @@ class DQNConfig:
     shared_layers: list = field(default_factory=lambda: list(_D["shared_layers"]))
     stream_layers: list = field(default_factory=lambda: list(_D["stream_layers"]))
     grad_clip: float = _D["grad_clip"]
+    # demonstrations (DQfD): the `agent.demonstrations` section, flattened
+    demo_expert: str = _D["demonstrations"]["expert"]
+    demo_episodes: int = _D["demonstrations"]["episodes"]
+    demo_pretrain_updates: int = _D["demonstrations"]["pretrain_updates"]
+    demo_batch_fraction: float = _D["demonstrations"]["batch_fraction"]
+    demo_margin: float = _D["demonstrations"]["margin"]
+    demo_weight: float = _D["demonstrations"]["weight"]
+    demo_min_gap_m: float | None = _D["demonstrations"]["min_gap_m"]
+    n_obs: int = 5  # observation columns (`sim.observation.history`; 5: the paper's)
     seed: int = 0
 
     @classmethod
     def from_config(cls, cfg: dict, algo: str, seed: int) -> DQNConfig:
+        from ..sim.core import history_of, observation_names
+
         a = cfg["agent"]
         double, dueling, blind = ALGOS[algo]
-        keys = {k for k in cls.__dataclass_fields__} - {"double", "dueling", "blind", "seed"}
-        return cls(double=double, dueling=dueling, blind=blind, seed=seed, **{k: a[k] for k in keys})
+        demo = {f"demo_{k}": v for k, v in a["demonstrations"].items()}
+        keys = {k for k in cls.__dataclass_fields__} - {"double", "dueling", "blind", "seed", "n_obs"} - set(demo)
+        return cls(
+            double=double,
+            dueling=dueling,
+            blind=blind,
+            seed=seed,
+            n_obs=len(observation_names(history_of(cfg))),
+            **demo,
+            **{k: a[k] for k in keys},
+        )
 
 
 def mlp(sizes: list[int]) -> nn.Sequential:
@@ -251,13 +279,41 @@ def batch_signature(c: DQNConfig) -> str:
     return json.dumps({k: v for k, v in asdict(c).items() if k not in PER_SEED}, sort_keys=True)
 
 
-def replay_bytes(c: DQNConfig, n_obs: int = 5, max_steps: int | None = None) -> int:
-    """The replay memory one run fills at most (its arrays are allocated lazily, as filled);
-    ``max_steps``: decisions in one episode."""
-    per = 4 * (2 * n_obs) + 8 + 4 + 4  # obs, next_obs (float32), action (int64), reward, done
+def replay_bytes(c: DQNConfig, max_steps: int | None = None) -> int:
+    """The replay memory one run fills at most (its arrays are allocated lazily, as filled),
+    demonstrations included; ``max_steps``: decisions in one episode."""
+    per = 4 * (2 * c.n_obs) + 8 + 4 + 4  # obs, next_obs (float32), action (int64), reward, done
     # every finished episode's transitions, and the episodes still running in the other slots
     cap = c.buffer_size if max_steps is None else min(c.buffer_size, (c.episodes + c.num_envs) * max_steps)
+    if c.demo_episodes and max_steps is not None:
+        cap += (c.demo_episodes + c.num_envs) * max_steps
     return per * cap
+
+
+def collect_demonstrations(env, expert, episodes: int, blind: bool = False) -> ReplayBuffer:
+    """``episodes`` finished episodes of ``expert`` (a rule-based policy that reads the scenario
+    through ``bind``) on ``env``, as transitions; ``blind``: θ is stored as 0, as that seed sees it
+    (the expert itself always sees θ)."""
+    from ..sim.controllers import bind
+    from ..sim.core import THETA
+
+    obs, _ = env.reset(seed=env.stream_seed)
+    buf = ReplayBuffer(max(1, (episodes + env.num_envs) * env.sim.n_decisions), obs.shape[1])
+    finished = 0
+    while finished < episodes:
+        action = bind(expert, env.sim)(obs)  # rebound every step: slots restart with new scenarios
+        nxt, reward, term, trunc, info = env.step(action)
+        done = term | trunc
+        real_next = nxt.copy()
+        if done.any():
+            real_next[done] = info["final_obs"]
+        o, n = obs.copy(), real_next
+        if blind:
+            o[:, THETA], n[:, THETA] = 0.0, 0.0
+        buf.add(o, action, reward, n, term.astype(np.float32))
+        finished += int(done.sum())
+        obs = nxt
+    return buf
 
 
 class Learner:
@@ -271,9 +327,10 @@ class Learner:
     it computes alone (``Learner([c])``), bit for bit (tests/test_seed_batch.py).
     """
 
-    def __init__(self, configs: list[DQNConfig], n_obs: int = 5, n_actions: int = 6, device: str = "cpu"):
+    def __init__(self, configs: list[DQNConfig], n_obs: int | None = None, n_actions: int = 6, device: str = "cpu"):
         if not configs:
             raise ValueError("Learner needs at least one DQNConfig")
+        n_obs = configs[0].n_obs if n_obs is None else n_obs
         sig = batch_signature(configs[0])
         if any(batch_signature(c) != sig for c in configs[1:]):
             raise ValueError("Learner: seeds of one batch must share every setting but seed, blind and double")
@@ -311,8 +368,20 @@ class Learner:
         self.opt = torch.optim.Adam([self.master], lr=self.c.lr, fused=True)
         self.double = torch.tensor([c.double for c in configs], device=device)
         self.buffers = [ReplayBuffer(c.buffer_size, n_obs) for c in configs]
+        self.demos: list[ReplayBuffer] = []  # the expert's transitions per seed (set_demonstrations)
         self.rngs = [np.random.default_rng([c.seed, 5150]) for c in configs]
         self.updates = 0
+
+    def set_demonstrations(self, demos: list[ReplayBuffer]) -> None:
+        """Give every seed its expert transitions (``collect_demonstrations``)."""
+        if len(demos) != self.S or any(len(d) < 1 for d in demos):
+            raise ValueError("Learner.set_demonstrations: one non-empty buffer per seed")
+        self.demos = list(demos)
+
+    def pretrain(self) -> None:
+        """DQfD's pre-training: ``demo_pretrain_updates`` updates on the expert's transitions alone."""
+        for _ in range(self.c.demo_pretrain_updates if self.demos else 0):
+            self.update(demo_only=True)
 
     def epsilon(self, episodes_done: int) -> float:
         c = self.c
@@ -336,15 +405,34 @@ class Learner:
                 actions[s] = np.where(guide < self.c.guided_prob, 5, actions[s])
         return actions
 
-    def update(self) -> np.ndarray:
+    def _sample(self, s: int, demo_only: bool):
+        """Seed ``s``'s batch: its own transitions, then (with demonstrations) the expert's last."""
+        c, rng = self.c, self.rngs[s]
+        if not self.demos:
+            return self.buffers[s].sample(c.batch_size, rng)
+        n_demo = c.batch_size if demo_only else int(round(c.batch_size * c.demo_batch_fraction))
+        parts = [self.demos[s].sample(n_demo, rng)]
+        if n_demo < c.batch_size:
+            parts.insert(0, self.buffers[s].sample(c.batch_size - n_demo, rng))
+        return tuple(np.concatenate(x) for x in zip(*parts))
+
+    def update(self, demo_only: bool = False) -> np.ndarray:
         """One gradient step for every seed; returns the seeds' losses ``(S,)``."""
         c = self.c
-        batch = [b.sample(c.batch_size, rng) for b, rng in zip(self.buffers, self.rngs)]
+        batch = [self._sample(s, demo_only) for s in range(self.S)]
         obs, act, rew, nxt, done = (torch.from_numpy(np.stack(x)).to(self.device) for x in zip(*batch))
         y = td_target(rew, done, nxt, self.online, self.target, c.gamma, self.double)
-        q = self.online(obs).gather(-1, act.unsqueeze(-1)).squeeze(-1)
+        q_all = self.online(obs)
+        q = q_all.gather(-1, act.unsqueeze(-1)).squeeze(-1)
         fn = nn.functional.mse_loss if c.loss == "mse" else nn.functional.smooth_l1_loss
         losses = fn(q, y, reduction="none").mean(dim=-1)
+        if self.demos:
+            # DQfD's large-margin term on the expert's transitions (the batch's last n_demo)
+            n_demo = c.batch_size if demo_only else int(round(c.batch_size * c.demo_batch_fraction))
+            qe, ae = q_all[:, -n_demo:], act[:, -n_demo:]
+            margins = torch.full_like(qe, c.demo_margin).scatter_(-1, ae.unsqueeze(-1), 0.0)
+            gap = (qe + margins).max(dim=-1).values - qe.gather(-1, ae.unsqueeze(-1)).squeeze(-1)
+            losses = losses + c.demo_weight * gap.mean(dim=-1)
         g = self.master.grad
         assert g is not None
         g.zero_()
@@ -421,6 +509,8 @@ def train(
                     "next_select": select_after,
                 }
             )
+        with denormals_flushed():
+            learner.pretrain()  # DQfD's pre-training on the expert's transitions (none without them)
     with denormals_flushed():
         return _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_every, select, select_every)
 

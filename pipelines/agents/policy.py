@@ -31,9 +31,10 @@ class GreedyPolicy:
             return self.net(torch.from_numpy(x)).argmax(1).numpy()
 
 
-def load_policy(art_or_dir) -> tuple[torch.nn.Module, dict]:
-    """The exported policy (online Q-network) and its description; checks the spaces."""
-    from ..sim.env import observation_space
+def load_policy(art_or_dir, cfg: dict | None = None) -> tuple[torch.nn.Module, dict]:
+    """The exported policy (online Q-network) and its description; checks the spaces (against
+    the observation ``cfg`` makes, when given: a policy trained on other columns is refused)."""
+    from ..sim.core import history_of, observation_names
     from .dqn import QNetwork
 
     path = Path(getattr(art_or_dir, "path", art_or_dir))
@@ -41,11 +42,14 @@ def load_policy(art_or_dir) -> tuple[torch.nn.Module, dict]:
     if not meta_file.is_file() or not weights.is_file():
         raise DrowsyError(f"{path}: not a policy artefact (needs policy.json and policy.pt)")
     meta = json.loads(meta_file.read_text())
-    if meta.get("n_obs") != observation_space().shape[0] or meta.get("n_actions") != N_ACTIONS:
+    names = meta.setdefault("observation", observation_names(0))  # artefacts before the column list
+    want = observation_names(history_of(cfg)) if cfg is not None else names
+    if meta.get("n_obs") != len(want) or names != want or meta.get("n_actions") != N_ACTIONS:
         raise DrowsyError(
             f"{path}: checkpoint is for observations of size {meta.get('n_obs')} and "
             f"{meta.get('n_actions')} actions; the environment has "
-            f"{observation_space().shape[0]} and {N_ACTIONS}"
+            f"{len(want)} and {N_ACTIONS} (sim.observation.history: {len(want) - 5 - 2 if len(want) > 5 else 0}; "
+            "retrain the policy for this observation)"
         )
     net = QNetwork(meta["n_obs"], meta["n_actions"], meta["shared_layers"], meta["stream_layers"], meta["dueling"])
     try:
@@ -58,6 +62,6 @@ def load_policy(art_or_dir) -> tuple[torch.nn.Module, dict]:
     return net, meta
 
 
-def greedy_from(art_or_dir) -> GreedyPolicy:
-    net, meta = load_policy(art_or_dir)
+def greedy_from(art_or_dir, cfg: dict | None = None) -> GreedyPolicy:
+    net, meta = load_policy(art_or_dir, cfg)
     return GreedyPolicy(net, blind=bool(meta.get("blind", False)))

@@ -46,6 +46,41 @@ def validate(cfg: dict, algos: list[str]) -> None:
     require(ag["loss"] in ("mse", "huber"), "agent.loss", "mse or huber", ag["loss"])
     require(ag["buffer_size"] >= ag["batch_size"], "agent.buffer_size", "at least the batch size", ag["buffer_size"])
     require(ag["drowsiness"] in ("scripted", "detector"), "agent.drowsiness", "scripted or detector", ag["drowsiness"])
+    require(
+        ag["select_by"] in ("success", "worst_family"), "agent.select_by", "success or worst_family", ag["select_by"]
+    )
+    demo = ag["demonstrations"]
+    require(
+        demo["expert"] in ("idm", "idm-aware", "rule"),
+        "agent.demonstrations.expert",
+        "idm, idm-aware or rule",
+        demo["expert"],
+    )
+    for key in ("episodes", "pretrain_updates"):
+        v = demo[key]
+        require(
+            isinstance(v, int) and not isinstance(v, bool) and 0 <= v <= 10**6,
+            f"agent.demonstrations.{key}",
+            "an integer in [0, 1000000]",
+            v,
+        )
+    bf = demo["batch_fraction"]
+    require(
+        isinstance(bf, (int, float)) and 0 <= bf < 1 and round(bf * ag["batch_size"]) >= (1 if demo["episodes"] else 0),
+        "agent.demonstrations.batch_fraction",
+        "in [0, 1), at least one transition of agent.batch_size when demonstrations are on",
+        bf,
+    )
+    mg = demo["min_gap_m"]
+    require(
+        mg is None or (isinstance(mg, (int, float)) and not isinstance(mg, bool) and 0 < mg < 100),
+        "agent.demonstrations.min_gap_m",
+        "null (the baselines' min_gap_m) or metres in (0, 100)",
+        mg,
+    )
+    for key in ("margin", "weight"):
+        v = demo[key]
+        require(isinstance(v, (int, float)) and 0 <= v < 1e6, f"agent.demonstrations.{key}", "a finite value >= 0", v)
     for key in ("select_every", "select_after"):
         require(ag[key] >= 0, f"agent.{key}", "non-negative (episodes)", ag[key])
     require(

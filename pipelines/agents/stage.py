@@ -12,6 +12,7 @@ differ, unless ``--force``.
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 
@@ -25,6 +26,7 @@ from ..errors import DrowsyError
 from ..plotting import pyplot
 from ..progress import Progress, ensure
 from ..rollout import run_episodes, validation_seeds
+from ..sim.core import history_of, observation_names
 from ..stages import cache_params, stage_function
 from ..stats import t_interval
 from .dqn import DQNConfig, Learner, batch_signature, config_dict, train
@@ -175,6 +177,25 @@ def make_env(cfg: dict, c: DQNConfig, theta_provider=None):
     return VectorLongitudinalEnv(c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed, blind=c.blind)
 
 
+def demonstrations(cfg: dict, c: DQNConfig, theta_provider=None):
+    """The expert's episodes for seed ``c.seed``: the training mix on the demonstration stream
+    (pipelines/seeds.py), θ as this seed's environment would give it."""
+    from ..sim.controllers import make_baseline
+    from ..sim.env import VectorLongitudinalEnv
+    from .dqn import collect_demonstrations
+
+    env = VectorLongitudinalEnv(c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed, stream="demonstration")
+    # the expert's standstill gap: the baselines' IDM stops 4.8 m behind a stopped car, inside the
+    # reward's 5 m d_min floor, which the reward then punishes every step to the episode's end
+    # while a slow collision would end it; demonstrated, that teaches that stopping does not pay
+    expert_cfg = copy.deepcopy(cfg)
+    expert_cfg["baselines"] = {k: cfg["baselines"][k] for k in cfg["baselines"]}  # read here: in the key
+    if c.demo_min_gap_m is not None:
+        expert_cfg["baselines"]["min_gap_m"] = c.demo_min_gap_m
+    expert = make_baseline(c.demo_expert, expert_cfg)
+    return collect_demonstrations(env, expert, c.demo_episodes, blind=c.blind)
+
+
 def algo_seeds(cfg: dict, algo: str) -> list[int]:
     """The training seeds of ``algo``: ``agent.algo_seeds[algo]`` where set, else ``agent.seeds``."""
     return list(cfg["agent"]["algo_seeds"].get(algo) or cfg["agent"]["seeds"])
@@ -254,7 +275,9 @@ def train_batch(
         ck_file = ck_dir / "checkpoint.pt"
         learner = Learner(cs)
         envs = [make_env(cfg, c, theta_provider) for (cfg, _, _), c in zip(ms, cs)]
-        bests: list[dict] = [{"episode": None, "score": None, "trace": [], "weights": None} for _ in ms]
+        if cs[0].demo_episodes:
+            learner.set_demonstrations([demonstrations(cfg, c, theta_provider) for (cfg, _, _), c in zip(ms, cs)])
+        bests: list[dict] = [{"episode": None, "score": None, "record": None, "trace": [], "weights": None} for _ in ms]
         states = None
         names = ", ".join(f"{algo} seed {seed}" for _, algo, seed in ms)
         if resume and ck_file.exists():
@@ -286,11 +309,12 @@ def train_batch(
         def select(s, st):
             cfg = ms[s][0]
             policy = GreedyPolicy(learner.online.network(s), blind=cs[s].blind)
-            success, ret = validation_score(cfg, policy, val_seeds[s], theta_provider)
+            record = validation_record(cfg, policy, val_seeds[s], theta_provider)
             best = bests[s]
-            best["trace"].append({"episode": st["episodes"], "val_success": success, "val_return": ret})
-            if best["score"] is None or [success, ret] > best["score"]:
-                best.update(episode=st["episodes"], score=[success, ret], weights=learner.online.seed_state(s))
+            best["trace"].append({"episode": st["episodes"], **record})
+            score = selection_key(cfg, record)
+            if best["score"] is None or score > best["score"]:
+                best.update(episode=st["episodes"], score=score, record=record, weights=learner.online.seed_state(s))
 
         total = sum(c.episodes for c in cs)
         label = f"train-agent {names}" if len(ms) == 1 else f"train-agent {len(ms)} runs together ({names})"
@@ -339,7 +363,8 @@ def _write_run(tmp: Path, cfg: dict, algo: str, seed: int, c: DQNConfig, state: 
                 "blind": c.blind,
                 "shared_layers": c.shared_layers,
                 "stream_layers": c.stream_layers,
-                "n_obs": 5,
+                "n_obs": c.n_obs,
+                "observation": observation_names(history_of(cfg)),
                 "n_actions": 6,
                 "seed": seed,
                 "episodes": c.episodes,
@@ -361,20 +386,36 @@ def _write_run(tmp: Path, cfg: dict, algo: str, seed: int, c: DQNConfig, state: 
         "collisions_last100": int(last.collision.sum()),
         "kept_up_last100": int(last.kept_up.sum()),
         "selected_episode": best["episode"] or int(len(log)),
-        "selected_val_success": best["score"][0] if best["score"] else None,
+        "selected_val_success": best["record"]["val_success"] if best.get("record") else None,
     }
 
 
-def validation_score(cfg: dict, policy, seeds: list[int], theta_provider=None) -> tuple[float, float]:
-    """(success, mean return) of the greedy ``policy`` over ``seeds``, drowsy and alert each: the
-    evaluation's own metrics (no collision and keeping up), on scenarios the evaluation never uses."""
+def validation_record(cfg: dict, policy, seeds: list[int], theta_provider=None) -> dict:
+    """The greedy ``policy`` over ``seeds``, drowsy and alert each, by the evaluation's own
+    metric (no collision and keeping up), on scenarios the evaluation never uses: success over
+    all of them, mean return, and the success of the worst (family, condition)."""
     rows = []
     for condition in ("drowsy", "alert"):
         rows += run_episodes(cfg, policy, seeds, condition, theta_provider)[0]
-    return (
-        round(float(np.mean([r["success_ours"] for r in rows])), 6),
-        round(float(np.mean([r["return"] for r in rows])), 4),
-    )
+    by_family = pd.DataFrame(rows).groupby(["kind", "condition"]).success_ours.mean()
+    return {
+        "val_success": round(float(np.mean([r["success_ours"] for r in rows])), 6),
+        "val_return": round(float(np.mean([r["return"] for r in rows])), 4),
+        "val_worst_family": round(float(by_family.min()), 6),
+    }
+
+
+def selection_key(cfg: dict, record: dict) -> list[float]:
+    """What policy selection maximises (``agent.select_by``): overall success, then return; or the
+    worst family's success first, so that one failing family decides which snapshot is kept."""
+    head = [record["val_worst_family"]] if cfg["agent"]["select_by"] == "worst_family" else []
+    return head + [record["val_success"], record["val_return"]]
+
+
+def validation_score(cfg: dict, policy, seeds: list[int], theta_provider=None) -> tuple[float, float]:
+    """(success, mean return) of ``validation_record``."""
+    r = validation_record(cfg, policy, seeds, theta_provider)
+    return r["val_success"], r["val_return"]
 
 
 # --------------------------------------------------------------------------- comparison

@@ -39,7 +39,7 @@ class IDMController:
         return self
 
     def accel(self, obs: np.ndarray) -> np.ndarray:
-        o = np.atleast_2d(obs) * OBS_SCALE
+        o = np.atleast_2d(obs)[:, : len(OBS_SCALE)] * OBS_SCALE  # the paper's five columns
         v, gap, dv, theta = o[:, 0], o[:, 2], -o[:, 3], o[:, 4]
         drowsy = theta > 0.5
         T = self.T + self.extra_T * drowsy

@@ -62,6 +62,10 @@ class RW(IntEnum):
     catch_up = 13
     completion_bonus = 14
     drowsy_headway_s = 15
+    required_decel = 16
+    required_decel_from = 17
+    smooth_only_when_safe = 18
+    catch_up_moving_only = 19
 
 
 # the six actions of the paper: (throttle, brake pressure)
@@ -84,6 +88,7 @@ class TERM(IntEnum):
     lagging = 6
     catch_up = 7
     completion = 8
+    required_decel = 9
 
 
 REWARD_TERMS = [t.name for t in TERM]  # per-term rewards, as ``info['reward_terms']`` names them
@@ -91,6 +96,29 @@ N_TERMS = len(TERM)
 OBS_SCALE = np.array([30.0, 5.0, 100.0, 30.0, 1.0])
 OBS_NAMES = ["ego_speed", "prev_action", "d_rel", "v_rel", "theta"]
 THETA = OBS_NAMES.index("theta")  # the drowsiness column of an observation
+N_BASE_OBS = len(OBS_NAMES)  # the paper's observation; `sim.observation.history` appends to it
+APPLIED_NAMES = ["throttle_applied", "brake_applied"]
+
+
+def observation_names(history: int) -> list[str]:
+    """The observation's columns: the paper's five, then (``history`` > 0) the actuators' applied
+    throttle and brake and the command (throttle - brake pressure) of each of the last ``history``
+    chosen actions, newest first. Under the drowsy delay those choices are the actions still to
+    be executed: the state of a delayed MDP includes them (Katsikopoulos & Engelbrecht 2003)."""
+    if history <= 0:
+        return list(OBS_NAMES)
+    return OBS_NAMES + APPLIED_NAMES + [f"command_{j}_ago" for j in range(1, history + 1)]
+
+
+def observation_scale(names: list[str]) -> np.ndarray:
+    """What each column is divided by (the appended columns already lie in [-1, 1])."""
+    return np.concatenate([OBS_SCALE, np.ones(len(names) - N_BASE_OBS)])
+
+
+def history_of(cfg: dict) -> int:
+    return int(cfg["sim"]["observation"]["history"])
+
+
 PHASES = np.array(["acceleration", "braking", "following"])
 
 
@@ -130,8 +158,19 @@ def validate(cfg: dict) -> None:
     require(s["radar"]["mode"] in ("noisy", "ideal"), "sim.radar.mode", "noisy or ideal", s["radar"]["mode"])
     for key in ("catch_up", "drowsy_headway_s"):
         require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative", s["reward"][key])
-    for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty", "lagging"):
+    for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty", "lagging", "required_decel"):
         require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)", s["reward"][key])
+    frm = s["reward"]["required_decel_from"]
+    require(0 <= frm <= 1, "sim.reward.required_decel_from", "a fraction of the road's mu g in [0, 1]", frm)
+    for key in ("smooth_only_when_safe", "catch_up_moving_only"):
+        require(isinstance(s["reward"][key], bool), f"sim.reward.{key}", "true or false", s["reward"][key])
+    h = s["observation"]["history"]
+    require(
+        isinstance(h, int) and not isinstance(h, bool) and 0 <= h <= 100,
+        "sim.observation.history",
+        "an integer in [0, 100] (chosen actions appended to the observation; 0: the paper's)",
+        h,
+    )
 
 
 @dataclass
@@ -172,7 +211,10 @@ class BatchedSimulator:
             "gravity": road["gravity"],
         }
         self._vehicle = np.array([vehicle[f.name] for f in VEH], dtype=float)
-        self._reward = np.array([rw[f.name] for f in RW], dtype=float)
+        self._reward = np.array([float(rw[f.name]) for f in RW], dtype=float)
+        self.h = history_of(cfg)
+        self.obs_names = observation_names(self.h)
+        self.obs_scale = observation_scale(self.obs_names)
         z = np.zeros(batch)
         self.t = np.zeros(batch, dtype=np.int64)
         self.ego_x, self.ego_v, self.lead_x, self.thr, self.brk = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
@@ -183,7 +225,9 @@ class BatchedSimulator:
         self.cut_step = np.full(batch, -1, dtype=np.int64)
         self.cut_frac = z.copy()
         self.prev_action = np.full(batch, COAST, dtype=np.int64)
-        self.history = np.full((batch, self.delay + 1), COAST, dtype=np.int64)
+        # column j: the action chosen j decisions ago (column `delay` is executed while impaired);
+        # wide enough for the observation's history too
+        self.history = np.full((batch, max(self.delay + 1, self.h)), COAST, dtype=np.int64)
         self.lead_v = np.zeros((batch, self.n_sim + 1))
         self.theta_det = np.zeros((batch, self.n_decisions), dtype=np.int8)
         self.theta_true = np.zeros((batch, self.n_decisions), dtype=np.int8)
@@ -242,7 +286,12 @@ class BatchedSimulator:
     def observe(self) -> np.ndarray:
         det, _ = self.theta()
         obs = np.stack([self.ego_v, self.prev_action.astype(float), self.d_rel, self.v_rel, det.astype(float)], axis=1)
-        return (obs / OBS_SCALE).astype(np.float32)
+        if self.h:
+            past = self.history[:, : self.h]
+            obs = np.concatenate(
+                [obs, self.thr[:, None], self.brk[:, None], ACTIONS[past, 0] - ACTIONS[past, 1]], axis=1
+            )
+        return (obs / self.obs_scale).astype(np.float32)
 
     # ------------------------------------------------------------------ step
     def step(self, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -351,7 +400,7 @@ def _advance(
     gap, lead_v, d_min, d_max = np.empty(B), np.empty(B), np.empty(B), np.empty(B)
     terms = np.zeros((N_TERMS, B))
     for b in range(B):
-        for j in range(delay, 0, -1):  # FIFO of decisions: column j holds the choice j steps ago
+        for j in range(history.shape[1] - 1, 0, -1):  # FIFO of decisions: column j holds the choice j steps ago
             history[b, j] = history[b, j - 1]
         history[b, 0] = chosen[b]
         ex = history[b, delay] if impaired[b] else chosen[b]
@@ -395,13 +444,21 @@ def _advance(
         hi_r = lo_r + rw[RW.buffer_m]
         excess = max(g - hi_r, 0.0)
         dp = abs(brk_cmd - prev_brake_cmd[b])
+        # beyond the paper: the deceleration that still stops the closing in the gap left,
+        # v_rel^2 / 2d, as a fraction of the road's mu g (1: only full braking avoids the
+        # collision). The paper's terms pay alike for braking now and braking too late after a
+        # cut-in; this one grows every step the closing goes on (0 disables it).
+        closing = v - lv
+        need = closing * closing / (2.0 * max(g, 0.1)) / mu_g if closing > 0 else 0.0
+        danger = max(need - rw[RW.required_decel_from], 0.0)
+        gentle_ok = rw[RW.smooth_only_when_safe] == 0 or danger == 0
         trunc = t[b] >= n_decisions and not hit
         terms[TERM.collision, b] = -rw[RW.collision] * hit
         terms[TERM.pressure_change, b] = -rw[RW.pressure_change] * dp
         terms[TERM.unsafe_distance, b] = -rw[RW.unsafe_distance] * (g < lo_r)
         terms[TERM.safe_distance, b] = rw[RW.safe_distance] * (lo_r <= g <= hi_r)
         terms[TERM.smooth_braking, b] = rw[RW.smooth_braking] * (
-            brk_cmd > 0 and dp <= rw[RW.smooth_threshold] and lv - v < 0
+            brk_cmd > 0 and dp <= rw[RW.smooth_threshold] and lv - v < 0 and gentle_ok
         )
         # start shaping only while the lead is moving away: never a push towards a stopped lead
         if v < 0.5 and g > hi_r and lv > 0.5:
@@ -411,8 +468,12 @@ def _advance(
         # beyond the paper (0 disables it): metres of excess gap (beyond d_max) closed this step.
         # With gamma 0.9-0.95 (0.5-1 s of horizon at 20 Hz) a flat lagging penalty cannot tell the agent
         # that throttle now shortens the gap seconds later; this term pays for it immediately.
-        terms[TERM.catch_up, b] = rw[RW.catch_up] * (prev_excess[b] - excess)
+        # catch_up_moving_only: not towards a stopped vehicle, where "closing the excess gap" pays
+        # for creeping up to it (README, "Making the agent learn")
+        moving = rw[RW.catch_up_moving_only] == 0 or lv > 0.5
+        terms[TERM.catch_up, b] = rw[RW.catch_up] * (prev_excess[b] - excess) * moving
         terms[TERM.completion, b] = rw[RW.completion_bonus] * trunc
+        terms[TERM.required_decel, b] = -rw[RW.required_decel] * min(danger, 2.0)
         prev_brake_cmd[b] = brk_cmd
         prev_excess[b] = excess
         collided[b], truncated[b], gap[b], lead_v[b], d_min[b], d_max[b] = hit, trunc, g, lv, lo, hi

@@ -17,7 +17,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ..config import load_config, merge
 from ..seeds import scenario_id
-from .core import OBS_SCALE, THETA, BatchedSimulator, make_episode
+from .core import N_BASE_OBS, OBS_SCALE, THETA, BatchedSimulator, history_of, make_episode, observation_names
 from .scenarios import draw_scenario
 
 ThetaProvider = Callable[[int], "tuple[np.ndarray, np.ndarray]"]
@@ -38,8 +38,14 @@ def _config(config: dict | None) -> dict:
     return merge(base, config if "sim" in config or "seed" in config else {"sim": config}, "env config")
 
 
-def observation_space() -> spaces.Box:
-    return spaces.Box(OBS_LOW.astype(np.float32), OBS_HIGH.astype(np.float32), dtype=np.float32)
+def observation_space(cfg: dict | None = None) -> spaces.Box:
+    """The observation's box under ``cfg`` (default: the paper's five columns); the appended
+    columns (``sim.observation.history``) are applied actuator levels in [0, 1] and commands in
+    [-1, 1]."""
+    extra = len(observation_names(history_of(cfg) if cfg else 0)) - N_BASE_OBS
+    low = np.concatenate([OBS_LOW, np.full(extra, -1.0)])
+    high = np.concatenate([OBS_HIGH, np.ones(extra)])
+    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
 class LongitudinalBrakingEnv(gym.Env):
@@ -62,7 +68,7 @@ class LongitudinalBrakingEnv(gym.Env):
         self.sim = BatchedSimulator(self.cfg, 1)
         self.theta_provider = theta_provider
         self.kinds = scenario_kinds
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(self.cfg)
         self.action_space = spaces.Discrete(6)
         self._next_seed = 0
 
@@ -105,14 +111,16 @@ class VectorLongitudinalEnv(VectorEnv):
         scenario_kinds: list[str] | None = None,
         seed: int = 0,
         blind: bool = False,
+        stream: str = "train",
     ):
         self.cfg = _config(config)
+        self.stream = stream  # which scenario stream of pipelines/seeds.py the slots draw from
         self.num_envs = num_envs
         self.blind = blind  # the θ ablation: the agent observes θ = 0 whatever the driver's state
         self.sim = BatchedSimulator(self.cfg, num_envs, seed)
         self.theta_provider = theta_provider
         self.kinds = scenario_kinds
-        self.single_observation_space = observation_space()
+        self.single_observation_space = observation_space(self.cfg)
         self.single_action_space = spaces.Discrete(6)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
@@ -123,7 +131,7 @@ class VectorLongitudinalEnv(VectorEnv):
         self.lengths = np.zeros(num_envs, dtype=np.int64)
 
     def _reset_slot(self, i: int) -> None:  # the caller senses the reset slots together
-        sc_seed = scenario_id("train", self.stream_seed, self._next_seed)
+        sc_seed = scenario_id(self.stream, self.stream_seed, self._next_seed)
         self._next_seed += 1
         self.slot_seed[i] = sc_seed
         theta = self.theta_provider(sc_seed) if self.theta_provider else None

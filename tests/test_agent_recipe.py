@@ -1,0 +1,218 @@
+"""The agent recipe's components, each on a case worked by hand or against its definition:
+the danger term and the gated smooth-braking bonus, catch-up only behind a moving lead, the
+pending-action observation, DQfD's large-margin loss and its demonstrations, selection by the
+worst family, and the one-line errors of every new setting."""
+
+import numpy as np
+import pytest
+import torch
+
+from pipelines.config import load_config
+from pipelines.errors import DrowsyError
+from pipelines.sim.core import ACTIONS, ACTION_NAMES, BatchedSimulator, Episode, observation_names
+from pipelines.sim.scenarios import draw_scenario
+
+BRAKE_02, BRAKE_10, COAST, THROTTLE = (ACTION_NAMES.index(n) for n in ("brake 0.2", "brake 1.0", "coast", "full throttle"))
+
+
+def cfg_with(**reward):
+    return load_config(None, {"sim": {"reward": reward, "radar": {"mode": "ideal"}}})
+
+
+def step_from(cfg, v, gap, lead_v, action, prev_brake=0.0, prev_excess=0.0):
+    sim = BatchedSimulator(cfg, 1)
+    theta = np.zeros(sim.n_decisions, dtype=np.int8)
+    sim.reset_slot(0, Episode(draw_scenario(0, cfg), np.full(sim.n_sim + 1, float(lead_v)), theta, theta))
+    length = cfg["sim"]["vehicle"]["length_m"]
+    sim.ego_x[0], sim.ego_v[0], sim.lead_x[0] = 0.0, v, gap + length
+    sim.prev_brake_cmd[0], sim.prev_excess[0] = prev_brake, prev_excess
+    _, _, _, _, info = sim.step(np.array([action]))
+    terms = {k: float(x[0]) for k, x in info["reward_terms"].items()}
+    return terms, float(info["gap"][0]), float(info["ego_speed"][0])
+
+
+def test_required_deceleration_term_by_hand():
+    cfg = cfg_with(required_decel=3.0, required_decel_from=0.3)
+    mu_g = cfg["sim"]["road"]["mu"] * cfg["sim"]["road"]["gravity"]
+    # closing at 12 m/s on a 20 m gap: v_rel^2 / 2d = 144 / 40 = 3.6 m/s^2 = 0.41 mu g (before the step)
+    terms, g, v = step_from(cfg, v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_10)
+    need = (v - 13.0) ** 2 / (2 * g) / mu_g
+    assert need > 0.3
+    assert terms["required_decel"] == pytest.approx(-3.0 * (need - 0.3), rel=1e-9)
+    # opening gap, or the need below the threshold: nothing
+    assert step_from(cfg, v=20.0, gap=20.0, lead_v=25.0, action=COAST)[0]["required_decel"] == 0.0
+    assert step_from(cfg, v=20.0, gap=60.0, lead_v=18.0, action=COAST)[0]["required_decel"] == 0.0
+    # capped at 2 (a collision-bound state does not dwarf the collision penalty itself)
+    assert step_from(cfg, v=30.0, gap=2.0, lead_v=0.0, action=COAST)[0]["required_decel"] == pytest.approx(-6.0)
+    # off by default (the paper's reward has no such term)
+    assert step_from(load_config(None), v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_10)[0]["required_decel"] == 0.0
+
+
+def test_smooth_bonus_only_where_braking_gently_is_safe():
+    dangerous = dict(v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_02, prev_brake=0.2)
+    harmless = dict(v=20.0, gap=60.0, lead_v=19.0, action=BRAKE_02, prev_brake=0.2)
+    paid = cfg_with()["sim"]["reward"]["smooth_braking"]
+    assert step_from(cfg_with(), **dangerous)[0]["smooth_braking"] == paid  # the paper pays it anyway
+    gated = cfg_with(smooth_only_when_safe=True)
+    assert step_from(gated, **dangerous)[0]["smooth_braking"] == 0.0
+    assert step_from(gated, **harmless)[0]["smooth_braking"] == paid
+
+
+def test_catch_up_pays_behind_a_moving_lead_only_when_switched():
+    # 80 m behind, d_max = 2 s x 8 m/s + 10 = 26 m: the excess gap shrinks by the step's closing
+    behind_stopped = dict(v=8.0, gap=80.0, lead_v=0.0, action=COAST, prev_excess=80.0 - 26.0)
+    assert step_from(cfg_with(), **behind_stopped)[0]["catch_up"] > 0.0
+    assert step_from(cfg_with(catch_up_moving_only=True), **behind_stopped)[0]["catch_up"] == 0.0
+    behind_moving = dict(v=8.0, gap=80.0, lead_v=5.0, action=COAST, prev_excess=80.0 - 26.0)
+    assert step_from(cfg_with(catch_up_moving_only=True), **behind_moving)[0]["catch_up"] > 0.0
+
+
+def test_observation_history_is_the_pending_actions_and_the_applied_actuators():
+    cfg = load_config(None, {"sim": {"observation": {"history": 12}, "drowsiness": {"delay_s": 0.5}}})
+    names = observation_names(12)
+    assert names[:5] == ["ego_speed", "prev_action", "d_rel", "v_rel", "theta"] and len(names) == 19
+    sim = BatchedSimulator(cfg, 1)
+    theta = np.ones(sim.n_decisions, dtype=np.int8)  # drowsy throughout: the delay applies
+    sim.reset_slot(0, Episode(draw_scenario(3, cfg), np.full(sim.n_sim + 1, 20.0), theta, theta))
+    rng = np.random.default_rng(0)
+    chosen, executed = [], []
+    for _ in range(30):
+        a = int(rng.integers(0, 6))
+        obs, _, _, _, info = sim.step(np.array([a]))
+        chosen.append(a)
+        executed.append(int(info["executed_action"][0]))
+        past = obs[0, 7:]
+        want = [ACTIONS[c, 0] - ACTIONS[c, 1] for c in chosen[::-1][:12]]
+        want += [ACTIONS[COAST, 0] - ACTIONS[COAST, 1]] * (12 - len(want))  # before the first choice
+        assert np.allclose(past, want)
+        assert obs[0, 5] == pytest.approx(sim.thr[0]) and obs[0, 6] == pytest.approx(sim.brk[0])
+    # the delay is 10 decisions: what is executed now was chosen 10 decisions ago, i.e. the
+    # observation's command_10_ago column of the step before names the next executed action
+    assert executed[10:] == chosen[:-10]
+
+
+def test_a_policy_is_refused_by_an_environment_with_other_columns(tmp_path):
+    from pipelines.agents.policy import load_policy
+    from pipelines.agents.stage import train_one
+    from pipelines.cache import ArtifactStore
+
+    cfg = load_config("configs/quick.yaml", {"agent": {"episodes": 2, "select_every": 0, "drowsiness": "scripted"},
+                                             "sim": {"observation": {"history": 4}}})
+    art = train_one(cfg, ArtifactStore(tmp_path), "dd-dqn", 0)
+    net, meta = load_policy(art, cfg)
+    assert meta["observation"] == observation_names(4) and meta["n_obs"] == 11
+    with pytest.raises(DrowsyError, match="observations of size 11"):
+        load_policy(art, load_config("configs/quick.yaml"))
+
+
+def test_large_margin_loss_is_dqfds():
+    """With only demonstrations, TD off (weight on the margin alone, gamma 0, zero rewards), the
+    loss is the mean over the batch of max_a [Q(s, a) + m (a != a_E)] - Q(s, a_E)."""
+    from pipelines.agents.dqn import DQNConfig, Learner, ReplayBuffer
+
+    c = DQNConfig(shared_layers=[8], stream_layers=[8], batch_size=16, demo_episodes=1, demo_margin=0.8,
+                  demo_weight=1.0, demo_batch_fraction=0.25, gamma=0.0, seed=3)
+    learner = Learner([c])
+    demo = ReplayBuffer(64, 5)
+    rng = np.random.default_rng(1)
+    obs = rng.normal(size=(64, 5)).astype(np.float32)
+    acts = rng.integers(0, 6, 64)
+    demo.add(obs, acts, np.zeros(64, np.float32), obs, np.ones(64, np.float32))
+    learner.set_demonstrations([demo])
+    # the batch this update will draw, drawn again from a copy of its generator
+    g = np.random.default_rng([3, 5150])
+    o, a, *_ = demo.sample(16, g)
+    with torch.no_grad():
+        q = learner.online(torch.from_numpy(o[None]))[0].numpy()
+    margin = np.where(np.arange(6)[None, :] == a[:, None], 0.0, 0.8)
+    want_margin = np.mean((q + margin).max(1) - q[np.arange(16), a])
+    want_td = np.mean(
+        np.where(np.abs(q[np.arange(16), a]) < 1, 0.5 * q[np.arange(16), a] ** 2, np.abs(q[np.arange(16), a]) - 0.5)
+    )
+    (loss,) = learner.update(demo_only=True)
+    assert loss == pytest.approx(want_td + want_margin, rel=1e-5)
+
+
+def test_pretraining_on_demonstrations_imitates_the_expert():
+    """After DQfD's pre-training alone, the greedy network picks idm-aware's action on most of
+    the expert's own states, and on states of fresh scenarios it never saw."""
+    from pipelines.agents.dqn import DQNConfig, Learner, collect_demonstrations
+    from pipelines.agents.stage import demonstrations
+    from pipelines.sim.controllers import bind, make_baseline
+    from pipelines.sim.env import VectorLongitudinalEnv
+
+    cfg = load_config(None, {"agent": {"demonstrations": {"episodes": 24, "pretrain_updates": 600},
+                                       "num_envs": 8, "batch_size": 64}})
+    c = DQNConfig.from_config(cfg, "dd-dqn", 0)
+    learner = Learner([c])
+    demo = demonstrations(cfg, c)
+    assert len(demo) >= 24 * 100
+    learner.set_demonstrations([demo])
+    learner.pretrain()
+    with torch.no_grad():
+        agree = (learner.online(torch.from_numpy(demo.obs[None, : len(demo)]))[0].argmax(1).numpy()
+                 == demo.action[: len(demo)]).mean()
+    assert agree > 0.85
+    # fresh scenarios of another stream: the same expert, compared state by state
+    env = VectorLongitudinalEnv(8, cfg, seed=99, stream="tuning")
+    fresh = collect_demonstrations(env, make_baseline("idm-aware", cfg), 8)
+    with torch.no_grad():
+        pred = learner.online(torch.from_numpy(fresh.obs[None, : len(fresh)]))[0].argmax(1).numpy()
+    assert (pred == fresh.action[: len(fresh)]).mean() > 0.8
+    assert bind  # the expert is rebound per step inside collect_demonstrations
+
+
+def test_demonstrations_are_deterministic_and_of_their_own_stream():
+    from pipelines.agents.dqn import DQNConfig
+    from pipelines.agents.stage import demonstrations
+    from pipelines.seeds import stream_of
+
+    cfg = load_config(None, {"agent": {"demonstrations": {"episodes": 4}, "num_envs": 4}})
+    c = DQNConfig.from_config(cfg, "dd-dqn", 2)
+    a, b = demonstrations(cfg, c), demonstrations(cfg, c)
+    assert len(a) == len(b) and np.array_equal(a.obs[: len(a)], b.obs[: len(b)])
+    blind = demonstrations(cfg, DQNConfig.from_config(cfg, "dd-dqn-blind", 2))
+    assert np.all(blind.obs[: len(blind), 4] == 0.0) and np.array_equal(blind.action, a.action)
+    from pipelines.sim.env import VectorLongitudinalEnv
+
+    env = VectorLongitudinalEnv(4, cfg, seed=2, stream="demonstration")
+    env.reset(seed=2)
+    assert {stream_of(int(s)) for s in env.slot_seed} == {"demonstration"}
+
+
+def test_selection_by_worst_family_orders_snapshots_by_their_worst_family():
+    from pipelines.agents.stage import selection_key
+
+    worse_mix = {"val_success": 0.95, "val_return": 10.0, "val_worst_family": 0.90}
+    better_mix = {"val_success": 0.97, "val_return": 12.0, "val_worst_family": 0.60}
+    by_success = load_config(None, {"agent": {"select_by": "success"}})
+    by_worst = load_config(None, {"agent": {"select_by": "worst_family"}})
+    assert selection_key(by_success, better_mix) > selection_key(by_success, worse_mix)
+    assert selection_key(by_worst, worse_mix) > selection_key(by_worst, better_mix)
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ({"sim": {"observation": {"history": -1}}}, "sim.observation.history"),
+        ({"sim": {"observation": {"history": 2.5}}}, "sim.observation.history"),
+        ({"sim": {"reward": {"required_decel": -1.0}}}, "sim.reward.required_decel"),
+        ({"sim": {"reward": {"required_decel_from": 1.5}}}, "sim.reward.required_decel_from"),
+        ({"sim": {"reward": {"required_decel_from": float("nan")}}}, "sim.reward.required_decel_from"),
+        ({"sim": {"reward": {"smooth_only_when_safe": "yes"}}}, "sim.reward.smooth_only_when_safe"),
+        ({"sim": {"reward": {"catch_up_moving_only": 1}}}, "sim.reward.catch_up_moving_only"),
+        ({"agent": {"demonstrations": {"expert": "human"}}}, "agent.demonstrations.expert"),
+        ({"agent": {"demonstrations": {"episodes": -3}}}, "agent.demonstrations.episodes"),
+        ({"agent": {"demonstrations": {"episodes": 10, "batch_fraction": 1.0}}}, "agent.demonstrations.batch_fraction"),
+        ({"agent": {"demonstrations": {"margin": float("inf")}}}, "agent.demonstrations.margin"),
+        ({"agent": {"select_by": "luck"}}, "agent.select_by"),
+    ],
+)
+def test_each_new_setting_is_checked_with_its_key(override, key):
+    from pipelines.agents.settings import validate as validate_agent
+    from pipelines.sim.core import validate as validate_sim
+
+    with pytest.raises(DrowsyError, match=key.replace(".", r"\.")):
+        cfg = load_config(None, override)  # a wrong type is refused as it loads, a wrong value here
+        validate_sim(cfg)
+        validate_agent(cfg, ["dd-dqn"])
