@@ -93,6 +93,27 @@ def run_variant(name: str, overrides: dict, seeds: list[int], episodes: int, n: 
     return rows
 
 
+def markdown(df: pd.DataFrame) -> str:
+    """The README's ablation table: per variant, mean success over seeds (%) per stress family,
+    drowsy / alert, the worst seed on the whole stress suite, RMS jerk and training wall time."""
+    fams = ["cut_in", "highway_stop", "low_friction_stop", "all stress", "all paper"]
+    head = "| variant | seeds | " + " | ".join(f"{f} drowsy / alert" for f in fams)
+    head += " | worst seed, stress drowsy | RMS jerk, stress drowsy / alert | train (s) |"
+    lines = [head, "|" + "---|" * (len(fams) + 5)]
+    for name, g in df.groupby("variant", sort=False):
+        m = g.groupby(["family", "condition"]).success.mean()
+        cells = [f"{100 * m[(f, 'drowsy')]:.1f} / {100 * m[(f, 'alert')]:.1f}" for f in fams]
+        stress = g[(g.family == "all stress") & (g.condition == "drowsy")]
+        jerk = g[g.family == "all stress"].groupby("condition").rms_jerk.mean()
+        seeds = g.seed.nunique() if g.seed.iloc[0] != "-" else "-"
+        train = g.train_s.iloc[0] if "train_s" in g and g.train_s.notna().any() else float("nan")
+        lines.append(
+            f"| {name} | {seeds} | " + " | ".join(cells)
+            + f" | {100 * stress.success.min():.1f} | {jerk['drowsy']:.2f} / {jerk['alert']:.2f} | {train:.0f} |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -103,7 +124,11 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--artifacts", default="artifacts")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--table", nargs="+", metavar="CSV", help="print the markdown table of earlier runs' CSVs")
     args = ap.parse_args()
+    if args.table:
+        print(markdown(pd.concat([pd.read_csv(f, dtype={"seed": str}) for f in args.table])))
+        return
     variants = [parse_variant(v) for v in args.variant]
     jobs = [
         delayed(run_variant)(name, ov, args.seeds, args.episodes, args.scenarios, args.artifacts)
