@@ -44,15 +44,17 @@ def test_required_deceleration_term_by_hand():
     assert step_from(cfg, v=20.0, gap=60.0, lead_v=18.0, action=COAST)[0]["required_decel"] == 0.0
     # capped at 2 (a collision-bound state does not dwarf the collision penalty itself)
     assert step_from(cfg, v=30.0, gap=2.0, lead_v=0.0, action=COAST)[0]["required_decel"] == pytest.approx(-6.0)
-    # off by default (the paper's reward has no such term)
-    assert step_from(load_config(None), v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_10)[0]["required_decel"] == 0.0
+    # weight 0 (the paper's reward, configs/paper.yaml) switches it off
+    off = cfg_with(required_decel=0.0)
+    assert step_from(off, v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_10)[0]["required_decel"] == 0.0
 
 
 def test_smooth_bonus_only_where_braking_gently_is_safe():
     dangerous = dict(v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_02, prev_brake=0.2)
     harmless = dict(v=20.0, gap=60.0, lead_v=19.0, action=BRAKE_02, prev_brake=0.2)
     paid = cfg_with()["sim"]["reward"]["smooth_braking"]
-    assert step_from(cfg_with(), **dangerous)[0]["smooth_braking"] == paid  # the paper pays it anyway
+    paper = cfg_with(smooth_only_when_safe=False)
+    assert step_from(paper, **dangerous)[0]["smooth_braking"] == paid  # the paper pays it anyway
     gated = cfg_with(smooth_only_when_safe=True)
     assert step_from(gated, **dangerous)[0]["smooth_braking"] == 0.0
     assert step_from(gated, **harmless)[0]["smooth_braking"] == paid
@@ -61,7 +63,7 @@ def test_smooth_bonus_only_where_braking_gently_is_safe():
 def test_catch_up_pays_behind_a_moving_lead_only_when_switched():
     # 80 m behind, d_max = 2 s x 8 m/s + 10 = 26 m: the excess gap shrinks by the step's closing
     behind_stopped = dict(v=8.0, gap=80.0, lead_v=0.0, action=COAST, prev_excess=80.0 - 26.0)
-    assert step_from(cfg_with(), **behind_stopped)[0]["catch_up"] > 0.0
+    assert step_from(cfg_with(catch_up_moving_only=False), **behind_stopped)[0]["catch_up"] > 0.0
     assert step_from(cfg_with(catch_up_moving_only=True), **behind_stopped)[0]["catch_up"] == 0.0
     behind_moving = dict(v=8.0, gap=80.0, lead_v=5.0, action=COAST, prev_excess=80.0 - 26.0)
     assert step_from(cfg_with(catch_up_moving_only=True), **behind_moving)[0]["catch_up"] > 0.0

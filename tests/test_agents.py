@@ -68,7 +68,8 @@ def test_replay_memory_is_fifo():
 
 def small_cfg(**agent):
     a = {"num_envs": 4, "learning_starts": 200, "batch_size": 32, "buffer_size": 20000, "target_sync": 50,
-         "guided_episodes": 4, "epsilon_decay_episodes": 8, "shared_layers": [32, 64, 32], "stream_layers": [32, 16]}
+         "guided_episodes": 4, "epsilon_decay_episodes": 8, "shared_layers": [32, 64, 32], "stream_layers": [32, 16],
+         "demonstrations": {"episodes": 4, "pretrain_updates": 20}}  # the recipe's path, at a test's size
     a.update(agent)
     return load_config(None, {"agent": a})
 

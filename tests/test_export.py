@@ -35,14 +35,18 @@ def policy_dir(tmp_path_factory):
     from pipelines.agents.dqn import QNetwork
     from pipelines.config import load_config
 
-    a = load_config(None)["agent"]
+    from pipelines.sim.core import history_of, observation_names
+
+    cfg = load_config(None)
+    a, names = cfg["agent"], observation_names(history_of(cfg))  # the default observation's columns
     d = tmp_path_factory.mktemp("policy")
     torch.manual_seed(3)
-    net = QNetwork(5, 6, a["shared_layers"], a["stream_layers"], True)
+    net = QNetwork(len(names), 6, a["shared_layers"], a["stream_layers"], True)
     torch.save(net.state_dict(), d / "policy.pt")
     (d / "policy.json").write_text(json.dumps({"algo": "dd-dqn", "double": True, "dueling": True, "blind": False,
                                                "shared_layers": a["shared_layers"],
-                                               "stream_layers": a["stream_layers"], "n_obs": 5, "n_actions": 6}))
+                                               "stream_layers": a["stream_layers"], "n_obs": len(names),
+                                               "observation": names, "n_actions": 6}))
     return d
 
 
@@ -51,8 +55,10 @@ def simulator_observations(n=400):
     import gymnasium
 
     import pipelines.sim  # noqa: F401
-    from pipelines.sim.core import OBS_SCALE
+    from pipelines.config import load_config
+    from pipelines.sim.core import history_of, observation_names, observation_scale
 
+    scale = observation_scale(observation_names(history_of(load_config(None))))
     env = gymnasium.make("drowsy/LongitudinalBraking-v0")
     obs, _ = env.reset(seed=0)
     rows, rng = [], np.random.default_rng(0)
@@ -62,7 +68,7 @@ def simulator_observations(n=400):
         if term or trunc:
             obs, _ = env.reset(seed=len(rows))
     scaled = np.asarray(rows, dtype=np.float32)
-    return scaled, (scaled * OBS_SCALE).astype(np.float32)
+    return scaled, (scaled * scale).astype(np.float32)
 
 
 def test_torchscript_detector_matches_pytorch(detector_inputs, tmp_path):
@@ -100,7 +106,8 @@ def test_torchscript_policy_matches_pytorch_on_simulator_states(policy_dir, tmp_
         ref = net(torch.from_numpy(scaled)).numpy()
     assert np.abs(q.numpy() - ref).max() < 1e-5
     assert np.array_equal(action.numpy(), greedy_from(policy_dir)(scaled))
-    assert read_description(path)["input"]["columns"][-1] == "theta"
+    columns = read_description(path)["input"]["columns"]
+    assert columns[4] == "theta" and columns == json.loads((policy_dir / "policy.json").read_text())["observation"]
 
 
 def test_onnx_exports_match_when_the_extra_is_installed(detector_inputs, policy_dir, tmp_path):

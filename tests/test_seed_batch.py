@@ -71,7 +71,8 @@ def test_a_seed_trained_in_a_batch_of_five_is_the_seed_trained_alone():
     configs = [DQNConfig.from_config(cfg, algo, seed) for algo, seed in runs]
     batch = Learner(configs)
     together = train(batch, envs_for(cfg, configs), episodes=20)
-    states = torch.from_numpy(np.random.default_rng(0).uniform(0, 1, (1000, 5)).astype(np.float32))
+    n_obs = configs[0].n_obs
+    states = torch.from_numpy(np.random.default_rng(0).uniform(0, 1, (1000, n_obs)).astype(np.float32))
     strip = lambda log: [{k: v for k, v in r.items() if k != "steps_per_s"} for r in log]
     for s in (0, 2, 3):  # first, the non-Double one, the blind one (each ~8 s alone)
         alone = Learner([configs[s]])
@@ -80,9 +81,9 @@ def test_a_seed_trained_in_a_batch_of_five_is_the_seed_trained_alone():
         assert strip(together[s]["log"]) == strip(own["log"]), runs[s]
         for k, v in own["final_weights"].items():
             assert torch.equal(together[s]["final_weights"][k], v), (runs[s], k)
-        a = QNetwork(5, 6, [32, 64, 32], [32, 16], True)
+        a = QNetwork(n_obs, 6, [32, 64, 32], [32, 16], True)
         a.load_state_dict(together[s]["final_weights"])
-        b = QNetwork(5, 6, [32, 64, 32], [32, 16], True)
+        b = QNetwork(n_obs, 6, [32, 64, 32], [32, 16], True)
         b.load_state_dict(own["final_weights"])
         with torch.no_grad():
             assert (a(states).argmax(1) == b(states).argmax(1)).float().mean() == 1.0
@@ -98,8 +99,8 @@ def test_an_update_moves_the_networks_through_the_optimisers_buffer_and_is_plain
     rng = np.random.default_rng(0)
     for buf in learner.buffers:
         k = 500
-        buf.add(rng.normal(size=(k, 5)).astype(np.float32), rng.integers(0, 6, k),
-                rng.normal(size=k).astype(np.float32), rng.normal(size=(k, 5)).astype(np.float32),
+        buf.add(rng.normal(size=(k, c.n_obs)).astype(np.float32), rng.integers(0, 6, k),
+                rng.normal(size=k).astype(np.float32), rng.normal(size=(k, c.n_obs)).astype(np.float32),
                 np.zeros(k, np.float32))
     net, target = learner.online.network(0).train(), learner.target.network(0)
     opt = torch.optim.Adam(net.parameters(), lr=c.lr)
