@@ -22,23 +22,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import pandas as pd  # noqa: E402
-import yaml  # noqa: E402
 from joblib import Parallel, delayed  # noqa: E402
+from overrides import parse_sets  # noqa: E402
 
 from pipelines.config import load_config  # noqa: E402
 
 
 def parse_variant(text: str) -> tuple[str, dict]:
     name, _, spec = text.partition("=")
-    overrides: dict = {}
-    for item in filter(None, spec.split(",")):
-        key, _, value = item.partition(":")
-        *parents, leaf = key.split(".")
-        node = overrides
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = yaml.safe_load(value)
-    return name, overrides
+    return name, parse_sets([item for item in spec.split(",") if item], sep=":")
 
 
 def merge(a: dict, b: dict) -> dict:

@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import torch  # noqa: E402
-import yaml  # noqa: E402
+from overrides import parse_sets  # noqa: E402
 
 from pipelines.agents.policy import load_policy  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
@@ -74,14 +74,7 @@ def main() -> None:
     ap.add_argument("--scenarios", type=int, default=300)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
     args = ap.parse_args()
-    overrides: dict = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        *parents, leaf = key.split(".")
-        node = overrides
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = yaml.safe_load(value)
+    overrides = parse_sets(args.set)
     cfg = load_config(None, overrides)
     ids = scenario_ids("tuning", cfg["seed"], args.scenarios)
     cut = cut_steps(cfg, ids)

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-import yaml  # noqa: E402
+from overrides import parse_sets  # noqa: E402
 
 from pipelines.agents.policy import greedy_from  # noqa: E402
 from pipelines.agents.stage import train_one  # noqa: E402
@@ -41,14 +41,7 @@ def main() -> None:
     ap.add_argument("--artifacts", default="artifacts")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
     args = ap.parse_args()
-    overrides: dict = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        *parents, leaf = key.split(".")
-        node = overrides
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[leaf] = yaml.safe_load(value)
+    overrides = parse_sets(args.set)
     cfg = load_config(None, overrides)
     store = ArtifactStore(args.artifacts)
     provider, key = drowsiness_source(cfg, store, cfg["agent"]["drowsiness"], "train")
