@@ -140,7 +140,7 @@ def test_pretraining_on_demonstrations_imitates_the_expert():
     the expert's own states, and on states of fresh scenarios it never saw."""
     from pipelines.agents.dqn import DQNConfig, Learner, collect_demonstrations
     from pipelines.agents.stage import demonstrations
-    from pipelines.sim.controllers import bind, make_baseline
+    from pipelines.sim.controllers import make_baseline
     from pipelines.sim.env import VectorLongitudinalEnv
 
     cfg = load_config(None, {"agent": {"demonstrations": {"episodes": 24, "pretrain_updates": 600},
@@ -161,7 +161,6 @@ def test_pretraining_on_demonstrations_imitates_the_expert():
     with torch.no_grad():
         pred = learner.online(torch.from_numpy(fresh.obs[None, : len(fresh)]))[0].argmax(1).numpy()
     assert (pred == fresh.action[: len(fresh)]).mean() > 0.8
-    assert bind  # the expert is rebound per step inside collect_demonstrations
 
 
 def test_demonstrations_are_deterministic_and_of_their_own_stream():
