@@ -771,7 +771,16 @@ def train_agent(
     if seeds:
         parsed = _seed_list(seeds)
         cfg = st.config(
-            dict(over, agent=dict(over["agent"], seeds=parsed, algo_seeds={a: parsed for a in algos if a in _algos()}))
+            # agent.algo_seeds names only the algorithms whose seeds differ from agent.seeds:
+            # override those entries, and agent.seeds for every other algorithm
+            dict(
+                over,
+                agent=dict(
+                    over["agent"],
+                    seeds=parsed,
+                    algo_seeds={a: parsed for a in algos if a in cfg["agent"]["algo_seeds"]},
+                ),
+            )
         )
     from pipelines.agents.settings import validate
     from pipelines.pipeline import agents_stage, export_results, heldout_runs

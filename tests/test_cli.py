@@ -176,3 +176,19 @@ def test_an_unwritable_output_is_one_line_not_a_traceback(tiny_cohort, tmp_path)
     res = drowsy("--config", ROOT / "configs" / "quick.yaml", "--artifacts", tmp_path / "art",
                  "simulate", "--policy", "idm", "--scenarios", "1", "--out", blocker / "sub")
     assert_clean_failure(res, "cannot write", "blocker")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("algo", ["dqn", "double", "dueling", "dd-dqn", "dd-dqn-blind"])
+def test_every_algorithm_trains_on_the_seeds_given(algo, tmp_path):
+    """``--seeds`` applies to every algorithm, also those without an ``agent.algo_seeds`` entry
+    (``--algo dqn --seeds 0`` was refused as an unknown key)."""
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(
+        "agent:\n  num_envs: 2\n  learning_starts: 50\n  select_after: 100\n"
+        "  demonstrations: {episodes: 2, pretrain_updates: 2}\n"
+    )
+    res = drowsy("--artifacts", tmp_path / "art", "--config", cfg, "train-agent", "--drowsiness", "scripted",
+                 "--algo", algo, "--episodes", "1", "--seeds", "3")
+    assert res.returncode == 0, res.stderr
+    assert f"{algo} (seed 3): episodes 1" in res.stdout
