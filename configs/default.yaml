@@ -113,6 +113,8 @@ extract:
   nsrw_per_dew: 1            # balance: NSRWs per DEW in each recording, where possible
   nsrw_time_matched: true    # each DEW's NSRW is the free slot nearest to it in time (same time on
                              # task); false: anywhere far from the presses, as the paper
+  baseline_s: 300.0          # the calibration period [0, baseline_s) of every recording: no DEW or NSRW is
+                             # placed in it; the driver's first reference (detect.baseline); 0: none (the paper)
   reject:
     min_beats: 60            # fewer beats in a window: "too_few_beats"
     min_rr_s: 0.3            # RR outside [min, max]: "impossible_rr"
@@ -139,6 +141,7 @@ hrv:
              HRV_MCVNN, HRV_IQRNN, HRV_SDRMSSD, HRV_Prc20NN, HRV_Prc80NN, HRV_pNN50, HRV_pNN20,
              HRV_MinNN, HRV_MaxNN, HRV_HTI, HRV_LF, HRV_HF, HRV_VHF, HRV_TP, HRV_LFHF, HRV_LFn,
              HRV_HFn, HRV_LnHF, HR_Mean]
+  baseline_step_s: 10.0      # spacing of the reference capsules over each recording (pipelines/baseline.py)
   # neurokit2.hrv_frequency defaults
   interpolation_rate: 100    # Hz, RR series resampled (quadratic spline) before the PSD
   psd_method: welch
@@ -172,6 +175,12 @@ detect:
   test_size: 0.2             # hold-out fraction (of windows, or of subjects under the subject protocol)
   val_fraction: 0.15         # inner validation split for early stopping
   nan_policy: impute         # impute (training median) | drop (windows with any NaN)
+  baseline:                  # every window relative to the same driver's own level (pipelines/baseline.py)
+    # chosen on a tuning cohort (seed 101) nothing is reported on: docs/baseline-choice.md
+    method: center           # none (the paper's raw features) | center (x - median) | robust_z ((x - median) / MAD)
+    reference: running       # initial: the calibration period [0, extract.baseline_s) only | running: every
+                             # capsule of the drive before the window (causal, label-free)
+    history_s: 3600.0        # running: how far back (null: the whole drive so far)
   features: null             # null: every HRV feature computed; or a list (e.g. from `drowsy features --top-k`)
   max_epochs: 100
   patience: 10               # early stopping: epochs without a better validation loss
@@ -184,6 +193,14 @@ detect:
     models: [rnn, lstm, gru, cnn_lstm, ae_lstm]
     inner_folds: 3           # subject-grouped folds over the outer training subjects (selection)
     bootstrap: 2000          # subject-level bootstrap resamples for the 95 % intervals
+    compare_baseline: true   # also run the study on raw features (detect.baseline none), same windows
+  personal:                  # the label-free personal detector (detect/personal.py, after Fujiwara et al. 2019):
+    enabled: true            # PCA T2 + Q on each recording's own baseline capsules, in the LOSO tables
+    cnm: C6400_N6_M72        # its capsules (one of detect.loso.configs)
+    features: [HRV_MeanNN, HRV_SDNN, HRV_RMSSD, HRV_TP, HRV_LF, HRV_HF, HRV_LFHF, HRV_pNN50]   # Fujiwara's eight
+    variance: 0.9            # share of the baseline's variance the principal components keep
+    alpha: 0.05              # control limits: the 1 - alpha quantile of the baseline capsules' own T2 and Q
+    limit_factor: 1.0        # alarm when the mean combined index exceeds 2 x this
   device: auto               # auto: CUDA when present, else CPU
   n_jobs: 0                  # 0: all cores (one torch thread per worker)
   backend: loky              # loky | dask: where the CV, the search and the LOSO fits run (same results)

@@ -14,9 +14,13 @@ synth:
   subjects: 10
   trials: 2
   minutes: 120.0
+extract:
+  baseline_s: 0.0            # no personal baseline period: the paper's windows and raw features
 cnm:
   configs: null              # all 66 candidate configurations
 detect:
+  baseline: {method: none}
+  personal: {enabled: false}   # the label-free personal detector needs a baseline period
   phase1_batch_size: null    # every model trains with its own batch size
   models:
     # Table "best configurations" of the paper (C6400_N6_M72 rows; C10240_N2_M50 in comments)

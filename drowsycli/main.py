@@ -615,6 +615,9 @@ def monitor(
             ecg_channel=cfg["data"]["ecg_channel"],
             event_annotation=cfg["data"]["event_annotation"],
         )
+        from pipelines.detect.final import check_baseline_fits
+
+        check_baseline_fits(det.meta, rec.duration_s, str(source))
         chunks = M.replay(rec.ecg, fs, speed)
         label = f"{rec.path.name} ({rec.duration_s / 60:.1f} min) at " + ("full speed" if speed == 0 else f"{speed:g}x")
     if not st.quiet:
@@ -636,6 +639,13 @@ def monitor(
     def line(u, flags) -> Text:
         t = Text()
         if u is not None:
+            if u.quality == M.CALIBRATING:
+                t.append(
+                    f"t={u.time_s / 60:6.2f} min  calibrating on the driver's own baseline: first θ in "
+                    f"{u.calibrating_s:.0f} s",
+                    style="cyan",
+                )
+                return t
             state = "unknown" if u.theta is None else ("DROWSY" if u.theta else "alert")
             style = "yellow" if u.theta is None else ("bold red" if u.theta else "green")
             t.append(f"t={u.time_s / 60:6.2f} min  θ=")

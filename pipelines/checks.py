@@ -26,9 +26,23 @@ def validate_config(cfg: dict) -> dict:
     from .cnm import by_name
 
     by_name(cfg["detect"]["loso"]["configs"], cfg)  # unknown names fail here, naming the nearest valid ones
+    missing = [f for f in cfg["detect"]["personal"]["features"] if f not in cfg["hrv"]["features"]]
+    require(not missing, "detect.personal.features", "features that hrv.features computes", missing)
+    if cfg["detect"]["personal"]["enabled"]:
+        B = cfg["extract"]["baseline_s"]
+        require(B > 0, "extract.baseline_s", "> 0 while detect.personal.enabled (its model is the baseline's)", B)
+    require(
+        cfg["detect"]["personal"]["cnm"] in cfg["detect"]["loso"]["configs"],
+        "detect.personal.cnm",
+        f"one of detect.loso.configs ({', '.join(cfg['detect']['loso']['configs'])})",
+        cfg["detect"]["personal"]["cnm"],
+    )
     n = len(cfg["detect"]["features"] or cfg["hrv"]["features"])
     k = cfg["features"]["top_k"]
     require(k is None or (isinstance(k, int) and 1 <= k <= n), "features.top_k", f"null or 1 to {n} (the features)", k)
+    from .baseline import validate as baseline
+
+    baseline(cfg)  # detect.baseline against extract.baseline_s and hrv.baseline_step_s
     synth(cfg)
     windows(cfg)
     cnm(cfg)

@@ -270,6 +270,26 @@ def read_recording(
     raise DataError(f"{path}: unknown recording format (expected .edf, .bdf or a WFDB .hea record)")
 
 
+def header_duration_s(path: str | Path) -> float | None:
+    """A recording's length from its header alone (``None`` where the header cannot say; the
+    reader then reports what is wrong): cheap checks before any work."""
+    path = Path(path)
+    try:
+        if path.suffix.lower() in (".edf", ".bdf"):
+            import pyedflib
+
+            with pyedflib.EdfReader(str(path)) as f:
+                return float(f.getFileDuration())
+        import wfdb
+
+        h = wfdb.rdheader(str(path.with_suffix("")))
+        if h.sig_len and h.fs and h.fs > 0:
+            return float(h.sig_len) / float(h.fs)
+    except Exception:  # noqa: BLE001 - a damaged header is the reader's to report, in one line
+        return None
+    return None
+
+
 def list_recordings(data_dir: str | Path) -> list[Path]:
     """Every recording in a directory (EDF signal files and WFDB headers), sorted."""
     data_dir = Path(data_dir)

@@ -13,7 +13,11 @@ Artefact files (``artifacts/extract/<key>/``):
 ``rejected.csv``
     windows that were rejected, with the reason.
 ``recordings.csv``
-    per recording: duration, events, dropped events, windows, R-peak scores.
+    per recording: duration, events, dropped events, windows, R-peak scores, DEWs that fell
+    inside the baseline period and the baseline period's beats.
+``recording_peaks.npy`` / ``recording_offsets.npy``
+    every recording's R-peaks (recordings.csv's order): the driver's own reference
+    (``pipelines.baseline``).
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from joblib import Parallel, delayed
 
 from . import windows as W
 from .cache import Artifact, ArtifactStore, content_sha256
-from .data import list_recordings, read_recording
+from .data import header_duration_s, list_recordings, read_recording
 from .errors import DataError
 from .progress import Progress, ensure
 from .stages import cache_params, stage_function
@@ -106,8 +110,21 @@ def process_recording(path: Path, cfg: dict) -> dict:
         out_windows.append((w, seg.astype(np.float32), rel.astype(np.int32)))
         return True
 
-    kept_dews = [w for w in dews if take(w)]
+    # the personal baseline period [0, baseline_s): no window is placed in it (a window is never
+    # scored against a baseline that contains it); its beats are the driver's alert reference
+    B_s = float(e["baseline_s"])
+    if B_s > 0 and rec.duration_s < B_s + L_s:
+        raise DataError(
+            f"{path}: recording is {rec.duration_s:.0f} s long, shorter than its baseline period "
+            f"(extract.baseline_s {B_s:g} s) plus one {L_s:g} s window"
+        )
+    inside = [w for w in dews if w.start_s < B_s]
+    if inside:
+        rejected["inside_baseline"] += len(inside)
+    kept_dews = [w for w in dews if w.start_s >= B_s and take(w)]
     forbidden = W.forbidden_intervals(rec.events_s, dews, L_s, e["nsrw_guard_s"])
+    if B_s > 0:
+        forbidden = np.vstack([forbidden, [[-L_s, B_s]]])
     rng = np.random.default_rng([cfg["seed"], zlib.crc32(rec.stem.encode())])
     wanted = len(kept_dews) * e["nsrw_per_dew"]
     chosen: list[float] = []
@@ -138,6 +155,8 @@ def process_recording(path: Path, cfg: dict) -> dict:
         "nsrw": len(chosen),
         "nsrw_shortfall": wanted - len(chosen),
         "beats": int(peaks.size),
+        "dew_inside_baseline": len(inside),
+        "baseline_beats": int((peaks < int(round(B_s * fs))).sum()),
     }
     truth = path.with_name(f"{path.stem}_rpeaks.npy")
     if truth.is_file():
@@ -152,6 +171,7 @@ def process_recording(path: Path, cfg: dict) -> dict:
         "windows": out_windows,
         "rejected": dict(rejected),
         "rejected_rows": rejected_rows,
+        "peaks": peaks.astype(np.int32),
         "notes": notes,
         "subject": rec.subject,
         "trial": rec.trial,
@@ -201,6 +221,20 @@ def input_hashes(files: list[Path]) -> dict[str, str]:
     return out
 
 
+def check_durations(files: list[Path], cfg: dict) -> None:
+    """Every recording long enough for its calibration period and one window, from the headers,
+    before any work (``extract.baseline_s`` longer than the shortest recording fails here)."""
+    e = cfg["extract"]
+    need = float(e["baseline_s"]) + float(e["window_s"])
+    for p in files:
+        dur = header_duration_s(p)
+        if dur is not None and float(e["baseline_s"]) > 0 and dur < need:
+            raise DataError(
+                f"{p}: recording is {dur:.0f} s long, shorter than its calibration period (extract.baseline_s "
+                f"{e['baseline_s']:g} s) plus one {e['window_s']:g} s window"
+            )
+
+
 @stage_function(STAGE)
 def extract(
     cfg: dict,
@@ -215,6 +249,7 @@ def extract(
     progress = ensure(progress)
     data_path = resolve_data_dir(cfg, data_dir, progress, plan_only=store.plan_only)
     files = list_recordings(data_path)
+    check_durations(files, cfg)
     inputs = input_hashes(files)
 
     def build(tmp: Path) -> dict:
@@ -267,6 +302,10 @@ def write_artifact(tmp: Path, results: list[dict], cfg: dict, progress: Progress
     )
     recs = pd.DataFrame([res["row"] for res in results])
     recs.to_csv(tmp / "recordings.csv", index=False)
+    # every recording's beats, in recordings.csv's order: the personal baseline's reference
+    beats = [res["peaks"] for res in results]
+    np.save(tmp / "recording_peaks.npy", np.concatenate(beats).astype(np.int32))
+    np.save(tmp / "recording_offsets.npy", np.cumsum([0] + [b.size for b in beats]).astype(np.int64))
     return summarise(pd.DataFrame(rows), recs, results)
 
 
@@ -293,6 +332,7 @@ def summarise(windows: pd.DataFrame, recs: pd.DataFrame, results: list[dict]) ->
         "rejected": dict(sorted(reasons.items())),
         "dropped_events": int(recs["dropped_events"].sum()),
         "nsrw_shortfall": int(recs["nsrw_shortfall"].sum()),
+        "dew_inside_baseline": int(recs["dew_inside_baseline"].sum()),
         "per_subject": per_subject,
     }
     if "detected_tp" in recs:
@@ -306,6 +346,15 @@ def summarise(windows: pd.DataFrame, recs: pd.DataFrame, results: list[dict]) ->
                 "fn": fn,
             }
     return summary
+
+
+def load_recording_peaks(art: Artifact) -> tuple[pd.DataFrame, list[np.ndarray]]:
+    """(recordings table, every recording's R-peaks, whole-recording sample indices)."""
+    recs = pd.read_csv(art.file("recordings.csv"))
+    peaks, offsets = art.array("recording_peaks.npy"), art.array("recording_offsets.npy")
+    if offsets.size != len(recs) + 1 or offsets[-1] != peaks.size:
+        raise DataError(f"{art.path}: R-peaks are inconsistent with recordings.csv (recording_offsets.npy)")
+    return recs, [peaks[offsets[i] : offsets[i + 1]] for i in range(len(recs))]
 
 
 def load_windows(art: Artifact) -> tuple[pd.DataFrame, np.ndarray, list[np.ndarray]]:

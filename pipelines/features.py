@@ -10,7 +10,10 @@ finished.
 
 Artefact files: ``X.npy`` (windows x N x F float32), ``features.json`` (feature
 names and the configuration), ``windows.csv`` (window_id, subject, trial, label,
-n_nan: NaN entries of that window, so the model stage can apply its NaN policy).
+n_nan: NaN entries of that window, so the model stage can apply its NaN policy; start_s), ``G.npy``
+(recordings x K x F float32: every recording's reference capsules on the grid
+``features.json["grid_starts"]``, ``pipelines.baseline``) and ``recordings.csv`` (recording,
+subject, trial, duration_s; G.npy's rows).
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from .cache import Artifact, ArtifactStore
 from .cnm import CNM, selected
 from .config import require
 from .errors import DataError, DrowsyError
-from .extract import load_windows
+from .extract import load_recording_peaks, load_windows
 from .progress import Progress, ensure
 from .stages import cache_params, stage_function
 from .threads import released, worker_pool
@@ -45,6 +48,10 @@ def validate(cfg: dict) -> None:
     )
     require(s["window_batch"] >= 1, "sweep.window_batch", "at least 1", s["window_batch"])
     require(s["n_jobs"] >= 0, "sweep.n_jobs", "0 (all cores) or a positive count", s["n_jobs"])
+    step = cfg["hrv"]["baseline_step_s"]
+    require(
+        isinstance(step, (int, float)) and 0 < step < float("inf"), "hrv.baseline_step_s", "a positive number", step
+    )
     hrv.options_from_config(cfg)
 
 
@@ -139,6 +146,7 @@ def sweep(
     progress = ensure(progress)
     configs = configs if configs is not None else selected(cfg)
     meta, _, peaks = load_windows(extract_art)
+    recordings, rec_peaks = load_recording_peaks(extract_art)
     fs = float(cfg["data"]["sampling_rate"])
     inputs = {"extract": extract_art.key}
     done: dict[str, Artifact] = {}
@@ -161,40 +169,94 @@ def sweep(
     features = cfg["hrv"]["features"]
     options = hrv.options_from_config(cfg)
     batch = cfg["sweep"]["window_batch"]
+    # tasks: (configuration, "windows" | "grid", slice): the windows' capsules and, per
+    # recording, the reference capsules on the grid over the whole recording (pipelines.baseline)
+    grid_batch = max(1, batch // 16)
     chunks = [
-        (i, slice(a, min(a + batch, len(peaks)))) for i, c in enumerate(pending) for a in range(0, len(peaks), batch)
+        (i, "windows", slice(a, min(a + batch, len(peaks))))
+        for i in range(len(pending))
+        for a in range(0, len(peaks), batch)
+    ] + [
+        (i, "grid", slice(a, min(a + grid_batch, len(rec_peaks))))
+        for i in range(len(pending))
+        for a in range(0, len(rec_peaks), grid_batch)
     ]
-    per_config: dict[int, list] = {i: [] for i in range(len(pending))}
+    chunks.sort(key=lambda t: t[0])  # configuration by configuration, so each is published early
+    grids = {i: reference_grid(recordings, cfg, c) for i, c in enumerate(pending)}
+    per_config: dict[int, dict[str, list]] = {i: {"windows": [], "grid": []} for i in range(len(pending))}
     started: dict[int, float | None] = {i: None for i in range(len(pending))}
-    n_chunks = {i: sum(1 for j, _ in chunks if j == i) for i in range(len(pending))}
-    total = int(sum(len(peaks) * c.N for c in pending))
+    n_chunks = {i: sum(1 for j, *_ in chunks if j == i) for i in range(len(pending))}
+    total = int(sum(len(peaks) * c.N + len(rec_peaks) * grids[i].size for i, c in enumerate(pending)))
     with execution(cfg), progress.task(f"hrv: {len(pending)} configurations", total=total) as advance:
         tasks = (
-            delayed(released(_task))(peaks[sl], fs, pending[i].starts(), pending[i].C, features, options)
-            for i, sl in chunks
+            delayed(released(_task))(
+                (peaks if kind == "windows" else rec_peaks)[sl],
+                fs,
+                pending[i].starts() if kind == "windows" else grids[i],
+                pending[i].C,
+                features,
+                options,
+            )
+            for i, kind, sl in chunks
         )
         results = Parallel(return_as="generator")(tasks)
         last = time.perf_counter()
-        for (i, _sl), values in zip(chunks, results):
+        for (i, kind, _sl), values in zip(chunks, results):
             if started[i] is None:
                 started[i] = last
-            per_config[i].append(values)
+            per_config[i][kind].append(values)
             advance(values.shape[0] * values.shape[1])
-            if len(per_config[i]) == n_chunks[i]:
+            if sum(len(v) for v in per_config[i].values()) == n_chunks[i]:
                 c = pending[i]
-                X = np.concatenate(per_config.pop(i), axis=0)
-                done[c.name] = _publish(store, cfg, c, inputs, meta, X, features, force, progress, started[i])
+                parts = per_config.pop(i)
+                X = np.concatenate(parts["windows"], axis=0)
+                G = _inside(np.concatenate(parts["grid"], axis=0), grids[i], recordings, c, fs)
+                done[c.name] = _publish(
+                    store, cfg, c, inputs, meta, X, (recordings, grids[i], G), features, force, progress, started[i]
+                )
                 last = time.perf_counter()
     return {c.name: done[c.name] for c in configs}
 
 
+def reference_grid(recordings: pd.DataFrame, cfg: dict, config: CNM) -> np.ndarray:
+    """The reference capsules' start samples for ``config``: one grid for every recording, as
+    long as the longest (``pipelines.baseline.grid``; capsules past a recording's end are NaN)."""
+    from .baseline import grid
+
+    fs = float(cfg["data"]["sampling_rate"])
+    longest = float(recordings.duration_s.max()) if len(recordings) else 0.0
+    return grid(longest, config.C, cfg["hrv"]["baseline_step_s"], fs)
+
+
+def _inside(G: np.ndarray, starts: np.ndarray, recordings: pd.DataFrame, config: CNM, fs: float) -> np.ndarray:
+    """NaN for every grid capsule that does not end inside its recording."""
+    G = G.astype(np.float32)
+    for r, dur in enumerate(recordings.duration_s.to_numpy(dtype=float)):
+        G[r, starts + config.C > int(round(dur * fs))] = np.nan
+    return G
+
+
 def _publish(
-    store, cfg, config: CNM, inputs, meta: pd.DataFrame, X: np.ndarray, features, force, progress, started=None
+    store,
+    cfg,
+    config: CNM,
+    inputs,
+    meta: pd.DataFrame,
+    X: np.ndarray,
+    reference: tuple[pd.DataFrame, np.ndarray, np.ndarray],
+    features,
+    force,
+    progress,
+    started=None,
 ):
+    recordings, grid_starts, G = reference
+
     def build(tmp: Path) -> dict:
         np.save(tmp / "X.npy", X.astype(np.float32))
+        np.save(tmp / "G.npy", G.astype(np.float32))
+        recordings[["recording", "subject", "trial", "duration_s"]].to_csv(tmp / "recordings.csv", index=False)
         nan = np.isnan(X)
-        rows = meta[["window_id", "subject", "trial", "label"]].copy()
+        rows = meta[["window_id", "subject", "trial", "label", "start_s"]].copy()
         rows["n_nan"] = nan.reshape(len(X), -1).sum(axis=1)
         rows.to_csv(tmp / "windows.csv", index=False)
         (tmp / "features.json").write_text(
@@ -206,6 +268,7 @@ def _publish(
                     "M": float(config.M),
                     "features": features,
                     "capsule_starts": config.starts().tolist(),
+                    "grid_starts": grid_starts.tolist(),
                 },
                 indent=2,
             )
@@ -229,6 +292,16 @@ def load_features(art: Artifact) -> tuple[np.ndarray, list[str], pd.DataFrame]:
     if X.ndim != 3 or X.shape[0] != len(rows) or X.shape[2] != len(info["features"]):
         raise DataError(f"{art.path}: HRV artefact is inconsistent (X.npy shape {X.shape})")
     return X, info["features"], rows
+
+
+def load_reference(art: Artifact) -> dict[tuple[str, int], tuple[np.ndarray, np.ndarray]]:
+    """Each recording's reference capsules, ``(subject, trial) -> (start samples, K x F)``."""
+    G = art.array("G.npy")
+    recs = pd.read_csv(art.file("recordings.csv"))
+    starts = np.asarray(json.loads(art.file("features.json").read_text())["grid_starts"], dtype=np.int64)
+    if G.ndim != 3 or G.shape[0] != len(recs) or G.shape[1] != starts.size:
+        raise DataError(f"{art.path}: reference capsules are inconsistent with recordings.csv (G.npy shape {G.shape})")
+    return {(str(r.subject), int(r.trial)): (starts, G[i]) for i, r in enumerate(recs.itertuples())}
 
 
 def sweep_table(cfg: dict) -> pd.DataFrame:

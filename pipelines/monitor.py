@@ -48,6 +48,8 @@ from .config import require
 from .errors import ConfigError
 
 QUALITY_ORDER = ("ok", "few_beats", "flat", "nan")  # worse to the right
+# a window that starts inside the personal baseline period is not scored (pipelines.baseline)
+CALIBRATING = "calibrating"
 
 
 def validate(cfg: dict) -> None:
@@ -70,8 +72,9 @@ class Update:
     probability: float  # calibrated P(drowsy); NaN when θ is unknown
     theta: int | None  # 1 drowsy, 0 alert, None unknown
     hr_bpm: float  # heart rate over the newest capsule (NaN without beats)
-    quality: str  # ok | few_beats | flat | nan
+    quality: str  # ok | few_beats | flat | nan | calibrating
     latency_s: float = 0.0  # compute time of this update (features + network)
+    calibrating_s: float = 0.0  # seconds of stream until the first window after the baseline period
     wall_time: float = field(default_factory=time.time)
 
 
@@ -201,6 +204,20 @@ class DrowsinessMonitor:
         self.threshold = float(meta["threshold"])
         self.min_beats = int(cfg["monitor"]["min_beats"])
         self.rpeaks = StreamingRPeaks(self.fs, cfg)
+        # the personal baseline (pipelines.baseline): reference capsules on a grid from the
+        # stream's start; no window starting inside the calibration period is scored
+        base = meta.get("baseline") or {"method": "none"}
+        self.baseline = base
+        on = base["method"] != "none"
+        self.baseline_end = int(round(float(base["baseline_s"]) * self.fs)) if on else 0
+        self.ref_step = max(1, int(round(float(base.get("step_s", 10.0)) * self.fs)))
+        history = base.get("history_s")
+        self.ref_history = None if history is None else int(round(float(history) * self.fs))
+        self.ref_starts = np.zeros(0, dtype=np.int64)
+        self.ref_next = 0  # the next grid capsule to compute
+        self.ref_values = np.zeros((0, len(self.features)))
+        # the first window start on the stride grid after the calibration period
+        self.first_scored = -(-self.baseline_end // self.stride) * self.stride
         self.capsules: dict[int, np.ndarray] = {}
         self.next_start = 0
         self.updates = 0
@@ -248,6 +265,8 @@ class DrowsinessMonitor:
             if q == "ok" and counts[k].min() < self.min_beats:
                 q = "few_beats"
             quality.append(q)
+        if self.baseline["method"] != "none":
+            X = self._relative(X, ready, quality, peaks)
         ok = np.array([q == "ok" for q in quality])
         prob = np.full(len(ready), np.nan)
         if ok.any():
@@ -267,12 +286,43 @@ class DrowsinessMonitor:
                     hr_bpm=hr,
                     quality=quality[k],
                     latency_s=latency,
+                    calibrating_s=(self.first_scored - start) / self.fs if quality[k] == CALIBRATING else 0.0,
                 )
             )
         self.updates += len(ready)
         oldest = self.next_start  # no later window starts before this one
         for s in [s for s in self.capsules if s < oldest]:
             del self.capsules[s]
+        return out
+
+    def _relative(self, X: np.ndarray, ready: list[int], quality: list[str], peaks: np.ndarray) -> np.ndarray:
+        """The windows against the driver's own reference capsules (the ones final so far)."""
+        from . import baseline, hrv
+
+        new = np.arange(self.ref_next, self.rpeaks.final_until - self.C + 1, self.ref_step, dtype=np.int64)
+        if self.ref_history is not None:  # what no later window reaches back to
+            keep = self.ref_starts >= ready[0] - self.ref_history
+            self.ref_starts, self.ref_values = self.ref_starts[keep], self.ref_values[keep]
+        if new.size:
+            self.ref_next = int(new[-1]) + self.ref_step
+            table = hrv.hrv_capsules(peaks, self.fs, new, self.C, self.features, self.options)
+            self.ref_starts = np.concatenate([self.ref_starts, new])
+            self.ref_values = np.vstack([self.ref_values, table[self.features].to_numpy(dtype=float)])
+            self.capsules_computed += len(new)
+        out = X.copy()
+        for k, start in enumerate(ready):
+            if start < self.baseline_end:
+                quality[k] = CALIBRATING
+                continue
+            mask = baseline.reference_mask(
+                self.ref_starts,
+                capsule=self.C,
+                start=start,
+                baseline_end=self.baseline_end,
+                reference=self.baseline["reference"],
+                history=self.ref_history,
+            )
+            out[k] = baseline.relative(X[k], *baseline.level(self.ref_values[mask]), self.baseline["method"])
         return out
 
 

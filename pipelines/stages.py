@@ -54,6 +54,7 @@ DETECT = (
     "detect/protocol.py",
     "detect/settings.py",
     "threads.py",
+    "baseline.py",
 )
 # what no detection artefact depends on: how many processes, which device, and the settings that
 # belong to another detection stage (the final detector's calibration, the LOSO study's outer loop)
@@ -64,8 +65,9 @@ DETECT_RUN = (
     "detect.scheduler",
     "detect.connect_timeout_s",
 )
-DETECT_OTHER = ("detect.calibration", "detect.loso", "detect.outer")
+DETECT_OTHER = ("detect.calibration", "detect.loso", "detect.outer", "detect.personal")
 LEARN = ("numpy", "scikit-learn", "torch")
+BASELINE = ("data.sampling_rate", "extract.baseline_s", "hrv.baseline_step_s")  # detect.baseline's reference
 STAGES: dict[str, Stage] = {
     s.name: s
     for s in [
@@ -85,7 +87,7 @@ STAGES: dict[str, Stage] = {
             reads=("data.sampling_rate", "extract.window_s", "hrv"),
             upstream=("extract",),
             ignores=("sweep", "cnm"),
-            modules=("cnm.py", "hrv.py", "features.py"),
+            modules=("cnm.py", "hrv.py", "features.py", "baseline.py"),
             in_report=False,
             libraries=("numpy", "scipy", "neurokit2", "numba"),
         ),
@@ -105,7 +107,8 @@ STAGES: dict[str, Stage] = {
             "cv",
             "Cross-validation per configuration",
             "drowsy sweep-configs",
-            reads=("seed", "detect", "features"),
+            # data.sampling_rate, extract.baseline_s, hrv.baseline_step_s: the personal baseline
+            reads=BASELINE + ("seed", "detect", "features"),
             upstream=("hrv",),
             ignores=(
                 ("features.cnm", "detect.search", "detect.protocol", "detect.tie_break", "detect.tune_threshold")
@@ -120,7 +123,7 @@ STAGES: dict[str, Stage] = {
             "search",
             "Hyperparameter search",
             "drowsy sweep-configs",
-            reads=("seed", "detect", "features"),
+            reads=BASELINE + ("seed", "detect", "features"),
             upstream=("cv",),
             ignores=("features.cnm", "detect.tie_break", "detect.tune_threshold") + DETECT_RUN + DETECT_OTHER,
             modules=DETECT,
@@ -141,9 +144,9 @@ STAGES: dict[str, Stage] = {
             "detector",
             "Selected detector (hold-out set)",
             "drowsy train-detector",
-            reads=("seed", "detect", "data", "extract.window_s", "hrv", "features"),
+            reads=("seed", "detect", "data", "extract.window_s", "extract.baseline_s", "hrv", "features"),
             upstream=("hrv", "benchmark"),
-            ignores=("features.cnm", "detect.search", "detect.loso", "detect.outer") + DETECT_RUN,
+            ignores=("features.cnm", "detect.search", "detect.loso", "detect.outer", "detect.personal") + DETECT_RUN,
             modules=(
                 "detect/final.py",
                 "detect/models.py",
@@ -152,6 +155,7 @@ STAGES: dict[str, Stage] = {
                 "detect/calibration.py",
                 "detect/settings.py",
                 "threads.py",
+                "baseline.py",
             ),
             figures=("confusion_matrix.png", "roc_pr.png", "reliability.png"),
             libraries=LEARN,
@@ -160,7 +164,7 @@ STAGES: dict[str, Stage] = {
             "loso",
             "Nested leave-one-subject-out evaluation (the subject protocol's headline)",
             "drowsy sweep-configs",
-            reads=("seed", "detect", "data", "extract.window_s", "hrv", "features"),
+            reads=("seed", "detect", "data", "extract.window_s", "extract.baseline_s", "hrv", "features"),
             upstream=("hrv",),
             ignores=(
                 "features.cnm",
@@ -172,7 +176,7 @@ STAGES: dict[str, Stage] = {
                 "detect.test_size",
             )
             + DETECT_RUN,
-            modules=DETECT + ("detect/loso.py", "detect/final.py", "detect/calibration.py"),
+            modules=DETECT + ("detect/loso.py", "detect/final.py", "detect/calibration.py", "detect/personal.py"),
             tables=("loso.md",),
             figures=("loso_subjects.png",),
             libraries=LEARN,
@@ -194,7 +198,7 @@ STAGES: dict[str, Stage] = {
                 "monitor.rate_tolerance",
                 "monitor.stall_s",
             ),
-            modules=("pipeline.py", "detect/final.py", "detect/calibration.py", "monitor.py"),
+            modules=("pipeline.py", "detect/final.py", "detect/calibration.py", "monitor.py", "baseline.py"),
             in_report=False,
         ),
         # seed: the validation scenarios of policy selection; the phase tolerance: selection's rollouts

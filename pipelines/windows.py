@@ -39,6 +39,12 @@ def validate(cfg: dict) -> None:
     )
     require(e["dew_min_gap_s"] >= 0, "extract.dew_min_gap_s", "non-negative", e["dew_min_gap_s"])
     require(e["nsrw_guard_s"] >= 0, "extract.nsrw_guard_s", "non-negative", e["nsrw_guard_s"])
+    require(
+        isinstance(e["baseline_s"], (int, float)) and 0 <= e["baseline_s"] < float("inf"),
+        "extract.baseline_s",
+        "a finite number of seconds >= 0 (0: no baseline period)",
+        e["baseline_s"],
+    )
     require(e["nsrw_per_dew"] >= 1, "extract.nsrw_per_dew", "at least 1", e["nsrw_per_dew"])
     require(
         isinstance(e["nsrw_time_matched"], bool), "extract.nsrw_time_matched", "true or false", e["nsrw_time_matched"]

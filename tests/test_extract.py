@@ -61,12 +61,16 @@ def test_windows_are_disjoint_balanced_and_aligned(extracted):
     art, _, cfg, dest = extracted
     meta, ecg, peaks = load_windows(art)
     L = 120.0
+    recs = pd.read_csv(art.file("recordings.csv")).set_index(["subject", "trial"])
     assert ecg.shape == (len(meta), 15360) and ecg.dtype == np.float32
+    # no window starts inside the calibration period (the personal baseline's reference)
+    assert cfg["extract"]["baseline_s"] > 0 and (meta.start_s >= cfg["extract"]["baseline_s"]).all()
     for (subject, trial), grp in meta.groupby(["subject", "trial"]):
         truth = json.loads((dest / f"{subject}_{trial}_truth.json").read_text())
         events = np.array(truth["events_s"])
         dew, nsrw = grp[grp.label == 1], grp[grp.label == 0]
-        assert len(dew) > 0 and len(nsrw) == len(dew)  # one NSRW per DEW
+        # one NSRW per DEW where the recording has room (the shortfall is counted, not hidden)
+        assert len(dew) > 0 and len(nsrw) + recs.loc[(subject, trial), "nsrw_shortfall"] == len(dew)
         for _, d in dew.iterrows():  # default alignment: the window ends at the press
             assert d.start_s + L == pytest.approx(d.event_s)
         for _, n in nsrw.iterrows():

@@ -23,7 +23,7 @@ from joblib import Parallel, delayed
 from ..cache import Artifact, ArtifactStore
 from ..config import digest
 from ..errors import DataError
-from ..features import load_features
+from ..features import load_features, load_reference
 from ..progress import Progress, ensure
 from ..stages import cache_params, stage_function
 from ..threads import released
@@ -44,9 +44,21 @@ def device(cfg: dict) -> str:
 
 
 # --------------------------------------------------------------------------- data
-def window_data(hrv_art: Artifact, cfg: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, pd.DataFrame, list[str]]:
-    """(X, y, groups, windows, features) after the configured feature subset and NaN policy."""
+def window_data(
+    hrv_art: Artifact, cfg: dict, baseline: str | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, pd.DataFrame, list[str]]:
+    """(X, y, groups, windows, features) relative to each recording's baseline
+    (``detect.baseline``, or ``baseline``), after the configured feature subset and NaN policy."""
+    from ..baseline import per_window, settings
+
     X, names, rows = load_features(hrv_art)
+    base = settings(cfg)
+    if baseline is not None:
+        base["method"] = baseline
+    if base["method"] != "none":
+        C = int(json.loads(hrv_art.file("features.json").read_text())["C"])
+        fs = float(cfg["data"]["sampling_rate"])
+        X = per_window(X, rows, load_reference(hrv_art), base, C, fs)
     wanted = cfg["detect"]["features"]
     if wanted:
         missing = [f for f in wanted if f not in names]

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..baseline import settings as baseline_settings
 from ..cache import Artifact, ArtifactStore
 from ..config import require
 from ..data import Recording
@@ -130,6 +131,8 @@ def detector_meta(
         "cnm": {k: info[k] for k in ("C", "N", "M", "capsule_starts")} | {"name": info["cnm"]},
         "sampling_rate": cfg["data"]["sampling_rate"],
         "window_s": cfg["extract"]["window_s"],
+        # the personal baseline a new recording is judged against (pipelines.baseline)
+        "baseline": baseline_settings(cfg),
         "hrv_options": hrv_options(cfg),
         "threshold": fit["threshold"],
         "calibration": fit["calibration"],
@@ -347,6 +350,7 @@ def detect_recording(
         raise DataError(
             f"{path}: recording is {rec.duration_s:.0f} s long, shorter than one {meta['window_s']:.0f} s window"
         )
+    check_baseline_fits(meta, rec.duration_s, str(path))
     stride = max(1, int(round(L * (1 - overlap))))
     # the monitor's engine on the whole recording: the live `drowsy monitor` gives these numbers
     mon = DrowsinessMonitor(detector, cfg, stride=stride)
@@ -363,6 +367,20 @@ def detect_recording(
             "quality": [u.quality for u in updates],
         }
     ), rec
+
+
+def check_baseline_fits(meta: dict, duration_s: float, source: str) -> None:
+    """A recording too short for the detector's baseline period plus one window: one clear line
+    (never a silent fallback to another driver's level)."""
+    base = meta.get("baseline") or {"method": "none"}
+    if base["method"] == "none":
+        return
+    need = float(base["baseline_s"]) + float(meta["window_s"])
+    if duration_s < need:
+        raise DataError(
+            f"{source}: recording is {duration_s:.0f} s long; the detector judges each driver against their own "
+            f"first {base['baseline_s']:g} s (detect.baseline {base['method']}), so it needs at least {need:g} s"
+        )
 
 
 def plot_timeline(timeline: pd.DataFrame, events_s: np.ndarray, threshold: float, path: Path, title: str) -> None:

@@ -38,10 +38,12 @@ STAGE = "loso"
 METRICS = ["accuracy", "f1", "roc_auc", "brier"]
 
 
-def aligned(hrv_arts: dict[str, Artifact], cfg: dict) -> tuple[dict, np.ndarray, np.ndarray, pd.DataFrame, dict]:
+def aligned(
+    hrv_arts: dict[str, Artifact], cfg: dict, baseline: str | None = None
+) -> tuple[dict, np.ndarray, np.ndarray, pd.DataFrame, dict]:
     """Every candidate configuration's windows in one common order (the windows all have), and
-    each configuration's feature names."""
-    data = {name: window_data(art, cfg) for name, art in hrv_arts.items()}
+    each configuration's feature names (``baseline``: another ``detect.baseline`` method)."""
+    data = {name: window_data(art, cfg, baseline) for name, art in hrv_arts.items()}
     common: set = set.intersection(*(set(v[3].window_id) for v in data.values()))
     first = next(iter(data.values()))[3]
     order = [w for w in first.window_id if w in common]
@@ -91,131 +93,221 @@ def nested_loso(
     progress: Progress | None = None,
 ) -> Artifact:
     """Run (or reuse) the nested leave-one-subject-out study over the candidate configurations."""
-    import torch
-
-    from .final import detector_meta, fit_detector
-    from .training import predict_proba
-
     progress = ensure(progress)
     lo = cfg["detect"]["loso"]
     params = cache_params(cfg, STAGE)
     inputs = {name: art.key for name, art in sorted(hrv_arts.items())}
 
     def build(tmp: Path) -> dict:
-        from .calibration import calibrate
-
         X, y, groups, rows, names = aligned(hrv_arts, cfg)
         subjects = sorted(np.unique(groups))
         if len(subjects) < 3:
             raise DataError(f"detect.outer loso needs at least 3 subjects, the cohort has {len(subjects)}")
-        cands = [(c, m) for c in lo["configs"] for m in lo["models"]]
-        settings = _settings(cfg)
-        tasks, cols = [], {}
-        for i, s in enumerate(subjects):
-            pool = np.flatnonzero(groups != s)
-            for f, (tr, va, te) in enumerate(inner_plan(y, groups, pool, cfg, cfg["seed"] + 17 * i)):
-                for c in lo["configs"]:  # top-k features ranked on the inner training windows only
-                    cols[(s, f, c)] = fold_columns(X[c], rows, names[c], tr, cfg)
-                for c, m in cands:
-                    tasks.append((s, f, c, m, tr, va, te))
-        from joblib import delayed
-
-        fits = {}
-        with (
-            _parallel(cfg) as pool,
-            progress.task(f"loso: {len(subjects)} outer folds, {len(tasks)} inner fits", total=len(tasks)) as adv,
-        ):
-            gen = pool(
-                delayed(released(fit_fold))(
-                    X[c], y, m, model_hparams(cfg, m, True), tr, va, te, te, settings, cfg["seed"] + f, cols[(s, f, c)]
-                )
-                for s, f, c, m, tr, va, te in tasks
-            )
-            for (s, f, c, m, *_), res in zip(tasks, gen):
-                fits[(s, f, c, m)] = res["test"]
-                adv(1)
-        inner_rows = []
-        for s in subjects:
-            for c, m in cands:
-                scores = pd.DataFrame([v for (ss, _f, cc, mm), v in fits.items() if (ss, cc, mm) == (s, c, m)])
-                inner_rows.append(
-                    {
-                        "outer_subject": s,
-                        "cnm": c,
-                        "model": m,
-                        "N": int(c.split("_N")[1].split("_")[0]),
-                        "inner_f1_mean": float(scores.f1.mean()),
-                        "inner_accuracy_mean": float(scores.accuracy.mean()),
-                        "inner_roc_auc_mean": float(scores.roc_auc.mean()),
-                    }
-                )
-        inner = pd.DataFrame(inner_rows)
-        inner.to_csv(tmp / "loso_inner.csv", index=False)
-
-        subject_rows, predictions = [], []
-        for s in subjects:
-            mine = inner[inner.outer_subject == s].sort_values(
-                ["inner_f1_mean", "inner_accuracy_mean", "N", "cnm", "model"],
-                ascending=[False, False, False, True, True],
-            )
-            best = mine.iloc[0]
-            c, m = str(best.cnm), str(best.model)
-            hp = model_hparams(cfg, m, False)
-            pool, test = np.flatnonzero(groups != s), np.flatnonzero(groups == s)
-            fit = fit_detector(X[c], y, groups, pool, m, hp, cfg, "subject", rows=rows, features=names[c])
-            Xc = X[c] if fit["columns"] is None else X[c][:, :, fit["columns"]]
-            prob = calibrate(fit["calibration"], predict_proba(fit["net"], fit["scaler"].transform(Xc[test])))
-            score = metrics(y[test], prob, fit["threshold"])
-            torch.save({k: v.cpu() for k, v in fit["net"].state_dict().items()}, tmp / f"outer_{s}.pt")
-            meta = detector_meta(hrv_arts[c], cfg, m, hp, fit, "subject", fit["features"])
-            meta["outer_subject"] = s
-            (tmp / f"outer_{s}.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
-            subject_rows.append(
-                {
-                    "subject": s,
-                    "cnm": c,
-                    "model": m,
-                    "windows": int(len(test)),
-                    "threshold": round(fit["threshold"], 4),
-                    "inner_best_f1": float(best.inner_f1_mean),
-                    **{k: score[k] for k in METRICS},
-                    "optimism_f1": float(best.inner_f1_mean - score["f1"]),
-                }
-            )
-            predictions.append(
-                pd.DataFrame(
-                    {
-                        "window_id": rows.window_id.iloc[test].to_numpy(),
-                        "subject": s,
-                        "label": y[test],
-                        "probability": np.round(prob, 6),
-                        "decision": (prob >= fit["threshold"]).astype(int),
-                    }
-                )
-            )
-        per = pd.DataFrame(subject_rows)
-        per.to_csv(tmp / "loso_subjects.csv", index=False)
-        pred = pd.concat(predictions, ignore_index=True)
-        pred.to_csv(tmp / "loso_predictions.csv", index=False)
-        chosen = per.groupby(["cnm", "model"]).size().rename("selected").reset_index()
-        chosen = chosen.sort_values(["selected", "cnm", "model"], ascending=[False, True, True])
-        chosen.to_csv(tmp / "loso_selection.csv", index=False)
-        summary: dict = {"subjects": len(subjects), "candidates": len(cands), "inner_fits": len(tasks)}
-        for k in METRICS + ["optimism_f1"]:
-            ci = bootstrap_ci(per[k].to_numpy(), lo["bootstrap"], cfg["seed"])
-            summary[k] = {"mean": float(per[k].mean()), "ci95": [round(ci[0], 4), round(ci[1], 4)]}
-        pooled = metrics(pred.label.to_numpy(), pred.probability.to_numpy(), 0.5)
-        summary["pooled_roc_auc"] = pooled["roc_auc"]
-        summary["pooled_brier"] = pooled["brier"]
-        summary["selection"] = chosen.to_dict(orient="records")
-        (tmp / "loso.md").write_text(loso_markdown(per, summary))
-        plot_subjects(per, summary, tmp / "loso_subjects.png")
+        method = cfg["detect"]["baseline"]["method"]
+        summary = _nested(X, y, groups, rows, names, hrv_arts, cfg, tmp, progress, suffix="", keep=True)
+        summary["baseline"] = method
+        summary["baseline_s"] = float(cfg["extract"]["baseline_s"])
+        studies = [(f"{method} (deployed)" if method != "none" else "none (deployed)", summary)]
+        if method != "none" and lo["compare_baseline"]:
+            # the paper's raw features on the same windows: what the personal baseline changes
+            Xn, *_ = aligned(hrv_arts, cfg, baseline="none")
+            raw = _nested(Xn, y, groups, rows, names, hrv_arts, cfg, tmp, progress, suffix="_none", keep=False)
+            summary["without_baseline"] = _headline(raw)
+            studies.append(("none (the paper's raw features)", raw))
+        if cfg["detect"]["personal"]["enabled"]:
+            per_p, pred_p = _personal(hrv_arts, rows, y, cfg)
+            per_p.to_csv(tmp / "loso_personal.csv", index=False)
+            pred_p.to_csv(tmp / "loso_personal_predictions.csv", index=False)
+            summary["personal"] = _headline(_summarise(per_p, pred_p, cfg, lo))
+            studies.append(("personal SPC (label-free, no training)", summary["personal"]))
+        (tmp / "loso.md").write_text(loso_markdown(per_main(tmp), summary, studies))
+        plot_subjects(per_main(tmp), summary, tmp / "loso_subjects.png")
         return summary
 
     return store.publish(STAGE, params, inputs, build, force=force, progress=progress)
 
 
-def loso_markdown(per: pd.DataFrame, s: dict) -> str:
+def _nested(X, y, groups, rows, names, hrv_arts, cfg, tmp: Path, progress, *, suffix: str, keep: bool) -> dict:
+    """The nested LOSO over ``X`` (one feature array per configuration); writes its tables with
+    ``suffix`` and, with ``keep``, every outer detector (the timelines' detectors)."""
+    import torch
+
+    from .calibration import calibrate
+    from .final import detector_meta, fit_detector
+    from .training import predict_proba
+
+    lo = cfg["detect"]["loso"]
+    subjects = sorted(np.unique(groups))
+    cands = [(c, m) for c in lo["configs"] for m in lo["models"]]
+    settings = _settings(cfg)
+    tasks, cols = [], {}
+    for i, s in enumerate(subjects):
+        pool = np.flatnonzero(groups != s)
+        for f, (tr, va, te) in enumerate(inner_plan(y, groups, pool, cfg, cfg["seed"] + 17 * i)):
+            for c in lo["configs"]:  # top-k features ranked on the inner training windows only
+                cols[(s, f, c)] = fold_columns(X[c], rows, names[c], tr, cfg)
+            for c, m in cands:
+                tasks.append((s, f, c, m, tr, va, te))
+    from joblib import delayed
+
+    fits = {}
+    with (
+        _parallel(cfg) as pool,
+        progress.task(f"loso: {len(subjects)} outer folds, {len(tasks)} inner fits", total=len(tasks)) as adv,
+    ):
+        gen = pool(
+            delayed(released(fit_fold))(
+                X[c], y, m, model_hparams(cfg, m, True), tr, va, te, te, settings, cfg["seed"] + f, cols[(s, f, c)]
+            )
+            for s, f, c, m, tr, va, te in tasks
+        )
+        for (s, f, c, m, *_), res in zip(tasks, gen):
+            fits[(s, f, c, m)] = res["test"]
+            adv(1)
+    inner_rows = []
+    for s in subjects:
+        for c, m in cands:
+            scores = pd.DataFrame([v for (ss, _f, cc, mm), v in fits.items() if (ss, cc, mm) == (s, c, m)])
+            inner_rows.append(
+                {
+                    "outer_subject": s,
+                    "cnm": c,
+                    "model": m,
+                    "N": int(c.split("_N")[1].split("_")[0]),
+                    "inner_f1_mean": float(scores.f1.mean()),
+                    "inner_accuracy_mean": float(scores.accuracy.mean()),
+                    "inner_roc_auc_mean": float(scores.roc_auc.mean()),
+                }
+            )
+    inner = pd.DataFrame(inner_rows)
+    inner.to_csv(tmp / f"loso_inner{suffix}.csv", index=False)
+
+    subject_rows, predictions = [], []
+    for s in subjects:
+        mine = inner[inner.outer_subject == s].sort_values(
+            ["inner_f1_mean", "inner_accuracy_mean", "N", "cnm", "model"],
+            ascending=[False, False, False, True, True],
+        )
+        best = mine.iloc[0]
+        c, m = str(best.cnm), str(best.model)
+        hp = model_hparams(cfg, m, False)
+        pool, test = np.flatnonzero(groups != s), np.flatnonzero(groups == s)
+        fit = fit_detector(X[c], y, groups, pool, m, hp, cfg, "subject", rows=rows, features=names[c])
+        Xc = X[c] if fit["columns"] is None else X[c][:, :, fit["columns"]]
+        prob = calibrate(fit["calibration"], predict_proba(fit["net"], fit["scaler"].transform(Xc[test])))
+        score = metrics(y[test], prob, fit["threshold"])
+        if keep:
+            torch.save({k: v.cpu() for k, v in fit["net"].state_dict().items()}, tmp / f"outer_{s}.pt")
+            meta = detector_meta(hrv_arts[c], cfg, m, hp, fit, "subject", fit["features"])
+            meta["outer_subject"] = s
+            (tmp / f"outer_{s}.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        subject_rows.append(
+            {
+                "subject": s,
+                "cnm": c,
+                "model": m,
+                "windows": int(len(test)),
+                "threshold": round(fit["threshold"], 4),
+                "inner_best_f1": float(best.inner_f1_mean),
+                **{k: score[k] for k in METRICS},
+                "optimism_f1": float(best.inner_f1_mean - score["f1"]),
+            }
+        )
+        predictions.append(
+            pd.DataFrame(
+                {
+                    "window_id": rows.window_id.iloc[test].to_numpy(),
+                    "subject": s,
+                    "label": y[test],
+                    "probability": np.round(prob, 6),
+                    "decision": (prob >= fit["threshold"]).astype(int),
+                }
+            )
+        )
+    per = pd.DataFrame(subject_rows)
+    per.to_csv(tmp / f"loso_subjects{suffix}.csv", index=False)
+    pred = pd.concat(predictions, ignore_index=True)
+    pred.to_csv(tmp / f"loso_predictions{suffix}.csv", index=False)
+    chosen = per.groupby(["cnm", "model"]).size().rename("selected").reset_index()
+    chosen = chosen.sort_values(["selected", "cnm", "model"], ascending=[False, True, True])
+    chosen.to_csv(tmp / f"loso_selection{suffix}.csv", index=False)
+    summary: dict = {"subjects": len(subjects), "candidates": len(cands), "inner_fits": len(tasks)}
+    summary.update(_summarise(per, pred, cfg, lo))
+    summary["selection"] = chosen.to_dict(orient="records")
+    return summary
+
+
+def _summarise(per: pd.DataFrame, pred: pd.DataFrame, cfg: dict, lo: dict) -> dict:
+    """Per-driver means with subject-bootstrap intervals, and the pooled figures: ROC-AUC and
+    Brier of every left-out window together, accuracy of the deployed decisions, and how many
+    left-out drivers had every window flagged (a threshold that does not transfer)."""
+    out: dict = {}
+    for k in [m for m in METRICS + ["optimism_f1"] if m in per]:
+        ci = bootstrap_ci(per[k].to_numpy(), lo["bootstrap"], cfg["seed"])
+        out[k] = {"mean": float(per[k].mean()), "ci95": [round(ci[0], 4), round(ci[1], 4)]}
+    pooled = metrics(pred.label.to_numpy(), pred.probability.to_numpy(), 0.5)
+    out["pooled_roc_auc"] = pooled["roc_auc"]
+    out["pooled_brier"] = pooled["brier"]
+    out["pooled_accuracy"] = float((pred.decision == pred.label).mean())
+    flagged = pred.groupby("subject").decision.mean()
+    out["drivers_all_flagged"] = int((flagged == 1).sum())
+    out["drivers_none_flagged"] = int((flagged == 0).sum())
+    return out
+
+
+def _headline(s: dict) -> dict:
+    keep = ("pooled_roc_auc", "pooled_brier", "pooled_accuracy", "drivers_all_flagged", "drivers_none_flagged")
+    return {k: s[k] for k in keep} | {k: s[k] for k in ("roc_auc", "accuracy", "f1", "brier") if k in s}
+
+
+def per_main(tmp: Path) -> pd.DataFrame:
+    return pd.read_csv(tmp / "loso_subjects.csv")
+
+
+def _personal(hrv_arts: dict[str, Artifact], rows: pd.DataFrame, y: np.ndarray, cfg: dict):
+    """The label-free personal detector (``personal.py``) on the LOSO windows: one control model
+    per recording from its own baseline capsules; per-driver table and window predictions."""
+    from ..features import load_features, load_reference
+    from . import personal
+
+    p = cfg["detect"]["personal"]
+    art = hrv_arts[p["cnm"]]
+    X, names, wrows = load_features(art)
+    cols = [names.index(f) for f in p["features"]]
+    pos = {w: i for i, w in enumerate(wrows.window_id)}
+    X = X[[pos[w] for w in rows.window_id]][:, :, cols]
+    grids = load_reference(art)
+    C = int(json.loads(art.file("features.json").read_text())["C"])
+    end = int(round(cfg["extract"]["baseline_s"] * float(cfg["data"]["sampling_rate"])))
+    scores = np.full(len(rows), np.nan)
+    keys = list(zip(rows.subject.astype(str), rows.trial.astype(int)))
+    for key, (starts, G) in grids.items():
+        idx = np.array([j for j, k in enumerate(keys) if k == key], dtype=int)
+        if idx.size:
+            # the control model: the calibration period's capsules only (Fujiwara's alert baseline)
+            base = G[starts + C <= end][:, cols]
+            model = personal.fit(base, variance=p["variance"], alpha=p["alpha"])
+            scores[idx] = personal.score(model, X[idx])
+    prob = personal.probability(scores, p["limit_factor"])
+    prob = np.where(np.isfinite(prob), prob, 0.0)  # no capsule with beats: no alarm
+    pred = pd.DataFrame(
+        {
+            "window_id": rows.window_id.to_numpy(),
+            "subject": rows.subject.astype(str).to_numpy(),
+            "label": y,
+            "score": np.round(scores, 6),
+            "probability": np.round(prob, 6),
+            "decision": (prob >= 0.5).astype(int),
+        }
+    )
+    per = []
+    for s, grp in pred.groupby("subject", sort=True):
+        sc = metrics(grp.label.to_numpy(), grp.probability.to_numpy(), 0.5)
+        per.append({"subject": s, "windows": int(len(grp)), **{k: sc[k] for k in METRICS}})
+    return pd.DataFrame(per), pred
+
+
+def loso_markdown(per: pd.DataFrame, s: dict, studies: list[tuple[str, dict]] | None = None) -> str:
     def fmt(k: str) -> str:
         return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
 
@@ -234,7 +326,25 @@ def loso_markdown(per: pd.DataFrame, s: dict) -> str:
         f"| Brier score | {fmt('brier')} |",
         f"| Optimism of the inner CV (inner best F1 - outer F1) | {fmt('optimism_f1')} |",
         f"| Pooled ROC-AUC (all subjects' out-of-sample windows) | {s['pooled_roc_auc']:.3f} |",
+        f"| Pooled accuracy (each fold's own threshold) | {s['pooled_accuracy']:.3f} |",
+        f"| Left-out drivers with every window flagged drowsy | {s['drivers_all_flagged']} of {s['subjects']} |",
         "",
+    ]
+    if studies:
+        out += [
+            f"The same windows, judged three ways (personal baseline: each recording's first "
+            f"{s.get('baseline_s', 0):g} s, no label read):",
+            "",
+            "| Detector | Pooled ROC-AUC | Per-driver ROC-AUC | Pooled accuracy | Pooled Brier | Drivers all flagged |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name, t in studies:
+            out.append(
+                f"| {name} | {t['pooled_roc_auc']:.3f} | {t['roc_auc']['mean']:.3f} | {t['pooled_accuracy']:.3f} | "
+                f"{t['pooled_brier']:.3f} | {t['drivers_all_flagged']} |"
+            )
+        out.append("")
+    out += [
         "| Subject | Selected | Windows | Accuracy | F1 | ROC-AUC | Brier | Inner best F1 |",
         "|---|---|---|---|---|---|---|---|",
     ]

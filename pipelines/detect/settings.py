@@ -31,6 +31,12 @@ def validate(cfg: dict) -> None:
     require(0 < d["test_size"] < 1, "detect.test_size", "in (0, 1)", d["test_size"])
     require(0 < d["val_fraction"] < 1, "detect.val_fraction", "in (0, 1)", d["val_fraction"])
     require(d["nan_policy"] in ("impute", "drop"), "detect.nan_policy", "impute or drop", d["nan_policy"])
+    from ..baseline import METHODS
+    from .personal import validate as personal
+
+    personal(cfg)
+    m = d["baseline"]["method"]
+    require(m in METHODS, "detect.baseline.method", f"one of {', '.join(METHODS)}", m)
     require(d["max_epochs"] >= 1, "detect.max_epochs", "at least 1", d["max_epochs"])
     require(d["patience"] >= 1, "detect.patience", "at least 1", d["patience"])
     for m in d["benchmark_models"]:
