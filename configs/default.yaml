@@ -448,6 +448,15 @@ baselines:
   aware_min_gap_m: 2.0
   rule_speed_factor: 0.6
 
+alarm:                       # the detector as an alarm (pipelines/alarm.py), on the agents' out-of-sample timelines
+  consecutive: 2             # theta = 1 on this many consecutive updates raises the alarm
+  refractory_s: 120.0        # no new alarm sooner than this after the last
+  grace_s: 120.0             # an episode is detected by an alarm between its onset and this long after its end
+  alert_margin_s: 300.0      # alert driving: at least this far from every episode (false alarms counted there)
+  min_shift_s: 600.0         # chance: theta circularly shifted in time by at least this
+  shuffles: 500              # chance: shifts per recording
+  bootstrap: 1000            # subject-bootstrap resamples for the intervals
+
 evaluate:
   scenarios: 1000
   policies: [dd-dqn, dd-dqn-blind, dqn, double, dueling, idm, idm-aware, rule]

@@ -156,12 +156,13 @@ def per_window(
     out = np.empty(X.shape, dtype=np.float32)
     end = int(round(base["baseline_s"] * fs))
     history = None if base["history_s"] is None else int(round(base["history_s"] * fs))
-    for i, r in enumerate(rows.itertuples()):
-        key = (str(r.subject), int(r.trial))
+    windows = zip(rows.subject.astype(str), rows.trial.to_numpy(dtype=int), rows.start_s.to_numpy(dtype=float))
+    for i, (subject, trial, start_s) in enumerate(windows):
+        key = (subject, int(trial))
         if key not in grids:
             raise DataError(f"no reference capsules for recording {key[0]} trial {key[1]}")
         starts, G = grids[key]
-        start = int(round(float(r.start_s) * fs))
+        start = int(round(start_s * fs))
         mask = reference_mask(
             starts, capsule=capsule, start=start, baseline_end=end, reference=base["reference"], history=history
         )

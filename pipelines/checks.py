@@ -40,7 +40,10 @@ def validate_config(cfg: dict) -> dict:
     n = len(cfg["detect"]["features"] or cfg["hrv"]["features"])
     k = cfg["features"]["top_k"]
     require(k is None or (isinstance(k, int) and 1 <= k <= n), "features.top_k", f"null or 1 to {n} (the features)", k)
+    from .alarm import validate as alarm
     from .baseline import validate as baseline
+
+    alarm(cfg)
 
     baseline(cfg)  # detect.baseline against extract.baseline_s and hrv.baseline_step_s
     synth(cfg)

@@ -301,7 +301,8 @@ def load_reference(art: Artifact) -> dict[tuple[str, int], tuple[np.ndarray, np.
     starts = np.asarray(json.loads(art.file("features.json").read_text())["grid_starts"], dtype=np.int64)
     if G.ndim != 3 or G.shape[0] != len(recs) or G.shape[1] != starts.size:
         raise DataError(f"{art.path}: reference capsules are inconsistent with recordings.csv (G.npy shape {G.shape})")
-    return {(str(r.subject), int(r.trial)): (starts, G[i]) for i, r in enumerate(recs.itertuples())}
+    keys = zip(recs.subject.astype(str), recs.trial.to_numpy(dtype=int))
+    return {(subject, int(trial)): (starts, G[i]) for i, (subject, trial) in enumerate(keys)}
 
 
 def sweep_table(cfg: dict) -> pd.DataFrame:

@@ -222,6 +222,7 @@ class DrowsinessMonitor:
         self.next_start = 0
         self.updates = 0
         self.capsules_computed = 0
+        self.reference_computed = 0  # the personal baseline's grid capsules
 
     def push(self, samples: np.ndarray) -> list[Update]:
         """Feed samples (any chunk size); returns the updates they completed."""
@@ -308,7 +309,7 @@ class DrowsinessMonitor:
             table = hrv.hrv_capsules(peaks, self.fs, new, self.C, self.features, self.options)
             self.ref_starts = np.concatenate([self.ref_starts, new])
             self.ref_values = np.vstack([self.ref_values, table[self.features].to_numpy(dtype=float)])
-            self.capsules_computed += len(new)
+            self.reference_computed += len(new)
         out = X.copy()
         for k, start in enumerate(ready):
             if start < self.baseline_end:

@@ -210,12 +210,25 @@ def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress:
         return Detector(det_art, f"outer_{subject}.json", f"outer_{subject}.pt")
 
     def build(tmp: Path) -> dict:
-        rows = []
+        from . import alarm
+
+        rows, timelines = [], {}
         with ensure(progress).task(f"timelines: {len(files)} recordings", total=len(files)) as adv:
             for path in files:
                 rows.append(timeline_of(path, detector_for(path.stem), cfg, overlap, tmp))
+                tl = pd.read_csv(tmp / f"{path.stem}.csv")
+                events = json.loads((tmp / f"{path.stem}.events.json").read_text())
+                timelines[path.stem] = (tl, alarm.episodes_of(path, events, cfg["extract"]["window_s"]))
                 adv(1)
-        return {"recordings": rows, "overlap": overlap, "detectors": cfg["detect"]["outer"]}
+        # the detector as an alarm on drivers it never saw (the report's "as an alarm" section)
+        alarms = alarm.evaluate(timelines, cfg["alarm"], cfg["seed"])
+        source = (
+            "the outer-fold detector of the nested LOSO that never saw that driver"
+            if cfg["detect"]["outer"] == "loso"
+            else "the final detector (its hold-out drivers only)"
+        )
+        (tmp / "alarm.md").write_text(alarm.markdown(alarms, source))
+        return {"recordings": rows, "overlap": overlap, "detectors": cfg["detect"]["outer"], "alarm": alarms}
 
     return store.publish(
         "timelines", cache_params(cfg, "timelines"), {"detector": det_art.key}, build, progress=progress

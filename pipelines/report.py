@@ -28,6 +28,13 @@ SECTIONS = [
         ["loso_subjects.png"],
     ),
     (
+        "timelines",
+        "Detection as an alarm on drivers it never saw (the agents' drowsiness timelines)",
+        "drowsy train-agent",
+        ["alarm.md"],
+        [],
+    ),
+    (
         "detector",
         "Selected detector (hold-out set, calibrated)",
         "drowsy train-detector",
@@ -59,10 +66,28 @@ def summary_block(store: ArtifactStore, cfg: dict) -> list[str]:
     lines = ["## Summary", ""]
     lo = for_config(store, "loso", cfg)[0]
     if lo is not None:
-        r = lo.summary["roc_auc"]
+        s = lo.summary
+        r = s["roc_auc"]
+        line = (
+            f"- **Detection on unseen drivers** (nested leave-one-subject-out, {s['subjects']} subjects, personal "
+            f"baseline {s.get('baseline', 'none')}): pooled ROC-AUC {s['pooled_roc_auc']:.3f}, pooled accuracy "
+            f"{s.get('pooled_accuracy', float('nan')):.3f}, {s.get('drivers_all_flagged', '?')} driver(s) with every "
+            f"window flagged; per-driver ROC-AUC {r['mean']:.3f} [{r['ci95'][0]:.3f}, {r['ci95'][1]:.3f}] "
+            "(subject bootstrap 95 % CI)"
+        )
+        raw = s.get("without_baseline")
+        if raw:
+            line += f"; without the baseline (the paper's raw features) pooled ROC-AUC {raw['pooled_roc_auc']:.3f}"
+        lines.append(line + ".")
+    tl = for_config(store, "timelines", cfg)[0]
+    if tl is not None and "alarm" in tl.summary:
+        a = tl.summary["alarm"]
         lines.append(
-            f"- **Detection on unseen drivers** (nested leave-one-subject-out, {lo.summary['subjects']} subjects): "
-            f"ROC-AUC {r['mean']:.3f} [{r['ci95'][0]:.3f}, {r['ci95'][1]:.3f}] (subject bootstrap 95 % CI)."
+            f"- **As an alarm** ({a['subjects']} unseen drivers): {a['detected_fraction']:.1%} of drowsy episodes "
+            f"detected {a['detected_fraction_ci95']}, median delay {a['median_delay_s']:.0f} s "
+            f"{a['median_delay_s_ci95']}, {a['false_alarms_per_h']:.2f} false alarms per hour of alert driving "
+            f"{a['false_alarms_per_h_ci95']}; θ shifted in time detects {a['chance_detected_fraction']:.1%} "
+            f"(one-sided p {a['p_value_vs_shifted']:.4f})."
         )
     ev = for_config(store, "evaluate", cfg)[0]
     if ev is not None and {"evaluation_seeds.csv", "evaluation_summary.csv"} <= set(ev.manifest["files"]):
@@ -116,6 +141,13 @@ def _headline(stage: str, s: dict) -> list[str]:
             f"F1 {ci('f1')}, accuracy {ci('accuracy')}, Brier {ci('brier')}; pooled ROC-AUC "
             f"{s['pooled_roc_auc']:.3f}",
             f"Optimism of the inner CV (inner best F1 - outer F1): {ci('optimism_f1')}",
+        ]
+    if stage == "timelines" and "alarm" in s:
+        a = s["alarm"]
+        return [
+            f"{a['detected']} of {a['episodes']} drowsy episodes detected, median delay {a['median_delay_s']:.0f} s, "
+            f"{a['false_alarms_per_h']:.2f} false alarms per alert hour (chance: {a['chance_detected_fraction']:.1%} "
+            f"detected, p {a['p_value_vs_shifted']:.4f})"
         ]
     if stage == "detector":
         h = s["holdout"]

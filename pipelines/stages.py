@@ -185,7 +185,7 @@ STAGES: dict[str, Stage] = {
             "timelines",
             "Detector timelines",
             "drowsy train-agent",
-            reads=("evaluate.detector_overlap", "data", "extract", "hrv", "detect.outer", "monitor"),
+            reads=("seed", "evaluate.detector_overlap", "data", "extract", "hrv", "detect.outer", "monitor", "alarm"),
             upstream=("detector", "loso"),
             # the loso artefact's key covers which configurations it ran (detect.loso, cnm); the
             # live stream's rate and stall checks do not touch a recording read from disk
@@ -198,8 +198,15 @@ STAGES: dict[str, Stage] = {
                 "monitor.rate_tolerance",
                 "monitor.stall_s",
             ),
-            modules=("pipeline.py", "detect/final.py", "detect/calibration.py", "monitor.py", "baseline.py"),
-            in_report=False,
+            modules=(
+                "pipeline.py",
+                "detect/final.py",
+                "detect/calibration.py",
+                "monitor.py",
+                "baseline.py",
+                "alarm.py",
+            ),
+            tables=("alarm.md",),
         ),
         # seed: the validation scenarios of policy selection; the phase tolerance: selection's rollouts
         Stage(

@@ -74,8 +74,8 @@ def test_truncated_edf(tiny_cohort, tmp_path):
 def test_no_ecg_channel_lists_labels_and_option(tmp_path):
     data = tmp_path / "data"
     data.mkdir()
-    x = sine_ecg(128, 300)
-    write_edf(data / "01M_1.edf", [x, x], ["EEG Fp1", "EOG LOC"], 128, events=[200.0])
+    x = sine_ecg(128, 600)  # long enough for the calibration period (extract.baseline_s) and a window
+    write_edf(data / "01M_1.edf", [x, x], ["EEG Fp1", "EOG LOC"], 128, events=[500.0])
     res = drowsy("--artifacts", tmp_path / "art", "extract", "--data-dir", data)
     assert_clean_failure(res, "no ECG channel", "EEG Fp1, EOG LOC", "--ecg-channel")
     assert no_artifacts(tmp_path / "art")

@@ -68,7 +68,8 @@ def test_report_lists_missing_stages(tmp_path):
 
     cfg = load_config(None, {"paths": {"results_dir": str(tmp_path / "r")}})
     md, html, missing = build_report(cfg, ArtifactStore(tmp_path / "empty"))
-    assert set(missing) == {"extract", "features", "benchmark", "loso", "detector", "agent-comparison", "evaluate"}
+    assert set(missing) == {"extract", "features", "benchmark", "loso", "timelines", "detector", "agent-comparison",
+                            "evaluate"}
     assert "Run `drowsy evaluate`" in md.read_text()
 
 

@@ -76,21 +76,28 @@ def test_no_left_out_subject_reaches_its_own_selection_stopping_calibration_or_t
     art, log, groups, y = spied
     subjects = sorted(set(groups))
     n_cands = 2 * 2
-    # inner fits come in outer-subject order: each outer fold's fits touch only the other subjects
-    per_outer = len(log["fold"]) // len(subjects)
-    assert per_outer == n_cands * 2  # 2 inner folds x 4 candidates
-    for i, s in enumerate(subjects):
-        for train, val, test in log["fold"][i * per_outer : (i + 1) * per_outer]:
-            seen = np.concatenate([train, val, test])
-            assert s not in set(groups[seen]), f"outer subject {s} reached its own inner selection"
-            assert not set(train) & set(test) and not set(val) & set(test)
+    # two studies on the same windows: the personal baseline's, then the raw features'
+    # (detect.loso.compare_baseline); each is the whole nested loop
+    studies = 2
+    per_study = len(log["fold"]) // studies
+    for k in range(studies):
+        folds = log["fold"][k * per_study : (k + 1) * per_study]
+        # inner fits come in outer-subject order: each outer fold's fits touch only the other subjects
+        per_outer = len(folds) // len(subjects)
+        assert per_outer == n_cands * 2  # 2 inner folds x 4 candidates
+        for i, s in enumerate(subjects):
+            for train, val, test in folds[i * per_outer : (i + 1) * per_outer]:
+                seen = np.concatenate([train, val, test])
+                assert s not in set(groups[seen]), f"outer subject {s} reached its own inner selection"
+                assert not set(train) & set(test) and not set(val) & set(test)
     # the outer detectors: trained, stopped, calibrated and thresholded without their subject
-    assert len(log["detector"]) == len(subjects) and len(log["calibration"]) == len(subjects)
+    assert len(log["detector"]) == studies * len(subjects) and len(log["calibration"]) == studies * len(subjects)
     per = pd.read_csv(art.file("loso_subjects.csv"))
-    for s, (pool, train, val) in zip(subjects, log["detector"]):
+    for s, (pool, train, val) in zip(subjects * studies, log["detector"]):
         assert s not in set(groups[pool]) and set(train) | set(val) <= set(pool)
     assert log["calibration"] == [len(v) for _, _, v in log["detector"]]  # fitted on the validation windows
     assert list(per.subject) == subjects
+    assert art.summary["baseline"] != "none" and "without_baseline" in art.summary
 
 
 def test_loso_reports_per_subject_scores_intervals_selection_and_optimism(spied):

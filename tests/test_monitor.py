@@ -47,7 +47,10 @@ def test_live_updates_equal_the_offline_timeline(setup):
     assert [u.time_s for u in live] == offline.time_s.tolist()
     assert np.allclose([u.probability for u in live], offline.probability, atol=1e-6, equal_nan=True)
     assert [u.quality for u in live] == offline.quality.tolist()
-    assert {u.quality for u in live} == {"ok"}  # clean synthetic ECG: every θ known
+    # clean synthetic ECG: every θ known once the calibration period (the personal baseline) is over
+    B = det.meta["baseline"]["baseline_s"]
+    assert {u.quality for u in live if u.window_start_s >= B} == {"ok"}
+    assert {u.quality for u in live if u.window_start_s < B} == {M.CALIBRATING}
 
 
 def test_each_capsule_is_computed_once(setup):
@@ -57,8 +60,10 @@ def test_each_capsule_is_computed_once(setup):
     ups = feed(mon, rec.ecg[: FS * 900], np.random.default_rng(1))
     n_caps = len(det.meta["cnm"]["capsule_starts"])
     assert len(ups) > 10
-    # the first window computes all its capsules, every later one exactly one new capsule
+    # the first window computes all its capsules, every later one exactly one new capsule (the
+    # personal baseline's reference grid is counted apart: each of its capsules once too)
     assert mon.capsules_computed == n_caps + len(ups) - 1
+    assert mon.reference_computed == len(mon.ref_starts) == len(set(mon.ref_starts.tolist()))
     assert np.diff([u.time_s for u in ups]).round(3).tolist() == [round(mon.stride / FS, 3)] * (len(ups) - 1)
 
 
@@ -88,7 +93,9 @@ def test_signal_loss_marks_theta_unknown_never_crashes(setup):
             assert u.theta is None and np.isnan(u.probability)
             assert u.window_start_s < hi + cfg["monitor"]["segment_s"] and u.time_s > lo - cfg["monitor"]["segment_s"]
     far = [u for u in ups if u.time_s < 380 or (450 + 120 < u.window_start_s + 120 and u.time_s < 780)]
-    assert far and all(u.quality == "ok" and u.theta in (0, 1) for u in far)
+    B = det.meta["baseline"]["baseline_s"]
+    assert far and all(u.quality == "ok" and u.theta in (0, 1) for u in far if u.window_start_s >= B)
+    assert all(u.quality == M.CALIBRATING for u in far if u.window_start_s < B)
 
 
 def test_rate_watch_and_stream_resampler():
@@ -145,7 +152,8 @@ def test_stdin_float32_stream_gives_the_offline_timeline_and_a_valid_csv(setup, 
     mon = M.DrowsinessMonitor(det, cfg, stride=int(round(det.meta["window_s"] * FS * 0.1)))
     ref = mon.push(x.astype(np.float32).astype(float)) + mon.close()
     assert live.sample_time_s.tolist() == [u.time_s for u in ref]
-    assert np.allclose(live.probability, [u.probability for u in ref], atol=1e-5)
+    assert np.allclose(live.probability, [u.probability for u in ref], atol=1e-5, equal_nan=True)
+    assert live.quality.tolist() == [u.quality for u in ref] and "calibrating" in set(live.quality)
     assert (live.latency_ms > 0).all()
     # text input ending mid-sample / with junk: one line, non-zero exit, the CSV keeps its header
     junk = b"".join(f"{v:.5f}\n".encode() for v in x[:5000]) + b"lead off\n"
@@ -186,6 +194,6 @@ def test_a_nan_feature_is_imputed_by_the_detector_not_a_bad_signal(setup, monkey
 
     monkeypatch.setattr(hrv, "hrv_capsules", with_a_nan)
     x = read_edf(path).ecg[: FS * 600]
-    ups = M.DrowsinessMonitor(det, cfg).push(x)
+    ups = [u for u in M.DrowsinessMonitor(det, cfg).push(x) if u.quality != M.CALIBRATING]
     assert ups and all(u.quality == "ok" and u.theta in (0, 1) for u in ups)
     assert all(np.isfinite(u.probability) for u in ups)

@@ -88,8 +88,13 @@ def test_interrupted_sweep_resumes_with_the_rest(base, tmp_path):
     cfg, ext, configs, ref, _ = base
     store = ArtifactStore(tmp_path)
     small = with_sweep(cfg, n_jobs=1, backend="threading", window_batch=1000)
+    from pipelines.extract import load_recording_peaks
+    from pipelines.features import reference_grid
+
+    recordings, _ = load_recording_peaks(ext)
+    first = configs[0].N * ext.summary["windows"] + len(recordings) * reference_grid(recordings, cfg, configs[0]).size
     with pytest.raises(KeyboardInterrupt):
-        sweep(small, store, ext, configs, progress=StopAfter(capsules=configs[0].N * ext.summary["windows"] + 1))
+        sweep(small, store, ext, configs, progress=StopAfter(capsules=first + 1))
     assert len([r for r in store.list("hrv") if r["valid"]]) == 1  # the first finished, the rest did not
     prog = SilentProgress()
     resumed = sweep(small, store, ext, configs, progress=prog)

@@ -52,14 +52,8 @@ def window_data(
     from ..baseline import per_window, settings
 
     X, names, rows = load_features(hrv_art)
-    base = settings(cfg)
-    if baseline is not None:
-        base["method"] = baseline
-    if base["method"] != "none":
-        C = int(json.loads(hrv_art.file("features.json").read_text())["C"])
-        fs = float(cfg["data"]["sampling_rate"])
-        X = per_window(X, rows, load_reference(hrv_art), base, C, fs)
     wanted = cfg["detect"]["features"]
+    cols = list(range(len(names)))
     if wanted:
         missing = [f for f in wanted if f not in names]
         if missing:
@@ -71,6 +65,14 @@ def window_data(
             f"configuration {hrv_art.manifest['params']['cnm']}: every feature is NaN "
             "(capsules too short for any feature?)"
         )
+    base = settings(cfg)
+    if baseline is not None:
+        base["method"] = baseline
+    if base["method"] != "none":
+        C = int(json.loads(hrv_art.file("features.json").read_text())["C"])
+        fs = float(cfg["data"]["sampling_rate"])
+        grids = {k: (starts, G[:, cols]) for k, (starts, G) in load_reference(hrv_art).items()}
+        X = per_window(X, rows, grids, base, C, fs)
     if cfg["detect"]["nan_policy"] == "drop":
         keep = ~np.isnan(X).any(axis=(1, 2))
         X, rows = X[keep], rows[keep].reset_index(drop=True)

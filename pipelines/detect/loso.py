@@ -106,7 +106,14 @@ def nested_loso(
         method = cfg["detect"]["baseline"]["method"]
         summary = _nested(X, y, groups, rows, names, hrv_arts, cfg, tmp, progress, suffix="", keep=True)
         summary["baseline"] = method
-        summary["baseline_s"] = float(cfg["extract"]["baseline_s"])
+        b = cfg["detect"]["baseline"]
+        summary["reference"] = (
+            f"the calibration period, each recording's first {cfg['extract']['baseline_s']:g} s"
+            if b["reference"] == "initial"
+            else "every capsule of the recording that ends before the window"
+            + ("" if b["history_s"] is None else f", at most {b['history_s']:g} s back")
+            + f" (no window in the first {cfg['extract']['baseline_s']:g} s)"
+        )
         studies = [(f"{method} (deployed)" if method != "none" else "none (deployed)", summary)]
         if method != "none" and lo["compare_baseline"]:
             # the paper's raw features on the same windows: what the personal baseline changes
@@ -276,18 +283,30 @@ def _personal(hrv_arts: dict[str, Artifact], rows: pd.DataFrame, y: np.ndarray, 
     cols = [names.index(f) for f in p["features"]]
     pos = {w: i for i, w in enumerate(wrows.window_id)}
     X = X[[pos[w] for w in rows.window_id]][:, :, cols]
+    from ..baseline import reference_mask, settings
+
     grids = load_reference(art)
     C = int(json.loads(art.file("features.json").read_text())["C"])
-    end = int(round(cfg["extract"]["baseline_s"] * float(cfg["data"]["sampling_rate"])))
+    fs = float(cfg["data"]["sampling_rate"])
+    # the control model of each window: the same reference capsules the networks' baseline uses
+    # (detect.baseline.reference: the calibration period, or the drive before the window)
+    base = settings(cfg)
+    end = int(round(base["baseline_s"] * fs))
+    history = None if base["history_s"] is None else int(round(base["history_s"] * fs))
     scores = np.full(len(rows), np.nan)
-    keys = list(zip(rows.subject.astype(str), rows.trial.astype(int)))
-    for key, (starts, G) in grids.items():
-        idx = np.array([j for j, k in enumerate(keys) if k == key], dtype=int)
-        if idx.size:
-            # the control model: the calibration period's capsules only (Fujiwara's alert baseline)
-            base = G[starts + C <= end][:, cols]
-            model = personal.fit(base, variance=p["variance"], alpha=p["alpha"])
-            scores[idx] = personal.score(model, X[idx])
+    windows = zip(rows.subject.astype(str), rows.trial.to_numpy(dtype=int), rows.start_s.to_numpy(dtype=float))
+    for i, (subject, trial, start_s) in enumerate(windows):
+        starts, G = grids[(subject, int(trial))]
+        mask = reference_mask(
+            starts,
+            capsule=C,
+            start=int(round(start_s * fs)),
+            baseline_end=end,
+            reference=base["reference"],
+            history=history,
+        )
+        model = personal.fit(G[mask][:, cols], variance=p["variance"], alpha=p["alpha"])
+        scores[i] = personal.score(model, X[[i]])[0]
     prob = personal.probability(scores, p["limit_factor"])
     prob = np.where(np.isfinite(prob), prob, 0.0)  # no capsule with beats: no alarm
     pred = pd.DataFrame(
@@ -332,8 +351,8 @@ def loso_markdown(per: pd.DataFrame, s: dict, studies: list[tuple[str, dict]] | 
     ]
     if studies:
         out += [
-            f"The same windows, judged three ways (personal baseline: each recording's first "
-            f"{s.get('baseline_s', 0):g} s, no label read):",
+            f"The same windows, judged three ways (personal baseline {s.get('baseline', 'none')}: "
+            f"{s.get('reference', '')}; no label read):",
             "",
             "| Detector | Pooled ROC-AUC | Per-driver ROC-AUC | Pooled accuracy | Pooled Brier | Drivers all flagged |",
             "|---|---|---|---|---|---|",

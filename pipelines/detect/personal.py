@@ -1,7 +1,9 @@
 """A label-free personal drowsiness detector: multivariate statistical process control on the
 driver's own baseline (in the spirit of Fujiwara et al., IEEE TBME 66(6), 2019).
 
-Per recording, fitted on its baseline capsules only (``extract.baseline_s``; no label is read):
+Per window, fitted on the same driver's reference capsules only (``detect.baseline.reference``:
+the calibration period ``[0, extract.baseline_s)``, as Fujiwara, or the drive before the window;
+no label is read):
 
 1. every feature of ``detect.personal.features`` as a robust z against the baseline
    (``pipelines.baseline``);
