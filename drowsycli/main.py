@@ -48,14 +48,29 @@ class State:
 
     def config(self, overrides: Optional[dict] = None) -> dict:
         from pipelines.checks import validate_config
-        from pipelines.config import load_config, merge
+        from pipelines.config import CONFIG_DIR, load_config, merge, resolve_profile
+        from pipelines.errors import ConfigError
 
+        # the profile as the user named it (a shipped profile by its repository path)
+        source = "configs/default.yaml"
+        if self.config_path:
+            path = resolve_profile(self.config_path)
+            source = f"configs/{path.name}" if path.parent.resolve() == CONFIG_DIR.resolve() else str(path)
         if self._cfg is None:
             over: dict = {"seed": self.seed} if self.seed is not None else {}
             if self.results is not None:
+                writable_dir(self.results, "--results")  # before any work, not after it
                 over["paths"] = {"results_dir": str(self.results)}
-            self._cfg = validate_config(load_config(self.config_path, over or None))
-        return validate_config(merge(self._cfg, overrides, "command line")) if overrides else self._cfg
+            try:
+                self._cfg = validate_config(load_config(self.config_path, over or None))
+            except ConfigError as exc:
+                raise _named(exc, source + (" with the command line" if over else "")) from None
+        if not overrides:
+            return self._cfg
+        try:
+            return validate_config(merge(self._cfg, overrides, "command line"))
+        except ConfigError as exc:
+            raise _named(exc, f"{source} with the command line") from None
 
     @property
     def progress(self) -> RichProgress:
@@ -349,8 +364,13 @@ def sweep_configs(
     }
     if scheduler and backend is None:
         over["sweep"]["backend"] = "dask"
-    if configs:
-        over["cnm"] = {"configs": [c.strip() for c in configs.split(",") if c.strip()]}
+    if configs is not None:
+        names = [c.strip() for c in configs.split(",") if c.strip()]
+        if not names:
+            from pipelines.errors import ConfigError
+
+            raise ConfigError(f"--configs {configs!r}: expected comma-separated configuration names (see --list)")
+        over["cnm"] = {"configs": names}
     if all_configs:
         over["cnm"] = {"configs": None}
     cfg = st.config(over)
@@ -508,6 +528,7 @@ def detect(
         from pipelines.errors import ConfigError
 
         raise ConfigError(f"--overlap {overlap}: expected a fraction in [0, 1)")
+    writable_dir(out_dir or Path(cfg["paths"]["results_dir"]), "--out" if out_dir else "paths.results_dir")
     from pipelines.detect.final import Detector, detect_recording, plot_timeline
     from pipelines.pipeline import detector_stage
 
@@ -577,20 +598,20 @@ def monitor(
 
     st: State = ctx.obj
     cfg = st.config({"data": {"ecg_channel": ecg_channel}} if ecg_channel else None)
-    if speed < 0:
-        raise ConfigError(f"--speed {speed:g}: expected 0 (as fast as possible) or a positive factor")
+    import math
+
+    if not (math.isfinite(speed) and 0 <= speed <= 10000):
+        raise ConfigError(f"--speed {speed:g}: expected 0 (as fast as possible) or a factor up to 10000")
     if fmt not in ("text", "f32"):
         raise ConfigError(f"--format {fmt}: expected text or f32")
-    if rate is not None and not rate > 0:
-        raise ConfigError(f"--rate {rate:g}: expected a positive sampling rate in Hz")
+    if rate is not None and not (math.isfinite(rate) and 0 < rate <= 10000):
+        raise ConfigError(f"--rate {rate:g}: expected a sampling rate in Hz, above 0 and at most 10000")
     if overlap is not None and not 0 <= overlap < 1:
         raise ConfigError(f"--overlap {overlap}: expected a fraction in [0, 1)")
     if source != "-":
         _check_recording(Path(source))
     if out_csv is not None:
-        if out_csv.is_dir():
-            raise DrowsyError(f"--out {out_csv}: is a directory; give a .csv file")
-        out_csv.parent.mkdir(parents=True, exist_ok=True)
+        writable(out_csv, "--out")
     from pipelines import monitor as M
 
     det = _detector_for(st, cfg, detector, "monitor")
@@ -709,8 +730,7 @@ def export(
     from pipelines.export import _check_format, export_detector, export_policy
 
     _check_format(fmt)  # an unknown or uninstalled format fails before any artefact is read
-    if out_file.is_dir():
-        raise DrowsyError(f"{out_file}: is a directory; give the file to write")
+    writable(out_file, "export")
     st: State = ctx.obj
     if what == "detector":
         path = export_detector(_detector_for(st, st.config(), source, "export"), fmt, out_file)
@@ -778,7 +798,7 @@ def train_agent(
         over["agent"]["drowsiness"] = drowsiness
     cfg = st.config(over)
     algos = cfg["agent"]["algos"] if algo == "all" else [algo]
-    if seeds:
+    if seeds is not None:
         parsed = _seed_list(seeds)
         cfg = st.config(
             # agent.algo_seeds names only the algorithms whose seeds differ from agent.seeds:
@@ -860,7 +880,7 @@ def evaluate(
         over["drowsiness"] = drowsiness
     cfg = st.config({"evaluate": over} if over else None)
     names = [p.strip() for p in policies.split(",")] if policies else cfg["evaluate"]["policies"]
-    n = cfg["evaluate"]["scenarios"] if scenarios is None else scenarios
+    n = cfg["evaluate"]["scenarios"] if scenarios is None else _count(scenarios, "--scenarios", "evaluate.scenarios")
     from pipelines.evaluate import check_policies
     from pipelines.evaluate import validate as validate_evaluation
 
@@ -912,11 +932,17 @@ def simulate(
     out_dir: Optional[Path] = typer.Option(None, "--out", help="Where the PNGs go (default: results/simulate)."),
 ) -> None:
     """Roll out a policy in the simulator: one PNG per scenario and a summary."""
+    from pipelines.errors import ConfigError
     from pipelines.simulate import simulate as run
 
     st: State = ctx.obj
     cfg = st.config()
+    if not 1 <= scenarios <= 10000:
+        raise ConfigError(
+            f"--scenarios {scenarios}: expected at least 1 and at most 10000 (one figure is written per scenario)"
+        )
     target = out_dir or Path(cfg["paths"]["results_dir"]) / "simulate"
+    writable_dir(target, "--out")
     summary = run(cfg, st.store(), policy, scenarios, drowsy, target, progress=st.progress)
     out.print(
         f"simulate {policy} ({drowsy}): {summary['collisions']} collision(s) in {scenarios} scenarios, "
@@ -1013,6 +1039,7 @@ def cache_list(ctx: typer.Context) -> None:
 def cache_verify(ctx: typer.Context, stage: Optional[str] = typer.Argument(None, help="Only this stage.")) -> None:
     """Re-hash every file of every artefact (or one stage's) against its manifest."""
     st: State = ctx.obj
+    _known_stage(stage)
     rows = st.store().list(stage, verify=True)
     bad = [r for r in rows if not r["valid"]]
     for r in bad:
@@ -1031,6 +1058,7 @@ def cache_clear(
 ) -> None:
     """Delete cached artefacts and checkpoints (all, or one stage's); builds in progress are left alone."""
     st: State = ctx.obj
+    _known_stage(stage)
     store = st.store()
     rows = store.list(stage) if stage is None or stage in store.stages() else None
     if rows is not None and not yes:
@@ -1042,6 +1070,47 @@ def cache_clear(
         typer.confirm(f"delete {what} and their checkpoints?", abort=True)
     n = store.clear(stage)
     out.print(f"removed {n} artefact(s)" + (f" of stage {stage}" if stage else ""))
+
+
+def _known_stage(stage: Optional[str]) -> None:
+    """A stage argument names a declared stage (``pipelines/stages.py``), or one clear error."""
+    from pipelines.errors import ConfigError
+    from pipelines.stages import STAGES
+
+    if stage is not None and stage not in STAGES:
+        raise ConfigError(f"stage {stage!r}: no such stage (stages: {', '.join(STAGES)})")
+
+
+def writable(path: Path, option: str) -> None:
+    """An output path that can be written, checked before any work: its directory is created (or
+    exists) and takes a file. Nothing is left behind."""
+    import tempfile
+
+    from pipelines.errors import DrowsyError
+
+    path = Path(path)
+    if path.is_dir():
+        raise DrowsyError(f"{option} {path}: is a directory; give the file to write")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=".drowsy-write-check-"):
+            pass
+    except OSError as exc:
+        raise DrowsyError(f"{option} {path}: cannot write there ({exc.strerror or exc})") from None
+
+
+def writable_dir(path: Path, option: str) -> None:
+    """An output directory that can be created and written, checked before any work."""
+    import tempfile
+
+    from pipelines.errors import DrowsyError
+
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".drowsy-write-check-"):
+            pass
+    except OSError as exc:
+        raise DrowsyError(f"{option} {path}: cannot write there ({exc.strerror or exc})") from None
 
 
 def _check_recording(path: Path) -> None:
@@ -1068,14 +1137,35 @@ def _check_recording(path: Path) -> None:
             raise DataError(f"{c}: recording is not readable")
 
 
+def _count(value: int, option: str, key: str) -> int:
+    """A count option within the bound of the config key it stands for (pipelines.checks)."""
+    from pipelines.checks import SIZE_BOUNDS
+    from pipelines.errors import ConfigError
+
+    bound, what = SIZE_BOUNDS[key]
+    if not 1 <= value <= bound:
+        raise ConfigError(f"{option} {value}: expected at least 1 and at most {bound:g} ({what}, as {key})")
+    return value
+
+
+def _named(exc: Exception, source: str) -> Exception:
+    """A config error that says which file (and whether the command line) it came from."""
+    text = str(exc)
+    if text.startswith("config key"):
+        return type(exc)(f"{source}: {text}")
+    return exc
+
+
 def _seed_list(text: str) -> list[int]:
     """``--seeds 0,1,2``: distinct non-negative integers, or one clear error."""
     from pipelines.errors import ConfigError
 
     parts = [p.strip() for p in text.split(",")]
-    if not all(p.isdigit() for p in parts):
+    if not text.strip() or not all(p.isdigit() for p in parts):
         raise ConfigError(f"--seeds {text!r}: expected comma-separated non-negative integers, e.g. 0,1,2")
     seeds = [int(p) for p in parts]
+    if max(seeds) >= 2**32:
+        raise ConfigError(f"--seeds {text!r}: a seed must be below 2**32")
     if len(set(seeds)) != len(seeds):
         raise ConfigError(f"--seeds {text!r}: a seed is listed twice")
     return seeds

@@ -7,12 +7,82 @@ not after the HRV sweep.
 
 from __future__ import annotations
 
+# Sizes that must fit one machine (memory, disk, time): a value above its bound is refused with
+# the reason, before any work, instead of a worker killed for memory an hour later.
+SIZE_BOUNDS: dict[str, tuple[float, str]] = {
+    "synth.subjects": (1000, "subjects in a synthetic cohort"),
+    "synth.trials": (100, "trials per subject"),
+    "synth.minutes": (24 * 60, "minutes per trial (a day)"),
+    "synth.sampling_rate": (10000, "Hz"),
+    "data.sampling_rate": (10000, "Hz (an ECG needs no more)"),
+    "sim.episode_s": (3600, "seconds per simulated episode"),
+    "evaluate.scenarios": (1_000_000, "scenarios per suite"),
+    "evaluate.robustness_scenarios": (1_000_000, "scenarios per robustness point"),
+    "evaluate.batch": (1_000_000, "scenarios per simulator batch"),
+    "agent.episodes": (10_000_000, "training episodes"),
+    "agent.buffer_size": (100_000_000, "replay transitions"),
+    "agent.num_envs": (4096, "parallel environments"),
+    "agent.select_scenarios": (1_000_000, "validation scenarios"),
+    "download.timeout_s": (3600, "seconds per request"),
+    "download.retries": (100, "retries"),
+}
+
+
+def _finite_numbers(node, prefix: str = "") -> None:
+    """Every number in the config is finite (YAML's .inf and .nan are never a setting)."""
+    import math
+
+    from .errors import ConfigError
+
+    if isinstance(node, dict):
+        for k, v in dict.items(node):
+            _finite_numbers(v, f"{prefix}{k}.")
+    elif isinstance(node, list):
+        for i, v in enumerate(node):
+            _finite_numbers(v, f"{prefix[:-1]}[{i}].")
+    elif isinstance(node, float) and not math.isfinite(node):
+        raise ConfigError(f"config key '{prefix[:-1]}' must be a finite number, got {node}")
+
+
+# settings whose default is a value but where null has a documented meaning (default.yaml)
+NULLABLE = {
+    "cnm.configs",
+    "detect.baseline.history_s",
+    "detect.phase1_batch_size",
+    "agent.demonstrations.min_gap_m",
+}
+
+
+def _no_stray_nulls(cfg: dict, defaults: dict, prefix: str = "") -> None:
+    """null only where the defaults allow it (a null default, or a documented meaning): a null
+    elsewhere (``detect.folds: null``) is one clear error, not a TypeError in a stage."""
+    from .errors import ConfigError
+
+    for k, d in defaults.items():
+        path = f"{prefix}{k}"
+        v = dict.get(cfg, k) if isinstance(cfg, dict) else None
+        if isinstance(d, dict) and isinstance(v, dict) and d:
+            _no_stray_nulls(v, d, f"{path}.")
+        elif v is None and d is not None and path not in NULLABLE and not path.startswith("detect.models."):
+            raise ConfigError(f"config key '{path}' must not be null (its default is {d!r})")
+
+
+def _within_bounds(cfg: dict) -> None:
+    from .config import require
+
+    for path, (bound, what) in SIZE_BOUNDS.items():
+        node = cfg
+        for part in path.split("."):
+            node = dict.__getitem__(node, part)
+        if isinstance(node, (int, float)) and not isinstance(node, bool):
+            require(node <= bound, path, f"at most {bound:g} ({what})", node)
+
 
 def validate_config(cfg: dict) -> dict:
     """Run every section's checks; returns ``cfg`` (raises ``ConfigError`` naming the key)."""
     from .agents.settings import validate as agents
     from .cnm import validate as cnm
-    from .config import require
+    from .config import DEFAULT_CONFIG, _read_yaml, require
     from .detect.settings import validate as detect
     from .evaluate import validate as evaluate
     from .features import validate as sweep
@@ -21,7 +91,15 @@ def validate_config(cfg: dict) -> dict:
     from .synth import validate as synth
     from .windows import validate as windows
 
-    require(isinstance(cfg["seed"], int) and cfg["seed"] >= 0, "seed", "a non-negative integer", cfg["seed"])
+    _no_stray_nulls(cfg, _read_yaml(DEFAULT_CONFIG))
+    _finite_numbers(cfg)
+    require(
+        isinstance(cfg["seed"], int) and 0 <= cfg["seed"] < 2**32,
+        "seed",
+        "an integer from 0 to 2**32 - 1",
+        cfg["seed"],
+    )
+    _within_bounds(cfg)
     # checks across sections (the sections' own validators run inside their stages too)
     from .cnm import by_name
 
