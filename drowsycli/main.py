@@ -594,7 +594,7 @@ def monitor(
     import sys
     import time as _time
 
-    from pipelines.errors import ConfigError
+    from pipelines.errors import ConfigError, DataError
 
     st: State = ctx.obj
     cfg = st.config({"data": {"ecg_channel": ecg_channel}} if ecg_channel else None)
@@ -660,10 +660,10 @@ def monitor(
     def line(u, flags) -> Text:
         t = Text()
         if u is not None:
-            if u.quality == M.CALIBRATING:
+            if u.quality == M.CALIBRATING or (u.theta is None and u.calibrating_s > 0):
                 t.append(
                     f"t={u.time_s / 60:6.2f} min  calibrating on the driver's own baseline: first θ in "
-                    f"{u.calibrating_s:.0f} s",
+                    f"{u.calibrating_s:.0f} s  signal={u.quality}",
                     style="cyan",
                 )
                 return t
@@ -682,6 +682,13 @@ def monitor(
 
     last: list = [None]
     t_start = _time.perf_counter()
+    status = {"complete": False, "reason": "interrupted"}
+    import signal
+
+    def on_term(signum, frame):  # SIGTERM unwinds like Ctrl-C: the terminal and the CSV are restored
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, on_term)
     try:
         import contextlib
 
@@ -695,14 +702,33 @@ def monitor(
                     live.update(line(last[0], flags), refresh=True)
 
             summary = M.run(mon, chunks, out=handle, on_update=on_update, resampler=resampler, rate_watch=rate_watch)
+        if summary["updates"] == 0:
+            status["reason"] = "no complete window: the stream ended before one window"
+        elif summary["decided"] == 0:
+            status["reason"] = "no window with a usable signal (theta unknown throughout)"
+        else:
+            status = {"complete": True, "reason": "end of stream"}
+    except Exception as exc:
+        status["reason"] = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise
     finally:
+        signal.signal(signal.SIGTERM, previous)
+        if not st.quiet and not console.is_terminal:
+            console.print()  # the last status line ends: a following message gets its own line
         if handle is not None:
             handle.close()
+            # the CSV's status beside it: whether it holds a complete run, and why not
+            import json
+
+            side = out_csv.with_name(out_csv.name + ".status.json")
+            side.write_text(json.dumps({**status, "rows": sum(1 for _ in out_csv.open()) - 1}, indent=2) + "\n")
     wall = _time.perf_counter() - t_start
+    if not status["complete"]:
+        raise DataError(f"monitor {source}: {status['reason']} ({summary['updates']} update(s))")
     if not st.quiet:
         out.print(
             f"monitor: {summary['updates']} update(s) in {wall:.1f} s, {summary['decided']} with θ known, "
-            f"{summary['drowsy_fraction'] * 100:.1f} % drowsy; compute latency per update median "
+            f"{summary['drowsy_fraction'] * 100:.1f} % of them drowsy; compute latency per update median "
             f"{summary['latency_ms_median']:.1f} ms, p99 {summary['latency_ms_p99']:.1f} ms (stride "
             f"{summary['stride_s']:.1f} s); {summary['capsules_computed']} capsule(s) computed for "
             f"{summary['capsules_used']} used" + (f" -> {out_csv}" if out_csv else ""),

@@ -287,7 +287,7 @@ class DrowsinessMonitor:
                     hr_bpm=hr,
                     quality=quality[k],
                     latency_s=latency,
-                    calibrating_s=(self.first_scored - start) / self.fs if quality[k] == CALIBRATING else 0.0,
+                    calibrating_s=max(0.0, (self.first_scored - start) / self.fs),
                 )
             )
         self.updates += len(ready)
@@ -313,7 +313,8 @@ class DrowsinessMonitor:
         out = X.copy()
         for k, start in enumerate(ready):
             if start < self.baseline_end:
-                quality[k] = CALIBRATING
+                if quality[k] == "ok":  # a bad signal keeps its own flag (leads off, lost samples)
+                    quality[k] = CALIBRATING
                 continue
             mask = baseline.reference_mask(
                 self.ref_starts,
