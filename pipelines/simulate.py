@@ -15,12 +15,14 @@ from .sim.core import start_batch
 from .sim.scenarios import draw_scenario
 
 
-def make_policy(name: str, cfg: dict):
+def make_policy(name: str, cfg: dict, store: ArtifactStore | None = None):
     if name in ("idm", "idm-aware", "rule", "constant", "random"):
         return make_baseline(name, cfg)
     if Path(name).is_dir():
         from .agents.policy import greedy_from
 
+        if store is not None:  # a policy read by path is verified against its manifest's checksums
+            store.load_path(Path(name), "agent")
         return greedy_from(Path(name), cfg)
     raise DrowsyError(
         f"--policy {name!r}: expected idm, idm-aware, rule, constant, random or a policy artefact directory"
@@ -35,7 +37,7 @@ def simulate(
         raise DrowsyError(f"--scenarios {n!r}: expected a positive number of scenarios")
     if drowsy not in ("on", "off", "detector"):
         raise DrowsyError(f"--drowsy {drowsy!r}: expected on, off or detector")
-    pol = make_policy(policy, cfg)
+    pol = make_policy(policy, cfg, store)
     from .plotting import pyplot
 
     plt = pyplot()

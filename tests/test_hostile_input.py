@@ -69,3 +69,25 @@ def test_a_nonsense_option_is_refused_before_any_work(tmp_path, args, needles):
 ])
 def test_an_unwritable_output_is_refused_before_any_work(tmp_path, args):
     assert_refused(run(tmp_path, *args), tmp_path, "cannot write there")
+
+
+def test_a_damaged_policy_named_by_path_is_refused(tmp_path):
+    """``simulate --policy DIR`` reads the artefact by path: its files are checked against the
+    manifest's checksums first (64 flipped bytes in policy.pt used to drive the car)."""
+    from pipelines.cache import ArtifactStore
+
+    store = ArtifactStore(tmp_path / "art")
+
+    def build(tmp):
+        (tmp / "policy.pt").write_bytes(bytes(range(256)) * 8)
+        (tmp / "policy.json").write_text("{}\n")
+        return {}
+
+    art = store.publish("agent", {"config": {}, "args": {"test": 1}}, {}, build)
+    blob = bytearray(art.file("policy.pt").read_bytes())
+    blob[200:264] = bytes(b ^ 0xFF for b in blob[200:264])
+    art.file("policy.pt").write_bytes(bytes(blob))
+    res = CliRunner().invoke(app, ["--artifacts", str(tmp_path / "other"), "simulate", "--policy", str(art.path),
+                                   "--scenarios", "1", "--out", str(tmp_path / "sim")])
+    assert res.exit_code != 0 and "policy.pt' does not match its checksum" in res.output, res.output
+    assert "Traceback" not in res.output and not list((tmp_path / "sim").glob("*.png"))
