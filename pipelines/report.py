@@ -156,7 +156,13 @@ def _headline(stage: str, s: dict) -> list[str]:
             f"accuracy {h['accuracy']:.3f}, F1 {h['f1']:.3f}, ROC-AUC {h['roc_auc']:.3f}, "
             f"confusion {s['confusion_matrix']}",
             f"Calibration ({s.get('calibration', 'none')}, fitted on its validation split): Brier "
-            f"{h['brier']:.3f} calibrated vs {h.get('brier_uncalibrated', float('nan')):.3f} uncalibrated",
+            f"{h['brier']:.3f} calibrated vs {h.get('brier_uncalibrated', float('nan')):.3f} uncalibrated on the "
+            "hold-out drivers it was not fitted on: "
+            + (
+                "calibration lowers it"
+                if h["brier"] < h.get("brier_uncalibrated", float("nan"))
+                else "calibration does not lower it here"
+            ),
         ]
     if stage == "agent-comparison":
         return [f"{a}: " + ", ".join(f"{k} {v}" for k, v in m.items()) for a, m in s["algorithms"].items()] + [
