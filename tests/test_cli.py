@@ -188,7 +188,11 @@ def test_every_algorithm_trains_on_the_seeds_given(algo, tmp_path):
         "agent:\n  num_envs: 2\n  learning_starts: 50\n  select_after: 100\n"
         "  demonstrations: {episodes: 2, pretrain_updates: 2}\n"
     )
-    res = drowsy("--artifacts", tmp_path / "art", "--config", cfg, "train-agent", "--drowsiness", "scripted",
-                 "--algo", algo, "--episodes", "1", "--seeds", "3")
-    assert res.returncode == 0, res.stderr
-    assert f"{algo} (seed 3): episodes 1" in res.stdout
+    from typer.testing import CliRunner
+
+    from drowsycli.main import app
+
+    res = CliRunner().invoke(app, ["--artifacts", str(tmp_path / "art"), "--config", str(cfg), "train-agent",
+                                   "--drowsiness", "scripted", "--algo", algo, "--episodes", "1", "--seeds", "3"])
+    assert res.exit_code == 0, res.output
+    assert f"{algo} (seed 3): episodes 1" in res.output
