@@ -682,7 +682,7 @@ def monitor(
 
     last: list = [None]
     t_start = _time.perf_counter()
-    status = {"complete": False, "reason": "interrupted"}
+    status: dict = {"complete": False, "reason": "interrupted"}
     import signal
 
     def on_term(signum, frame):  # SIGTERM unwinds like Ctrl-C: the terminal and the CSV are restored
@@ -715,7 +715,7 @@ def monitor(
         signal.signal(signal.SIGTERM, previous)
         if not st.quiet and not console.is_terminal:
             console.print()  # the last status line ends: a following message gets its own line
-        if handle is not None:
+        if handle is not None and out_csv is not None:
             handle.close()
             # the CSV's status beside it: whether it holds a complete run, and why not
             import json
