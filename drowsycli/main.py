@@ -649,6 +649,7 @@ def monitor(
         )
     handle = None
     if out_csv is not None:
+        out_csv.parent.mkdir(parents=True, exist_ok=True)
         tmp_path = out_csv.with_name(f".{out_csv.name}.tmp")
         handle = tmp_path.open("w")
         handle.write(",".join(M.CSV_COLUMNS) + "\n")  # the header before any row: never a headless CSV
@@ -757,6 +758,7 @@ def export(
 
     _check_format(fmt)  # an unknown or uninstalled format fails before any artefact is read
     writable(out_file, "export")
+    out_file.parent.mkdir(parents=True, exist_ok=True)
     st: State = ctx.obj
     if what == "detector":
         path = export_detector(_detector_for(st, st.config(), source, "export"), fmt, out_file)
@@ -1084,7 +1086,6 @@ def cache_clear(
 ) -> None:
     """Delete cached artefacts and checkpoints (all, or one stage's); builds in progress are left alone."""
     st: State = ctx.obj
-    _known_stage(stage)
     store = st.store()
     rows = store.list(stage) if stage is None or stage in store.stages() else None
     if rows is not None and not yes:
@@ -1107,36 +1108,41 @@ def _known_stage(stage: Optional[str]) -> None:
         raise ConfigError(f"stage {stage!r}: no such stage (stages: {', '.join(STAGES)})")
 
 
-def writable(path: Path, option: str) -> None:
-    """An output path that can be written, checked before any work: its directory is created (or
-    exists) and takes a file. Nothing is left behind."""
+def _probe(directory: Path, path: Path, option: str) -> None:
+    """Whether a file can be created in ``directory`` or, where it does not exist yet, in its
+    nearest existing ancestor (nothing is created or left behind)."""
+    import os
     import tempfile
 
+    from pipelines.errors import DrowsyError
+
+    probe = Path(directory)
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise DrowsyError(f"{option} {path}: cannot write there ({probe} is not a directory)")
+    try:
+        with tempfile.NamedTemporaryFile(dir=probe, prefix=".drowsy-write-check-"):
+            pass
+    except OSError as exc:
+        raise DrowsyError(f"{option} {path}: cannot write there ({exc.strerror or exc})") from None
+    if probe != Path(directory) and not os.access(probe, os.W_OK | os.X_OK):
+        raise DrowsyError(f"{option} {path}: cannot create its directory under {probe}")
+
+
+def writable(path: Path, option: str) -> None:
+    """An output file that can be written, checked before any work (nothing is created)."""
     from pipelines.errors import DrowsyError
 
     path = Path(path)
     if path.is_dir():
         raise DrowsyError(f"{option} {path}: is a directory; give the file to write")
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path.parent, prefix=".drowsy-write-check-"):
-            pass
-    except OSError as exc:
-        raise DrowsyError(f"{option} {path}: cannot write there ({exc.strerror or exc})") from None
+    _probe(path.parent, path, option)
 
 
 def writable_dir(path: Path, option: str) -> None:
     """An output directory that can be created and written, checked before any work."""
-    import tempfile
-
-    from pipelines.errors import DrowsyError
-
-    try:
-        Path(path).mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".drowsy-write-check-"):
-            pass
-    except OSError as exc:
-        raise DrowsyError(f"{option} {path}: cannot write there ({exc.strerror or exc})") from None
+    _probe(Path(path), Path(path), option)
 
 
 def _check_recording(path: Path) -> None:

@@ -8,7 +8,8 @@ not after the HRV sweep.
 from __future__ import annotations
 
 # Sizes that must fit one machine (memory, disk, time): a value above its bound is refused with
-# the reason, before any work, instead of a worker killed for memory an hour later.
+# the reason, before any work, instead of a worker killed for memory an hour later. (The
+# replay memory is checked against the machine's memory by train-agent itself.)
 SIZE_BOUNDS: dict[str, tuple[float, str]] = {
     "synth.subjects": (1000, "subjects in a synthetic cohort"),
     "synth.trials": (100, "trials per subject"),
@@ -19,8 +20,7 @@ SIZE_BOUNDS: dict[str, tuple[float, str]] = {
     "evaluate.scenarios": (1_000_000, "scenarios per suite"),
     "evaluate.robustness_scenarios": (1_000_000, "scenarios per robustness point"),
     "evaluate.batch": (1_000_000, "scenarios per simulator batch"),
-    "agent.episodes": (10_000_000, "training episodes"),
-    "agent.buffer_size": (100_000_000, "replay transitions"),
+    "agent.episodes": (1_000_000_000, "training episodes"),
     "agent.num_envs": (4096, "parallel environments"),
     "agent.select_scenarios": (1_000_000, "validation scenarios"),
     "download.timeout_s": (3600, "seconds per request"),

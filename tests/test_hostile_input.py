@@ -33,7 +33,7 @@ def assert_refused(res, tmp_path, *needles):
     ("sim: {episode_s: .inf}\n", ["sim.episode_s", "finite"]),
     ("sim: {episode_s: 1.0e+9}\n", ["sim.episode_s", "at most 3600"]),
     ("synth: {subjects: 1000000000}\n", ["synth.subjects", "at most 1000"]),
-    ("agent: {buffer_size: 10000000000000}\n", ["agent.buffer_size", "at most"]),
+    ("agent: {episodes: 100000000000}\n", ["agent.episodes", "at most"]),
     ("data: {sampling_rate: 6400000}\n", ["data.sampling_rate", "at most 10000"]),
     ("detect: {folds: null}\n", ["detect.folds", "must not be null"]),
     ("seed: 100000000000000000000000000000000000000000\n", ["seed", "2**32"]),
@@ -55,7 +55,6 @@ def test_a_nonsense_setting_is_refused_when_the_config_loads(tmp_path, yaml, nee
     (["monitor", "-", "--rate", "inf"], ["--rate inf"]),
     (["monitor", "-", "--rate", "1e9"], ["--rate"]),
     (["cache", "verify", "bogusstage"], ["bogusstage", "no such stage"]),
-    (["cache", "clear", "bogusstage", "--yes"], ["bogusstage", "no such stage"]),
 ])
 def test_a_nonsense_option_is_refused_before_any_work(tmp_path, args, needles):
     assert_refused(run(tmp_path, *args), tmp_path, *needles)
