@@ -29,7 +29,7 @@ def reads(tmp_path_factory):
             "agent": {"episodes": 3, "learning_starts": 200, "num_envs": 4, "guided_episodes": 1,
                       "epsilon_decay_episodes": 2, "checkpoint_every": 2, "select_after": 2, "select_every": 1,
                       "select_scenarios": 2, "algos": ["dd-dqn", "dqn"], "seeds": [0], "algo_seeds": {"dd-dqn": [0]},
-                      "n_jobs": 1},
+                      "n_jobs": 1, "demonstrations": {"episodes": 4, "pretrain_updates": 20}},
             "evaluate": {"scenarios": 4, "batch": 4, "robustness_scenarios": 2, "delays_s": [0.0, 0.5],
                          "hard_fraction_min": 0.0},
             "paths": {"results_dir": str(tmp_path_factory.mktemp("results"))}}
