@@ -639,6 +639,9 @@ def monitor(
         from pipelines.detect.final import check_baseline_fits
 
         check_baseline_fits(det.meta, rec.duration_s, str(source))
+        from pipelines.data import check_ecg_channel
+
+        check_ecg_channel(rec)
         chunks = M.replay(rec.ecg, fs, speed)
         label = f"{rec.path.name} ({rec.duration_s / 60:.1f} min) at " + ("full speed" if speed == 0 else f"{speed:g}x")
     if not st.quiet:

@@ -238,8 +238,13 @@ class ArtifactStore:
             return None
         problem = self.verify(path)
         if problem is not None:
-            ensure(progress).message(f"artefact {stage}/{key} is damaged ({problem}); recomputing")
-            self._discard(path)
+            if self.plan_only:  # planning (--no-upstream, "what will be built") never touches it
+                ensure(progress).message(f"artefact {stage}/{key} is damaged ({problem}); left as it is")
+                return None
+            aside = self._move_aside(stage, path)
+            ensure(progress).message(
+                f"artefact {stage}/{key} is damaged ({problem}); moved aside to {aside}; recomputing"
+            )
             return None
         return self._remember(Artifact(stage, key, path, json.loads((path / MANIFEST).read_text()), cached=True))
 
@@ -440,6 +445,13 @@ class ArtifactStore:
         _fsync_dir(final.parent)
         return Artifact(stage, key, final, manifest, cached=False)
 
+    def _move_aside(self, stage: str, path: Path) -> Path:
+        """A damaged artefact is kept for inspection, out of the store's way (``.damaged/``)."""
+        aside = self.root / stage / ".damaged" / f"{path.name}-{time.strftime('%Y%m%dT%H%M%S')}-{uuid.uuid4().hex[:4]}"
+        aside.parent.mkdir(parents=True, exist_ok=True)
+        os.rename(path, aside)
+        return aside
+
     def _discard(self, path: Path) -> None:
         aside = path.parent / f".trash-{path.name}-{uuid.uuid4().hex[:8]}"
         os.rename(path, aside)
@@ -477,10 +489,9 @@ class ArtifactStore:
                     files = manifest["files"]
                 except (OSError, ValueError, KeyError, TypeError):
                     manifest, files = {}, {}
-                present = bool(manifest) and all(
-                    (art / n).is_file() and (art / n).stat().st_size == m["size"] for n, m in files.items()
-                )
-                problem = self.verify(art) if verify and present else (None if present else "incomplete")
+                missing = _first_missing(art, manifest, files)
+                present = missing is None
+                problem = self.verify(art) if verify and present else missing
                 rows.append(
                     {
                         "stage": stage_dir.name,
@@ -538,6 +549,20 @@ class ArtifactStore:
             if base.is_dir() and not any(base.iterdir()):
                 base.rmdir()
         return len(rows)
+
+
+def _first_missing(art: Path, manifest: dict, files: dict) -> str | None:
+    """What makes an artefact incomplete, cheaply (no hashing): which file, and how."""
+    if not manifest:
+        return "manifest.json is missing or unreadable"
+    for name, meta in files.items():
+        member = art / name
+        if not member.is_file():
+            return f"file '{name}' is missing"
+        size = member.stat().st_size
+        if size != meta["size"]:
+            return f"file '{name}' has {size} bytes, its manifest says {meta['size']}"
+    return None
 
 
 def _pid_alive(pid: int) -> bool:

@@ -46,6 +46,7 @@ class Recording:
     channel_rates: list[float] = field(default_factory=list)
     original_rate: float | None = None
     dropped_events: int = 0
+    ecg_channel: str = ""  # the label of the channel read as the ECG
 
     @property
     def duration_s(self) -> float:
@@ -155,6 +156,7 @@ def read_edf(
         labels = [label.strip() for label in reader.getSignalLabels()]
         rates = [float(reader.getSampleFrequency(i)) for i in range(reader.signals_in_file)]
         idx = find_ecg_channel(labels, ecg_channel, path)
+        check_edf_channel(reader, idx, labels[idx], path)
         try:
             raw = reader.readSignal(idx)
         except Exception as exc:  # pyedflib raises bare errors on short data records
@@ -172,6 +174,7 @@ def read_edf(
         reader.close()
     ecg = raw * {"uv": 1e-3, "µv": 1e-3, "v": 1e3}.get(dim, 1.0)  # to mV
     rate = rates[idx]
+    check_samples(ecg, rate, f"{path}: ECG channel '{labels[idx]}'")
     ecg = resample(ecg, rate, sampling_rate)
     ann = Path(annotations) if annotations is not None else annotation_path(path)
     if annotations is None and not ann.exists() and len(inline):
@@ -183,7 +186,7 @@ def read_edf(
     subject, trial = subject_and_trial(path)
     duration = ecg.size / sampling_rate
     events, dropped = _clean_events(events, duration, ann)
-    return Recording(subject, trial, ecg, float(sampling_rate), events, path, labels, rates, rate, dropped)
+    return Recording(subject, trial, ecg, float(sampling_rate), events, path, labels, rates, rate, dropped, labels[idx])
 
 
 def read_wfdb(
@@ -209,15 +212,22 @@ def read_wfdb(
     base = path.with_suffix("") if path.suffix in (".hea", ".dat") else path
     if not base.with_suffix(".hea").is_file():
         raise DataError(f"{base.with_suffix('.hea')}: WFDB header not found")
+    check_wfdb_header(base.with_suffix(".hea"))
     try:
         record = wfdb.rdrecord(str(base))
     except Exception as exc:
         raise DataError(f"{base}: not a readable WFDB record ({exc})") from None
     labels = [str(n) for n in record.sig_name]
     idx = find_ecg_channel(labels, ecg_channel, base.with_suffix(".hea"))
+    gain = float(record.adc_gain[idx]) if record.adc_gain is not None else 1.0
+    if not np.isfinite(gain) or gain == 0:
+        raise DataError(
+            f"{base.with_suffix('.hea')}: signal '{labels[idx]}' has gain {gain!r}; expected a finite, non-zero gain"
+        )
     units = (record.units[idx] or "mV").strip().lower()
     ecg = record.p_signal[:, idx].astype(float) * {"uv": 1e-3, "v": 1e3}.get(units, 1.0)
     rate = float(record.fs)
+    check_samples(ecg, rate, f"{base}: signal '{labels[idx]}'")
     if event_annotation is None:
         if require_events:
             raise _no_events(
@@ -242,7 +252,17 @@ def read_wfdb(
     subject, trial = subject_and_trial(base)
     events, dropped = _clean_events(events, ecg.size / sampling_rate, ann_file)
     return Recording(
-        subject, trial, ecg, float(sampling_rate), events, base, labels, [rate] * len(labels), rate, dropped
+        subject,
+        trial,
+        ecg,
+        float(sampling_rate),
+        events,
+        base,
+        labels,
+        [rate] * len(labels),
+        rate,
+        dropped,
+        labels[idx],
     )
 
 
@@ -268,6 +288,132 @@ def read_recording(
             require_events=require_events,
         )
     raise DataError(f"{path}: unknown recording format (expected .edf, .bdf or a WFDB .hea record)")
+
+
+MAX_RATE_HZ = 10000.0  # an ECG needs no more; a header above it is damaged
+MIN_RATE_HZ = 50.0  # below this no R-peak is placed within 20 ms: not a usable ECG
+MAX_DURATION_S = 48 * 3600.0  # longer than any drive: a damaged header (it would ask for GiB)
+
+
+def check_wfdb_header(hea: Path) -> None:
+    """The record line of a WFDB header, read by hand before wfdb does (wfdb falls back to
+    250 Hz on a sampling frequency it cannot parse): a finite positive frequency, a
+    non-negative sample count."""
+    try:
+        lines = [x for x in hea.read_text(errors="replace").splitlines() if x.strip() and not x.startswith("#")]
+    except OSError as exc:
+        raise DataError(f"{hea}: WFDB header unreadable ({exc.strerror})") from None
+    if not lines:
+        raise DataError(f"{hea}: WFDB header is empty")
+    fields = lines[0].split()
+    if len(fields) < 2:
+        raise DataError(f"{hea}: WFDB record line '{lines[0]}' lacks the number of signals")
+    if len(fields) >= 3:
+        token = fields[2].split("/")[0].split("(")[0]
+        try:
+            fs = float(token)
+        except ValueError:
+            fs = float("nan")
+        if not (np.isfinite(fs) and MIN_RATE_HZ <= fs <= MAX_RATE_HZ):
+            raise DataError(
+                f"{hea}: sampling frequency {fields[2]!r}: expected {MIN_RATE_HZ:g} to {MAX_RATE_HZ:g} Hz "
+                "(an ECG's rate)"
+            )
+        if len(fields) >= 4:
+            if not fields[3].isdigit():
+                raise DataError(f"{hea}: number of samples {fields[3]!r}: expected a non-negative integer")
+            if int(fields[3]) / fs > MAX_DURATION_S:
+                raise DataError(f"{hea}: {int(fields[3])} samples at {fs:g} Hz is over 48 h: a damaged header")
+    for line in lines[1 : 1 + int(fields[1]) if fields[1].isdigit() else 1]:
+        parts = line.split()
+        if len(parts) >= 3:  # file name, format, gain(baseline)/units
+            token = parts[2].split("/")[0].split("(")[0]
+            try:
+                gain = float(token)
+            except ValueError:
+                gain = float("nan")
+            if not np.isfinite(gain) or gain < 0:
+                raise DataError(f"{hea}: signal line '{line.strip()}': ADC gain {parts[2]!r} is not a number >= 0")
+
+
+def check_edf_channel(reader, idx: int, label: str, path: Path) -> None:
+    """An EDF channel whose header can be turned into physical values (digital min < max,
+    physical min != max, a positive sample rate)."""
+    dmin, dmax = reader.getDigitalMinimum(idx), reader.getDigitalMaximum(idx)
+    pmin, pmax = reader.getPhysicalMinimum(idx), reader.getPhysicalMaximum(idx)
+    if not dmin < dmax:
+        raise DataError(f"{path}: ECG channel '{label}' has digital minimum {dmin} >= maximum {dmax} (damaged header)")
+    if not (np.isfinite(pmin) and np.isfinite(pmax)) or pmin == pmax:
+        raise DataError(f"{path}: ECG channel '{label}' has physical range {pmin} to {pmax} (damaged header)")
+    rate = float(reader.getSampleFrequency(idx))
+    if not (np.isfinite(rate) and MIN_RATE_HZ <= rate <= MAX_RATE_HZ):
+        raise DataError(
+            f"{path}: ECG channel '{label}' has sampling rate {rate:g} Hz; expected {MIN_RATE_HZ:g} to "
+            f"{MAX_RATE_HZ:g} Hz (an ECG's rate)"
+        )
+    if reader.getFileDuration() > MAX_DURATION_S:
+        raise DataError(f"{path}: {reader.getFileDuration()} s long, over 48 h: a damaged header")
+
+
+def check_samples(ecg: np.ndarray, rate: float, what: str) -> None:
+    """Samples a reader produced: some, mostly finite."""
+    if ecg.size == 0:
+        raise DataError(f"{what}: no samples (an empty recording)")
+    bad = ~np.isfinite(ecg)
+    if bad.mean() > 0.5:
+        raise DataError(f"{what}: {bad.mean():.0%} of the samples are not finite numbers (damaged data or header)")
+
+
+def implausible_ecg(ecg: np.ndarray, fs: float, seconds: float = 300.0) -> str | None:
+    """Why the first ``seconds`` of ``ecg`` do not look like an ECG (``None`` when they do):
+    beats at a physiological rate (30-200 bpm) and successive intervals that change little
+    (median |ΔRR| under 20 % of the median RR; an EEG or EOG channel gives peaks at random)."""
+    import warnings
+
+    import neurokit2 as nk
+
+    x = np.asarray(ecg[: int(seconds * fs)], dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size < 10 * fs or np.std(x) == 0:
+        return "too short or flat to find beats"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            _, info = nk.ecg_peaks(nk.ecg_clean(x, sampling_rate=int(fs)), sampling_rate=int(fs))
+        except Exception:  # noqa: BLE001 - NeuroKit2 fails on signals without beats
+            return "no beats found"
+    peaks = np.asarray(info["ECG_R_Peaks"], dtype=float)
+    if peaks.size < 10:
+        return f"{peaks.size} beats found in the first {x.size / fs:.0f} s"
+    rr = np.diff(peaks) / fs
+    hr = 60 / np.median(rr)
+    irregular = np.median(np.abs(np.diff(rr))) / np.median(rr)
+    if not 30 <= hr <= 200:
+        return f"a heart rate of {hr:.0f} bpm in the first {x.size / fs:.0f} s"
+    if irregular > 0.2:
+        return f"beat intervals that jump by {irregular:.0%} from one beat to the next"
+    return None
+
+
+def check_ecg_channel(rec: Recording, option: str = "data.ecg_channel / --ecg-channel") -> None:
+    """One clear error when the chosen channel does not look like an ECG, naming the channels of
+    the file that do (EDF; the check reads each of them only on this failure path)."""
+    why = implausible_ecg(rec.ecg, rec.sampling_rate)
+    if why is None:
+        return
+    chosen = rec.ecg_channel
+    others = []
+    if rec.path.suffix.lower() in (".edf", ".bdf"):
+        import pyedflib
+
+        with pyedflib.EdfReader(str(rec.path)) as f:
+            for i, label in enumerate(rec.channels):
+                if label != chosen and f.getSampleFrequency(i) >= MIN_RATE_HZ:
+                    x = f.readSignal(i, n=int(300 * f.getSampleFrequency(i)))
+                    if implausible_ecg(x, float(f.getSampleFrequency(i))) is None:
+                        others.append(label)
+    hint = f"channels that do look like an ECG: {', '.join(others)}" if others else "no channel of it looks like one"
+    raise DataError(f"{rec.path}: channel '{chosen}' does not look like an ECG ({why}); {hint}; choose with {option}")
 
 
 def header_duration_s(path: str | Path) -> float | None:

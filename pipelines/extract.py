@@ -34,7 +34,7 @@ from joblib import Parallel, delayed
 
 from . import windows as W
 from .cache import Artifact, ArtifactStore, content_sha256
-from .data import header_duration_s, list_recordings, read_recording
+from .data import check_ecg_channel, header_duration_s, list_recordings, read_recording
 from .errors import DataError
 from .progress import Progress, ensure
 from .stages import cache_params, stage_function
@@ -86,6 +86,7 @@ def process_recording(path: Path, cfg: dict) -> dict:
             require_events=True,
         )
     notes = [str(w.message) for w in caught]
+    check_ecg_channel(rec)  # an EEG channel chosen by mistake is one clear line, not 100 % drowsy
     detected, peaks = detect_rpeaks(rec.ecg, fs, e["clean_method"], e["peak_method"], e["correct_peaks"])
     L_s = e["window_s"]
     L = int(round(L_s * fs))

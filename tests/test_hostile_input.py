@@ -91,3 +91,66 @@ def test_a_damaged_policy_named_by_path_is_refused(tmp_path):
                                    "--scenarios", "1", "--out", str(tmp_path / "sim")])
     assert res.exit_code != 0 and "policy.pt' does not match its checksum" in res.output, res.output
     assert "Traceback" not in res.output and not list((tmp_path / "sim").glob("*.png"))
+
+
+@pytest.mark.parametrize("line, field, needle", [
+    (0, (2, "abc"), "sampling frequency 'abc'"),
+    (0, (2, "-128"), "sampling frequency '-128'"),
+    (0, (2, "nan"), "sampling frequency 'nan'"),
+    (0, (2, "inf"), "sampling frequency 'inf'"),
+    (0, (2, "0.001"), "sampling frequency '0.001'"),
+    (0, (3, "-5"), "number of samples '-5'"),
+    (1, (2, "nan(1024)/mV"), "ADC gain 'nan(1024)/mV'"),
+])
+def test_a_damaged_wfdb_header_is_refused_not_read_as_250_hz(tmp_path, line, field, needle):
+    import shutil
+
+    from conftest import ROOT
+    from pipelines.data import read_wfdb
+    from pipelines.errors import DataError
+
+    for f in (ROOT / "tests" / "data" / "mitdb").glob("100_5min.*"):
+        shutil.copy(f, tmp_path / f.name)
+    hea = tmp_path / "100_5min.hea"
+    lines = [x for x in hea.read_text().splitlines() if not x.startswith("#")]
+    parts = lines[line].split()
+    parts[field[0]] = field[1]
+    lines[line] = " ".join(parts)
+    hea.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        read_wfdb(tmp_path / "100_5min", require_events=False)
+
+
+def test_a_channel_that_is_not_an_ecg_is_one_line_naming_the_ones_that_are(tiny_cohort, tmp_path):
+    from pipelines.data import check_ecg_channel, read_edf
+    from pipelines.errors import DataError
+
+    dest, _ = tiny_cohort
+    path = sorted(dest.glob("*_1.edf"))[0]
+    check_ecg_channel(read_edf(path))  # the ECG itself passes
+    with pytest.raises(DataError, match=r"channel 'EEG Fp1' does not look like an ECG .* look like an ECG: ECG DIII"):
+        check_ecg_channel(read_edf(path, ecg_channel="EEG Fp1"))
+
+
+def test_no_upstream_never_deletes_and_a_damaged_artefact_is_moved_aside(tiny_cohort, tmp_path):
+    from pipelines.cache import ArtifactStore
+    from pipelines.extract import extract
+
+    dest, cfg = tiny_cohort
+    store = ArtifactStore(tmp_path / "art")
+    art = extract(cfg, store, dest)
+    (art.path / "windows.csv").write_text("damaged\n")
+    before = sorted(p.relative_to(tmp_path) for p in (tmp_path / "art").rglob("*"))
+    res = CliRunner().invoke(app, ["--artifacts", str(tmp_path / "art"), "--no-upstream", "sweep-configs",
+                                   "--data-dir", str(dest)])
+    assert res.exit_code != 0 and "Traceback" not in res.output
+    assert sorted(p.relative_to(tmp_path) for p in (tmp_path / "art").rglob("*")) == before  # nothing touched
+    prog_store = ArtifactStore(tmp_path / "art")
+    from pipelines.progress import SilentProgress
+
+    prog = SilentProgress()
+    assert prog_store.load("extract", art.key, prog) is None
+    aside = list((tmp_path / "art" / "extract" / ".damaged").iterdir())
+    assert len(aside) == 1 and (aside[0] / "windows.csv").read_text() == "damaged\n"
+    assert any("moved aside to" in m and "windows.csv" in m for m in prog.messages)
+    assert [r for r in prog_store.list("extract")] == []  # the store no longer lists it

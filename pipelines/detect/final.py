@@ -18,7 +18,7 @@ import pandas as pd
 from ..baseline import settings as baseline_settings
 from ..cache import Artifact, ArtifactStore
 from ..config import require
-from ..data import Recording
+from ..data import Recording, check_ecg_channel
 from ..errors import DataError, DrowsyError
 from ..hrv import options_from_config as hrv_options
 from ..plotting import pyplot
@@ -351,6 +351,7 @@ def detect_recording(
             f"{path}: recording is {rec.duration_s:.0f} s long, shorter than one {meta['window_s']:.0f} s window"
         )
     check_baseline_fits(meta, rec.duration_s, str(path))
+    check_ecg_channel(rec)
     stride = max(1, int(round(L * (1 - overlap))))
     # the monitor's engine on the whole recording: the live `drowsy monitor` gives these numbers
     mon = DrowsinessMonitor(detector, cfg, stride=stride)
