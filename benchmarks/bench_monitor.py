@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 
 from pipelines import alarm  # noqa: E402
 from pipelines import monitor as M  # noqa: E402
+from pipelines import stream as S  # noqa: E402
 from pipelines.cache import ArtifactStore  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.data import read_edf  # noqa: E402
@@ -54,7 +55,7 @@ def main() -> None:
         i = 0
         while i < rec.ecg.size:
             n = int(rng.integers(16, 2048))
-            chunks.append(M.Chunk(rec.ecg[i : i + n]))
+            chunks.append(S.Chunk(rec.ecg[i : i + n]))
             i += n
         ups: list = []
 
@@ -62,7 +63,7 @@ def main() -> None:
             if u is not None:
                 ups.append(u)
 
-        M.run(mon, iter(chunks), on_update=collect)
+        S.run(mon, iter(chunks), on_update=collect)
         n_up += len(ups)
         lat += [u.latency_s * 1e3 for u in ups]
         tl = pd.DataFrame({"time_s": [u.time_s for u in ups],

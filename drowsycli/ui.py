@@ -56,3 +56,11 @@ class RichProgress:
     def message(self, text: str) -> None:
         if not self.quiet:
             console.print(text, markup=False, highlight=False)
+
+
+def size(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1024 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return str(n)

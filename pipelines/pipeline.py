@@ -80,6 +80,17 @@ def detector_stage(
     return train_detector(cfg, store, hrv_arts[selection["cnm"]], selection, force=force, progress=progress)
 
 
+def detector_for(cfg: dict, store: ArtifactStore, path: str | Path | None = None, *, progress=None):
+    """The detector artefact at ``path``, else the current config's (never another profile's),
+    trained with its upstream stages if missing."""
+    from .detect.final import Detector
+    from .report import for_config
+
+    if path is not None:
+        return Detector(store.load_path(path, "detector"))
+    return Detector(for_config(store, "detector", cfg)[0] or detector_stage(cfg, store, progress=progress))
+
+
 def check_cohort_for_outer(cfg: dict, data_dir=None) -> None:
     """``detect.outer: loso`` needs at least 3 subjects: checked from the recordings' names (or,
     for the synthetic cohort not yet generated, ``synth.subjects``) before any work."""

@@ -10,6 +10,7 @@ import pytest
 
 from conftest import ROOT
 from pipelines import monitor as M
+from pipelines import stream as S
 from pipelines.data import read_edf
 from pipelines.detect.final import Detector, detect_recording
 from pipelines.errors import ConfigError
@@ -99,7 +100,7 @@ def test_signal_loss_marks_theta_unknown_never_crashes(setup):
 
 
 def test_rate_watch_and_stream_resampler():
-    w = M.RateWatch(128, 0.05)
+    w = S.RateWatch(128, 0.05)
     w.add(0, now=0.0)
     w.add(128 * 5, now=5.0)
     assert w.mismatch(now=5.0) is None  # too early to judge
@@ -111,7 +112,7 @@ def test_rate_watch_and_stream_resampler():
 
     t = np.arange(360 * 30) / 360
     x = np.sin(2 * np.pi * 1.3 * t) + 0.3 * np.sin(2 * np.pi * 7 * t)
-    r = M.StreamResampler(360, 128)
+    r = S.StreamResampler(360, 128)
     parts, i = [], 0
     for n in [1, 500, 77, 3000, 360, 9999, 10000]:
         parts.append(r.push(x[i : i + n]))
@@ -122,7 +123,7 @@ def test_rate_watch_and_stream_resampler():
     assert y.size == ref.size == 128 * 30
     assert np.abs(y[128:-128] - ref[128:-128]).max() < 1e-3
     with pytest.raises(ConfigError, match="--rate 100.5"):
-        M.StreamResampler(100.5, 128)
+        S.StreamResampler(100.5, 128)
 
 
 def test_monitor_validates_its_settings(setup):
@@ -148,7 +149,7 @@ def test_stdin_float32_stream_gives_the_offline_timeline_and_a_valid_csv(setup, 
                str(det_art.path), "--overlap", "0.9", "--out", str(csv)], stdin=x.astype("<f4").tobytes())
     assert res.returncode == 0, (res.stdout + res.stderr).decode()[-2000:]
     live = pd.read_csv(csv)
-    assert list(live.columns) == list(M.CSV_COLUMNS)
+    assert list(live.columns) == list(S.CSV_COLUMNS)
     mon = M.DrowsinessMonitor(det, cfg, stride=int(round(det.meta["window_s"] * FS * 0.1)))
     ref = mon.push(x.astype(np.float32).astype(float)) + mon.close()
     assert live.sample_time_s.tolist() == [u.time_s for u in ref]
@@ -160,7 +161,7 @@ def test_stdin_float32_stream_gives_the_offline_timeline_and_a_valid_csv(setup, 
     res = cli(["monitor", "-", "--detector", str(det_art.path), "--out", str(csv)], stdin=junk)
     err = (res.stdout + res.stderr).decode()
     assert res.returncode == 2 and "standard input line 5001: 'lead off' is not a number" in err
-    assert "Traceback" not in err and csv.read_text().splitlines()[0] == ",".join(M.CSV_COLUMNS)
+    assert "Traceback" not in err and csv.read_text().splitlines()[0] == ",".join(S.CSV_COLUMNS)
     res = cli(["monitor", "-", "--format", "f32", "--detector", str(det_art.path)],
               stdin=x[:1000].astype("<f4").tobytes() + b"\x00\x01")
     assert res.returncode == 2 and b"ended mid-sample (2 of 4 bytes" in res.stdout + res.stderr

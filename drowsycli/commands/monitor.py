@@ -1,0 +1,104 @@
+"""`drowsy monitor`: the detector run causally over a replayed or live ECG."""
+
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from pipelines.inputs import recording_path, writable
+
+from ..app import State, app, guarded
+from ..ui import console, out
+
+
+@app.command()
+@guarded
+def monitor(
+    ctx: typer.Context,
+    source: str = typer.Argument(..., help="An EDF/EDF+/BDF or WFDB recording to replay, or - for standard input."),
+    detector: Optional[Path] = typer.Option(None, "--detector", help="Detector artefact directory (default: latest)."),
+    speed: float = typer.Option(1.0, "--speed", help="Replay speed x real time (0: as fast as possible)."),
+    rate: Optional[float] = typer.Option(
+        None, "--rate", help="Sampling rate of standard input (default: the detector's)."
+    ),
+    fmt: str = typer.Option("text", "--format", help="Standard input: text (one value per line) or f32 (float32 LE)."),
+    overlap: Optional[float] = typer.Option(
+        None, "--overlap", help="Window overlap as in detect (default: one update per new capsule)."
+    ),
+    out_csv: Optional[Path] = typer.Option(None, "--out", help="CSV with one row per update."),
+    ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
+) -> None:
+    """Live drowsiness estimation: the final detector run causally over a replayed or live ECG."""
+    from rich.live import Live
+    from rich.text import Text
+
+    from pipelines.monitor import CALIBRATING
+    from pipelines.stream import MonitorSession, check_options
+
+    st: State = ctx.obj
+    cfg = st.config({"data": {"ecg_channel": ecg_channel}} if ecg_channel else None)
+    check_options(speed=speed, fmt=fmt, rate=rate, overlap=overlap)
+    if source != "-":
+        recording_path(Path(source))
+    if out_csv is not None:
+        writable(out_csv, "--out")
+    det = st.detector(cfg, detector, "monitor")
+    session = MonitorSession(det, cfg, source, speed=speed, rate=rate, fmt=fmt, overlap=overlap, out_csv=out_csv)
+    fs = session.fs
+    if not st.quiet:
+        console.print(
+            f"monitor: {det.meta['model'].upper()} + {det.meta['cnm']['name']} on {session.label}; an update every "
+            f"{session.monitor.stride / fs:.1f} s once the first {session.window / fs:.0f} s window is complete",
+            highlight=False,
+        )
+
+    def line(u, flags) -> Text:
+        t = Text()
+        if u is not None:
+            if u.quality == CALIBRATING or (u.theta is None and u.calibrating_s > 0):
+                t.append(
+                    f"t={u.time_s / 60:6.2f} min  calibrating on the driver's own baseline: first θ in "
+                    f"{u.calibrating_s:.0f} s  signal={u.quality}",
+                    style="cyan",
+                )
+                return t
+            state = "unknown" if u.theta is None else ("DROWSY" if u.theta else "alert")
+            style = "yellow" if u.theta is None else ("bold red" if u.theta else "green")
+            t.append(f"t={u.time_s / 60:6.2f} min  θ=")
+            t.append(f"{state:<7}", style=style)
+            prob = "  -  " if u.theta is None else f"{u.probability:.3f}"
+            hr = "  - " if u.hr_bpm != u.hr_bpm else f"{u.hr_bpm:5.1f}"
+            t.append(f"  P={prob}  HR={hr} bpm  signal={u.quality}  {u.latency_s * 1e3:.1f} ms")
+        if flags["stalled"]:
+            t.append("  [no samples: stream stalled]", style="yellow")
+        if flags["rate_hz"] is not None:
+            t.append(f"  [arrival {flags['rate_hz']:.1f} Hz, declared {session.rate:g} Hz]", style="yellow")
+        return t
+
+    last: list = [None]
+    live = None if st.quiet else Live(Text("waiting for the first window ..."), console=console, auto_refresh=False)
+
+    def on_update(u, flags) -> None:
+        if u is not None:
+            last[0] = u
+        if live is not None:
+            live.update(line(last[0], flags), refresh=True)
+
+    try:
+        with live or contextlib.nullcontext():
+            summary = session.run(on_update)
+    finally:
+        if not st.quiet and not console.is_terminal:
+            console.print()  # the last status line ends: a following message gets its own line
+    if not st.quiet:
+        out.print(
+            f"monitor: {summary['updates']} update(s) in {summary['wall_s']:.1f} s, {summary['decided']} with θ known, "
+            f"{summary['drowsy_fraction'] * 100:.1f} % of them drowsy; compute latency per update median "
+            f"{summary['latency_ms_median']:.1f} ms, p99 {summary['latency_ms_p99']:.1f} ms (stride "
+            f"{summary['stride_s']:.1f} s); {summary['capsules_computed']} capsule(s) computed for "
+            f"{summary['capsules_used']} used" + (f" -> {out_csv}" if out_csv else ""),
+            highlight=False,
+        )
