@@ -1,0 +1,46 @@
+"""``drowsy evaluate``: paired drowsy / alert evaluation of braking policies on fresh scenarios.
+
+Scenarios come from the evaluation stream (``pipelines/seeds.py``), which nothing else
+uses. Each runs twice per policy and training seed: drowsy (a DEW segment of the
+detector's timeline: the driver is truly drowsy, θ is what the detector said) and alert
+(an NSRW segment), so the two conditions are matched pairs. With
+``sim.drowsiness.impairment_from: true`` the executed action is delayed whenever the
+driver is truly drowsy, whatever θ says; ``--drowsiness scripted`` sets θ to the truth
+(no detector errors), the setting of the feasibility check.
+
+Both suites are reported (``--suite paper|stress|all``), per family. Success has two
+definitions: the paper's (no collision within the episode) and ours, which also needs
+the ego to keep up (distance travelled at least ``sim.keep_up_fraction`` of the lead's).
+Learned agents are reported per training seed and across seeds (mean and 95 % t
+interval); the θ ablation (``dd-dqn-blind``) is compared with DD-DQN and IDM by paired
+McNemar tests on success and Wilcoxon tests on time below d_min.
+
+The package: ``settings`` (the section's checks, suites, policies by name), ``runs`` (the one
+parallel rollout runner), ``tables`` (the statistics), ``markdown``, ``figures``, ``studies``
+(robustness and held-out families) and ``stage`` (``drowsy evaluate`` itself).
+"""
+
+from .runs import rollouts
+from .settings import STAGE, SUITES, check_policies, known_policies, suites_for, validate
+from .stage import evaluate
+from .studies import heldout_study, robustness
+from .tables import Tables, ablation, across_seeds, per_family, summarise, tables
+
+__all__ = [
+    "STAGE",
+    "SUITES",
+    "Tables",
+    "ablation",
+    "across_seeds",
+    "check_policies",
+    "evaluate",
+    "heldout_study",
+    "known_policies",
+    "per_family",
+    "robustness",
+    "rollouts",
+    "summarise",
+    "suites_for",
+    "tables",
+    "validate",
+]

@@ -1,0 +1,128 @@
+"""``drowsy evaluate``: the paired evaluation as a cached stage."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from ..cache import Artifact, ArtifactStore
+from ..progress import Progress, ensure
+from ..rollout import evaluation_seeds
+from ..sim.scenarios import draw_scenario, suite_kinds
+from ..stages import cache_params, stage_function
+from .figures import figures
+from .markdown import markdown
+from .runs import rollouts
+from .settings import STAGE, check_policies, hard_fraction, resolve_policies, suites_for, validate
+from .studies import heldout_study, robustness
+from .tables import tables
+
+
+@stage_function(STAGE)
+def evaluate(
+    cfg: dict,
+    store: ArtifactStore,
+    policies: list[str],
+    agent_runs: dict,
+    n_scenarios: int,
+    provider=None,
+    provider_key: str = "scripted",
+    *,
+    suite: str = "all",
+    force: bool = False,
+    progress: Progress | None = None,
+    heldout_runs: dict | None = None,
+) -> Artifact:
+    """The paired evaluation (and, with ``evaluate.robustness``, the robustness studies and, given
+    ``heldout_runs`` ({family: agent artefact trained without it}), the held-out-family study)."""
+    progress = ensure(progress)
+    validate(cfg, suite, n_scenarios)
+    heldout_runs = heldout_runs or {}
+    check_policies(cfg, policies)
+    suites = suites_for(suite)
+    seeds = evaluation_seeds(cfg, n_scenarios)
+    mix = {}
+    for su in suites:
+        kinds = suite_kinds(cfg, su)
+        mix[su] = pd.Series([draw_scenario(s, cfg, kinds).kind for s in seeds]).value_counts(normalize=True).to_dict()
+    paper_hard = hard_fraction(cfg)
+    resolved = resolve_policies(cfg, policies, agent_runs)
+    params = cache_params(cfg, STAGE, policies=policies, n=n_scenarios, suites=suites, drowsiness=provider_key)
+    inputs = {f"{p}/{s}": art.key for p in policies if p in agent_runs for s, art in agent_runs[p].items()}
+    inputs.update({f"heldout/{f}": art.key for f, art in sorted(heldout_runs.items())})
+    step_s = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
+    batch = cfg["evaluate"]["batch"]
+    impairment = (
+        "the driver's true state"
+        if cfg["sim"]["drowsiness"]["impairment_from"] == "true"
+        else "the detector's θ (paper)"
+    )
+
+    def build(tmp: Path) -> dict:
+        rows, dyn = [], {}
+        tasks = [
+            (su, name, agent_seed, cond, a, a == 0 and name == policies[0] and agent_seed == min(by_seed))
+            for su in suites
+            for name, by_seed in resolved.items()
+            for agent_seed in by_seed
+            for cond in ("drowsy", "alert")
+            for a in range(0, len(seeds), batch)
+        ]
+        jobs = [
+            (resolved[name][agent_seed], seeds[a : a + batch], cond, suite_kinds(cfg, su), batch if first else 0)
+            for su, name, agent_seed, cond, a, first in tasks
+        ]
+        with progress.task(
+            f"evaluate: {len(policies)} policies x {n_scenarios} x 2 x {len(suites)} suite(s)", total=len(tasks)
+        ) as adv:
+            for (su, name, agent_seed, cond, _, first), (part, traces) in zip(
+                tasks, rollouts(cfg, provider, jobs, adv)
+            ):
+                rows += [dict(r, policy=name, agent_seed=agent_seed, suite=su) for r in part]
+                if first:
+                    dyn[(su, cond)] = traces
+        df = pd.DataFrame(rows)
+        df.to_csv(tmp / "evaluation.csv", index=False)
+        tabs = tables(df)
+        tabs.summary.to_csv(tmp / "evaluation_summary.csv", index=False)
+        tabs.paired.to_csv(tmp / "evaluation_paired.csv", index=False)
+        tabs.families.to_csv(tmp / "evaluation_families.csv", index=False)
+        tabs.seeds.to_csv(tmp / "evaluation_seeds.csv", index=False)
+        tabs.ablation.to_csv(tmp / "evaluation_ablation.csv", index=False)
+        source = (
+            "detector timelines (DEW segments: drowsy driver, NSRW segments: alert driver)"
+            if provider is not None
+            else "scripted (θ = the driver's true state)"
+        )
+        robust = None
+        if cfg["evaluate"]["robustness"]:
+            robust = robustness(cfg, {k: v[min(v)] for k, v in resolved.items()}, provider, tmp, progress)
+            algo = cfg["evaluate"]["heldout_algo"]
+            if heldout_runs and algo in resolved:
+                from ..agents.policy import greedy_from
+
+                held = heldout_study(
+                    cfg,
+                    resolved[algo][min(resolved[algo])],
+                    {f: greedy_from(a, cfg) for f, a in heldout_runs.items()},
+                    provider,
+                    progress,
+                )
+                held.to_csv(tmp / "heldout_families.csv", index=False)
+                robust = pd.concat([robust, held], ignore_index=True)
+        (tmp / "evaluation.md").write_text(markdown(tabs, mix, n_scenarios, source, impairment, robust))
+        figures(df, dyn, policies[0], seeds[:batch], suites, tmp, step_s)
+        summary = {
+            "scenarios": n_scenarios,
+            "suites": suites,
+            "mix": mix,
+            "paper_hard_fraction": paper_hard,
+            "drowsiness": source,
+            "impairment": impairment,
+            "table": tabs.summary.to_dict(orient="records"),
+            "ablation": tabs.ablation.to_dict(orient="records"),
+        }
+        return summary
+
+    return store.publish(STAGE, params, inputs, build, force=force, progress=progress)
