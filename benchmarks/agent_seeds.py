@@ -27,7 +27,7 @@ from pipelines.agents.policy import greedy_from  # noqa: E402
 from pipelines.agents.stage import train_one  # noqa: E402
 from pipelines.cache import ArtifactStore  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
-from pipelines.pipeline import drowsiness_source  # noqa: E402
+from pipelines.timelines import drowsiness_source  # noqa: E402
 from pipelines.rollout import run_episodes  # noqa: E402
 from pipelines.seeds import scenario_ids  # noqa: E402
 from pipelines.stats import wilson  # noqa: E402

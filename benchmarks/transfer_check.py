@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from pipelines.cache import ArtifactStore  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
-from pipelines.pipeline import timelines_stage  # noqa: E402
+from pipelines.timelines import timelines_stage  # noqa: E402
 from pipelines.report import for_config  # noqa: E402
 from pipelines.synth import synthesize  # noqa: E402
 

@@ -44,7 +44,7 @@ def simulate(
     progress = ensure(progress)
     provider = None
     if drowsy == "detector":
-        from .pipeline import theta_provider, timelines_stage
+        from .timelines import theta_provider, timelines_stage
 
         provider = theta_provider(cfg, timelines_stage(cfg, store, progress=progress), "train")
     s = cfg["sim"]

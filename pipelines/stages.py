@@ -199,7 +199,7 @@ STAGES: dict[str, Stage] = {
                 "monitor.stall_s",
             ),
             modules=(
-                "pipeline.py",
+                "timelines.py",
                 "detect/final.py",
                 "detect/calibration.py",
                 "monitor.py",

@@ -117,7 +117,7 @@ def test_theta_provider_replays_detector_segments_and_keeps_parts_apart(tmp_path
 
     import pandas as pd
 
-    from pipelines.pipeline import theta_provider
+    from pipelines.timelines import theta_provider
 
     cfg = load_config(None)
     files = {}

@@ -15,7 +15,7 @@ the threshold of its own fold (``tests/test_detect.py`` asserts it on indices). 
 subject accuracy, F1, ROC-AUC and Brier score, their mean with a subject-level bootstrap 95 %
 interval, how often each candidate was selected, and the optimism of the inner score (inner best
 F1 minus the outer F1). Every outer detector is kept, so the drowsiness timelines the agents see
-(``pipeline.timelines_stage``) come from a detector that never saw that subject.
+(``timelines.timelines_stage``) come from a detector that never saw that subject.
 """
 
 from __future__ import annotations
