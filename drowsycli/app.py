@@ -91,22 +91,24 @@ class State:
         from pipelines.pipeline import detector_for, detector_stage
 
         if path is None:
-            self.announce(
-                command, set(), {"detector"}, lambda: detector_stage(cfg, self.store(), progress=self.progress)
-            )
+            build = lambda: detector_stage(cfg, self.store(), progress=self.progress)  # noqa: E731
+            self.announce(command, {"detector"}, build, cfg)
         return detector_for(cfg, self.store(), path, progress=self.progress)
 
-    def announce(self, command: str, own: set, targets: set, call: Callable) -> None:
+    def announce(self, command: str, targets: set, call: Callable, cfg: dict) -> None:
         """Say what ``call`` will build before it starts (upstream stages with an estimate); with
         --no-upstream, refuse instead when an upstream stage is missing. Cached stages it
-        resolves print their one status line here, and not again when the command runs."""
+        resolves print their one status line here, and not again when the command runs. What
+        the command owns, and the graph, come from the declarations (``pipelines/stages.py``)."""
         from pipelines.pipeline import build_order, estimate_s, plan
-        from pipelines.stages import STAGES
+        from pipelines.stages import STAGES, owned_by
+
+        own = owned_by(command)
 
         _, missing = plan(self.store(), call)
         if missing is None:
             return
-        order = build_order(missing.stage, targets)
+        order = build_order(missing.stage, targets, cfg)
         upstream = [s for s in order if s not in own]
         if not upstream:
             return  # only the command's own stages: that is what was asked for

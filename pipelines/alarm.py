@@ -32,9 +32,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .config import require
+from .config import require, validates
 
 
+@validates
 def validate(cfg: dict) -> None:
     a = cfg["alarm"]
     c = a["consecutive"]

@@ -44,7 +44,7 @@ import warnings
 import numpy as np
 import pandas as pd
 
-from .config import require
+from .config import require, validates
 from .errors import DataError
 
 METHODS = ("none", "center", "robust_z")
@@ -52,6 +52,7 @@ REFERENCES = ("initial", "running")
 CLIP = 10.0  # robust z beyond this is "far outside the driver's range" already
 
 
+@validates
 def validate(cfg: dict) -> None:
     """``detect.baseline`` against ``extract.baseline_s`` and ``hrv.baseline_step_s``."""
     b = cfg["detect"]["baseline"]

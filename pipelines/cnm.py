@@ -24,7 +24,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from .config import require
+from .config import require, validates
 from .errors import ConfigError
 
 NAME = re.compile(r"^C(?P<C>\d+)_N(?P<N>\d+)_M(?P<M>\d+)$")
@@ -65,6 +65,7 @@ class CNM:
         }
 
 
+@validates
 def validate(cfg: dict) -> None:
     c = cfg["cnm"]
     lo, hi = c["capsule_s"]

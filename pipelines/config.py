@@ -204,3 +204,29 @@ def require(condition: bool, key: str, expected: str, value: Any) -> None:
     """Reject a semantically invalid setting, naming the key."""
     if not condition:
         raise ConfigError(f"config key '{key}' must be {expected}, got {value!r}")
+
+
+# how many times each validator's body ran in this process (tests count it: once per config)
+VALIDATIONS: dict[str, int] = {}
+_VALID: set[str] = set()
+
+
+def validates(fn):
+    """A section validator that runs once per process for the same config and arguments: the load
+    (``checks.validate_config``) checks every section, and the stages that call the same validator
+    again before their work find it done. A failing check is not remembered: it fails every time."""
+    import functools
+
+    name = f"{fn.__module__}.{fn.__qualname__}"
+
+    @functools.wraps(fn)
+    def wrapper(cfg: dict, *args):
+        key = digest([name, cfg, list(args)])
+        if key in _VALID:
+            return None
+        VALIDATIONS[name] = VALIDATIONS.get(name, 0) + 1
+        fn(cfg, *args)
+        _VALID.add(key)
+        return None
+
+    return wrapper

@@ -31,7 +31,7 @@ from joblib import Parallel, delayed, parallel_config
 from . import hrv
 from .cache import Artifact, ArtifactStore
 from .cnm import CNM, selected
-from .config import require
+from .config import require, validates
 from .errors import DataError, DrowsyError
 from .extract import load_recording_peaks, load_windows
 from .progress import Progress, ensure
@@ -41,6 +41,7 @@ from .threads import released, worker_pool
 STAGE = "hrv"
 
 
+@validates
 def validate(cfg: dict) -> None:
     s = cfg["sweep"]
     require(

@@ -43,7 +43,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .config import require
+from .config import require, validates
 from .errors import ConfigError
 
 QUALITY_ORDER = ("ok", "few_beats", "flat", "nan")  # worse to the right
@@ -51,6 +51,7 @@ QUALITY_ORDER = ("ok", "few_beats", "flat", "nan")  # worse to the right
 CALIBRATING = "calibrating"
 
 
+@validates
 def validate(cfg: dict) -> None:
     """The ``monitor`` section (checked before any work)."""
     m = cfg["monitor"]

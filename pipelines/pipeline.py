@@ -14,6 +14,16 @@ from .errors import ConfigError
 from .progress import Progress, ensure
 
 
+def resolve(
+    stage: str, cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+):
+    """Stage ``stage``'s artefact for ``cfg``: from the cache, or built with whatever upstream it
+    needs, by the build function its declaration names (``pipelines/stages.py``)."""
+    from .stages import builder
+
+    return builder(stage)(cfg, store, data_dir, force=force, progress=progress)
+
+
 def extract_stage(
     cfg: dict,
     store: ArtifactStore,
@@ -65,6 +75,13 @@ def benchmark_stage(
 
     hrv_arts = hrv_stage(cfg, store, data_dir, progress=progress)
     return hrv_arts, benchmark(cfg, store, hrv_arts, force=force, progress=progress)
+
+
+def benchmark_artifact(
+    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+) -> Artifact:
+    """The benchmark stage's own artefact (``benchmark_stage`` without the HRV artefacts)."""
+    return benchmark_stage(cfg, store, data_dir, force=force, progress=progress)[1]
 
 
 def detector_stage(
@@ -141,16 +158,17 @@ def plan(store: ArtifactStore, call):
         store.plan_only = False
 
 
-def build_order(first: str, targets: set[str]) -> list[str]:
+def build_order(first: str, targets: set[str], cfg: dict | None = None) -> list[str]:
     """The declared stages from ``first`` down to ``targets``: each is downstream of ``first``
-    (or is it) and upstream of a target (or is one), in the stages' declared order."""
+    (or is it) and upstream of a target (or is one) under these settings, in declared order."""
     from .stages import STAGES
 
     up: dict[str, set[str]] = {}
 
     def upstream_closure(name: str) -> set[str]:
         if name not in up:
-            up[name] = {name}.union(*(upstream_closure(u) for u in STAGES[name].upstream)) if name in STAGES else {name}
+            parents = STAGES[name].upstream_for(cfg) if name in STAGES else ()
+            up[name] = {name}.union(*(upstream_closure(u) for u in parents))
         return up[name]
 
     if first == "synth":

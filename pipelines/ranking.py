@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from .cache import Artifact, ArtifactStore
-from .config import require
+from .config import require, validates
 from .features import load_features
 from .plotting import pyplot
 from .progress import Progress, ensure
@@ -28,6 +28,7 @@ STAGE = "features"
 METHODS = ["RFE", "MI", "RF", "PI"]
 
 
+@validates
 def validate(cfg: dict) -> None:
     f = cfg["features"]
     require(f["folds"] >= 2, "features.folds", "at least 2", f["folds"])

@@ -9,53 +9,7 @@ from pathlib import Path
 
 from .cache import ArtifactStore
 from .config import digest
-
-SECTIONS = [
-    ("extract", "Data and windows", "drowsy extract", [], []),
-    ("features", "HRV feature ranking", "drowsy features", ["ranking.md"], ["ranking.png"]),
-    (
-        "benchmark",
-        "Detector benchmark (CNM configurations x models, both protocols)",
-        "drowsy sweep-configs",
-        ["cv_table.md", "best_configurations.md"],
-        [],
-    ),
-    (
-        "loso",
-        "Detection across drivers: nested leave-one-subject-out (the headline)",
-        "drowsy sweep-configs",
-        ["loso.md"],
-        ["loso_subjects.png"],
-    ),
-    (
-        "timelines",
-        "Detection as an alarm on drivers it never saw (the agents' drowsiness timelines)",
-        "drowsy train-agent",
-        ["alarm.md"],
-        [],
-    ),
-    (
-        "detector",
-        "Selected detector (hold-out set, calibrated)",
-        "drowsy train-detector",
-        [],
-        ["confusion_matrix.png", "roc_pr.png", "reliability.png"],
-    ),
-    ("agent-comparison", "Agent training comparison", "drowsy train-agent --algo all", [], ["training_comparison.png"]),
-    (
-        "evaluate",
-        "Evaluation (paired drowsy / alert scenarios, paper and stress suites)",
-        "drowsy evaluate",
-        ["evaluation.md"],
-        [
-            "vehicle_dynamics.png",
-            "drowsiness_impact.png",
-            "robustness_delay_s.png",
-            "robustness_impairment_from.png",
-            "robustness_road_mu.png",
-        ],
-    ),
-]
+from .stages import STAGES
 
 
 def summary_block(store: ArtifactStore, cfg: dict) -> list[str]:
@@ -233,7 +187,11 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
     md += summary_block(store, cfg)
     html_figs: dict[str, str] = {}
     missing = []
-    for stage, title, command, tables, figures in SECTIONS:
+    # one section per declared stage that has one (pipelines/stages.py), in the declared order
+    for stage, declared in STAGES.items():
+        if not declared.in_report:
+            continue
+        title, command, tables, figures = declared.title, declared.command, declared.tables, declared.figures
         art, others = for_config(store, stage, cfg)
         md += [f"## {title}", ""]
         if art is None:

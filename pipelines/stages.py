@@ -24,6 +24,15 @@ PACKAGE = Path(__file__).resolve().parent
 
 @dataclass(frozen=True)
 class Stage:
+    """One declared stage. ``upstream`` lists every stage it may need; ``needs(cfg)``, when given,
+    narrows that to what these settings need (the timelines read the LOSO study's detectors or the
+    final detector, by ``detect.outer``). ``owners`` are the commands for which building it is the
+    work asked for (anything else they build is announced as upstream); ``command`` is the one to
+    name when it is missing. ``tables`` and ``figures`` make its report section (under ``title``),
+    and with ``exports`` the files each command copies to the results directory. ``build`` is
+    ``"module:function"`` under ``pipelines``: the function that resolves it from a config, a store
+    and its upstream, ``(cfg, store, data_dir=None, *, force=False, progress=None)``."""
+
     name: str
     title: str
     command: str
@@ -33,8 +42,27 @@ class Stage:
     ignores: tuple[str, ...] = ()
     tables: tuple[str, ...] = ()
     figures: tuple[str, ...] = ()
+    exports: tuple[str, ...] = ()
     in_report: bool = True
     libraries: tuple[str, ...] = field(default=("numpy", "scipy", "pandas"))
+    owners: tuple[str, ...] = ()
+    build: str | Callable = ""
+    needs: Callable[[dict], tuple[str, ...]] | None = None
+
+    def upstream_for(self, cfg: dict | None) -> tuple[str, ...]:
+        """The stages these settings make it read (all of ``upstream`` without settings)."""
+        if cfg is None or self.needs is None:
+            return self.upstream
+        return self.needs(cfg)
+
+    @property
+    def results(self) -> tuple[str, ...]:
+        """The files a command copies to the results directory."""
+        return self.tables + self.figures + self.exports
+
+
+def _timelines_needs(cfg: dict) -> tuple[str, ...]:
+    return ("loso",) if cfg["detect"]["outer"] == "loso" else ("detector",)
 
 
 SIM = (
@@ -78,6 +106,8 @@ STAGES: dict[str, Stage] = {
             reads=("seed", "data", "extract", "synth"),
             ignores=("extract.n_jobs", "synth.n_jobs", "paths"),
             modules=ECG + ("extract.py",),
+            owners=("extract",),
+            build="pipeline:extract_stage",
             libraries=("numpy", "scipy", "pandas", "neurokit2", "pyedflib", "wfdb"),
         ),
         Stage(
@@ -89,6 +119,8 @@ STAGES: dict[str, Stage] = {
             ignores=("sweep", "cnm"),
             modules=("cnm.py", "hrv.py", "features.py", "baseline.py"),
             in_report=False,
+            owners=("sweep-configs",),
+            build="pipeline:hrv_stage",
             libraries=("numpy", "scipy", "neurokit2", "numba"),
         ),
         Stage(
@@ -101,6 +133,9 @@ STAGES: dict[str, Stage] = {
             modules=("ranking.py",),
             tables=("ranking.md",),
             figures=("ranking.png",),
+            exports=("ranking.csv",),
+            owners=("features",),
+            build="pipeline:features_stage",
             libraries=("numpy", "pandas", "scikit-learn"),
         ),
         Stage(
@@ -118,6 +153,7 @@ STAGES: dict[str, Stage] = {
             modules=DETECT,
             in_report=False,
             libraries=LEARN,
+            owners=("sweep-configs",),
         ),
         Stage(
             "search",
@@ -129,6 +165,7 @@ STAGES: dict[str, Stage] = {
             modules=DETECT,
             in_report=False,
             libraries=LEARN,
+            owners=("sweep-configs",),
         ),
         Stage(
             "benchmark",
@@ -139,30 +176,13 @@ STAGES: dict[str, Stage] = {
             ignores=DETECT_RUN + DETECT_OTHER,
             modules=("detect/benchmark.py",),
             tables=("cv_table.md", "best_configurations.md"),
-        ),
-        Stage(
-            "detector",
-            "Selected detector (hold-out set)",
-            "drowsy train-detector",
-            reads=("seed", "detect", "data", "extract.window_s", "extract.baseline_s", "hrv", "features"),
-            upstream=("hrv", "benchmark"),
-            ignores=("features.cnm", "detect.search", "detect.loso", "detect.outer", "detect.personal") + DETECT_RUN,
-            modules=(
-                "detect/final.py",
-                "detect/models.py",
-                "detect/training.py",
-                "detect/protocol.py",
-                "detect/calibration.py",
-                "detect/settings.py",
-                "threads.py",
-                "baseline.py",
-            ),
-            figures=("confusion_matrix.png", "roc_pr.png", "reliability.png"),
-            libraries=LEARN,
+            exports=("cv_table.csv", "selection.json"),
+            owners=("sweep-configs",),
+            build="pipeline:benchmark_artifact",
         ),
         Stage(
             "loso",
-            "Nested leave-one-subject-out evaluation (the subject protocol's headline)",
+            "Detection across drivers: nested leave-one-subject-out (the headline)",
             "drowsy sweep-configs",
             reads=("seed", "detect", "data", "extract.window_s", "extract.baseline_s", "hrv", "features"),
             upstream=("hrv",),
@@ -179,11 +199,36 @@ STAGES: dict[str, Stage] = {
             modules=DETECT + ("detect/loso.py", "detect/final.py", "detect/calibration.py", "detect/personal.py"),
             tables=("loso.md",),
             figures=("loso_subjects.png",),
+            exports=("loso_subjects.csv", "loso_selection.csv"),
             libraries=LEARN,
+            owners=("sweep-configs", "train-detector"),
+            build="pipeline:loso_stage",
+        ),
+        Stage(
+            "detector",
+            "Selected detector (hold-out set, calibrated)",
+            "drowsy train-detector",
+            reads=("seed", "detect", "data", "extract.window_s", "extract.baseline_s", "hrv", "features"),
+            upstream=("hrv", "benchmark"),
+            ignores=("features.cnm", "detect.search", "detect.loso", "detect.outer", "detect.personal") + DETECT_RUN,
+            modules=(
+                "detect/final.py",
+                "detect/models.py",
+                "detect/training.py",
+                "detect/protocol.py",
+                "detect/calibration.py",
+                "detect/settings.py",
+                "threads.py",
+                "baseline.py",
+            ),
+            figures=("confusion_matrix.png", "roc_pr.png", "reliability.png"),
+            libraries=LEARN,
+            owners=("sweep-configs", "train-detector"),
+            build="pipeline:detector_stage",
         ),
         Stage(
             "timelines",
-            "Detector timelines",
+            "Detection as an alarm on drivers it never saw (the agents' drowsiness timelines)",
             "drowsy train-agent",
             reads=("seed", "evaluate.detector_overlap", "data", "extract", "hrv", "detect.outer", "monitor", "alarm"),
             upstream=("detector", "loso"),
@@ -207,6 +252,9 @@ STAGES: dict[str, Stage] = {
                 "alarm.py",
             ),
             tables=("alarm.md",),
+            owners=("train-agent",),
+            build="timelines:timelines_stage",
+            needs=_timelines_needs,
         ),
         # seed: the validation scenarios of policy selection; the phase tolerance: selection's rollouts
         Stage(
@@ -237,6 +285,7 @@ STAGES: dict[str, Stage] = {
             + SIM,
             in_report=False,
             libraries=("numpy", "torch", "numba"),
+            owners=("train-agent",),
         ),
         Stage(
             "agent-comparison",
@@ -246,6 +295,8 @@ STAGES: dict[str, Stage] = {
             upstream=("agent",),
             modules=("agents/stage.py", "stats.py"),
             figures=("training_comparison.png",),
+            exports=("training_curves.csv",),
+            owners=("train-agent",),
         ),
         Stage(
             "evaluate",
@@ -286,10 +337,57 @@ STAGES: dict[str, Stage] = {
                 "robustness_impairment_from.png",
                 "robustness_road_mu.png",
             ),
+            exports=(
+                "evaluation.csv",
+                "evaluation_summary.csv",
+                "evaluation_paired.csv",
+                "evaluation_families.csv",
+                "evaluation_seeds.csv",
+                "evaluation_ablation.csv",
+                "robustness.csv",
+                "heldout_families.csv",
+            ),
             libraries=("numpy", "scipy", "pandas", "torch", "numba"),
+            owners=("evaluate",),
         ),
     ]
 }
+
+
+def owned_by(command: str) -> set[str]:
+    """The stages whose building is the work ``drowsy COMMAND`` was asked for."""
+    return {name for name, st in STAGES.items() if command in st.owners}
+
+
+def results_of(*stages: str) -> list[str]:
+    """The files the named stages copy to the results directory, in declared order."""
+    return [f for name in stages for f in STAGES[name].results]
+
+
+def builder(stage: str) -> Callable:
+    """The function that resolves ``stage`` (its declared ``build``), imported on first use."""
+    import importlib
+
+    build = STAGES[stage].build
+    if callable(build):
+        return build
+    module, _, function = build.partition(":")
+    if not function:
+        raise ValueError(f"stage {stage!r} declares no build function")
+    return getattr(importlib.import_module(f"pipelines.{module}"), function)
+
+
+def mermaid(cfg: dict | None = None) -> str:
+    """The stage graph as a Mermaid flowchart, from the declarations (README's picture)."""
+    lines = ["flowchart LR"]
+    for name, st in STAGES.items():
+        lines.append(
+            f'    {name.replace("-", "_")}["{name}<br/><small>drowsy {st.owners[0] if st.owners else "-"}</small>"]'
+        )
+    for name, st in STAGES.items():
+        for up in st.upstream_for(cfg):
+            lines.append(f"    {up.replace('-', '_')} --> {name.replace('-', '_')}")
+    return "\n".join(lines) + "\n"
 
 
 def _get(cfg: dict, path: str) -> Any:
@@ -399,3 +497,7 @@ def covered(stage: str, path: str) -> bool:
             return True
     # reading a section object counts as covered when everything under it is declared
     return any(p.startswith(path + ".") for p in st.reads + st.ignores)
+
+
+if __name__ == "__main__":  # `python -m pipelines.stages`: the stage graph for the README
+    print(mermaid(), end="")

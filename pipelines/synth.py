@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 from joblib import Parallel, delayed
 
-from .config import digest, require
+from .config import digest, require, validates
 from .errors import DataError
 from .progress import Progress, ensure
 from .threads import released
@@ -64,6 +64,7 @@ def subject_ids(n_subjects: int, seed: int) -> list[str]:
     return [f"{i + 1:02d}{s}" for i, s in enumerate(sexes)]
 
 
+@validates
 def validate(cfg: dict) -> None:
     s = cfg["synth"]
     require(s["subjects"] >= 1, "synth.subjects", "at least 1", s["subjects"])

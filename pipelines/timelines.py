@@ -15,7 +15,7 @@ import numpy as np
 
 from .cache import Artifact, ArtifactStore
 from .progress import Progress, ensure
-from .stages import cache_params, stage_function
+from .stages import STAGES, cache_params, stage_function
 
 
 @stage_function("timelines")
@@ -32,11 +32,11 @@ def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress:
     from .extract import resolve_data_dir
 
     pipeline.check_cohort_for_outer(cfg, data_dir)
-    if cfg["detect"]["outer"] == "loso":
-        det_art = pipeline.loso_stage(cfg, store, data_dir, progress=progress)
+    (source_stage,) = STAGES["timelines"].upstream_for(cfg)  # the LOSO study's detectors, or the final one
+    det_art = pipeline.resolve(source_stage, cfg, store, data_dir, progress=progress)
+    if source_stage == "loso":
         stems = None  # every recording
     else:
-        det_art = pipeline.detector_stage(cfg, store, data_dir, progress=progress)
         held = pd.read_csv(det_art.file("holdout_predictions.csv"))
         stems = sorted({"_".join(w.split("_")[:2]) for w in held.window_id})
     data_path = resolve_data_dir(cfg, data_dir, progress, plan_only=store.plan_only)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import require
+from .config import require, validates
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,7 @@ class Window:
         return self.start_s + length_s
 
 
+@validates
 def validate(cfg: dict) -> None:
     e = cfg["extract"]
     require(e["window_s"] > 0, "extract.window_s", "positive", e["window_s"])

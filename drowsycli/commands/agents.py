@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from pipelines.inputs import seed_list, tensorboard_dir, writable_dir
+from pipelines.stages import results_of
 
 from ..app import FLAG, State, app, guarded
 from ..ui import out
@@ -66,7 +67,7 @@ def train_agent(
     def run_training():
         return agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress, extra=extra)
 
-    st.announce("train-agent", {"timelines", "agent", "agent-comparison"}, {"agent", "agent-comparison"}, run_training)
+    st.announce("train-agent", {"agent", "agent-comparison"}, run_training, cfg)
     runs, comp = run_training()
     out.print(
         "training episodes, by summary.json's names: final_return_mean10 / _min10 (the last 10 episodes' "
@@ -87,7 +88,7 @@ def train_agent(
     if tb_dir is not None:
         out.print(f"tensorboard: {len(runs)} run(s) -> {tb_dir} (tensorboard --logdir {tb_dir})")
     if comp is not None:
-        results = export_results(cfg, [comp], ["training_comparison.png", "training_curves.csv"])
+        results = export_results(cfg, [comp], results_of("agent-comparison"))
         out.print(
             f"order by mean return (last 50 episodes): {', '.join(comp.summary['order_by_mean_return_last50'])}; "
             f"figure: {results / 'training_comparison.png'}"

@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from pipelines.inputs import tensorboard_dir
+from pipelines.stages import owned_by, results_of
 
 from ..app import FLAG, State, app, guarded
 from ..ui import out
@@ -71,10 +72,9 @@ def sweep_configs(
         from pipelines.pipeline import check_cohort_for_outer
 
         check_cohort_for_outer(cfg, data_dir)  # before the sweep, not after it
-    own = {"hrv", "cv", "search", "benchmark", "detector", "loso"}
-    st.announce(
-        "sweep-configs", own, {"hrv"} if hrv_only else own, lambda: _detection_chain(cfg, st, data_dir, hrv_only)
-    )
+    own = owned_by("sweep-configs")
+    chain = lambda: _detection_chain(cfg, st, data_dir, hrv_only)  # noqa: E731
+    st.announce("sweep-configs", {"hrv"} if hrv_only else own, chain, cfg)
     arts = hrv_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
     n_caps = sum(a.summary["shape"][0] * a.summary["shape"][1] for a in arts.values())
     out.print(f"hrv: {len(arts)} configuration(s), {n_caps:,} capsules -> {st.store().root / 'hrv'}")
@@ -104,7 +104,7 @@ def _report_loso(cfg: dict, st: State, data_dir, force: bool) -> None:
 
     lo = loso_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
     s = lo.summary
-    results = export_results(cfg, [lo], ["loso.md", "loso_subjects.csv", "loso_selection.csv", "loso_subjects.png"])
+    results = export_results(cfg, [lo], results_of("loso"))
 
     def ci(k: str) -> str:
         return f"{s[k]['mean']:.3f} [{s[k]['ci95'][0]:.3f}, {s[k]['ci95'][1]:.3f}]"
@@ -129,19 +129,7 @@ def _report_detector(cfg: dict, st: State, det, tb_dir: Optional[Path] = None) -
 
     bench = for_config(st.store(), "benchmark", cfg)[0]
     sel = bench.summary["selection"] if bench else {}
-    results = export_results(
-        cfg,
-        [a for a in (bench, det) if a is not None],
-        [
-            "cv_table.csv",
-            "cv_table.md",
-            "best_configurations.md",
-            "selection.json",
-            "confusion_matrix.png",
-            "roc_pr.png",
-            "reliability.png",
-        ],
-    )
+    results = export_results(cfg, [a for a in (bench, det) if a is not None], results_of("benchmark", "detector"))
     s = det.summary
     h = s["holdout"]
     if sel:
@@ -169,9 +157,7 @@ def train_detector(
     st: State = ctx.obj
     cfg = st.config()
     tb_dir = tensorboard_dir(tensorboard, st.config()["paths"]["tensorboard_dir"])
-    st.announce(
-        "train-detector", {"detector", "loso"}, {"detector", "loso"}, lambda: _detection_chain(cfg, st, data_dir)
-    )
+    st.announce("train-detector", owned_by("train-detector"), lambda: _detection_chain(cfg, st, data_dir), cfg)
     det = detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
     _report_detector(cfg, st, det, tb_dir)
     _report_loso(cfg, st, data_dir, force)
@@ -192,15 +178,12 @@ def features(
     st: State = ctx.obj
     cfg = st.config({"features": {"top_k": top_k}} if top_k is not None else None)
     st.announce(
-        "features",
-        {"features"},
-        {"features"},
-        lambda: features_stage(cfg, st.store(), cnm, data_dir, progress=st.progress),
+        "features", {"features"}, lambda: features_stage(cfg, st.store(), cnm, data_dir, progress=st.progress), cfg
     )
     art = features_stage(cfg, st.store(), cnm, data_dir, force=force, progress=st.progress)
     s = art.summary
     from pipelines.pipeline import export_results
 
-    results = export_results(cfg, [art], ["ranking.md", "ranking.csv", "ranking.png"])
+    results = export_results(cfg, [art], results_of("features"))
     out.print(f"features ({s['cnm']}): top {', '.join(n.replace('HRV_', '') for n in s['top_features'][:6])}")
     out.print(f"table: {results / 'ranking.md'}; figure: {results / 'ranking.png'}")

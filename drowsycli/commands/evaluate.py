@@ -7,6 +7,7 @@ from typing import Optional
 import typer
 
 from pipelines.inputs import count
+from pipelines.stages import results_of
 
 from ..app import FLAG, State, app, guarded
 from ..ui import out
@@ -52,25 +53,9 @@ def evaluate(
     def run_evaluation():
         return evaluate_stage(cfg, st.store(), names, n, suite=suite, force=force, progress=st.progress)
 
-    st.announce("evaluate", {"evaluate"}, {"evaluate"}, run_evaluation)
+    st.announce("evaluate", {"evaluate"}, run_evaluation, cfg)
     art = run_evaluation()
-    files = [
-        "evaluation.csv",
-        "evaluation.md",
-        "evaluation_summary.csv",
-        "evaluation_paired.csv",
-        "evaluation_families.csv",
-        "evaluation_seeds.csv",
-        "evaluation_ablation.csv",
-        "vehicle_dynamics.png",
-        "drowsiness_impact.png",
-        "robustness.csv",
-        "robustness_delay_s.png",
-        "robustness_impairment_from.png",
-        "robustness_road_mu.png",
-        "heldout_families.csv",
-    ]
-    results = export_results(cfg, [art], files)
+    results = export_results(cfg, [art], results_of("evaluate"))
     for row in art.summary["table"]:
         out.print(
             f"{row['suite']:>6s} {row['policy']:>12s} {row['condition']:>6s}: "

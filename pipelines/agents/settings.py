@@ -3,7 +3,7 @@ argument fails in well under a second, before any stage runs)."""
 
 from __future__ import annotations
 
-from ..config import require
+from ..config import require, validates
 
 # (double, dueling, blind). dd-dqn-blind is the θ ablation: DD-DQN that always observes θ = 0.
 ALGOS = {
@@ -15,6 +15,7 @@ ALGOS = {
 }
 
 
+@validates
 def validate(cfg: dict, algos: list[str]) -> None:
     for a in algos:
         require(a in ALGOS, "--algo", f"one of {', '.join(ALGOS)} or all", a)

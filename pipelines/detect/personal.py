@@ -36,9 +36,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..baseline import level, relative
-from ..config import require
+from ..config import require, validates
 
 
+@validates
 def validate(cfg: dict) -> None:
     p = cfg["detect"]["personal"]
     require(isinstance(p["enabled"], bool), "detect.personal.enabled", "true or false", p["enabled"])

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..config import require
+from ..config import require, validates
 from .protocol import PROTOCOLS
 
 MODELS = ["rnn", "lstm", "gru", "cnn_lstm", "ae_lstm"]
@@ -24,6 +24,7 @@ def validate_hparams(name: str, hp: dict, key: str) -> None:
         require(float(hp["ae_weight"]) >= 0, f"{key}.ae_weight", "non-negative", hp["ae_weight"])
 
 
+@validates
 def validate(cfg: dict) -> None:
     d = cfg["detect"]
     require(d["protocol"] in PROTOCOLS, "detect.protocol", f"one of {', '.join(PROTOCOLS)}", d["protocol"])

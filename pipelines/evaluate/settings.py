@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..config import validates
 from ..errors import DrowsyError
 from ..sim.controllers import BASELINES, make_baseline
 
@@ -19,6 +20,7 @@ PAPER = {
 }
 
 
+@validates
 def validate(cfg: dict, suite: str, n_scenarios: int) -> None:
     """The evaluation's settings and arguments, before any work."""
     from ..config import require

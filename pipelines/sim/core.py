@@ -21,7 +21,7 @@ from enum import IntEnum
 import numpy as np
 from numba import njit
 
-from ..config import require
+from ..config import require, validates
 from .radar import sense
 from .scenarios import Scenario, lead_speed_profile, lead_switch_step
 from .scenarios import validate as validate_scenarios
@@ -122,6 +122,7 @@ def history_of(cfg: dict) -> int:
 PHASES = np.array(["acceleration", "braking", "following"])
 
 
+@validates
 def validate(cfg: dict) -> None:
     s = cfg["sim"]
     v, road = s["vehicle"], s["road"]

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numba import njit
 
-from ..config import require
+from ..config import require, validates
 
 PAPER_KINDS = ["start_from_rest", "cruise", "gentle_decel", "hard_decel", "emergency_stop", "stop_and_go"]
 STRESS_KINDS = ["highway_stop", "cut_in", "low_friction_stop"]
@@ -68,6 +68,7 @@ def _check_range(value, key: str, low: float = 0.0, strict: bool = False) -> Non
     require(ok, key, f"a range [low, high] with {'>' if strict else '>='} {low:g} <= low <= high", value)
 
 
+@validates
 def validate(cfg: dict) -> None:
     """Every family's ranges: non-empty and physically possible (no negative gap, speed or decel)."""
     s = cfg["sim"]["scenario"]
