@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT))
 from pipelines.cache import ArtifactStore  # noqa: E402
 from pipelines.cnm import by_name  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
-from pipelines.detect.benchmark import _settings, fit_fold, model_hparams, window_data  # noqa: E402
+from pipelines.detect.cv import _settings, fit_fold, model_hparams, window_data  # noqa: E402
 from pipelines.detect.protocol import _inner_split, metrics  # noqa: E402
 from pipelines.extract import extract  # noqa: E402
 from pipelines.features import sweep  # noqa: E402

@@ -45,10 +45,10 @@ def ours(cfg, steps: int) -> float:
     t0 = time.perf_counter()
     states = None
     episodes = 0
-    while states is None or states[0]["steps"] < steps:
+    while states is None or states[0].steps < steps:
         episodes += 1
         states = train(learner, [env], episodes=episodes, states=states)
-    return states[0]["steps"] / (time.perf_counter() - t0)
+    return states[0].steps / (time.perf_counter() - t0)
 
 
 def batch_wall(cfg, seeds: list[int], episodes: int, threads: int = 1) -> tuple[float, int, float]:

@@ -32,7 +32,7 @@ from joblib import Parallel, delayed  # noqa: E402
 from pipelines.cache import ArtifactStore  # noqa: E402
 from pipelines.cnm import by_name  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
-from pipelines.detect.benchmark import fit_fold, plans, window_data  # noqa: E402
+from pipelines.detect.cv import fit_fold, plans, window_data  # noqa: E402
 from pipelines.features import sweep  # noqa: E402
 from pipelines.pipeline import extract_stage  # noqa: E402
 
@@ -84,7 +84,8 @@ def search_vs_grid(args) -> None:
 
     import numpy as np
 
-    from pipelines.detect.benchmark import _parallel, fold_columns, halving_search
+    from pipelines.detect.cv import _parallel, fold_columns
+    from pipelines.detect.search import halving_search
 
     space = {"units": [40, 100, 150], "layers": [1, 2], "dropout": [0.15, 0.25], "lr": [0.001, 0.002],
              "batch_size": [64]}

@@ -74,7 +74,7 @@ def ours(cfg, seeds, budget, target, every_episodes):
     def select(_, state):
         clock.pause()
         s = success(cfg, GreedyPolicy(learner.online.network(0)), seeds)
-        trace.append((clock.spent, state["steps"], s))
+        trace.append((clock.spent, state.steps, s))
         clock.resume()
         if s >= target or clock.spent >= budget:
             raise Reached

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from pipelines.cache import ArtifactStore  # noqa: E402
 from pipelines.cnm import by_name  # noqa: E402
 from pipelines.config import load_config, merge  # noqa: E402
-from pipelines.detect.benchmark import LABEL, phase1  # noqa: E402
+from pipelines.detect.cv import LABEL, phase1  # noqa: E402
 from pipelines.features import sweep  # noqa: E402
 from pipelines.pipeline import extract_stage  # noqa: E402
 

@@ -25,26 +25,24 @@ import builtins
 import contextlib
 import dataclasses
 import datetime as _dt
-import fcntl
 import hashlib
 import json
 import os
-import platform
 import shutil
 import time
 import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import __version__
+from . import __version__, stages
 from .config import digest
 from .errors import CacheError
+from .locks import build_lock, discard, fsync_dir, lock_is_held, move_aside, sweep_stale
 from .progress import Progress, ensure
 
 MANIFEST = "manifest.json"
@@ -91,16 +89,6 @@ class MissingStage(Exception):
 
     def __str__(self) -> str:
         return f"{self.stage}/{self.key} is not cached"
-
-
-def library_versions() -> dict[str, str]:
-    out = {"python": platform.python_version(), "drowsy": __version__}
-    for name in ("numpy", "torch", "neurokit2", "scikit-learn"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
 
 
 def write_json(path: Path, obj: Any) -> None:
@@ -210,21 +198,16 @@ class ArtifactStore:
     # -- verification ---------------------------------------------------------
     def verify(self, path: Path) -> str | None:
         """Return ``None`` if the artefact at ``path`` is complete, else what is wrong."""
-        manifest_path = path / MANIFEST
-        if not manifest_path.is_file():
-            return "manifest.json is missing"
         try:
-            manifest = json.loads(manifest_path.read_text())
+            manifest = json.loads((path / MANIFEST).read_text())
             files = manifest["files"]
-        except (ValueError, KeyError, TypeError):
-            return "manifest.json is unreadable"
+        except (OSError, ValueError, KeyError, TypeError):
+            manifest, files = {}, {}
+        problem = _first_missing(path, manifest, files)  # the cheap checks first: presence and sizes
+        if problem is not None:
+            return problem
         for name, meta in files.items():
-            member = path / name
-            if not member.is_file():
-                return f"file '{name}' is missing"
-            if member.stat().st_size != meta["size"]:
-                return f"file '{name}' is truncated or changed ({member.stat().st_size} bytes, expected {meta['size']})"
-            if file_sha256(member) != meta["sha256"]:
+            if file_sha256(path / name) != meta["sha256"]:
                 return f"file '{name}' does not match its checksum"
         return None
 
@@ -241,7 +224,7 @@ class ArtifactStore:
             if self.plan_only:  # planning (--no-upstream, "what will be built") never touches it
                 ensure(progress).message(f"artefact {stage}/{key} is damaged ({problem}); left as it is")
                 return None
-            aside = self._move_aside(stage, path)
+            aside = move_aside(self.root / stage, path)
             ensure(progress).message(
                 f"artefact {stage}/{key} is damaged ({problem}); moved aside to {aside}; recomputing"
             )
@@ -280,31 +263,8 @@ class ArtifactStore:
     def lock(self, stage: str, key: str, progress: Progress | None = None) -> Iterator[None]:
         lock_dir = self.root / stage
         lock_dir.mkdir(parents=True, exist_ok=True)
-        path = lock_dir / f".{key}.lock"
-        with open(path, "a+") as fh:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                # another process is building this very artefact: say so, then wait for it
-                fh.seek(0)
-                holder = fh.read().strip() or "another process"
-                t0 = time.perf_counter()
-                ensure(progress).message(
-                    f"{stage}: waiting for {holder} (building {stage}/{key}); its result will be reused"
-                )
-                fcntl.flock(fh, fcntl.LOCK_EX)
-                ensure(progress).message(f"{stage}: waited {time.perf_counter() - t0:.1f} s for the other build")
-            fh.seek(0)
-            fh.truncate()
-            fh.write(f"pid {os.getpid()}")
-            fh.flush()
-            try:
-                yield
-            finally:
-                fh.seek(0)
-                fh.truncate()
-                fh.flush()
-                fcntl.flock(fh, fcntl.LOCK_UN)
+        with build_lock(lock_dir / f".{key}.lock", f"{stage}/{key}", progress):
+            yield
 
     def publish(
         self,
@@ -342,7 +302,7 @@ class ArtifactStore:
                 if hit is not None:
                     progress.message(f"{stage}: cache hit {hit.path} (built by another process)")
                     return hit
-            self._sweep_stale(stage)
+            sweep_stale(self.root / stage)
             tmp = self._tmpdir(stage, key)
             try:
                 t0 = started if started is not None else time.perf_counter()
@@ -396,7 +356,7 @@ class ArtifactStore:
                         found[n] = hit
                         missing.remove(n)
             if missing:
-                self._sweep_stale(stage)
+                sweep_stale(self.root / stage)
                 tmps = [self._tmpdir(stage, keys[n]) for n in missing]
                 try:
                     t0 = time.perf_counter()
@@ -433,41 +393,17 @@ class ArtifactStore:
             "inputs": inputs,
             "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "seconds": round(seconds, 3),
-            "versions": library_versions(),
+            "versions": stages.library_versions(),
             "command": COMMAND,  # what the user ran (the report credits it)
             "files": files,
         }
         write_json(tmp / MANIFEST, manifest)
-        _fsync_dir(tmp)
+        fsync_dir(tmp)
         if final.exists():
-            self._discard(final)
+            discard(final)
         os.rename(tmp, final)
-        _fsync_dir(final.parent)
+        fsync_dir(final.parent)
         return Artifact(stage, key, final, manifest, cached=False)
-
-    def _move_aside(self, stage: str, path: Path) -> Path:
-        """A damaged artefact is kept for inspection, out of the store's way (``.damaged/``)."""
-        aside = self.root / stage / ".damaged" / f"{path.name}-{time.strftime('%Y%m%dT%H%M%S')}-{uuid.uuid4().hex[:4]}"
-        aside.parent.mkdir(parents=True, exist_ok=True)
-        os.rename(path, aside)
-        return aside
-
-    def _discard(self, path: Path) -> None:
-        aside = path.parent / f".trash-{path.name}-{uuid.uuid4().hex[:8]}"
-        os.rename(path, aside)
-        shutil.rmtree(aside, ignore_errors=True)
-
-    def _sweep_stale(self, stage: str) -> None:
-        """Remove temporary directories left by processes that no longer exist."""
-        for tmp in (self.root / stage).glob(".tmp-*"):
-            try:
-                pid = int(tmp.name.split("-")[2])
-            except (IndexError, ValueError):
-                continue
-            if not _pid_alive(pid):
-                shutil.rmtree(tmp, ignore_errors=True)
-        for trash in (self.root / stage).glob(".trash-*"):
-            shutil.rmtree(trash, ignore_errors=True)
 
     # -- listing and clearing -------------------------------------------------
     def stages(self) -> list[str]:
@@ -509,16 +445,7 @@ class ArtifactStore:
     def _build_is_live(self, stage: str, key: str) -> bool:
         """Whether a process holds ``key``'s build lock right now (a training run writing its
         checkpoints, a stage building)."""
-        lock = self.root / stage / f".{key}.lock"
-        if not lock.exists():
-            return False
-        with open(lock, "a+") as fh:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                return True
-            fcntl.flock(fh, fcntl.LOCK_UN)
-        return False
+        return lock_is_held(self.root / stage / f".{key}.lock")
 
     def checkpoints(self, stage: str | None = None) -> builtins.list[dict]:
         """Checkpoint directories (interrupted or running training runs): stage, key, size, live."""
@@ -538,10 +465,10 @@ class ArtifactStore:
             raise CacheError(f"cache clear: no stage {stage!r} in {self.root} (stages: {known})")
         rows = self.list(stage)
         for row in rows:
-            self._discard(row["path"])
+            discard(row["path"])
         self._resolved = {k: v for k, v in self._resolved.items() if stage is not None and k[0] != stage}
         for name in [stage] if stage else self.stages():
-            self._sweep_stale(name)
+            sweep_stale(self.root / name)
             for ck in self.checkpoints(name):
                 if not ck["live"]:  # a running training run keeps its checkpoints
                     shutil.rmtree(self.root / name / ".checkpoints" / ck["key"], ignore_errors=True)
@@ -563,25 +490,3 @@ def _first_missing(art: Path, manifest: dict, files: dict) -> str | None:
         if size != meta["size"]:
             return f"file '{name}' has {size} bytes, its manifest says {meta['size']}"
     return None
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _fsync_dir(path: Path) -> None:
-    for member in path.iterdir():
-        if member.is_file():
-            with open(member, "rb") as fh:
-                os.fsync(fh.fileno())
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)

@@ -37,7 +37,8 @@ from .cache import Artifact, ArtifactStore, content_sha256
 from .data import check_ecg_channel, header_duration_s, list_recordings, read_recording
 from .errors import DataError
 from .progress import Progress, ensure
-from .stages import cache_params, stage_function
+from .reads import stage_function
+from .stages import cache_params
 from .threads import released
 
 STAGE = "extract"

@@ -28,14 +28,15 @@ import numpy as np
 import pandas as pd
 from joblib import Parallel, delayed, parallel_config
 
-from . import hrv
+from . import hrv, spectra
 from .cache import Artifact, ArtifactStore
 from .cnm import CNM, selected
 from .config import require, validates
 from .errors import DataError, DrowsyError
 from .extract import load_recording_peaks, load_windows
 from .progress import Progress, ensure
-from .stages import cache_params, stage_function
+from .reads import stage_function
+from .stages import cache_params
 from .threads import released, worker_pool
 
 STAGE = "hrv"
@@ -80,7 +81,7 @@ def _task(
         with threadpool_limits(limits=1):
             return hrv.hrv_batch(window_peaks, sampling_rate, starts, length, features, options)
     finally:
-        hrv.clear_caches()
+        spectra.clear_caches()
 
 
 # what each workload's workers import before their first job (threads.preload)

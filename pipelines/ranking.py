@@ -22,7 +22,8 @@ from .config import require, validates
 from .features import load_features
 from .plotting import pyplot
 from .progress import Progress, ensure
-from .stages import cache_params, stage_function
+from .reads import stage_function
+from .stages import cache_params
 
 STAGE = "features"
 METHODS = ["RFE", "MI", "RF", "PI"]

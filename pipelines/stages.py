@@ -11,7 +11,6 @@ records each key read and fails if a stage read a path its declaration does not 
 
 from __future__ import annotations
 
-import contextvars
 import functools
 import hashlib
 from collections.abc import Callable
@@ -67,6 +66,7 @@ def _timelines_needs(cfg: dict) -> tuple[str, ...]:
 
 SIM = (
     "sim/core.py",
+    "sim/kernel.py",
     "sim/scenarios.py",
     "sim/radar.py",
     "sim/dbscan.py",
@@ -77,6 +77,8 @@ SIM = (
 ECG = ("data.py", "synth.py", "windows.py")
 DETECT = (
     "detect/benchmark.py",
+    "detect/cv.py",
+    "detect/search.py",
     "detect/models.py",
     "detect/training.py",
     "detect/protocol.py",
@@ -117,7 +119,7 @@ STAGES: dict[str, Stage] = {
             reads=("data.sampling_rate", "extract.window_s", "hrv"),
             upstream=("extract",),
             ignores=("sweep", "cnm"),
-            modules=("cnm.py", "hrv.py", "features.py", "baseline.py"),
+            modules=("cnm.py", "hrv.py", "spectra.py", "features.py", "baseline.py"),
             in_report=False,
             owners=("sweep-configs",),
             build="pipeline:hrv_stage",
@@ -275,6 +277,8 @@ STAGES: dict[str, Stage] = {
             ),
             modules=(
                 "agents/dqn.py",
+                "agents/networks.py",
+                "agents/replay.py",
                 "agents/stage.py",
                 "agents/policy.py",
                 "agents/settings.py",
@@ -326,6 +330,8 @@ STAGES: dict[str, Stage] = {
                 "threads.py",
                 "agents/policy.py",
                 "agents/dqn.py",
+                "agents/networks.py",
+                "agents/replay.py",
                 "agents/settings.py",
             )
             + SIM,
@@ -423,6 +429,22 @@ def fingerprint(stage: str) -> str:
     return h.hexdigest()[:16]
 
 
+def library_versions() -> dict[str, str]:
+    """The interpreter's, the package's and the main libraries' versions (every manifest's)."""
+    import platform
+    from importlib import metadata
+
+    from . import __version__
+
+    out = {"python": platform.python_version(), "drowsy": __version__}
+    for name in ("numpy", "torch", "neurokit2", "scikit-learn"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
 @functools.cache
 def libraries(stage: str) -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
@@ -434,60 +456,6 @@ def libraries(stage: str) -> dict[str, str]:
         except PackageNotFoundError:
             out[name] = "absent"
     return out
-
-
-# ----------------------------------------------------------------------------- read tracking
-_CURRENT: contextvars.ContextVar[str | None] = contextvars.ContextVar("drowsy_stage", default=None)
-
-
-def stage_function(stage: str) -> Callable:
-    """Mark a function as the body of ``stage``: config reads inside it are attributed to it."""
-
-    def wrap(fn: Callable) -> Callable:
-        @functools.wraps(fn)
-        def inner(*a, **kw):
-            token = _CURRENT.set(stage)
-            try:
-                return fn(*a, **kw)
-            finally:
-                _CURRENT.reset(token)
-
-        return inner
-
-    return wrap
-
-
-class TrackedConfig(dict):
-    """A config that records ``(stage, dotted path)`` for every key read inside a stage function."""
-
-    def __init__(self, data: dict, log: set, prefix: str = ""):
-        super().__init__(
-            {k: TrackedConfig(v, log, f"{prefix}{k}.") if isinstance(v, dict) else v for k, v in data.items()}
-        )
-        self._log, self._prefix = log, prefix
-
-    def _note(self, key) -> None:
-        stage = _CURRENT.get()
-        if stage is not None:
-            self._log.add((stage, f"{self._prefix}{key}"))
-
-    def __getitem__(self, key):
-        self._note(key)
-        return super().__getitem__(key)
-
-    def get(self, key, default=None):
-        self._note(key)
-        return super().get(key, default)
-
-    def __deepcopy__(self, memo):  # a merged copy is an ordinary config
-        import copy
-
-        return {k: copy.deepcopy(dict.__getitem__(self, k), memo) for k in self.keys()}
-
-    def __reduce__(self):  # sent to a worker process: an ordinary config
-        import copy
-
-        return (dict, (copy.deepcopy(self),))
 
 
 def covered(stage: str, path: str) -> bool:

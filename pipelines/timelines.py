@@ -15,7 +15,8 @@ import numpy as np
 
 from .cache import Artifact, ArtifactStore
 from .progress import Progress, ensure
-from .stages import STAGES, cache_params, stage_function
+from .reads import stage_function
+from .stages import STAGES, cache_params
 
 
 @stage_function("timelines")

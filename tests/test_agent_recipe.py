@@ -138,7 +138,8 @@ def test_large_margin_loss_is_dqfds():
 def test_pretraining_on_demonstrations_imitates_the_expert():
     """After DQfD's pre-training alone, the greedy network picks idm-aware's action on most of
     the expert's own states, and on states of fresh scenarios it never saw."""
-    from pipelines.agents.dqn import DQNConfig, Learner, collect_demonstrations
+    from pipelines.agents.dqn import DQNConfig, Learner
+    from pipelines.agents.replay import collect_demonstrations
     from pipelines.agents.stage import demonstrations
     from pipelines.sim.controllers import make_baseline
     from pipelines.sim.env import VectorLongitudinalEnv

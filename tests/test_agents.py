@@ -7,7 +7,7 @@ import torch
 
 from pipelines.agents.dqn import ALGOS, DQNConfig, Learner, QNetwork, ReplayBuffer, td_target, train
 from pipelines.agents.policy import GreedyPolicy, load_policy
-from pipelines.agents.stage import restore, snapshot, train_one, validate
+from pipelines.agents.stage import Selection, restore, snapshot, train_one, validate
 from pipelines.cache import ArtifactStore
 from pipelines.config import load_config
 from pipelines.errors import ConfigError, DrowsyError
@@ -97,10 +97,10 @@ def test_resume_equals_uninterrupted(tmp_path):
     def selector(learner, bests):  # what train_batch's selection keeps: when it ran and on which weights
         def select(s, state):
             w = float(sum(v.double().sum() for v in learner.online.seed_state(s).values()))
-            bests[s]["trace"].append({"episode": state["episodes"], "weights_sum": w})
+            bests[s].trace.append({"episode": state.episodes, "weights_sum": w})
         return select
 
-    fresh_best = lambda: [{"episode": None, "score": None, "trace": [], "weights": None} for _ in cs]
+    fresh_best = lambda: [Selection() for _ in cs]
     torch.manual_seed(0)
     a1, best1 = Learner(cs), fresh_best()
     full = train(a1, envs([3, 4]), episodes=10, select=selector(a1, best1), select_every=2, select_after=4)
@@ -108,7 +108,7 @@ def test_resume_equals_uninterrupted(tmp_path):
 
     def checkpoint(states):
         torch.save(snapshot(learner, env, states, ["d", "d"], [{}, {}], best), tmp_path / "ck.pt")
-        saved["episodes"] = [st["episodes"] for st in states]
+        saved["episodes"] = [st.episodes for st in states]
         raise Stop
 
     learner, env, best = Learner(cs), envs([3, 4]), fresh_best()
@@ -118,15 +118,15 @@ def test_resume_equals_uninterrupted(tmp_path):
     other = [dataclasses.replace(c, seed=c.seed + 90) for c in cs]  # fresh objects, other seeds
     learner, env, best = Learner(other), envs([99, 98]), fresh_best()
     states = restore(learner, env, torch.load(tmp_path / "ck.pt", weights_only=True), best)
-    assert [st["episodes"] for st in states] == saved["episodes"] and max(saved["episodes"]) >= 5
+    assert [st.episodes for st in states] == saved["episodes"] and max(saved["episodes"]) >= 5
     resumed = train(learner, env, episodes=10, states=states, select=selector(learner, best), select_every=2,
                     select_after=4)
     strip = lambda log: [{k: v for k, v in r.items() if k != "steps_per_s"} for r in log]
     for s in range(2):
-        assert strip(resumed[s]["log"]) == strip(full[s]["log"])
-        assert best[s]["trace"] == best1[s]["trace"] and best1[s]["trace"][0]["episode"] >= 4
-        for k, v in full[s]["final_weights"].items():
-            assert torch.equal(v, resumed[s]["final_weights"][k])
+        assert strip(resumed[s].log) == strip(full[s].log)
+        assert best[s].trace == best1[s].trace and best1[s].trace[0]["episode"] >= 4
+        for k, v in full[s].final_weights.items():
+            assert torch.equal(v, resumed[s].final_weights[k])
 
 
 def test_exported_policy_is_the_validation_best_snapshot(tmp_path):
@@ -155,7 +155,7 @@ def test_quick_dd_dqn_learns(tmp_path):
     c = DQNConfig.from_config(cfg, "dd-dqn", 0)
     torch.manual_seed(0)
     (state,) = train(Learner([c]), [VectorLongitudinalEnv(c.num_envs, cfg, seed=0)], episodes=96)
-    ret = np.array([r["return"] for r in state["log"]])
+    ret = np.array([r["return"] for r in state.log])
     assert ret[-16:].mean() > ret[:16].mean() + 100, (ret[:16].mean(), ret[-16:].mean())
 
 
@@ -197,7 +197,7 @@ def test_training_leaves_the_process_random_state_and_threads_alone():
     """No process-wide side effects: a detector fit and an agent's construction seed torch only
     inside ``fork_rng``, touch no numpy global state and restore the thread count; and the same
     seed still gives the same weights."""
-    from pipelines.detect.benchmark import fit_fold
+    from pipelines.detect.cv import fit_fold
 
     torch.manual_seed(12345)
     np.random.seed(54321)

@@ -11,7 +11,8 @@ import pytest
 from pipelines import pipeline, stages
 from pipelines.cache import ArtifactStore
 from pipelines.report import build_report
-from pipelines.stages import STAGES, Stage, cache_params, stage_function
+from pipelines.reads import stage_function
+from pipelines.stages import STAGES, Stage, cache_params
 
 
 @stage_function("toy")

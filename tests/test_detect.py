@@ -8,7 +8,8 @@ import torch
 from pipelines.cache import ArtifactStore
 from pipelines.config import load_config
 from pipelines.detect import models as M
-from pipelines.detect.benchmark import fit_fold, plans, validate, window_data
+from pipelines.detect.cv import fit_fold, plans, window_data
+from pipelines.detect.settings import validate
 from pipelines.detect.final import Detector, detect_recording
 from pipelines.detect.protocol import PROTOCOLS, make_plan
 from pipelines.errors import ConfigError, DataError, DrowsyError
@@ -281,7 +282,7 @@ def test_cv_on_a_dask_local_cluster_is_bit_identical_to_loky(trained, world, tmp
     gave: every fit seeds its own streams and runs on one torch / BLAS thread."""
     from dask.distributed import LocalCluster
 
-    from pipelines.detect.benchmark import phase1
+    from pipelines.detect.cv import phase1
 
     cfg, store, hrv_arts, _ = world
     ref = phase1(cfg, store, hrv_arts)  # the loky artefacts the trained fixture built (cache hits)
@@ -299,7 +300,7 @@ def test_cv_on_a_dask_local_cluster_is_bit_identical_to_loky(trained, world, tmp
 def test_unknown_search_strategy_and_unreachable_cv_scheduler(world, tmp_path):
     import socket
 
-    from pipelines.detect.benchmark import phase1
+    from pipelines.detect.cv import phase1
 
     cfg, _, hrv_arts, _ = world
     bad = dict(cfg, detect=dict(cfg["detect"], search=dict(cfg["detect"]["search"], strategy="hyperband")))
@@ -317,7 +318,8 @@ def test_unknown_search_strategy_and_unreachable_cv_scheduler(world, tmp_path):
 
 @pytest.mark.slow
 def test_halving_search_prunes_by_rungs_and_keeps_the_winner_comparable(world, tmp_path):
-    from pipelines.detect.benchmark import phase1, phase2
+    from pipelines.detect.cv import phase1
+    from pipelines.detect.search import phase2
 
     cfg, store, hrv_arts, _ = world
     space = {"units": [8, 16, 32], "layers": [1, 2], "dropout": [0.2], "lr": [0.001, 0.003], "batch_size": [0]}
@@ -339,7 +341,8 @@ def test_halving_search_prunes_by_rungs_and_keeps_the_winner_comparable(world, t
 def test_search_covers_the_named_configurations_besides_the_top_k(world, tmp_path):
     """detect.search.configs: the named configurations are searched besides the top_k by phase 1
     (a paper's own), each once; with top_k 0 only they are searched."""
-    from pipelines.detect.benchmark import best_of, phase1, phase2
+    from pipelines.detect.cv import phase1
+    from pipelines.detect.search import best_of, phase2
 
     cfg, store, hrv_arts, _ = world
     cv = phase1(cfg, store, hrv_arts)

@@ -65,7 +65,7 @@ def test_termination_stores_done_truncation_bootstraps_and_both_store_the_final_
     learner = Learner([small_config()])
     (state,) = train(learner, [TwoStepEnv(keep_up=0.5)], episodes=2)
     b = learner.buffers[0]
-    assert len(b) == 4 and state["episodes"] == 2
+    assert len(b) == 4 and state.episodes == 2
     last = {int(b.obs[i, 0]): i for i in range(4) if b.obs[i, 1] == 1}  # the transitions out of step 1
     term_i, trunc_i = last[0], last[1]
     assert b.done[term_i] == 1.0 and b.done[trunc_i] == 0.0  # truncation is not a terminal state
@@ -121,5 +121,5 @@ def test_epsilon_holds_through_guided_episodes_then_decays_linearly():
 def test_the_logged_keep_up_reads_sim_keep_up_fraction(keep_up, kept):
     """ego 60 m vs lead 100 m: kept up at 0.5, not at 0.7 (the fraction comes from the config)."""
     (state,) = train(Learner([small_config()]), [TwoStepEnv(keep_up=keep_up)], episodes=2)
-    assert [row["kept_up"] for row in state["log"]] == [kept, kept]
-    assert [row["collision"] for row in state["log"]] == [True, False]
+    assert [row["kept_up"] for row in state.log] == [kept, kept]
+    assert [row["collision"] for row in state.log] == [True, False]

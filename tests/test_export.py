@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from conftest import ROOT
-from pipelines.detect.benchmark import window_data
+from pipelines.detect.cv import window_data
 from pipelines.detect.final import Detector
 from pipelines.errors import DrowsyError
 from pipelines.export import export_detector, export_policy, read_description

@@ -6,7 +6,7 @@ import neurokit2 as nk
 import numpy as np
 import pytest
 
-from pipelines import hrv
+from pipelines import hrv, spectra
 from pipelines.cnm import by_name
 from pipelines.config import load_config
 from pipelines.errors import ConfigError
@@ -87,8 +87,8 @@ def test_capsules_with_few_beats_are_nan_exactly_where_neurokit_fails(n_peaks):
 def test_fallback_when_the_spectrum_peaks_above_the_bands(monkeypatch):
     """A bigeminal rhythm puts its largest PSD bin above 0.5 Hz: the engine must see it."""
     calls = []
-    full = hrv._welch_full
-    monkeypatch.setattr(hrv, "_welch_full", lambda *a: calls.append(1) or full(*a))
+    full = spectra._welch_full
+    monkeypatch.setattr(spectra, "_welch_full", lambda *a: calls.append(1) or full(*a))
     rr = np.tile([0.45, 1.15], 40)
     peaks = np.round(np.cumsum(np.r_[0.2, rr]) * FS).astype(int)
     assert_matches_neurokit(peaks[peaks < 60 * FS])

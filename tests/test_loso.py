@@ -39,7 +39,7 @@ def world(tmp_path_factory):
 @pytest.fixture(scope="module")
 def spied(world):
     """The study run once in-process, recording every fit's indices and every calibration."""
-    import pipelines.detect.benchmark as B
+    import pipelines.detect.cv as B
     import pipelines.detect.final as F
     import pipelines.detect.loso as L
 
@@ -177,7 +177,7 @@ def test_reliability_rows_count_every_window():
 def test_top_k_features_are_ranked_on_training_windows_only(world, monkeypatch):
     """features.top_k: every fold's ranking sees only that fold's training windows (never its
     validation, test or hold-out windows), and the fold trains on exactly those k features."""
-    import pipelines.detect.benchmark as B
+    import pipelines.detect.cv as B
     import pipelines.ranking as R
 
     cfg, store, arts, _ = world

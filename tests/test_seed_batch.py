@@ -11,7 +11,8 @@ import pytest
 import torch
 
 from helpers import assert_clean_failure, drowsy
-from pipelines.agents.dqn import DQNConfig, Learner, QNetwork, StackedLinear, StackedQNetwork, train
+from pipelines.agents.dqn import DQNConfig, Learner, QNetwork, train
+from pipelines.agents.networks import StackedLinear, StackedQNetwork
 from pipelines.agents.stage import train_batch, train_one
 from pipelines.cache import ArtifactStore
 from pipelines.config import load_config
@@ -78,13 +79,13 @@ def test_a_seed_trained_in_a_batch_of_five_is_the_seed_trained_alone():
         alone = Learner([configs[s]])
         (own,) = train(alone, envs_for(cfg, configs[s : s + 1]), episodes=20)
         assert alone.updates > 1600
-        assert strip(together[s]["log"]) == strip(own["log"]), runs[s]
-        for k, v in own["final_weights"].items():
-            assert torch.equal(together[s]["final_weights"][k], v), (runs[s], k)
+        assert strip(together[s].log) == strip(own.log), runs[s]
+        for k, v in own.final_weights.items():
+            assert torch.equal(together[s].final_weights[k], v), (runs[s], k)
         a = QNetwork(n_obs, 6, [32, 64, 32], [32, 16], True)
-        a.load_state_dict(together[s]["final_weights"])
+        a.load_state_dict(together[s].final_weights)
         b = QNetwork(n_obs, 6, [32, 64, 32], [32, 16], True)
-        b.load_state_dict(own["final_weights"])
+        b.load_state_dict(own.final_weights)
         with torch.no_grad():
             assert (a(states).argmax(1) == b(states).argmax(1)).float().mean() == 1.0
 

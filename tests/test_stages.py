@@ -10,7 +10,8 @@ import pytest
 import pipelines.cache as cache
 from conftest import tiny_config
 from pipelines.cache import ArtifactStore
-from pipelines.stages import STAGES, TrackedConfig, cache_params, covered, fingerprint, stage_function
+from pipelines.reads import TrackedConfig, stage_function
+from pipelines.stages import STAGES, cache_params, covered, fingerprint
 
 
 @pytest.fixture(scope="module")
@@ -118,9 +119,8 @@ def test_code_changes_change_the_key(monkeypatch, tmp_path):
 
     before = fingerprint("evaluate")
     fake = tmp_path / "pkg"
-    (fake / "sim").mkdir(parents=True)
-    (fake / "agents").mkdir()
     for rel in STAGES["evaluate"].modules + ("stages.py", "cache.py", "config.py"):
+        (fake / rel).parent.mkdir(parents=True, exist_ok=True)
         (fake / rel).write_bytes((st.PACKAGE / rel).read_bytes())
     monkeypatch.setattr(st, "PACKAGE", fake)
     fingerprint.cache_clear()
@@ -157,5 +157,8 @@ def test_every_module_that_computes_is_some_stage_s_code():
         "checks.py", "errors.py", "progress.py", "plotting.py",  # checks, messages, the backend
         "download.py", "report.py", "simulate.py", "export.py",  # commands that publish no cached artefact
         "tensorboard.py",  # writes views of artefacts, publishes none
+        "pipeline.py", "reads.py",  # which stages are built and which keys they read, not what they compute
+        "inputs.py", "stream.py",  # command-line arguments; the live monitor's session (no cached artefact)
+        "locks.py",  # the store's build locks and leftovers (how it publishes, not what)
     }
     assert every - declared == infrastructure

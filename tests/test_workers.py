@@ -9,7 +9,7 @@ import pickle
 import numpy as np
 from joblib import Parallel, delayed
 
-from pipelines import hrv
+from pipelines import hrv, spectra
 from pipelines.config import load_config
 from pipelines.features import _task
 from pipelines.threads import released, worker_pool
@@ -47,7 +47,7 @@ def test_an_hrv_task_leaves_no_cached_bases_behind():
     starts = np.array([0, int(10 * fs)])
     args = (peaks, fs, starts, length, cfg["hrv"]["features"], hrv.options_from_config(cfg))
     direct = hrv.hrv_batch(*args)
-    assert hrv._dft_basis.cache_info().currsize > 0  # the computation caches bases ...
+    assert spectra._dft_basis.cache_info().currsize > 0  # the computation caches bases ...
     values = _task(*args)
-    assert hrv._dft_basis.cache_info().currsize == 0  # ... which the sweep's task drops
+    assert spectra._dft_basis.cache_info().currsize == 0  # ... which the sweep's task drops
     np.testing.assert_array_equal(values, direct)

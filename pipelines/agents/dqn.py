@@ -32,6 +32,8 @@ from torch import nn
 
 from ..config import load_config
 from ..threads import denormals_flushed
+from .networks import QNetwork, StackedQNetwork
+from .replay import ReplayBuffer
 from .settings import ALGOS
 
 # the defaults are the `agent` section of configs/default.yaml: one source of defaults
@@ -92,33 +94,6 @@ class DQNConfig:
         )
 
 
-def mlp(sizes: list[int]) -> nn.Sequential:
-    layers = []
-    for a, b in zip(sizes[:-1], sizes[1:]):
-        layers += [nn.Linear(a, b), nn.ReLU()]
-    return nn.Sequential(*layers)
-
-
-class QNetwork(nn.Module):
-    """Shared 128-256-128 trunk; a 128-64 advantage stream (and, dueling, a 128-64 value stream)."""
-
-    def __init__(self, n_obs: int, n_actions: int, shared: list[int], stream: list[int], dueling: bool):
-        super().__init__()
-        self.dueling = dueling
-        self.shape = (n_obs, n_actions, list(shared), list(stream), dueling)
-        self.trunk = mlp([n_obs] + list(shared))
-        self.advantage = nn.Sequential(mlp([shared[-1]] + list(stream)), nn.Linear(stream[-1], n_actions))
-        if dueling:
-            self.value = nn.Sequential(mlp([shared[-1]] + list(stream)), nn.Linear(stream[-1], 1))
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        z = self.trunk(obs)
-        adv = self.advantage(z)
-        if not self.dueling:
-            return adv
-        return self.value(z) + adv - adv.mean(dim=1, keepdim=True)  # paper Eq. dueling aggregation
-
-
 def td_target(reward, done, next_obs, online: nn.Module, target: nn.Module, gamma: float, double):
     """``r + γ (1 - done) Q_target(s', a')`` with ``a'`` from the online net (double) or the target net.
 
@@ -136,137 +111,6 @@ def td_target(reward, done, next_obs, online: nn.Module, target: nn.Module, gamm
             else:
                 best = best_double
         return reward + gamma * (1.0 - done) * best
-
-
-class StackedLinear(nn.Module):
-    """S ``nn.Linear`` layers of one shape as one ``(S, out, in)`` weight: ``(S, n, in) -> (S, n, out)``.
-
-    Each seed's slice is computed exactly as in a stack of one (checked, forward and backward,
-    by tests/test_seed_batch.py), so the seeds batched together do not change one another's
-    results.
-    """
-
-    def __init__(self, layers: list[nn.Linear]):
-        super().__init__()
-        self.weight = nn.Parameter(torch.stack([m.weight.detach() for m in layers]).clone())
-        self.bias = nn.Parameter(torch.stack([m.bias.detach() for m in layers]).clone())
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.weight.shape[1] == 1:
-            # a single output (the value head): one seed alone would take BLAS's matrix-vector
-            # path, a stack the matrix-matrix one, which rounds differently; one small
-            # product per seed keeps every seed on the path it takes alone
-            return torch.stack([torch.addmm(b, xs, w.t()) for xs, w, b in zip(x, self.weight, self.bias)])
-        return torch.baddbmm(self.bias.unsqueeze(1), x, self.weight.transpose(1, 2))
-
-
-def _stack(modules: list[nn.Module]) -> nn.Module:
-    first = modules[0]
-    if isinstance(first, nn.Linear):
-        return StackedLinear(modules)  # type: ignore[arg-type]
-    if isinstance(first, nn.ReLU):
-        return nn.ReLU()
-    if isinstance(first, nn.Sequential):
-        return nn.Sequential(*[_stack([m[i] for m in modules]) for i in range(len(first))])  # type: ignore[index]
-    raise TypeError(f"cannot stack {type(first).__name__}")
-
-
-def _layers(seq: nn.Module) -> list[tuple[StackedLinear, bool]]:
-    out: list[list] = []
-    for m in seq.modules():
-        if isinstance(m, StackedLinear):
-            out.append([m, False])
-        elif isinstance(m, nn.ReLU):
-            out[-1][1] = True
-    return [(m, relu) for m, relu in out]
-
-
-def _run(path: list[tuple[StackedLinear, bool]], x: torch.Tensor) -> torch.Tensor:
-    for layer, relu in path:
-        x = layer.forward(x)
-        if relu:
-            x = torch.relu_(x)  # in place on a fresh product: no backward reads what it overwrites
-    return x
-
-
-class StackedQNetwork(nn.Module):
-    """S ``QNetwork``s of one shape as one module: observations ``(S, n, n_obs)`` to Q-values
-    ``(S, n, n_actions)``. Its state dict has ``QNetwork``'s names with a leading seed axis,
-    so ``network(s)`` is seed s's own ``QNetwork`` (the exported policy)."""
-
-    def __init__(self, nets: list[QNetwork]):
-        super().__init__()
-        self.dueling = nets[0].dueling
-        self.trunk = _stack([n.trunk for n in nets])
-        self.advantage = _stack([n.advantage for n in nets])
-        if self.dueling:
-            self.value = _stack([n.value for n in nets])
-        self.shape = nets[0].shape  # QNetwork's arguments, for network(s)
-
-        # the layers in call order, with whether a ReLU follows: called directly, since
-        # nn.Module's call machinery costs ~1/6 of a training step at these sizes
-        self._paths = [_layers(self.trunk), _layers(self.advantage)] + ([_layers(self.value)] if self.dueling else [])
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        z = _run(self._paths[0], obs)
-        adv = _run(self._paths[1], z)
-        if not self.dueling:
-            return adv
-        return _run(self._paths[2], z) + adv - adv.mean(dim=-1, keepdim=True)
-
-    def seed_state(self, s: int) -> dict[str, torch.Tensor]:
-        """Seed ``s``'s weights under ``QNetwork``'s names (copies)."""
-        return {k: v[s].detach().clone() for k, v in self.state_dict().items()}
-
-    def network(self, s: int) -> QNetwork:
-        net = QNetwork(*self.shape)
-        net.load_state_dict(self.seed_state(s))
-        return net.eval()
-
-
-class ReplayBuffer:
-    """FIFO ring buffer: when full, each new transition overwrites the oldest."""
-
-    def __init__(self, capacity: int, n_obs: int):
-        self.capacity, self.pos, self.full = capacity, 0, False
-        self.obs = np.zeros((capacity, n_obs), np.float32)
-        self.next_obs = np.zeros((capacity, n_obs), np.float32)
-        self.action = np.zeros(capacity, np.int64)
-        self.reward = np.zeros(capacity, np.float32)
-        self.done = np.zeros(capacity, np.float32)
-
-    def __len__(self) -> int:
-        return self.capacity if self.full else self.pos
-
-    def add(self, obs, action, reward, next_obs, done) -> None:
-        n = len(action)
-        idx = (self.pos + np.arange(n)) % self.capacity
-        self.obs[idx], self.action[idx], self.reward[idx] = obs, action, reward
-        self.next_obs[idx], self.done[idx] = next_obs, done
-        self.full = self.full or self.pos + n >= self.capacity
-        self.pos = int((self.pos + n) % self.capacity)
-
-    def sample(self, n: int, rng: np.random.Generator):
-        idx = rng.integers(0, len(self), n)
-        return self.obs[idx], self.action[idx], self.reward[idx], self.next_obs[idx], self.done[idx]
-
-    def state_dict(self) -> dict:
-        k = len(self)
-        return {
-            "pos": self.pos,
-            "full": self.full,
-            "obs": torch.from_numpy(self.obs[:k].copy()),
-            "next_obs": torch.from_numpy(self.next_obs[:k].copy()),
-            "action": torch.from_numpy(self.action[:k].copy()),
-            "reward": torch.from_numpy(self.reward[:k].copy()),
-            "done": torch.from_numpy(self.done[:k].copy()),
-        }
-
-    def load_state_dict(self, d: dict) -> None:
-        k = d["obs"].shape[0]
-        for name in ("obs", "next_obs", "action", "reward", "done"):
-            getattr(self, name)[:k] = d[name].numpy()
-        self.pos, self.full = int(d["pos"]), bool(d["full"])
 
 
 # the settings that must agree for seeds to train as one computation (everything but these)
@@ -288,32 +132,6 @@ def replay_bytes(c: DQNConfig, max_steps: int | None = None) -> int:
     if c.demo_episodes and max_steps is not None:
         cap += (c.demo_episodes + c.num_envs) * max_steps
     return per * cap
-
-
-def collect_demonstrations(env, expert, episodes: int, blind: bool = False) -> ReplayBuffer:
-    """``episodes`` finished episodes of ``expert`` (a rule-based policy that reads the scenario
-    through ``bind``) on ``env``, as transitions; ``blind``: θ is stored as 0, as that seed sees it
-    (the expert itself always sees θ)."""
-    from ..sim.controllers import bind
-    from ..sim.core import THETA
-
-    obs, _ = env.reset(seed=env.stream_seed)
-    buf = ReplayBuffer(max(1, (episodes + env.num_envs) * env.sim.n_decisions), obs.shape[1])
-    finished = 0
-    while finished < episodes:
-        action = bind(expert, env.sim)(obs)  # rebound every step: slots restart with new scenarios
-        nxt, reward, term, trunc, info = env.step(action)
-        done = term | trunc
-        real_next = nxt.copy()
-        if done.any():
-            real_next[done] = info["final_obs"]
-        o, n = obs.copy(), real_next
-        if blind:
-            o[:, THETA], n[:, THETA] = 0.0, 0.0
-        buf.add(o, action, reward, n, term.astype(np.float32))
-        finished += int(done.sum())
-        obs = nxt
-    return buf
 
 
 class Learner:
@@ -467,19 +285,35 @@ class Learner:
         self.updates = int(d["updates"])
 
 
+@dataclass
+class SeedState:
+    """Where one seed's training stands: the loop's own state, saved in checkpoints beside the
+    networks, the replay memory and the generators."""
+
+    obs: np.ndarray  # the observation of each environment slot
+    below: np.ndarray  # seconds below d_min so far in each slot's running episode
+    episodes: int = 0
+    steps: int = 0  # environment steps (all slots)
+    log: list[dict] = field(default_factory=list)  # one row per finished episode
+    last_loss: float = float("nan")
+    next_checkpoint: int = 0
+    next_select: int = 0
+    final_weights: dict | None = None  # the seed's weights when it finished its episodes
+
+
 def train(
     learner: Learner,
     envs: list,
     *,
     episodes: int,
-    states: list[dict] | None = None,
+    states: list[SeedState] | None = None,
     on_episode=None,
     checkpoint=None,
     checkpoint_every: int = 0,
     select=None,
     select_every: int = 0,
     select_after: int = 0,
-) -> list[dict]:
+) -> list[SeedState]:
     """Run every seed until it has finished ``episodes`` episodes; returns the seeds' training
     states (logs included), ``envs[s]`` being seed s's environment.
 
@@ -488,7 +322,7 @@ def train(
     on validation scenarios) at episode ``select_after`` and every ``select_every`` after it;
     ``checkpoint(states)`` whenever a seed passes a multiple of ``checkpoint_every``, after
     that step's selections. A seed that is done keeps its final weights in
-    ``state["final_weights"]`` (the batch may go on updating it while others finish).
+    ``state.final_weights`` (the batch may go on updating it while others finish).
     """
     S = learner.S
     if len(envs) != S:
@@ -498,16 +332,7 @@ def train(
         for cs, env in zip(learner.configs, envs):
             obs, _ = env.reset(seed=cs.seed)
             states.append(
-                {
-                    "obs": obs,
-                    "episodes": 0,
-                    "steps": 0,
-                    "log": [],
-                    "below": np.zeros(env.num_envs),
-                    "last_loss": float("nan"),
-                    "next_checkpoint": checkpoint_every,
-                    "next_select": select_after,
-                }
+                SeedState(obs, np.zeros(env.num_envs), next_checkpoint=checkpoint_every, next_select=select_after)
             )
         with denormals_flushed():
             learner.pretrain()  # DQfD's pre-training on the expert's transitions (none without them)
@@ -518,76 +343,75 @@ def train(
 def _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_every, select, select_every):
     c, S = learner.c, learner.S
     t0 = time.perf_counter()
-    steps0 = [st["steps"] for st in states]
-    live = [s for s in range(S) if states[s]["episodes"] < episodes]
+    steps0 = [st.steps for st in states]
+    live = [s for s in range(S) if states[s].episodes < episodes]
     for s in range(S):
-        if s not in live and "final_weights" not in states[s]:
-            states[s]["final_weights"] = learner.online.seed_state(s)
+        if s not in live and states[s].final_weights is None:
+            states[s].final_weights = learner.online.seed_state(s)
     while live:
-        actions = learner.act(np.stack([st["obs"] for st in states]), [st["episodes"] for st in states])
-        steps = []
+        actions = learner.act(np.stack([st.obs for st in states]), [st.episodes for st in states])
+        steps, stepped = [], {}
         for s in live:
             st, env, buf = states[s], envs[s], learner.buffers[s]
-            obs = st["obs"]
             next_obs, reward, term, trunc, info = env.step(actions[s])
             done = term | trunc
             real_next = next_obs.copy()
             if done.any():
                 real_next[done] = info["final_obs"]
-            buf.add(obs, actions[s], reward, real_next, term.astype(np.float32))
-            st["below"] += (info["gap"] < info["d_min"]) * env.sim.step_s
-            st["steps"] += env.num_envs
-            st["obs"], st["_info"], st["_done"] = next_obs, info, done
-            steps.append((len(buf), st["steps"] // env.num_envs))
+            buf.add(st.obs, actions[s], reward, real_next, term.astype(np.float32))
+            st.below += (info["gap"] < info["d_min"]) * env.sim.step_s
+            st.steps += env.num_envs
+            st.obs, stepped[s] = next_obs, (info, done)
+            steps.append((len(buf), st.steps // env.num_envs))
         # seeds step in lockstep: the same buffer fill and step count, so they update together
         fill, vstep = steps[0]
         if fill >= c.learning_starts and vstep % c.train_every == 0:
             for _ in range(c.gradient_steps):
                 losses = learner.update()
             for s in live:
-                states[s]["last_loss"] = float(losses[s])
+                states[s].last_loss = float(losses[s])
         save = False
         for s in list(live):
             st, env = states[s], envs[s]
-            info, done = st.pop("_info"), st.pop("_done")
+            info, done = stepped[s]
             if done.any():
                 _finish_episodes(learner, env, s, st, info, episodes, on_episode, t0, steps0[s])
-            if select and select_every and st["episodes"] >= st["next_select"]:
-                st["next_select"] += select_every
+            if select and select_every and st.episodes >= st.next_select:
+                st.next_select += select_every
                 select(s, st)
-            if checkpoint_every and st["episodes"] >= st["next_checkpoint"]:
-                st["next_checkpoint"] += checkpoint_every
+            if checkpoint_every and st.episodes >= st.next_checkpoint:
+                st.next_checkpoint += checkpoint_every
                 save = True
-            if st["episodes"] >= episodes:
-                st["final_weights"] = learner.online.seed_state(s)
+            if st.episodes >= episodes:
+                st.final_weights = learner.online.seed_state(s)
                 live.remove(s)
         if checkpoint and save:
             checkpoint(states)
     return states
 
 
-def _finish_episodes(learner, env, s, st, info, episodes, on_episode, t0, steps0) -> None:
+def _finish_episodes(learner, env, s, st: SeedState, info, episodes, on_episode, t0, steps0) -> None:
     keep_up = env.cfg["sim"]["keep_up_fraction"]
     fin = info["final_info"]
     for j, i in enumerate(fin["index"]):
-        if st["episodes"] >= episodes:
+        if st.episodes >= episodes:
             break
-        st["episodes"] += 1
+        st.episodes += 1
         row = {
-            "episode": st["episodes"],
+            "episode": st.episodes,
             "return": float(fin["episode_return"][j]),
             "length": int(fin["episode_length"][j]),
             "collision": bool(fin["collision"][j]),
-            "time_below_dmin_s": round(float(st["below"][i]), 3),
+            "time_below_dmin_s": round(float(st.below[i]), 3),
             "kept_up": bool(fin["ego_distance"][j] >= keep_up * fin["lead_distance"][j]),
-            "epsilon": round(learner.epsilon(st["episodes"] - 1), 4),
-            "loss": st["last_loss"],
-            "steps": st["steps"],
-            "steps_per_s": round((st["steps"] - steps0) / max(time.perf_counter() - t0, 1e-9), 1),
+            "epsilon": round(learner.epsilon(st.episodes - 1), 4),
+            "loss": st.last_loss,
+            "steps": st.steps,
+            "steps_per_s": round((st.steps - steps0) / max(time.perf_counter() - t0, 1e-9), 1),
             "scenario_seed": int(fin["scenario_seed"][j]),
         }
-        st["log"].append(row)
-        st["below"][i] = 0.0
+        st.log.append(row)
+        st.below[i] = 0.0
         if on_episode:
             on_episode(s, row)
 

@@ -35,7 +35,7 @@ def load_policy(art_or_dir, cfg: dict | None = None) -> tuple[torch.nn.Module, d
     """The exported policy (online Q-network) and its description; checks the spaces (against
     the observation ``cfg`` makes, when given: a policy trained on other columns is refused)."""
     from ..sim.core import history_of, observation_names
-    from .dqn import QNetwork
+    from .networks import QNetwork
 
     path = Path(getattr(art_or_dir, "path", art_or_dir))
     meta_file, weights = path / "policy.json", path / "policy.pt"

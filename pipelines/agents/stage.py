@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import copy
 import json
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,11 +26,12 @@ from ..config import digest
 from ..errors import DrowsyError
 from ..plotting import pyplot
 from ..progress import Progress, ensure
+from ..reads import stage_function
 from ..rollout import run_episodes, validation_seeds
 from ..sim.core import history_of, observation_names
-from ..stages import cache_params, stage_function
+from ..stages import cache_params
 from ..stats import t_interval
-from .dqn import DQNConfig, Learner, batch_signature, config_dict, train
+from .dqn import DQNConfig, Learner, SeedState, batch_signature, config_dict, train
 from .policy import GreedyPolicy, torch_threads
 from .settings import validate  # noqa: F401  (re-exported: the stage's checks)
 
@@ -90,40 +92,61 @@ def _set_env_state(env, e: dict) -> None:
     )
 
 
-def _state_out(st: dict) -> dict:
+@dataclass
+class Selection:
+    """One seed's policy selection: every validation score so far (``trace``) and the best
+    snapshot (its episode, score, validation record and weights)."""
+
+    episode: int | None = None
+    score: list | None = None  # selection_key's, compared as a list
+    record: dict | None = None
+    trace: list[dict] = field(default_factory=list)
+    weights: dict | None = None
+
+    def offer(self, episode: int, record: dict, score: list, weights) -> None:
+        """A validation result: traced, and kept when it beats the best so far (``weights()``)."""
+        self.trace.append({"episode": episode, **record})
+        if self.score is None or score > self.score:
+            self.episode, self.score, self.record, self.weights = episode, score, record, weights()
+
+
+def _state_out(st: SeedState) -> dict:
     out = {
-        "obs": torch.from_numpy(st["obs"].copy()),
-        "episodes": st["episodes"],
-        "steps": st["steps"],
-        "below": torch.from_numpy(st["below"].copy()),
-        "last_loss": st["last_loss"],
-        "next_checkpoint": st["next_checkpoint"],
-        "next_select": st["next_select"],
-        "log_json": json.dumps(st["log"]),
+        "obs": torch.from_numpy(st.obs.copy()),
+        "episodes": st.episodes,
+        "steps": st.steps,
+        "below": torch.from_numpy(st.below.copy()),
+        "last_loss": st.last_loss,
+        "next_checkpoint": st.next_checkpoint,
+        "next_select": st.next_select,
+        "log_json": json.dumps(st.log),
     }
-    if "final_weights" in st:
-        out["final_weights"] = st["final_weights"]
+    if st.final_weights is not None:
+        out["final_weights"] = st.final_weights
     return out
 
 
-def _state_in(s: dict) -> dict:
-    st = {
-        "obs": s["obs"].numpy().copy(),
-        "episodes": int(s["episodes"]),
-        "steps": int(s["steps"]),
-        "below": s["below"].numpy().copy(),
-        "last_loss": float(s["last_loss"]),
-        "next_checkpoint": int(s["next_checkpoint"]),
-        "next_select": int(s["next_select"]),
-        "log": json.loads(s["log_json"]),
-    }
-    if "final_weights" in s:
-        st["final_weights"] = s["final_weights"]
-    return st
+def _state_in(s: dict) -> SeedState:
+    return SeedState(
+        obs=s["obs"].numpy().copy(),
+        below=s["below"].numpy().copy(),
+        episodes=int(s["episodes"]),
+        steps=int(s["steps"]),
+        log=json.loads(s["log_json"]),
+        last_loss=float(s["last_loss"]),
+        next_checkpoint=int(s["next_checkpoint"]),
+        next_select=int(s["next_select"]),
+        final_weights=s.get("final_weights"),
+    )
 
 
 def snapshot(
-    learner: Learner, envs: list, states: list[dict], digests: list[str], params: list[dict], bests: list[dict]
+    learner: Learner,
+    envs: list,
+    states: list[SeedState],
+    digests: list[str],
+    params: list[dict],
+    bests: list[Selection],
 ) -> dict:
     """Everything a batch of seeds needs to continue exactly: the stacked networks and Adam
     moments, and per seed its replay memory, generators, simulator and loop state."""
@@ -134,8 +157,10 @@ def snapshot(
         "torch_rng": torch.get_rng_state(),
         "seeds": [
             {
-                "best_json": json.dumps({k: v for k, v in best.items() if k != "weights"}),
-                "best_weights": best["weights"] or {},
+                "best_json": json.dumps(
+                    {"episode": best.episode, "score": best.score, "record": best.record, "trace": best.trace}
+                ),
+                "best_weights": best.weights or {},
                 "buffer": buf.state_dict(),
                 "agent_rng": _np_state(rng),
                 "env": _env_state(env),
@@ -146,12 +171,15 @@ def snapshot(
     }
 
 
-def restore(learner: Learner, envs: list, ck: dict, bests: list[dict]) -> list[dict]:
+def restore(learner: Learner, envs: list, ck: dict, bests: list[Selection]) -> list[SeedState]:
     learner.load_state_dict(ck["learner"])
     torch.set_rng_state(ck["torch_rng"])
     states = []
     for one, buf, rng, env, best in zip(ck["seeds"], learner.buffers, learner.rngs, envs, bests):
-        best.update(json.loads(one["best_json"]), weights=one["best_weights"] or None)
+        saved = json.loads(one["best_json"])
+        best.episode, best.record, best.trace = saved["episode"], saved["record"], saved["trace"]
+        best.score = saved["score"]
+        best.weights = one["best_weights"] or None
         buf.load_state_dict(one["buffer"])
         _set_np_state(rng, one["agent_rng"])
         _set_env_state(env, one["env"])
@@ -182,7 +210,7 @@ def demonstrations(cfg: dict, c: DQNConfig, theta_provider=None):
     (pipelines/seeds.py), θ as this seed's environment would give it."""
     from ..sim.controllers import make_baseline
     from ..sim.env import VectorLongitudinalEnv
-    from .dqn import collect_demonstrations
+    from .replay import collect_demonstrations
 
     env = VectorLongitudinalEnv(c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed, stream="demonstration")
     # the expert's standstill gap: the baselines' IDM stops 4.8 m behind a stopped car, inside the
@@ -277,7 +305,7 @@ def train_batch(
         envs = [make_env(cfg, c, theta_provider) for (cfg, _, _), c in zip(ms, cs)]
         if cs[0].demo_episodes:
             learner.set_demonstrations([demonstrations(cfg, c, theta_provider) for (cfg, _, _), c in zip(ms, cs)])
-        bests: list[dict] = [{"episode": None, "score": None, "record": None, "trace": [], "weights": None} for _ in ms]
+        bests = [Selection() for _ in ms]
         states = None
         names = ", ".join(f"{algo} seed {seed}" for _, algo, seed in ms)
         if resume and ck_file.exists():
@@ -293,9 +321,7 @@ def train_batch(
                     "use --force to start over"
                 )
             states = restore(learner, envs, ck, bests)
-            progress.message(
-                f"train-agent {names}: resuming at episode {', '.join(str(st['episodes']) for st in states)}"
-            )
+            progress.message(f"train-agent {names}: resuming at episode {', '.join(str(st.episodes) for st in states)}")
 
         def save(sts):
             ck_dir.mkdir(parents=True, exist_ok=True)
@@ -310,17 +336,13 @@ def train_batch(
             cfg = ms[s][0]
             policy = GreedyPolicy(learner.online.network(s), blind=cs[s].blind)
             record = validation_record(cfg, policy, val_seeds[s], theta_provider)
-            best = bests[s]
-            best["trace"].append({"episode": st["episodes"], **record})
-            score = selection_key(cfg, record)
-            if best["score"] is None or score > best["score"]:
-                best.update(episode=st["episodes"], score=score, record=record, weights=learner.online.seed_state(s))
+            bests[s].offer(st.episodes, record, selection_key(cfg, record), lambda: learner.online.seed_state(s))
 
         total = sum(c.episodes for c in cs)
         label = f"train-agent {names}" if len(ms) == 1 else f"train-agent {len(ms)} runs together ({names})"
         with progress.task(label, total=total) as advance:
             if states is not None:
-                advance(sum(st["episodes"] for st in states))
+                advance(sum(st.episodes for st in states))
             states = train(
                 learner,
                 envs,
@@ -341,19 +363,20 @@ def train_batch(
     return store.publish_many(STAGE, entries, build, force=force and not resume, progress=progress)
 
 
-def _write_run(tmp: Path, cfg: dict, algo: str, seed: int, c: DQNConfig, state: dict, best: dict) -> dict:
+def _write_run(tmp: Path, cfg: dict, algo: str, seed: int, c: DQNConfig, state: SeedState, best: Selection) -> dict:
     """One run's artefact files and summary."""
-    log = pd.DataFrame(state["log"])
+    log = pd.DataFrame(state.log)
     w = cfg["agent"]["smoothing"]
     log["return_mean10"] = log["return"].rolling(w, min_periods=1).mean().round(4)
     log["return_min10"] = log["return"].rolling(w, min_periods=1).min().round(4)
     log.drop(columns=["steps_per_s"]).to_csv(tmp / "log.csv", index=False)  # wall-clock rates are not data
     # the exported policy: the snapshot that did best on the validation scenarios (the last one
     # when selection is off or never ran)
-    weights = best["weights"] or state["final_weights"]
+    weights = best.weights or state.final_weights
+    assert weights is not None  # a finished run has its final weights
     torch.save({k: v.cpu() for k, v in weights.items()}, tmp / "policy.pt")
-    if best["trace"]:
-        pd.DataFrame(best["trace"]).to_csv(tmp / "selection.csv", index=False)
+    if best.trace:
+        pd.DataFrame(best.trace).to_csv(tmp / "selection.csv", index=False)
     (tmp / "policy.json").write_text(
         json.dumps(
             {
@@ -368,7 +391,7 @@ def _write_run(tmp: Path, cfg: dict, algo: str, seed: int, c: DQNConfig, state: 
                 "n_actions": 6,
                 "seed": seed,
                 "episodes": c.episodes,
-                "selected_episode": best["episode"] or int(len(log)),
+                "selected_episode": best.episode or int(len(log)),
             },
             indent=2,
             sort_keys=True,
@@ -380,13 +403,13 @@ def _write_run(tmp: Path, cfg: dict, algo: str, seed: int, c: DQNConfig, state: 
         "algo": algo,
         "seed": seed,
         "episodes": int(len(log)),
-        "steps": int(state["steps"]),
+        "steps": int(state.steps),
         "final_return_mean10": float(log["return_mean10"].iloc[-1]),
         "final_return_min10": float(log["return_min10"].iloc[-1]),
         "collisions_last100": int(last.collision.sum()),
         "kept_up_last100": int(last.kept_up.sum()),
-        "selected_episode": best["episode"] or int(len(log)),
-        "selected_val_success": best["record"]["val_success"] if best.get("record") else None,
+        "selected_episode": best.episode or int(len(log)),
+        "selected_val_success": best.record["val_success"] if best.record else None,
     }
 
 

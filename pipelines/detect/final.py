@@ -23,9 +23,10 @@ from ..errors import DataError, DrowsyError
 from ..hrv import options_from_config as hrv_options
 from ..plotting import pyplot
 from ..progress import Progress, ensure
-from ..stages import cache_params, stage_function
-from .benchmark import _settings, window_data
+from ..reads import stage_function
+from ..stages import cache_params
 from .calibration import brier, calibrate, fit_calibration, reliability
+from .cv import _settings, window_data
 from .models import build_model
 from .protocol import _inner_split, make_plan, metrics
 
@@ -164,7 +165,7 @@ def fit_detector(
     Nothing outside ``pool`` is read. Returns the network, scaler, calibration, threshold, and
     which indices trained and validated. With ``features.top_k`` the features are ranked on the
     training windows (``rows``/``features`` name them) and ``columns`` says which were kept."""
-    from .benchmark import fold_columns
+    from .cv import fold_columns
     from .training import fit_scaled, predict_proba
 
     d = cfg["detect"]

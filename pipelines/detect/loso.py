@@ -29,9 +29,10 @@ import pandas as pd
 from ..cache import Artifact, ArtifactStore
 from ..errors import DataError
 from ..progress import Progress, ensure
-from ..stages import cache_params, stage_function
+from ..reads import stage_function
+from ..stages import cache_params
 from ..threads import released
-from .benchmark import _parallel, _settings, fit_fold, fold_columns, model_hparams, window_data
+from .cv import _parallel, _settings, fit_fold, fold_columns, model_hparams, window_data
 from .protocol import _inner_split, metrics
 
 STAGE = "loso"

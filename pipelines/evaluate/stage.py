@@ -8,9 +8,10 @@ import pandas as pd
 
 from ..cache import Artifact, ArtifactStore
 from ..progress import Progress, ensure
+from ..reads import stage_function
 from ..rollout import evaluation_seeds
 from ..sim.scenarios import draw_scenario, suite_kinds
-from ..stages import cache_params, stage_function
+from ..stages import cache_params
 from .figures import figures
 from .markdown import markdown
 from .runs import rollouts
