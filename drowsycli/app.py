@@ -16,6 +16,7 @@ import typer
 
 from pipelines import __version__
 from pipelines.errors import DrowsyError
+from pipelines.settings import Settings
 
 from .ui import RichProgress, console, out
 
@@ -43,10 +44,10 @@ class State:
     debug: bool
     no_upstream: bool = False
     results: Optional[Path] = None
-    _cfg: Optional[dict] = None
+    _cfg: Optional[Settings] = None
     _store: Optional[object] = None
 
-    def config(self, overrides: Optional[dict] = None) -> dict:
+    def config(self, overrides: Optional[dict] = None) -> Settings:
         from pipelines.checks import validate_config
         from pipelines.config import CONFIG_DIR, load_config, merge, resolve_profile
         from pipelines.errors import ConfigError
@@ -86,7 +87,7 @@ class State:
             self._store = ArtifactStore(self.artifacts)
         return self._store
 
-    def detector(self, cfg: dict, path: Optional[Path], command: str):
+    def detector(self, cfg: Settings, path: Optional[Path], command: str):
         """The detector at ``path``, else the current config's, announced and trained if missing."""
         from pipelines.pipeline import detector_for, detector_stage
 
@@ -95,7 +96,7 @@ class State:
             self.announce(command, {"detector"}, build, cfg)
         return detector_for(cfg, self.store(), path, progress=self.progress)
 
-    def announce(self, command: str, targets: set, call: Callable, cfg: dict) -> None:
+    def announce(self, command: str, targets: set, call: Callable, cfg: Settings) -> None:
         """Say what ``call`` will build before it starts (upstream stages with an estimate); with
         --no-upstream, refuse instead when an upstream stage is missing. Cached stages it
         resolves print their one status line here, and not again when the command runs. What

@@ -27,18 +27,20 @@ Examples
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .config import require, validates
+from .settings import Settings
 
 
 @validates
-def validate(cfg: dict) -> None:
-    a = cfg["alarm"]
-    c = a["consecutive"]
+def validate(cfg: Settings) -> None:
+    a = cfg.alarm
+    c = a.consecutive
     require(isinstance(c, int) and c >= 1, "alarm.consecutive", "an integer >= 1", c)
     for key in ("refractory_s", "grace_s", "alert_margin_s", "min_shift_s"):
         v = a[key]
@@ -69,7 +71,7 @@ def episodes_of(recording: Path, events_s: list[float], window_s: float) -> list
     return [(float(e) - window_s, float(e)) for e in events_s]
 
 
-def score(time_s: np.ndarray, alarms: np.ndarray, episodes: list[tuple[float, float]], a: dict) -> dict:
+def score(time_s: np.ndarray, alarms: np.ndarray, episodes: list[tuple[float, float]], a: Mapping) -> dict:
     """One recording: episodes detected and their delays, false alarms and alert hours."""
     delays = []
     for onset, end in episodes:
@@ -90,7 +92,7 @@ def score(time_s: np.ndarray, alarms: np.ndarray, episodes: list[tuple[float, fl
     }
 
 
-def evaluate(timelines: dict[str, tuple[pd.DataFrame, list[tuple[float, float]]]], a: dict, seed: int) -> dict:
+def evaluate(timelines: dict[str, tuple[pd.DataFrame, list[tuple[float, float]]]], a: Mapping, seed: int) -> dict:
     """Every recording's timeline (``time_s``, ``decision``) with its episodes: the alarm's
     figures, their subject-bootstrap intervals and the circular-shift chance test."""
     rng = np.random.default_rng([seed, 5051])

@@ -46,6 +46,7 @@ import pandas as pd
 
 from .config import require, validates
 from .errors import DataError
+from .settings import Settings
 
 METHODS = ("none", "center", "robust_z")
 REFERENCES = ("initial", "running")
@@ -53,30 +54,28 @@ CLIP = 10.0  # robust z beyond this is "far outside the driver's range" already
 
 
 @validates
-def validate(cfg: dict) -> None:
+def validate(cfg: Settings) -> None:
     """``detect.baseline`` against ``extract.baseline_s`` and ``hrv.baseline_step_s``."""
-    b = cfg["detect"]["baseline"]
-    require(b["method"] in METHODS, "detect.baseline.method", f"one of {', '.join(METHODS)}", b["method"])
-    require(b["reference"] in REFERENCES, "detect.baseline.reference", " or ".join(REFERENCES), b["reference"])
-    h = b["history_s"]
+    b = cfg.detect.baseline
+    require(b.method in METHODS, "detect.baseline.method", f"one of {', '.join(METHODS)}", b.method)
+    require(b.reference in REFERENCES, "detect.baseline.reference", " or ".join(REFERENCES), b.reference)
+    h = b.history_s
     require(
         h is None or (isinstance(h, (int, float)) and 0 < h < float("inf")),
         "detect.baseline.history_s",
         "null (the whole drive so far) or a positive number of seconds",
         h,
     )
-    step = cfg["hrv"]["baseline_step_s"]
+    step = cfg.hrv.baseline_step_s
     require(
         isinstance(step, (int, float)) and 0 < step < float("inf"),
         "hrv.baseline_step_s",
         "a positive number of seconds",
         step,
     )
-    B = cfg["extract"]["baseline_s"]
-    if b["method"] != "none":
-        require(
-            B > 0, "extract.baseline_s", f"> 0 (detect.baseline.method {b['method']} needs a calibration period)", B
-        )
+    B = cfg.extract.baseline_s
+    if b.method != "none":
+        require(B > 0, "extract.baseline_s", f"> 0 (detect.baseline.method {b.method} needs a calibration period)", B)
 
 
 def grid(duration_s: float, capsule: int, step_s: float, fs: float) -> np.ndarray:
@@ -130,15 +129,15 @@ def relative(X: np.ndarray, loc: np.ndarray, scale: np.ndarray, method: str) -> 
     return out.astype(np.float32)
 
 
-def settings(cfg: dict) -> dict:
+def settings(cfg: Settings) -> dict:
     """What a detector needs to rebuild the reference (kept in ``detector.json``)."""
-    b = cfg["detect"]["baseline"]
+    b = cfg.detect.baseline
     return {
-        "method": b["method"],
-        "reference": b["reference"],
-        "history_s": b["history_s"],
-        "baseline_s": float(cfg["extract"]["baseline_s"]),
-        "step_s": float(cfg["hrv"]["baseline_step_s"]),
+        "method": b.method,
+        "reference": b.reference,
+        "history_s": b.history_s,
+        "baseline_s": float(cfg.extract.baseline_s),
+        "step_s": float(cfg.hrv.baseline_step_s),
     }
 
 

@@ -7,6 +7,8 @@ not after the HRV sweep.
 
 from __future__ import annotations
 
+from .settings import Settings
+
 # Sizes that must fit one machine (memory, disk, time): a value above its bound is refused with
 # the reason, before any work, instead of a worker killed for memory an hour later. (The
 # replay memory is checked against the machine's memory by train-agent itself.)
@@ -53,7 +55,7 @@ NULLABLE = {
 }
 
 
-def _no_stray_nulls(cfg: dict, defaults: dict, prefix: str = "") -> None:
+def _no_stray_nulls(cfg: Settings, defaults: dict, prefix: str = "") -> None:
     """null only where the defaults allow it (a null default, or a documented meaning): a null
     elsewhere (``detect.folds: null``) is one clear error, not a TypeError in a stage."""
     from .errors import ConfigError
@@ -78,7 +80,7 @@ def _within_bounds(cfg: dict) -> None:
             require(node <= bound, path, f"at most {bound:g} ({what})", node)
 
 
-def validate_config(cfg: dict) -> dict:
+def validate_config(cfg: Settings) -> Settings:
     """Run every section's checks; returns ``cfg`` (raises ``ConfigError`` naming the key)."""
     from .agents.settings import validate as agents
     from .cnm import validate as cnm
@@ -88,35 +90,37 @@ def validate_config(cfg: dict) -> dict:
     from .features import validate as sweep
     from .monitor import validate as monitor
     from .ranking import validate as ranking
+    from .settings import plain
     from .synth import validate as synth
     from .windows import validate as windows
 
-    _no_stray_nulls(cfg, _read_yaml(DEFAULT_CONFIG))
-    _finite_numbers(cfg)
+    raw = plain(cfg)  # the YAML's shape (read without marking any key as a stage's read)
+    _no_stray_nulls(raw, _read_yaml(DEFAULT_CONFIG))
+    _finite_numbers(raw)
     require(
-        isinstance(cfg["seed"], int) and 0 <= cfg["seed"] < 2**32,
+        isinstance(cfg.seed, int) and 0 <= cfg.seed < 2**32,
         "seed",
         "an integer from 0 to 2**32 - 1",
-        cfg["seed"],
+        cfg.seed,
     )
-    _within_bounds(cfg)
+    _within_bounds(raw)
     # checks across sections (the sections' own validators run inside their stages too)
     from .cnm import by_name
 
-    by_name(cfg["detect"]["loso"]["configs"], cfg)  # unknown names fail here, naming the nearest valid ones
-    missing = [f for f in cfg["detect"]["personal"]["features"] if f not in cfg["hrv"]["features"]]
+    by_name(cfg.detect.loso.configs, cfg)  # unknown names fail here, naming the nearest valid ones
+    missing = [f for f in cfg.detect.personal.features if f not in cfg.hrv.features]
     require(not missing, "detect.personal.features", "features that hrv.features computes", missing)
-    if cfg["detect"]["personal"]["enabled"]:
-        B = cfg["extract"]["baseline_s"]
+    if cfg.detect.personal.enabled:
+        B = cfg.extract.baseline_s
         require(B > 0, "extract.baseline_s", "> 0 while detect.personal.enabled (its model is the baseline's)", B)
     require(
-        cfg["detect"]["personal"]["cnm"] in cfg["detect"]["loso"]["configs"],
+        cfg.detect.personal.cnm in cfg.detect.loso.configs,
         "detect.personal.cnm",
-        f"one of detect.loso.configs ({', '.join(cfg['detect']['loso']['configs'])})",
-        cfg["detect"]["personal"]["cnm"],
+        f"one of detect.loso.configs ({', '.join(cfg.detect.loso.configs)})",
+        cfg.detect.personal.cnm,
     )
-    n = len(cfg["detect"]["features"] or cfg["hrv"]["features"])
-    k = cfg["features"]["top_k"]
+    n = len(cfg.detect.features or cfg.hrv.features)
+    k = cfg.features.top_k
     require(k is None or (isinstance(k, int) and 1 <= k <= n), "features.top_k", f"null or 1 to {n} (the features)", k)
     from .alarm import validate as alarm
     from .baseline import validate as baseline
@@ -132,5 +136,5 @@ def validate_config(cfg: dict) -> dict:
     detect(cfg)
     monitor(cfg)
     agents(cfg, [])
-    evaluate(cfg, cfg["evaluate"]["suite"], cfg["evaluate"]["scenarios"])  # sim and scenarios included
+    evaluate(cfg, cfg.evaluate.suite, cfg.evaluate.scenarios)  # sim and scenarios included
     return cfg

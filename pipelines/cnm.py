@@ -26,6 +26,7 @@ import numpy as np
 
 from .config import require, validates
 from .errors import ConfigError
+from .settings import Settings
 
 NAME = re.compile(r"^C(?P<C>\d+)_N(?P<N>\d+)_M(?P<M>\d+)$")
 
@@ -66,16 +67,16 @@ class CNM:
 
 
 @validates
-def validate(cfg: dict) -> None:
-    c = cfg["cnm"]
-    lo, hi = c["capsule_s"]
-    require(0 < lo <= hi, "cnm.capsule_s", "[low, high] seconds with 0 < low <= high", c["capsule_s"])
-    nlo, nhi = c["capsules"]
-    require(2 <= nlo <= nhi, "cnm.capsules", "[low, high] with 2 <= low <= high", c["capsules"])
-    require(c["decimals"] >= 0, "cnm.decimals", "non-negative", c["decimals"])
+def validate(cfg: Settings) -> None:
+    c = cfg.cnm
+    lo, hi = c.capsule_s
+    require(0 < lo <= hi, "cnm.capsule_s", "[low, high] seconds with 0 < low <= high", c.capsule_s)
+    nlo, nhi = c.capsules
+    require(2 <= nlo <= nhi, "cnm.capsules", "[low, high] with 2 <= low <= high", c.capsules)
+    require(c.decimals >= 0, "cnm.decimals", "non-negative", c.decimals)
 
 
-def enumerate_configs(cfg: dict) -> list[CNM]:
+def enumerate_configs(cfg: Settings) -> list[CNM]:
     """Every candidate configuration, sorted by (C, N).
 
     Examples
@@ -86,24 +87,24 @@ def enumerate_configs(cfg: dict) -> list[CNM]:
     (66, True)
     """
     validate(cfg)
-    c = cfg["cnm"]
-    fs = cfg["data"]["sampling_rate"]
-    L = int(round(cfg["extract"]["window_s"] * fs))
-    scale = 10 ** c["decimals"]
+    c = cfg.cnm
+    fs = cfg.data.sampling_rate
+    L = int(round(cfg.extract.window_s * fs))
+    scale = 10**c.decimals
     out = []
-    lo, hi = c["capsule_s"]
+    lo, hi = c.capsule_s
     for seconds in range(int(np.ceil(lo)), int(np.floor(hi)) + 1):
         C = int(seconds * fs)
         if C > L:
             continue
-        for N in range(c["capsules"][0], c["capsules"][1] + 1):
+        for N in range(c.capsules[0], c.capsules[1] + 1):
             M = Fraction(C * N - L, (N - 1) * C)
             if 0 < M < 1 and (M * scale).denominator == 1:
-                out.append(CNM(C, N, M, L, c["decimals"]))
+                out.append(CNM(C, N, M, L, c.decimals))
     return sorted(out)
 
 
-def by_name(names: list[str], cfg: dict) -> list[CNM]:
+def by_name(names: list[str], cfg: Settings) -> list[CNM]:
     """Look configurations up by name; an unknown one lists the nearest valid names."""
     table = {c.name: c for c in enumerate_configs(cfg)}
     out = []
@@ -116,7 +117,7 @@ def by_name(names: list[str], cfg: dict) -> list[CNM]:
     return out
 
 
-def selected(cfg: dict) -> list[CNM]:
+def selected(cfg: Settings) -> list[CNM]:
     """The configurations a sweep runs: ``cnm.configs`` (names) or, if null, all of them."""
-    names = cfg["cnm"]["configs"]
+    names = cfg.cnm.configs
     return enumerate_configs(cfg) if names is None else by_name(names, cfg)

@@ -12,11 +12,14 @@ import copy
 import hashlib
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from .errors import ConfigError
+
+if TYPE_CHECKING:
+    from .settings import Settings
 
 
 def profile_dir() -> Path:
@@ -125,8 +128,28 @@ def _compatible(default: Any, value: Any) -> bool:
     return _type_name(default) == _type_name(value)
 
 
-def merge(base: dict, override: dict, source: str, prefix: str = "") -> dict:
-    """Merge ``override`` into a copy of ``base``, validating keys and types."""
+def merge(base, override: dict, source: str, prefix: str = ""):
+    """Merge ``override`` into a copy of ``base``, validating keys and types: a whole config gives
+    a new ``Settings`` (settings are never changed in place), a plain mapping a plain mapping."""
+    from .settings import Section, Settings, plain
+
+    is_root = not prefix and (isinstance(base, Section) or _is_root(base))
+    out = _merge(plain(base), plain(override), source, prefix)
+    if is_root:
+        return Settings.from_dict(out)
+    if isinstance(base, Section):
+        return type(base).from_dict(out)
+    return out
+
+
+def _is_root(base: Any) -> bool:
+    """A whole config as a mapping (a tracked one, in tests)."""
+    from .settings import Settings
+
+    return isinstance(base, dict) and set(base) == set(Settings.__dataclass_fields__)
+
+
+def _merge(base: dict, override: dict, source: str, prefix: str = "") -> dict:
     out = copy.deepcopy(base)
     for key, value in override.items():
         path = f"{prefix}{key}"
@@ -137,7 +160,7 @@ def merge(base: dict, override: dict, source: str, prefix: str = "") -> dict:
         if isinstance(default, dict) and default:
             if not isinstance(value, dict):
                 raise ConfigError(f"{source}: config key '{path}' expects a mapping, got {_type_name(value)}")
-            out[key] = merge(default, value, source, prefix=f"{path}.")
+            out[key] = _merge(default, value, source, prefix=f"{path}.")
             continue
         if not _compatible(default, value):
             raise ConfigError(
@@ -149,7 +172,7 @@ def merge(base: dict, override: dict, source: str, prefix: str = "") -> dict:
     return out
 
 
-def load_config(path: str | Path | None = None, overrides: dict | None = None) -> dict:
+def load_config(path: str | Path | None = None, overrides: dict | None = None) -> Settings:
     """Load a profile merged over ``default.yaml``.
 
     Parameters
@@ -162,18 +185,20 @@ def load_config(path: str | Path | None = None, overrides: dict | None = None) -
     Examples
     --------
     >>> cfg = load_config("configs/quick.yaml")
-    >>> cfg["extract"]["window_s"]
+    >>> cfg.extract.window_s
     120.0
     """
+    from .settings import Settings
+
     defaults = _read_yaml(DEFAULT_CONFIG)
     cfg = defaults
     if path is not None:
         path = resolve_profile(path)
     if path is not None and Path(path).resolve() != DEFAULT_CONFIG.resolve():
-        cfg = merge(defaults, _read_yaml(Path(path)), str(path))
+        cfg = _merge(defaults, _read_yaml(Path(path)), str(path))
     if overrides:
-        cfg = merge(cfg, overrides, "command line")
-    return cfg
+        cfg = _merge(cfg, overrides, "command line")
+    return Settings.from_dict(cfg)
 
 
 def starter_profile() -> str:
@@ -196,7 +221,9 @@ def starter_profile() -> str:
 
 def digest(obj: Any) -> str:
     """Stable short hash of a JSON-able object (for cache keys and reports)."""
-    blob = json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
+    from .settings import plain
+
+    blob = json.dumps(plain(obj), sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -220,7 +247,7 @@ def validates(fn):
     name = f"{fn.__module__}.{fn.__qualname__}"
 
     @functools.wraps(fn)
-    def wrapper(cfg: dict, *args):
+    def wrapper(cfg: Settings, *args):
         key = digest([name, cfg, list(args)])
         if key in _VALID:
             return None

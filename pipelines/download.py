@@ -31,6 +31,7 @@ from typing import Any
 
 from .errors import NetworkError
 from .progress import Progress, ensure
+from .settings import Settings
 
 USER_AGENT = "drowsy-download/0.1 (+https://github.com; research use)"
 MAX_REDIRECTS = 5
@@ -169,12 +170,12 @@ def dryad_files(api_url: str, timeout: float) -> list[RemoteFile]:
     return sorted(out, key=lambda r: r.name)
 
 
-def list_remote(cfg: dict) -> tuple[str, list[RemoteFile]]:
-    d = cfg["download"]
+def list_remote(cfg: Settings) -> tuple[str, list[RemoteFile]]:
+    d = cfg.download
     errors = []
-    for source, fn, url in (("zenodo", zenodo_files, d["zenodo_api"]), ("dryad", dryad_files, d["dryad_api"])):
+    for source, fn, url in (("zenodo", zenodo_files, d.zenodo_api), ("dryad", dryad_files, d.dryad_api)):
         try:
-            return source, fn(url, d["timeout_s"])
+            return source, fn(url, d.timeout_s)
         except (*TRANSIENT, ValueError, KeyError) as exc:
             errors.append(f"{source}: {getattr(exc, 'reason', exc)}")
     raise NetworkError(
@@ -195,9 +196,9 @@ class TooLong(Exception):
     """The server sent more bytes than the listing said the file has."""
 
 
-def _fetch(remote: RemoteFile, part: Path, cfg: dict, advance, urls: dict | None = None) -> None:
+def _fetch(remote: RemoteFile, part: Path, cfg: Settings, advance, urls: dict | None = None) -> None:
     """Download ``remote`` into ``part``, resuming from its current size; never past its listed size."""
-    d = cfg["download"]
+    d = cfg.download
     attempts = 0
     while True:
         have = part.stat().st_size if part.exists() else 0
@@ -208,14 +209,14 @@ def _fetch(remote: RemoteFile, part: Path, cfg: dict, advance, urls: dict | None
             headers["Range"] = f"bytes={have}-"
         try:
             req = urllib.request.Request(remote.url, headers=headers)
-            with _open(req, d["timeout_s"]) as resp:
+            with _open(req, d.timeout_s) as resp:
                 if urls is not None:
                     urls[remote.name] = resp.geturl()
                 mode = "ab"
                 if have and resp.status != 206:  # server ignored Range: start over
                     mode, have = "wb", 0
                 with open(part, mode) as out:
-                    while block := resp.read(d["chunk_bytes"]):
+                    while block := resp.read(d.chunk_bytes):
                         if remote.size is not None and have + len(block) > remote.size:
                             out.write(block[: remote.size - have])
                             raise TooLong
@@ -231,14 +232,14 @@ def _fetch(remote: RemoteFile, part: Path, cfg: dict, advance, urls: dict | None
             raise NetworkError(f"{remote.url}: server answered HTTP {exc.code}") from None
         except TRANSIENT as exc:
             attempts += 1
-            if attempts > d["retries"]:
+            if attempts > d.retries:
                 raise NetworkError(
                     f"{remote.name}: download failed after {attempts} attempts ({exc}); "
                     "rerun `drowsy download` to resume"
                 ) from None
 
 
-def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> dict:
+def download(dest: str | Path, cfg: Settings, progress: Progress | None = None) -> dict:
     """Fetch every file of the deposit into ``dest``; returns a report.
 
     Files already present with the right checksum are skipped; a partial
@@ -247,7 +248,7 @@ def download(dest: str | Path, cfg: dict, progress: Progress | None = None) -> d
     progress = ensure(progress)
     dest = Path(dest)
     source, remote = list_remote(cfg)
-    record = cfg["download"]["zenodo_api" if source == "zenodo" else "dryad_api"]
+    record = cfg.download["zenodo_api" if source == "zenodo" else "dryad_api"]
     check_names(record, [f.name for f in remote])
     needed = sum(max((f.size or 0) - _present(dest, f), 0) for f in remote)
     free = shutil.disk_usage(_existing_parent(dest)).free

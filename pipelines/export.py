@@ -28,6 +28,7 @@ from torch import nn
 
 from . import __version__
 from .errors import DrowsyError
+from .settings import plain
 
 FORMATS = ("torchscript", "onnx")
 EXPORT_FORMAT_VERSION = 1
@@ -115,7 +116,7 @@ def _save(module: nn.Module, example: torch.Tensor, fmt: str, out: Path, meta: d
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp")
-    blob = json.dumps(meta, indent=2, sort_keys=True)
+    blob = json.dumps(plain(meta), indent=2, sort_keys=True)
     module.eval()
     for param in module.parameters():
         param.requires_grad_(False)  # an inference file: outputs usable without torch.no_grad

@@ -38,13 +38,14 @@ from .data import check_ecg_channel, header_duration_s, list_recordings, read_re
 from .errors import DataError
 from .progress import Progress, ensure
 from .reads import stage_function
+from .settings import Settings
 from .stages import cache_params
 from .threads import released
 
 STAGE = "extract"
 
 
-def stage_params(cfg: dict) -> dict:
+def stage_params(cfg: Settings) -> dict:
     return cache_params(cfg, STAGE)
 
 
@@ -74,24 +75,24 @@ def score_peaks(reference: np.ndarray, test: np.ndarray, tolerance_samples: int)
     return {"tp": int(c.tp), "fp": int(c.fp), "fn": int(c.fn)}
 
 
-def process_recording(path: Path, cfg: dict) -> dict:
+def process_recording(path: Path, cfg: Settings) -> dict:
     """Everything extract does for one recording (runs in a worker)."""
-    e, fs = cfg["extract"], float(cfg["data"]["sampling_rate"])
+    e, fs = cfg.extract, float(cfg.data.sampling_rate)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         rec = read_recording(
             path,
             sampling_rate=fs,
-            ecg_channel=cfg["data"]["ecg_channel"],
-            event_annotation=cfg["data"]["event_annotation"],
+            ecg_channel=cfg.data.ecg_channel,
+            event_annotation=cfg.data.event_annotation,
             require_events=True,
         )
     notes = [str(w.message) for w in caught]
     check_ecg_channel(rec)  # an EEG channel chosen by mistake is one clear line, not 100 % drowsy
-    detected, peaks = detect_rpeaks(rec.ecg, fs, e["clean_method"], e["peak_method"], e["correct_peaks"])
-    L_s = e["window_s"]
+    detected, peaks = detect_rpeaks(rec.ecg, fs, e.clean_method, e.peak_method, e.correct_peaks)
+    L_s = e.window_s
     L = int(round(L_s * fs))
-    dews, outside = W.select_dews(rec.events_s, rec.duration_s, L_s, e["dew_align"], e["dew_min_gap_s"])
+    dews, outside = W.select_dews(rec.events_s, rec.duration_s, L_s, e.dew_align, e.dew_min_gap_s)
     rejected: Counter[str] = Counter()
     if outside:
         rejected["window_outside_recording"] += outside
@@ -102,7 +103,7 @@ def process_recording(path: Path, cfg: dict) -> dict:
         seg = rec.ecg[i0 : i0 + L]
         lo, hi = np.searchsorted(peaks, [i0, i0 + L])
         rel = peaks[lo:hi] - i0
-        reason = W.window_quality(seg, rel, fs, e["reject"])
+        reason = W.window_quality(seg, rel, fs, e.reject)
         if reason is not None:
             rejected[reason] += 1
             rejected_rows.append(
@@ -114,7 +115,7 @@ def process_recording(path: Path, cfg: dict) -> dict:
 
     # the personal baseline period [0, baseline_s): no window is placed in it (a window is never
     # scored against a baseline that contains it); its beats are the driver's alert reference
-    B_s = float(e["baseline_s"])
+    B_s = float(e.baseline_s)
     if B_s > 0 and rec.duration_s < B_s + L_s:
         raise DataError(
             f"{path}: recording is {rec.duration_s:.0f} s long, shorter than its baseline period "
@@ -124,17 +125,17 @@ def process_recording(path: Path, cfg: dict) -> dict:
     if inside:
         rejected["inside_baseline"] += len(inside)
     kept_dews = [w for w in dews if w.start_s >= B_s and take(w)]
-    forbidden = W.forbidden_intervals(rec.events_s, dews, L_s, e["nsrw_guard_s"])
+    forbidden = W.forbidden_intervals(rec.events_s, dews, L_s, e.nsrw_guard_s)
     if B_s > 0:
         forbidden = np.vstack([forbidden, [[-L_s, B_s]]])
-    rng = np.random.default_rng([cfg["seed"], zlib.crc32(rec.stem.encode())])
-    wanted = len(kept_dews) * e["nsrw_per_dew"]
+    rng = np.random.default_rng([cfg.seed, zlib.crc32(rec.stem.encode())])
+    wanted = len(kept_dews) * e.nsrw_per_dew
     chosen: list[float] = []
     slots = list(W.nsrw_slots(rec.duration_s, L_s, forbidden, rng))  # disjoint by construction
-    if e["nsrw_time_matched"]:
+    if e.nsrw_time_matched:
         # each DEW gets the usable free slot nearest to it in time, so NSRWs have the DEWs'
         # time-on-task distribution and "late in the drive" is no shortcut to the label
-        for target in [w.start_s for w in kept_dews for _ in range(e["nsrw_per_dew"])]:
+        for target in [w.start_s for w in kept_dews for _ in range(e.nsrw_per_dew)]:
             while slots:
                 start = slots.pop(int(np.argmin([abs(x - target) for x in slots])))
                 if take(W.Window(float(start), 0, float("nan"))):
@@ -163,7 +164,7 @@ def process_recording(path: Path, cfg: dict) -> dict:
     truth = path.with_name(f"{path.stem}_rpeaks.npy")
     if truth.is_file():
         ref = np.load(truth, allow_pickle=False)
-        tol = int(round(e["peak_tolerance_s"] * fs))
+        tol = int(round(e.peak_tolerance_s * fs))
         for tag, test in (("detected", detected), ("corrected", peaks)):
             for k, v in score_peaks(ref, test, tol).items():
                 row[f"{tag}_{k}"] = v
@@ -181,7 +182,7 @@ def process_recording(path: Path, cfg: dict) -> dict:
 
 
 def resolve_data_dir(
-    cfg: dict,
+    cfg: Settings,
     data_dir: str | Path | None,
     progress: Progress | None = None,
     root: Path | None = None,
@@ -192,15 +193,15 @@ def resolve_data_dir(
     from .cache import MissingStage
     from .synth import existing_cohort, synthesize
 
-    explicit = data_dir or cfg["paths"]["data_dir"]
+    explicit = data_dir or cfg.paths.data_dir
     if explicit:
         path = Path(explicit)
         list_recordings(path)  # raises a clear error when empty or missing
         return path
-    dddb = Path(cfg["paths"]["dddb_dir"])
+    dddb = Path(cfg.paths.dddb_dir)
     if dddb.is_dir() and any(p for p in dddb.glob("*.edf")):
         return dddb
-    synth = Path(cfg["paths"]["synth_dir"])
+    synth = Path(cfg.paths.synth_dir)
     if plan_only and existing_cohort(synth, cfg) is None:
         raise MissingStage("synth", str(synth))
     synthesize(synth, cfg, progress)
@@ -223,23 +224,23 @@ def input_hashes(files: list[Path]) -> dict[str, str]:
     return out
 
 
-def check_durations(files: list[Path], cfg: dict) -> None:
+def check_durations(files: list[Path], cfg: Settings) -> None:
     """Every recording long enough for its calibration period and one window, from the headers,
     before any work (``extract.baseline_s`` longer than the shortest recording fails here)."""
-    e = cfg["extract"]
-    need = float(e["baseline_s"]) + float(e["window_s"])
+    e = cfg.extract
+    need = float(e.baseline_s) + float(e.window_s)
     for p in files:
         dur = header_duration_s(p)
-        if dur is not None and float(e["baseline_s"]) > 0 and dur < need:
+        if dur is not None and float(e.baseline_s) > 0 and dur < need:
             raise DataError(
                 f"{p}: recording is {dur:.0f} s long, shorter than its calibration period (extract.baseline_s "
-                f"{e['baseline_s']:g} s) plus one {e['window_s']:g} s window"
+                f"{e.baseline_s:g} s) plus one {e.window_s:g} s window"
             )
 
 
 @stage_function(STAGE)
 def extract(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     data_dir: str | Path | None = None,
     *,
@@ -255,7 +256,7 @@ def extract(
     inputs = input_hashes(files)
 
     def build(tmp: Path) -> dict:
-        n_jobs = cfg["extract"]["n_jobs"] or os.cpu_count() or 1
+        n_jobs = cfg.extract.n_jobs or os.cpu_count() or 1
         results = []
         with progress.task(f"extract: {len(files)} recordings", total=len(files)) as advance:
             gen = Parallel(n_jobs=min(n_jobs, len(files)), return_as="generator")(
@@ -269,9 +270,9 @@ def extract(
     return store.publish(STAGE, stage_params(cfg), inputs, build, force=force, progress=progress)
 
 
-def write_artifact(tmp: Path, results: list[dict], cfg: dict, progress: Progress) -> dict:
-    fs = float(cfg["data"]["sampling_rate"])
-    L = int(round(cfg["extract"]["window_s"] * fs))
+def write_artifact(tmp: Path, results: list[dict], cfg: Settings, progress: Progress) -> dict:
+    fs = float(cfg.data.sampling_rate)
+    L = int(round(cfg.extract.window_s * fs))
     rows, ecg, peaks, offsets = [], [], [], [0]
     for res in results:
         for note in res["notes"]:

@@ -36,6 +36,7 @@ from .errors import DataError, DrowsyError
 from .extract import load_recording_peaks, load_windows
 from .progress import Progress, ensure
 from .reads import stage_function
+from .settings import Settings
 from .stages import cache_params
 from .threads import released, worker_pool
 
@@ -43,21 +44,19 @@ STAGE = "hrv"
 
 
 @validates
-def validate(cfg: dict) -> None:
-    s = cfg["sweep"]
-    require(
-        s["backend"] in ("loky", "threading", "dask"), "sweep.backend", "one of loky, threading, dask", s["backend"]
-    )
-    require(s["window_batch"] >= 1, "sweep.window_batch", "at least 1", s["window_batch"])
-    require(s["n_jobs"] >= 0, "sweep.n_jobs", "0 (all cores) or a positive count", s["n_jobs"])
-    step = cfg["hrv"]["baseline_step_s"]
+def validate(cfg: Settings) -> None:
+    s = cfg.sweep
+    require(s.backend in ("loky", "threading", "dask"), "sweep.backend", "one of loky, threading, dask", s.backend)
+    require(s.window_batch >= 1, "sweep.window_batch", "at least 1", s.window_batch)
+    require(s.n_jobs >= 0, "sweep.n_jobs", "0 (all cores) or a positive count", s.n_jobs)
+    step = cfg.hrv.baseline_step_s
     require(
         isinstance(step, (int, float)) and 0 < step < float("inf"), "hrv.baseline_step_s", "a positive number", step
     )
     hrv.options_from_config(cfg)
 
 
-def stage_params(cfg: dict, config: CNM) -> dict:
+def stage_params(cfg: Settings, config: CNM) -> dict:
     return cache_params(cfg, STAGE, cnm=config.name, C=config.C, N=config.N, L=config.L)
 
 
@@ -92,7 +91,7 @@ WORKER_MODULES = {
 
 
 @contextlib.contextmanager
-def execution(cfg: dict, section: str = "sweep"):
+def execution(cfg: Settings, section: str = "sweep"):
     """joblib's backend as ``cfg[section]`` configures it (``sweep``: the HRV sweep; ``detect``:
     the CV, the search and the LOSO loop); for Dask, connect (or start a local cluster) first."""
     s = cfg[section]
@@ -135,7 +134,7 @@ def execution(cfg: dict, section: str = "sweep"):
 
 @stage_function(STAGE)
 def sweep(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     extract_art: Artifact,
     configs: list[CNM] | None = None,
@@ -149,7 +148,7 @@ def sweep(
     configs = configs if configs is not None else selected(cfg)
     meta, _, peaks = load_windows(extract_art)
     recordings, rec_peaks = load_recording_peaks(extract_art)
-    fs = float(cfg["data"]["sampling_rate"])
+    fs = float(cfg.data.sampling_rate)
     inputs = {"extract": extract_art.key}
     done: dict[str, Artifact] = {}
     pending = []
@@ -168,9 +167,9 @@ def sweep(
     store.plan_check(STAGE, [c.name for c in pending])
     if not pending:
         return {c.name: done[c.name] for c in configs}
-    features = cfg["hrv"]["features"]
+    features = cfg.hrv.features
     options = hrv.options_from_config(cfg)
-    batch = cfg["sweep"]["window_batch"]
+    batch = cfg.sweep.window_batch
     # tasks: (configuration, "windows" | "grid", slice): the windows' capsules and, per
     # recording, the reference capsules on the grid over the whole recording (pipelines.baseline)
     grid_batch = max(1, batch // 16)
@@ -220,14 +219,14 @@ def sweep(
     return {c.name: done[c.name] for c in configs}
 
 
-def reference_grid(recordings: pd.DataFrame, cfg: dict, config: CNM) -> np.ndarray:
+def reference_grid(recordings: pd.DataFrame, cfg: Settings, config: CNM) -> np.ndarray:
     """The reference capsules' start samples for ``config``: one grid for every recording, as
     long as the longest (``pipelines.baseline.grid``; capsules past a recording's end are NaN)."""
     from .baseline import grid
 
-    fs = float(cfg["data"]["sampling_rate"])
+    fs = float(cfg.data.sampling_rate)
     longest = float(recordings.duration_s.max()) if len(recordings) else 0.0
-    return grid(longest, config.C, cfg["hrv"]["baseline_step_s"], fs)
+    return grid(longest, config.C, cfg.hrv.baseline_step_s, fs)
 
 
 def _inside(G: np.ndarray, starts: np.ndarray, recordings: pd.DataFrame, config: CNM, fs: float) -> np.ndarray:
@@ -307,7 +306,7 @@ def load_reference(art: Artifact) -> dict[tuple[str, int], tuple[np.ndarray, np.
     return {(subject, int(trial)): (starts, G[i]) for i, (subject, trial) in enumerate(keys)}
 
 
-def sweep_table(cfg: dict) -> pd.DataFrame:
+def sweep_table(cfg: Settings) -> pd.DataFrame:
     """What ``drowsy sweep-configs --list`` prints."""
-    fs = cfg["data"]["sampling_rate"]
+    fs = cfg.data.sampling_rate
     return pd.DataFrame([c.row(fs) for c in selected(cfg)])

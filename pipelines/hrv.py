@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import ConfigError
+from .settings import Settings, plain
 from .spectra import BAND_NAMES, _resample_batch, _welch_bands
 
 TIME_FEATURES = [
@@ -83,20 +84,20 @@ def _default_options() -> dict:
     from .config import load_config
 
     h = load_config(None)["hrv"]
-    return {k: h[k] for k in ("interpolation_rate", "psd_method", "normalize", "bands")}
+    return {k: plain(h[k]) for k in ("interpolation_rate", "psd_method", "normalize", "bands")}
 
 
 DEFAULT_OPTIONS = _default_options()
 
 
-def options_from_config(cfg: dict) -> dict:
-    h = cfg["hrv"]
-    validate_features(h["features"])
-    if h["psd_method"] != "welch":
-        raise ConfigError(f"config key 'hrv.psd_method' must be 'welch' (the batched engine), got {h['psd_method']!r}")
-    if h["interpolation_rate"] <= 0:
-        raise ConfigError(f"config key 'hrv.interpolation_rate' must be positive, got {h['interpolation_rate']!r}")
-    return {k: h[k] for k in ("interpolation_rate", "psd_method", "normalize", "bands")}
+def options_from_config(cfg: Settings) -> dict:
+    h = cfg.hrv
+    validate_features(h.features)
+    if h.psd_method != "welch":
+        raise ConfigError(f"config key 'hrv.psd_method' must be 'welch' (the batched engine), got {h.psd_method!r}")
+    if h.interpolation_rate <= 0:
+        raise ConfigError(f"config key 'hrv.interpolation_rate' must be positive, got {h.interpolation_rate!r}")
+    return {k: plain(h[k]) for k in ("interpolation_rate", "psd_method", "normalize", "bands")}
 
 
 def validate_features(features: list[str]) -> None:

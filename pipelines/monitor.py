@@ -45,6 +45,7 @@ import numpy as np
 
 from .config import require, validates
 from .errors import ConfigError
+from .settings import Settings
 
 QUALITY_ORDER = ("ok", "few_beats", "flat", "nan")  # worse to the right
 # a window that starts inside the personal baseline period is not scored (pipelines.baseline)
@@ -52,15 +53,15 @@ CALIBRATING = "calibrating"
 
 
 @validates
-def validate(cfg: dict) -> None:
+def validate(cfg: Settings) -> None:
     """The ``monitor`` section (checked before any work)."""
-    m = cfg["monitor"]
-    require(m["segment_s"] >= 2, "monitor.segment_s", "at least 2 s", m["segment_s"])
-    require(m["pad_s"] >= 1, "monitor.pad_s", "at least 1 s", m["pad_s"])
-    require(m["flat_s"] > 0, "monitor.flat_s", "> 0", m["flat_s"])
-    require(m["flat_mv"] >= 0, "monitor.flat_mv", ">= 0", m["flat_mv"])
-    require(m["min_beats"] >= 3, "monitor.min_beats", "at least 3", m["min_beats"])
-    require(0 < m["rate_tolerance"] < 1, "monitor.rate_tolerance", "in (0, 1)", m["rate_tolerance"])
+    m = cfg.monitor
+    require(m.segment_s >= 2, "monitor.segment_s", "at least 2 s", m.segment_s)
+    require(m.pad_s >= 1, "monitor.pad_s", "at least 1 s", m.pad_s)
+    require(m.flat_s > 0, "monitor.flat_s", "> 0", m.flat_s)
+    require(m.flat_mv >= 0, "monitor.flat_mv", ">= 0", m.flat_mv)
+    require(m.min_beats >= 3, "monitor.min_beats", "at least 3", m.min_beats)
+    require(0 < m.rate_tolerance < 1, "monitor.rate_tolerance", "in (0, 1)", m.rate_tolerance)
 
 
 @dataclass
@@ -98,13 +99,13 @@ def _segment_quality(x: np.ndarray, fs: float, flat_s: float, flat_mv: float) ->
 class StreamingRPeaks:
     """R-peaks of a stream, segment by segment (see the module docstring)."""
 
-    def __init__(self, fs: float, cfg: dict):
-        e, m = cfg["extract"], cfg["monitor"]
+    def __init__(self, fs: float, cfg: Settings):
+        e, m = cfg.extract, cfg.monitor
         self.fs = fs
-        self.seg = int(round(m["segment_s"] * fs))
-        self.pad = int(round(m["pad_s"] * fs))
-        self.methods = (e["clean_method"], e["peak_method"], e["correct_peaks"])
-        self.flat = (float(m["flat_s"]), float(m["flat_mv"]))
+        self.seg = int(round(m.segment_s * fs))
+        self.pad = int(round(m.pad_s * fs))
+        self.methods = (e.clean_method, e.peak_method, e.correct_peaks)
+        self.flat = (float(m.flat_s), float(m.flat_mv))
         self.buffer = np.zeros(0)  # samples from self.offset on
         self.offset = 0
         self.n = 0  # samples received
@@ -165,7 +166,7 @@ class StreamingRPeaks:
         return _worst(self.quality[k0 : k1 + 1])
 
 
-def segmented_rpeaks(ecg: np.ndarray, fs: float, cfg: dict) -> np.ndarray:
+def segmented_rpeaks(ecg: np.ndarray, fs: float, cfg: Settings) -> np.ndarray:
     """The beats the monitor finds in a whole recording (for comparison with ``extract``'s)."""
     s = StreamingRPeaks(fs, cfg)
     s.push(ecg)
@@ -187,7 +188,7 @@ class DrowsinessMonitor:
         update). ``drowsy detect --overlap`` gives ``round(L (1 - overlap))``.
     """
 
-    def __init__(self, detector, cfg: dict, *, stride: int | None = None):
+    def __init__(self, detector, cfg: Settings, *, stride: int | None = None):
         validate(cfg)
         meta = detector.meta
         self.detector = detector
@@ -202,7 +203,7 @@ class DrowsinessMonitor:
         self.features = list(meta["features"])
         self.options = meta["hrv_options"]
         self.threshold = float(meta["threshold"])
-        self.min_beats = int(cfg["monitor"]["min_beats"])
+        self.min_beats = int(cfg.monitor.min_beats)
         self.rpeaks = StreamingRPeaks(self.fs, cfg)
         # the personal baseline (pipelines.baseline): reference capsules on a grid from the
         # stream's start; no window starting inside the calibration period is scored

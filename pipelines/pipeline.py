@@ -12,10 +12,17 @@ from .cache import Artifact, ArtifactStore
 from .config import merge
 from .errors import ConfigError
 from .progress import Progress, ensure
+from .settings import Settings
 
 
 def resolve(
-    stage: str, cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+    stage: str,
+    cfg: Settings,
+    store: ArtifactStore,
+    data_dir=None,
+    *,
+    force: bool = False,
+    progress: Progress | None = None,
 ):
     """Stage ``stage``'s artefact for ``cfg``: from the cache, or built with whatever upstream it
     needs, by the build function its declaration names (``pipelines/stages.py``)."""
@@ -25,7 +32,7 @@ def resolve(
 
 
 def extract_stage(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     data_dir: str | Path | None = None,
     *,
@@ -38,7 +45,7 @@ def extract_stage(
 
 
 def hrv_stage(
-    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
 ) -> dict[str, Artifact]:
     from .features import sweep
 
@@ -46,7 +53,7 @@ def hrv_stage(
 
 
 def features_stage(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     cnm_name: str | None = None,
     data_dir=None,
@@ -58,7 +65,7 @@ def features_stage(
     from .features import sweep
     from .ranking import rank
 
-    name = cnm_name or cfg["features"]["cnm"]
+    name = cnm_name or cfg.features.cnm
     config = by_name([name], cfg)
     ext = extract_stage(cfg, store, data_dir, progress=progress)
     hrv_art = sweep(cfg, store, ext, config, progress=progress)[name]
@@ -66,7 +73,7 @@ def features_stage(
 
 
 def benchmark_stage(
-    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
 ):
     """HRV sweep -> phase 1 -> phase 2 -> selection; returns (hrv artefacts, benchmark artefact)."""
     from .detect.benchmark import benchmark
@@ -78,14 +85,14 @@ def benchmark_stage(
 
 
 def benchmark_artifact(
-    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
 ) -> Artifact:
     """The benchmark stage's own artefact (``benchmark_stage`` without the HRV artefacts)."""
     return benchmark_stage(cfg, store, data_dir, force=force, progress=progress)[1]
 
 
 def detector_stage(
-    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
 ) -> Artifact:
     """The final detector of the selected (model, configuration), training upstream stages if needed."""
     from .detect.final import train_detector
@@ -95,7 +102,7 @@ def detector_stage(
     return train_detector(cfg, store, hrv_arts[selection["cnm"]], selection, force=force, progress=progress)
 
 
-def detector_for(cfg: dict, store: ArtifactStore, path: str | Path | None = None, *, progress=None):
+def detector_for(cfg: Settings, store: ArtifactStore, path: str | Path | None = None, *, progress=None):
     """The detector artefact at ``path``, else the current config's (never another profile's),
     trained with its upstream stages if missing."""
     from .detect.final import Detector
@@ -106,21 +113,21 @@ def detector_for(cfg: dict, store: ArtifactStore, path: str | Path | None = None
     return Detector(for_config(store, "detector", cfg)[0] or detector_stage(cfg, store, progress=progress))
 
 
-def check_cohort_for_outer(cfg: dict, data_dir=None) -> None:
+def check_cohort_for_outer(cfg: Settings, data_dir=None) -> None:
     """``detect.outer: loso`` needs at least 3 subjects: checked from the recordings' names (or,
     for the synthetic cohort not yet generated, ``synth.subjects``) before any work."""
     from .data import list_recordings
     from .errors import ConfigError
 
-    if cfg["detect"]["outer"] != "loso":
+    if cfg.detect.outer != "loso":
         return
-    explicit = data_dir or cfg["paths"]["data_dir"]
-    dddb = Path(cfg["paths"]["dddb_dir"])
+    explicit = data_dir or cfg.paths.data_dir
+    dddb = Path(cfg.paths.dddb_dir)
     if explicit or (dddb.is_dir() and any(dddb.glob("*.edf"))):
         source = Path(explicit) if explicit else dddb
         n = len({p.stem.split("_")[0] for p in list_recordings(source)})
     else:
-        source, n = Path(cfg["paths"]["synth_dir"]), cfg["synth"]["subjects"]
+        source, n = Path(cfg.paths.synth_dir), cfg.synth.subjects
     if n < 3:
         raise ConfigError(
             f"detect.outer loso needs at least 3 subjects; {source} has {n} (set detect.outer: holdout, "
@@ -129,7 +136,7 @@ def check_cohort_for_outer(cfg: dict, data_dir=None) -> None:
 
 
 def loso_stage(
-    cfg: dict, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
 ) -> Artifact:
     """The nested leave-one-subject-out study over ``detect.loso``'s candidate configurations."""
     from .cnm import by_name
@@ -138,7 +145,7 @@ def loso_stage(
 
     check_cohort_for_outer(cfg, data_dir)
     ext = extract_stage(cfg, store, data_dir, progress=progress)
-    arts = sweep(cfg, store, ext, by_name(cfg["detect"]["loso"]["configs"], cfg), progress=progress)
+    arts = sweep(cfg, store, ext, by_name(cfg.detect.loso.configs, cfg), progress=progress)
     return nested_loso(cfg, store, arts, force=force, progress=progress)
 
 
@@ -158,7 +165,7 @@ def plan(store: ArtifactStore, call):
         store.plan_only = False
 
 
-def build_order(first: str, targets: set[str], cfg: dict | None = None) -> list[str]:
+def build_order(first: str, targets: set[str], cfg: Settings | None = None) -> list[str]:
     """The declared stages from ``first`` down to ``targets``: each is downstream of ``first``
     (or is it) and upstream of a target (or is one) under these settings, in declared order."""
     from .stages import STAGES
@@ -191,11 +198,11 @@ def estimate_s(store: ArtifactStore, stages: list[str], count: int = 1) -> tuple
     return total, unknown
 
 
-def export_results(cfg: dict, arts: list[Artifact], names: list[str]) -> Path:
+def export_results(cfg: Settings, arts: list[Artifact], names: list[str]) -> Path:
     """Copy the human-facing files of stage artefacts into ``paths.results_dir``."""
     import shutil
 
-    out = Path(cfg["paths"]["results_dir"])
+    out = Path(cfg.paths.results_dir)
     out.mkdir(parents=True, exist_ok=True)
     for art in arts:
         for name in names:
@@ -219,7 +226,9 @@ def _train_quietly_here(members, store, resume, force, provider, key, progress) 
     train_batch(members, store, resume=resume, force=force, theta_provider=provider, theta_key=key, progress=progress)
 
 
-def seed_batches(runs: list[tuple[dict, str, int]], workers: int, cap: int = 0) -> list[list[tuple[dict, str, int]]]:
+def seed_batches(
+    runs: list[tuple[Settings, str, int]], workers: int, cap: int = 0
+) -> list[list[tuple[Settings, str, int]]]:
     """Split training runs ``(cfg, algo, seed)`` into batches that train as one computation:
     runs of one ``batch_signature`` (same network and hyperparameters) together, at most
     ``cap`` per batch (0: as many as keep ``workers`` cores busy, ceil(runs / workers))."""
@@ -233,7 +242,7 @@ def seed_batches(runs: list[tuple[dict, str, int]], workers: int, cap: int = 0) 
     return sorted(batches, key=len, reverse=True)  # largest first: the pool finishes together
 
 
-def check_replay_memory(cfg: dict, batches: list[list], workers: int) -> None:
+def check_replay_memory(cfg: Settings, batches: list[list], workers: int) -> None:
     """Refuse, before any training, runs whose replay memories cannot fit at once."""
     from .agents.dqn import DQNConfig, replay_bytes
     from .sim.core import decisions_per_episode
@@ -249,7 +258,7 @@ def check_replay_memory(cfg: dict, batches: list[list], workers: int) -> None:
         runs = sum(len(b) for b in sorted(batches, key=len, reverse=True)[:workers])
         raise ConfigError(
             f"--seeds / agent.seeds: {runs} runs training at once need {need / 2**30:.1f} GiB of replay memory "
-            f"(agent.buffer_size {cfg['agent']['buffer_size']}, up to {need // max(1, runs) / 2**20:.0f} MiB a run); "
+            f"(agent.buffer_size {cfg.agent.buffer_size}, up to {need // max(1, runs) / 2**20:.0f} MiB a run); "
             f"this machine has {have / 2**30:.1f} GiB available: train fewer seeds at once "
             "(agent.seed_batch, agent.n_jobs) or lower agent.buffer_size"
         )
@@ -269,35 +278,35 @@ def available_memory() -> int | None:
         return None
 
 
-def heldout_runs(cfg: dict, algos: list[str]) -> dict:
+def heldout_runs(cfg: Settings, algos: list[str]) -> dict:
     """The held-out-family agents the evaluation's robustness study needs, as ``agents_stage``'s
     ``extra`` (``{"heldout:<family>": (cfg, algo, seed)}``); ``train-agent --algo all`` trains them
     too, in the same batches as the runs of their network shape."""
     from .agents.stage import algo_seeds
 
-    e = cfg["evaluate"]
-    study = e["heldout_algo"]
-    if not (e["robustness"] and e["heldout_families"] and study in algos):
+    e = cfg.evaluate
+    study = e.heldout_algo
+    if not (e.robustness and e.heldout_families and study in algos):
         return {}
     first = algo_seeds(cfg, study)[0]
-    return {f"heldout:{f}": (heldout_config(cfg, f), study, first) for f in e["heldout_families"]}
+    return {f"heldout:{f}": (heldout_config(cfg, f), study, first) for f in e.heldout_families}
 
 
-def heldout_config(cfg: dict, family: str) -> dict:
+def heldout_config(cfg: Settings, family: str) -> Settings:
     """The config of an agent that never meets ``family``: the family leaves the training mix
     (``sim.scenario.kinds`` / ``weights``), so neither training nor policy selection draws it;
     its parameters stay, so it can still be evaluated."""
-    s = cfg["sim"]["scenario"]
-    keep = [i for i, k in enumerate(s["kinds"]) if k != family]
+    s = cfg.sim.scenario
+    keep = [i for i, k in enumerate(s.kinds) if k != family]
     return merge(
         cfg,
-        {"sim": {"scenario": {"kinds": [s["kinds"][i] for i in keep], "weights": [s["weights"][i] for i in keep]}}},
+        {"sim": {"scenario": {"kinds": [s.kinds[i] for i in keep], "weights": [s.weights[i] for i in keep]}}},
         f"held-out {family}",
     )
 
 
 def agents_stage(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     algos: list[str],
     *,
@@ -317,10 +326,10 @@ def agents_stage(
     progress = ensure(progress)
     jobs = [(cfg, algo, seed, (algo, seed)) for algo in algos for seed in algo_seeds(cfg, algo)]
     jobs += [(c, algo, seed, tag) for tag, (c, algo, seed) in (extra or {}).items()]
-    workers = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(jobs))
+    workers = min(cfg.agent.n_jobs or os.cpu_count() or 1, len(jobs))
     # before any work (the timelines below may take minutes): would every run fit if none were cached?
-    check_replay_memory(cfg, seed_batches([j[:3] for j in jobs], workers, cfg["agent"]["seed_batch"]), workers)
-    provider, key = timelines.drowsiness_source(cfg, store, cfg["agent"]["drowsiness"], "train", data_dir, progress)
+    check_replay_memory(cfg, seed_batches([j[:3] for j in jobs], workers, cfg.agent.seed_batch), workers)
+    provider, key = timelines.drowsiness_source(cfg, store, cfg.agent.drowsiness, "train", data_dir, progress)
     missing = [j for j in jobs if force or not store.has(STAGE_AGENT, train_params(j[0], j[1], j[2], key))]
     if missing and store.plan_only:
         from .cache import MissingStage
@@ -328,8 +337,8 @@ def agents_stage(
         raise MissingStage(STAGE_AGENT, "", count=len(missing))
     pooled: set = set()  # tags of the runs trained in batches here (announced as built, not as hits)
     if missing:
-        workers = min(cfg["agent"]["n_jobs"] or os.cpu_count() or 1, len(missing))
-        batches = seed_batches([(c, a, s) for c, a, s, _ in missing], workers, cfg["agent"]["seed_batch"])
+        workers = min(cfg.agent.n_jobs or os.cpu_count() or 1, len(missing))
+        batches = seed_batches([(c, a, s) for c, a, s, _ in missing], workers, cfg.agent.seed_batch)
         members = [[(c, a, s) for c, a, s in b] for b in batches]
         sizes = ", ".join(str(len(b)) for b in batches)
         what = f"train-agent: {len(missing)} run(s) in {len(batches)} batch(es) of seeds trained together ({sizes})"
@@ -356,7 +365,7 @@ def agents_stage(
                 _train_quietly_here(m, store, resume, force, provider, key, progress)
         force = False  # built now: the loop below loads them
 
-    def run(c: dict, algo: str, seed: int, tag):
+    def run(c: Settings, algo: str, seed: int, tag):
         """One run, loaded (a cache hit, or built above: said as built, not as a hit)."""
         art = train_one(
             c,
@@ -383,7 +392,7 @@ def agents_stage(
 
 
 def evaluate_stage(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     policies: list[str],
     n_scenarios: int,
@@ -398,7 +407,7 @@ def evaluate_stage(
     from .agents.settings import validate as validate_agents
     from .evaluate import check_policies, evaluate, validate
 
-    suite = suite or cfg["evaluate"]["suite"]
+    suite = suite or cfg.evaluate.suite
     validate(cfg, suite, n_scenarios)
     check_policies(cfg, policies)
     algos = [p for p in policies if p in ALGOS]
@@ -414,9 +423,7 @@ def evaluate_stage(
             heldout[tag.split(":", 1)[1]] = art
         else:
             agent_runs.setdefault(tag[0], {})[tag[1]] = art
-    provider, key = timelines.drowsiness_source(
-        cfg, store, cfg["evaluate"]["drowsiness"], "evaluate", data_dir, progress
-    )
+    provider, key = timelines.drowsiness_source(cfg, store, cfg.evaluate.drowsiness, "evaluate", data_dir, progress)
     return evaluate(
         cfg,
         store,

@@ -23,6 +23,7 @@ from .features import load_features
 from .plotting import pyplot
 from .progress import Progress, ensure
 from .reads import stage_function
+from .settings import Settings
 from .stages import cache_params
 
 STAGE = "features"
@@ -30,16 +31,16 @@ METHODS = ["RFE", "MI", "RF", "PI"]
 
 
 @validates
-def validate(cfg: dict) -> None:
-    f = cfg["features"]
-    require(f["folds"] >= 2, "features.folds", "at least 2", f["folds"])
-    require(f["rf_trees"] >= 1, "features.rf_trees", "at least 1", f["rf_trees"])
-    require(f["permutation_repeats"] >= 1, "features.permutation_repeats", "at least 1", f["permutation_repeats"])
+def validate(cfg: Settings) -> None:
+    f = cfg.features
+    require(f.folds >= 2, "features.folds", "at least 2", f.folds)
+    require(f.rf_trees >= 1, "features.rf_trees", "at least 1", f.rf_trees)
+    require(f.permutation_repeats >= 1, "features.permutation_repeats", "at least 1", f.permutation_repeats)
     require(
-        f["top_k"] is None or (isinstance(f["top_k"], int) and f["top_k"] >= 1),
+        f.top_k is None or (isinstance(f.top_k, int) and f.top_k >= 1),
         "features.top_k",
         "null or a positive integer",
-        f["top_k"],
+        f.top_k,
     )
 
 
@@ -51,7 +52,7 @@ def capsule_rows(X: np.ndarray, windows: pd.DataFrame) -> tuple[np.ndarray, np.n
     return rows, y, groups
 
 
-def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: dict) -> pd.DataFrame:
+def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: Settings) -> pd.DataFrame:
     """Features x methods table of normalised importances (grouped CV)."""
     from sklearn.ensemble import RandomForestClassifier
     from sklearn.feature_selection import RFE, mutual_info_classif
@@ -62,16 +63,16 @@ def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: d
     from sklearn.preprocessing import StandardScaler
 
     validate(cfg)
-    f = cfg["features"]
-    seed = cfg["seed"]
+    f = cfg.features
+    seed = cfg.seed
     rows, y, groups = capsule_rows(X, windows)
     usable = ~np.all(np.isnan(rows), axis=0)
     n_groups = len(np.unique(groups))
     if n_groups >= 2:
-        splits = GroupKFold(n_splits=min(f["folds"], n_groups)).split(rows, y, groups)
+        splits = GroupKFold(n_splits=min(f.folds, n_groups)).split(rows, y, groups)
     else:  # one subject (a small training fold): folds over its windows' capsules, by window
         window_of = np.repeat(np.arange(X.shape[0]), X.shape[1])
-        splits = GroupKFold(n_splits=min(f["folds"], X.shape[0])).split(rows, y, window_of)
+        splits = GroupKFold(n_splits=min(f.folds, X.shape[0])).split(rows, y, window_of)
     scores = {m: np.zeros(len(names)) for m in METHODS}
     n_folds = 0
     for fold, (train, test) in enumerate(splits):
@@ -79,13 +80,13 @@ def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: d
         scaler = StandardScaler().fit(imputer.transform(rows[train]))
         Xtr = scaler.transform(imputer.transform(rows[train]))
         Xte = scaler.transform(imputer.transform(rows[test]))
-        rfe = RFE(LogisticRegression(max_iter=2000), n_features_to_select=1, step=f["rfe_step"]).fit(Xtr, y[train])
+        rfe = RFE(LogisticRegression(max_iter=2000), n_features_to_select=1, step=f.rfe_step).fit(Xtr, y[train])
         scores["RFE"] += (len(names) - rfe.ranking_) / max(len(names) - 1, 1)
         scores["MI"] += mutual_info_classif(Xtr, y[train], random_state=seed + fold)
-        rf = RandomForestClassifier(n_estimators=f["rf_trees"], random_state=seed + fold, n_jobs=1).fit(Xtr, y[train])
+        rf = RandomForestClassifier(n_estimators=f.rf_trees, random_state=seed + fold, n_jobs=1).fit(Xtr, y[train])
         scores["RF"] += rf.feature_importances_
         pi = permutation_importance(
-            rf, Xte, y[test], n_repeats=f["permutation_repeats"], random_state=seed + fold, scoring="accuracy"
+            rf, Xte, y[test], n_repeats=f.permutation_repeats, random_state=seed + fold, scoring="accuracy"
         )
         scores["PI"] += np.clip(pi.importances_mean, 0, None)
         n_folds += 1
@@ -97,7 +98,7 @@ def rank_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: d
     return norm.sort_values(["mean"] + METHODS, ascending=False)
 
 
-def top_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: dict, k: int) -> list[int]:
+def top_features(X: np.ndarray, names: list[str], windows: pd.DataFrame, cfg: Settings, k: int) -> list[int]:
     """Column indices of the ``k`` best features by the four methods' mean rank, ranked on the
     windows given (a training fold's, never its test windows), in the original column order."""
     table = rank_features(X, names, windows, cfg)
@@ -125,7 +126,7 @@ def plot_ranking(table: pd.DataFrame, path: Path, title: str) -> None:
 
 @stage_function(STAGE)
 def rank(
-    cfg: dict, store: ArtifactStore, hrv_art: Artifact, *, force: bool = False, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, hrv_art: Artifact, *, force: bool = False, progress: Progress | None = None
 ) -> Artifact:
     validate(cfg)
     progress = ensure(progress)
@@ -138,14 +139,14 @@ def rank(
         table.round(6).to_csv(tmp / "ranking.csv")
         (tmp / "ranking.md").write_text(_markdown(table, cnm))
         plot_ranking(table, tmp / "ranking.png", f"HRV feature importance ({cnm}, subject-grouped CV)")
-        k = cfg["features"]["top_k"]
+        k = cfg.features.top_k
         top = list(table.index[:k]) if k else list(names)
         return {
             "cnm": cnm,
             "top_features": list(table.index[:10]),
             "selected": top,
             "methods": METHODS,
-            "folds": int(min(cfg["features"]["folds"], windows.subject.nunique())),
+            "folds": int(min(cfg.features.folds, windows.subject.nunique())),
         }
 
     return store.publish(STAGE, params, {"hrv": hrv_art.key}, build, force=force, progress=progress)

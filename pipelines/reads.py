@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import contextvars
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 
 _CURRENT: contextvars.ContextVar[str | None] = contextvars.ContextVar("drowsy_stage", default=None)
 
@@ -32,9 +32,9 @@ def stage_function(stage: str) -> Callable:
 class TrackedConfig(dict):
     """A config that records ``(stage, dotted path)`` for every key read inside a stage function."""
 
-    def __init__(self, data: dict, log: set, prefix: str = ""):
+    def __init__(self, data: Mapping, log: set, prefix: str = ""):
         super().__init__(
-            {k: TrackedConfig(v, log, f"{prefix}{k}.") if isinstance(v, dict) else v for k, v in data.items()}
+            {k: TrackedConfig(v, log, f"{prefix}{k}.") if isinstance(v, Mapping) else v for k, v in data.items()}
         )
         self._log, self._prefix = log, prefix
 
@@ -51,12 +51,29 @@ class TrackedConfig(dict):
         self._note(key)
         return super().get(key, default)
 
-    def __deepcopy__(self, memo):  # a merged copy is an ordinary config
-        import copy
+    def __getattr__(self, name: str):  # read like the Settings it stands for: cfg.detect.folds
+        if name.startswith("__") or not dict.__contains__(self, name):
+            raise AttributeError(name)
+        return self[name]
 
-        return {k: copy.deepcopy(dict.__getitem__(self, k), memo) for k in self.keys()}
+    def to_dict(self) -> dict:
+        from .settings import plain
+
+        return plain(self)
+
+    def __deepcopy__(self, memo):  # a copy is an ordinary config (untracked)
+        return self._untracked()
 
     def __reduce__(self):  # sent to a worker process: an ordinary config
-        import copy
+        return (_rebuild, (self.to_dict(), self._prefix))
 
-        return (dict, (copy.deepcopy(self),))
+    def _untracked(self):
+        from .settings import Settings
+
+        return Settings.from_dict(self.to_dict()) if self._prefix == "" else self.to_dict()
+
+
+def _rebuild(data: dict, prefix: str):
+    from .settings import Settings
+
+    return Settings.from_dict(data) if prefix == "" else data

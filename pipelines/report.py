@@ -9,10 +9,11 @@ from pathlib import Path
 
 from .cache import ArtifactStore
 from .config import digest
+from .settings import Settings
 from .stages import STAGES
 
 
-def summary_block(store: ArtifactStore, cfg: dict) -> list[str]:
+def summary_block(store: ArtifactStore, cfg: Settings) -> list[str]:
     """The numbers that matter, first: detection across drivers, and the braking agent against
     the delay-unaware baseline in the stress suite's drowsy condition."""
     import pandas as pd
@@ -131,7 +132,7 @@ def _headline(stage: str, s: dict) -> list[str]:
     return []
 
 
-def for_config(store: ArtifactStore, stage: str, cfg: dict):
+def for_config(store: ArtifactStore, stage: str, cfg: Settings):
     """The newest valid artefact of ``stage`` whose declared config values are the current
     config's (``pipelines/stages.py``), and how many artefacts of other configurations exist.
     Never another profile's artefact under this profile's name."""
@@ -165,10 +166,10 @@ def _shown(path) -> str:
         return p.name if p.is_absolute() else str(p)
 
 
-def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Path, Path, list[str]]:
+def build_report(cfg: Settings, store: ArtifactStore, config_path=None) -> tuple[Path, Path, list[str]]:
     import markdown as md_lib
 
-    out = Path(cfg["paths"]["results_dir"])
+    out = Path(cfg.paths.results_dir)
     fig_dir = out / "report_figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     md = [
@@ -178,7 +179,7 @@ def build_report(cfg: dict, store: ArtifactStore, config_path=None) -> tuple[Pat
         f"`{_shown(store.root)}`",
         "",
     ]
-    if cfg.get("smoke"):
+    if cfg.smoke:
         md += [
             "> **Smoke-test profile.** A tiny cohort and short training: these numbers show that the "
             "pipeline runs end to end; they are not results. Run the default profile (`make all`) for those.",

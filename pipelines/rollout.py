@@ -9,20 +9,21 @@ from __future__ import annotations
 import numpy as np
 
 from .seeds import scenario_ids
+from .settings import Settings
 from .sim.controllers import bind
 from .sim.core import start_batch
 from .sim.scenarios import draw_scenario
 
 
-def evaluation_seeds(cfg: dict, n: int) -> list[int]:
+def evaluation_seeds(cfg: Settings, n: int) -> list[int]:
     """The scenarios ``drowsy evaluate`` reports on (used by nothing else)."""
-    return scenario_ids("evaluation", cfg["seed"], n)
+    return scenario_ids("evaluation", cfg.seed, n)
 
 
-def validation_seeds(cfg: dict, n: int) -> list[int]:
+def validation_seeds(cfg: Settings, n: int) -> list[int]:
     """Scenarios for choosing among training snapshots and for tuning: never trained on, never
     evaluated on."""
-    return scenario_ids("validation", cfg["seed"], n)
+    return scenario_ids("validation", cfg.seed, n)
 
 
 def phases(gap, ego_v, lead_v, d_min, d_max, tol: float) -> np.ndarray:
@@ -42,11 +43,11 @@ def phases(gap, ego_v, lead_v, d_min, d_max, tol: float) -> np.ndarray:
 
 
 def run_episodes(
-    cfg: dict, policy, seeds: list[int], condition: str, provider, kinds=None, keep_traces: int = 0
+    cfg: Settings, policy, seeds: list[int], condition: str, provider, kinds=None, keep_traces: int = 0
 ) -> tuple[list[dict], dict]:
     """Simulate ``seeds`` (batched) under ``condition``; per-episode metrics and a few traces."""
-    s = cfg["sim"]
-    step_s = s["dt"] * s["decision_every"]
+    s = cfg.sim
+    step_s = s.dt * s.decision_every
     sim = start_batch(cfg, seeds, condition, provider, kinds)
     bind(policy, sim)
     n = sim.n_decisions
@@ -71,7 +72,7 @@ def run_episodes(
         alive &= ~(term | trunc)
         if not alive.any():
             break
-    tol = cfg["evaluate"]["phase_speed_tolerance_mps"]
+    tol = cfg.evaluate.phase_speed_tolerance_mps
     rows = []
     for i, sd in enumerate(seeds):
         gap, v, lv = tr["gap"][:, i], tr["ego_speed"][:, i], tr["lead_speed"][:, i]
@@ -83,7 +84,7 @@ def run_episodes(
         brake = tr["brake"][ok, i]
         ph = phases(gap[ok], v[ok], lv[ok], tr["d_min"][ok, i], tr["d_max"][ok, i], tol)
         sc = draw_scenario(sd, cfg, kinds)
-        kept = bool(ego_d[i] >= s["keep_up_fraction"] * lead_d[i])
+        kept = bool(ego_d[i] >= s.keep_up_fraction * lead_d[i])
         rows.append(
             {
                 "scenario_id": sd,

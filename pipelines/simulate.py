@@ -10,12 +10,13 @@ from .cache import ArtifactStore
 from .errors import DrowsyError
 from .progress import Progress, ensure
 from .seeds import scenario_ids
+from .settings import Settings
 from .sim.controllers import bind, make_baseline
 from .sim.core import start_batch
 from .sim.scenarios import draw_scenario
 
 
-def make_policy(name: str, cfg: dict, store: ArtifactStore | None = None):
+def make_policy(name: str, cfg: Settings, store: ArtifactStore | None = None):
     if name in ("idm", "idm-aware", "rule", "constant", "random"):
         return make_baseline(name, cfg)
     if Path(name).is_dir():
@@ -30,7 +31,7 @@ def make_policy(name: str, cfg: dict, store: ArtifactStore | None = None):
 
 
 def simulate(
-    cfg: dict, store: ArtifactStore, policy: str, n: int, drowsy: str, out: Path, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, policy: str, n: int, drowsy: str, out: Path, progress: Progress | None = None
 ) -> dict:
     # every argument checked before any work (the detector's timelines may take minutes)
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
@@ -47,11 +48,11 @@ def simulate(
         from .timelines import theta_provider, timelines_stage
 
         provider = theta_provider(cfg, timelines_stage(cfg, store, progress=progress), "train")
-    s = cfg["sim"]
-    step_s = s["dt"] * s["decision_every"]
-    seeds = scenario_ids("simulate", cfg["seed"], n)
+    s = cfg.sim
+    step_s = s.dt * s.decision_every
+    seeds = scenario_ids("simulate", cfg.seed, n)
     condition = "alert" if drowsy == "off" else "drowsy"
-    sim = start_batch(cfg, seeds, condition, provider, sim_seed=cfg["seed"])
+    sim = start_batch(cfg, seeds, condition, provider, sim_seed=cfg.seed)
     bind(pol, sim)
     obs, alive = sim.observe(), np.ones(n, bool)
     keys = ["ego_speed", "lead_speed", "gap", "d_min", "d_max", "throttle", "brake", "theta_detected", "d_rel", "v_rel"]
@@ -98,7 +99,7 @@ def simulate(
         fig.tight_layout()
         fig.savefig(out / f"scenario_{sd}.png", dpi=100, metadata={"Software": None})
         plt.close(fig)
-    seen = ~np.isnan(tr["gap"]) & (tr["gap"] < s["radar"]["range_m"]) & (tr["d_rel"] < s["radar"]["range_m"])
+    seen = ~np.isnan(tr["gap"]) & (tr["gap"] < s.radar.range_m) & (tr["d_rel"] < s.radar.range_m)
     err = (tr["d_rel"] - tr["gap"])[seen]
     verr = (tr["v_rel"] - (tr["lead_speed"] - tr["ego_speed"]))[seen]
     below = np.nansum(tr["gap"] < tr["d_min"]) * step_s

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .settings import Settings
+
 PACKAGE = Path(__file__).resolve().parent
 
 
@@ -46,9 +48,9 @@ class Stage:
     libraries: tuple[str, ...] = field(default=("numpy", "scipy", "pandas"))
     owners: tuple[str, ...] = ()
     build: str | Callable = ""
-    needs: Callable[[dict], tuple[str, ...]] | None = None
+    needs: Callable[[Settings], tuple[str, ...]] | None = None
 
-    def upstream_for(self, cfg: dict | None) -> tuple[str, ...]:
+    def upstream_for(self, cfg: Settings | None) -> tuple[str, ...]:
         """The stages these settings make it read (all of ``upstream`` without settings)."""
         if cfg is None or self.needs is None:
             return self.upstream
@@ -60,8 +62,8 @@ class Stage:
         return self.tables + self.figures + self.exports
 
 
-def _timelines_needs(cfg: dict) -> tuple[str, ...]:
-    return ("loso",) if cfg["detect"]["outer"] == "loso" else ("detector",)
+def _timelines_needs(cfg: Settings) -> tuple[str, ...]:
+    return ("loso",) if cfg.detect.outer == "loso" else ("detector",)
 
 
 SIM = (
@@ -383,7 +385,7 @@ def builder(stage: str) -> Callable:
     return getattr(importlib.import_module(f"pipelines.{module}"), function)
 
 
-def mermaid(cfg: dict | None = None) -> str:
+def mermaid(cfg: Settings | None = None) -> str:
     """The stage graph as a Mermaid flowchart, from the declarations (README's picture)."""
     lines = ["flowchart LR"]
     for name, st in STAGES.items():
@@ -396,14 +398,14 @@ def mermaid(cfg: dict | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _get(cfg: dict, path: str) -> Any:
+def _get(cfg: Settings, path: str) -> Any:
     node: Any = cfg
     for part in path.split("."):
-        node = dict.__getitem__(node, part) if isinstance(node, dict) else node[part]
+        node = dict.__getitem__(node, part) if isinstance(node, dict) else getattr(node, part)
     return node
 
 
-def cache_params(cfg: dict, stage: str, **args) -> dict:
+def cache_params(cfg: Settings, stage: str, **args) -> dict:
     """A stage's key parameters: the resolved values of every declared config path (minus the
     ignored ones) and the call's own arguments."""
     st = STAGES[stage]
@@ -414,6 +416,10 @@ def cache_params(cfg: dict, stage: str, **args) -> dict:
 
 
 def _strip(value: Any, path: str, ignores: tuple[str, ...]) -> Any:
+    from .settings import Section
+
+    if isinstance(value, Section):
+        value = value.to_dict()
     if not isinstance(value, dict):
         return value
     return {k: _strip(v, f"{path}.{k}", ignores) for k, v in dict.items(value) if f"{path}.{k}" not in ignores}

@@ -20,6 +20,7 @@ import numpy as np
 
 from .errors import ConfigError, DataError
 from .monitor import DrowsinessMonitor, Update
+from .settings import Settings
 
 
 class RateWatch:
@@ -267,7 +268,7 @@ class MonitorSession:
     the detector's rate, in ``fmt``)."""
 
     detector: object
-    cfg: dict
+    cfg: Settings
     source: str
     speed: float = 1.0
     rate: float | None = None
@@ -284,23 +285,23 @@ class MonitorSession:
         self.monitor = DrowsinessMonitor(self.detector, self.cfg, stride=stride)
         self.resampler: StreamResampler | None = None
         self.rate_watch: RateWatch | None = None
-        m = self.cfg["monitor"]
+        m = self.cfg.monitor
         if self.source == "-":
             import sys
 
             self.rate = self.rate or self.fs
             if abs(self.rate - self.fs) > 1e-9:
                 self.resampler = StreamResampler(self.rate, self.fs)
-            self.rate_watch = RateWatch(self.rate, m["rate_tolerance"])
-            self.chunks = read_stdin(sys.stdin.buffer, self.fmt, m["stall_s"])
+            self.rate_watch = RateWatch(self.rate, m.rate_tolerance)
+            self.chunks = read_stdin(sys.stdin.buffer, self.fmt, m.stall_s)
             self.label = f"standard input at {self.rate:g} Hz"
         else:
             from .data import check_ecg_channel, read_recording
             from .detect.final import check_baseline_fits
 
-            d = self.cfg["data"]
+            d = self.cfg.data
             rec = read_recording(
-                self.source, sampling_rate=self.fs, ecg_channel=d["ecg_channel"], event_annotation=d["event_annotation"]
+                self.source, sampling_rate=self.fs, ecg_channel=d.ecg_channel, event_annotation=d.event_annotation
             )
             check_baseline_fits(meta, rec.duration_s, str(self.source))
             check_ecg_channel(rec)

@@ -39,6 +39,7 @@ import json
 import os
 import shutil
 import uuid
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,7 @@ from joblib import Parallel, delayed
 from .config import digest, require, validates
 from .errors import DataError
 from .progress import Progress, ensure
+from .settings import Settings, plain
 from .threads import released
 
 COHORT_FILE = "cohort.json"
@@ -65,15 +67,15 @@ def subject_ids(n_subjects: int, seed: int) -> list[str]:
 
 
 @validates
-def validate(cfg: dict) -> None:
-    s = cfg["synth"]
-    require(s["subjects"] >= 1, "synth.subjects", "at least 1", s["subjects"])
-    require(s["trials"] >= 1, "synth.trials", "at least 1", s["trials"])
-    require(s["minutes"] >= 5, "synth.minutes", "at least 5", s["minutes"])
-    require(s["sampling_rate"] >= 64, "synth.sampling_rate", "at least 64 Hz", s["sampling_rate"])
-    lo, hi = s["events_per_hour"]
-    require(0 <= lo <= hi, "synth.events_per_hour", "[low, high] with 0 <= low <= high", s["events_per_hour"])
-    d, nu = s["drowsy"], s["nuisance"]
+def validate(cfg: Settings) -> None:
+    s = cfg.synth
+    require(s.subjects >= 1, "synth.subjects", "at least 1", s.subjects)
+    require(s.trials >= 1, "synth.trials", "at least 1", s.trials)
+    require(s.minutes >= 5, "synth.minutes", "at least 5", s.minutes)
+    require(s.sampling_rate >= 64, "synth.sampling_rate", "at least 64 Hz", s.sampling_rate)
+    lo, hi = s.events_per_hour
+    require(0 <= lo <= hi, "synth.events_per_hour", "[low, high] with 0 <= low <= high", s.events_per_hour)
+    d, nu = s.drowsy, s.nuisance
     for key in ("episode_s", "ramp_s", "press_latency_s"):
         v = d[key]
         ok = isinstance(v, list) and len(v) == 2 and v[0] <= v[1] and (key == "press_latency_s" or v[0] > 0)
@@ -81,7 +83,7 @@ def validate(cfg: dict) -> None:
     for key in ("hr_change_bpm", "log_hf_gain", "log_lf_gain", "resp_slowing"):
         v = d[key]
         require(isinstance(v, list) and len(v) == 2 and v[1] >= 0, f"synth.drowsy.{key}", "[mean, sd >= 0]", v)
-    p = nu["period_s"]
+    p = nu.period_s
     require(
         isinstance(p, list) and len(p) == 2 and 0 < p[0] < p[1],
         "synth.nuisance.period_s",
@@ -108,7 +110,7 @@ class Subject:
     r_amp_mv: float
 
 
-def draw_subject(sid: str, index: int, s: dict, seed: int) -> Subject:
+def draw_subject(sid: str, index: int, s: Mapping, seed: int) -> Subject:
     rng = np.random.default_rng([seed, 101, index])
     d = s["drowsy"]
     return Subject(
@@ -136,7 +138,7 @@ def _band_noise(rng, n: int, fs: float, lo: float, hi: float) -> np.ndarray:
     return x / (x.std() + 1e-12)
 
 
-def draw_events(rng, duration_s: float, s: dict) -> np.ndarray:
+def draw_events(rng, duration_s: float, s: Mapping) -> np.ndarray:
     """Button presses: more frequent as the drive goes on, a minimum gap apart."""
     lo, hi = s["events_per_hour"]
     n = rng.poisson(rng.uniform(lo, hi) * duration_s / 3600.0)
@@ -157,7 +159,7 @@ def draw_events(rng, duration_s: float, s: dict) -> np.ndarray:
     return np.round(kept, 3)
 
 
-def drowsiness_level(t: np.ndarray, events: np.ndarray, rng, s: dict) -> tuple[np.ndarray, list]:
+def drowsiness_level(t: np.ndarray, events: np.ndarray, rng, s: Mapping) -> tuple[np.ndarray, list]:
     """d(t) in [0, 1] and the exact episodes ``[onset, end]``: each press ends an episode that
     ramps up gradually (its own ramp time) and ends ``press_latency_s`` before the press (a
     drawn latency, negative: the press comes before the episode's end), then recovers."""
@@ -177,7 +179,7 @@ def drowsiness_level(t: np.ndarray, events: np.ndarray, rng, s: dict) -> tuple[n
     return d, episodes
 
 
-def beat_times(subject: Subject, duration_s: float, d_fn, rng, s: dict) -> tuple[np.ndarray, np.ndarray]:
+def beat_times(subject: Subject, duration_s: float, d_fn, rng, s: Mapping) -> tuple[np.ndarray, np.ndarray]:
     """Beat times (s) and a per-beat flag for premature (ectopic) beats."""
     grid_fs = 4.0
     n = int(duration_s * grid_fs) + 8
@@ -266,7 +268,7 @@ def render_ecg(times: np.ndarray, ectopic: np.ndarray, n: int, fs: float, r_amp:
     return ecg
 
 
-def add_noise(ecg: np.ndarray, fs: float, rng, s: dict, duration_s: float) -> tuple[np.ndarray, list]:
+def add_noise(ecg: np.ndarray, fs: float, rng, s: Mapping, duration_s: float) -> tuple[np.ndarray, list]:
     n = ecg.size
     nz = s["noise"]
     t = np.arange(n) / fs
@@ -302,14 +304,14 @@ def _other_channels(rng, n: int, fs: float) -> list[np.ndarray]:
     return chans
 
 
-def synth_trial(subject: Subject, index: int, trial: int, cfg: dict, dest: Path) -> dict:
+def synth_trial(subject: Subject, index: int, trial: int, cfg: Settings, dest: Path) -> dict:
     """Generate and write one trial; returns its truth record."""
     import pyedflib
 
-    s = cfg["synth"]
-    seed = cfg["seed"]
-    fs = float(s["sampling_rate"])
-    duration_s = s["minutes"] * 60.0
+    s = cfg.synth
+    seed = cfg.seed
+    fs = float(s.sampling_rate)
+    duration_s = s.minutes * 60.0
     n = int(round(duration_s * fs))
     rng = np.random.default_rng([seed, 202, index, trial])
     events = draw_events(rng, duration_s, s)
@@ -369,7 +371,7 @@ def synth_trial(subject: Subject, index: int, trial: int, cfg: dict, dest: Path)
         "motion_artefacts_s": artefacts,
         "subject_model": subject.__dict__,
     }
-    (dest / f"{stem}_truth.json").write_text(json.dumps(truth, indent=2, sort_keys=True) + "\n")
+    (dest / f"{stem}_truth.json").write_text(json.dumps(plain(truth), indent=2, sort_keys=True) + "\n")
     return truth
 
 
@@ -380,14 +382,14 @@ def _fixed_start(index: int, trial: int):
 
 
 # --------------------------------------------------------------------------- the cohort
-def cohort_params(cfg: dict) -> dict:
-    return {"seed": cfg["seed"], "synth": cfg["synth"]}
+def cohort_params(cfg: Settings) -> dict:
+    return {"seed": cfg.seed, "synth": plain(cfg.synth)}
 
 
 _ANNOUNCED: set[str] = set()
 
 
-def existing_cohort(dest: Path, cfg: dict) -> dict | None:
+def existing_cohort(dest: Path, cfg: Settings) -> dict | None:
     """The cohort record if ``dest`` already holds this exact cohort, complete."""
     meta_path = dest / COHORT_FILE
     if not meta_path.is_file():
@@ -405,7 +407,7 @@ def existing_cohort(dest: Path, cfg: dict) -> dict | None:
     return meta
 
 
-def synthesize(dest: str | Path, cfg: dict, progress: Progress | None = None, force: bool = False) -> dict:
+def synthesize(dest: str | Path, cfg: Settings, progress: Progress | None = None, force: bool = False) -> dict:
     """Write the synthetic DDDB cohort into ``dest`` (atomically) and return its record.
 
     Examples
@@ -428,15 +430,15 @@ def synthesize(dest: str | Path, cfg: dict, progress: Progress | None = None, fo
             return meta
     if dest.exists() and any(dest.iterdir()) and not (dest / COHORT_FILE).exists():
         raise DataError(f"{dest}: directory exists and is not a drowsy synthetic cohort; choose another --dest")
-    s = cfg["synth"]
-    ids = subject_ids(s["subjects"], cfg["seed"])
-    subjects = [draw_subject(sid, i, s, cfg["seed"]) for i, sid in enumerate(ids)]
-    jobs = [(subj, i, trial) for i, subj in enumerate(subjects) for trial in range(1, s["trials"] + 1)]
+    s = cfg.synth
+    ids = subject_ids(s.subjects, cfg.seed)
+    subjects = [draw_subject(sid, i, s, cfg.seed) for i, sid in enumerate(ids)]
+    jobs = [(subj, i, trial) for i, subj in enumerate(subjects) for trial in range(1, s.trials + 1)]
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = dest.parent / f".tmp-{dest.name}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
     try:
-        n_jobs = min(s["n_jobs"] if s["n_jobs"] > 0 else os.cpu_count() or 1, len(jobs))
+        n_jobs = min(s.n_jobs if s.n_jobs > 0 else os.cpu_count() or 1, len(jobs))
         truths = []
         with progress.task("synth: generating trials", total=len(jobs)) as advance:
             results = Parallel(n_jobs=n_jobs, return_as="generator")(
@@ -451,11 +453,11 @@ def synthesize(dest: str | Path, cfg: dict, progress: Progress | None = None, fo
             "params_digest": digest(cohort_params(cfg)),
             "params": cohort_params(cfg),
             "subjects": ids,
-            "trials": s["trials"],
+            "trials": s.trials,
             "events": int(sum(len(t["events_s"]) for t in truths)),
             "files": files,
         }
-        (tmp / COHORT_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        (tmp / COHORT_FILE).write_text(json.dumps(plain(meta), indent=2, sort_keys=True) + "\n")
         if dest.exists():
             aside = dest.parent / f".trash-{dest.name}-{uuid.uuid4().hex[:8]}"
             os.rename(dest, aside)

@@ -16,11 +16,14 @@ import numpy as np
 from .cache import Artifact, ArtifactStore
 from .progress import Progress, ensure
 from .reads import stage_function
+from .settings import Settings
 from .stages import STAGES, cache_params
 
 
 @stage_function("timelines")
-def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress: Progress | None = None) -> Artifact:
+def timelines_stage(
+    cfg: Settings, store: ArtifactStore, data_dir=None, *, progress: Progress | None = None
+) -> Artifact:
     """Drowsiness timelines θ(t) that the agents see, every one out of sample: under
     ``detect.outer: loso`` each subject's recordings through the outer-fold detector that never
     saw that subject (all subjects); under ``holdout``, the final detector over the recordings of
@@ -42,10 +45,10 @@ def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress:
         stems = sorted({"_".join(w.split("_")[:2]) for w in held.window_id})
     data_path = resolve_data_dir(cfg, data_dir, progress, plan_only=store.plan_only)
     files = [p for p in list_recordings(data_path) if stems is None or p.stem in stems]
-    overlap = cfg["evaluate"]["detector_overlap"]
+    overlap = cfg.evaluate.detector_overlap
 
     def detector_for(stem: str) -> Detector:
-        if cfg["detect"]["outer"] != "loso":
+        if cfg.detect.outer != "loso":
             return Detector(det_art)
         subject = stem.split("_")[0]
         return Detector(det_art, f"outer_{subject}.json", f"outer_{subject}.pt")
@@ -59,24 +62,24 @@ def timelines_stage(cfg: dict, store: ArtifactStore, data_dir=None, *, progress:
                 rows.append(timeline_of(path, detector_for(path.stem), cfg, overlap, tmp))
                 tl = pd.read_csv(tmp / f"{path.stem}.csv")
                 events = json.loads((tmp / f"{path.stem}.events.json").read_text())
-                timelines[path.stem] = (tl, alarm.episodes_of(path, events, cfg["extract"]["window_s"]))
+                timelines[path.stem] = (tl, alarm.episodes_of(path, events, cfg.extract.window_s))
                 adv(1)
         # the detector as an alarm on drivers it never saw (the report's "as an alarm" section)
-        alarms = alarm.evaluate(timelines, cfg["alarm"], cfg["seed"])
+        alarms = alarm.evaluate(timelines, cfg.alarm, cfg.seed)
         source = (
             "the outer-fold detector of the nested LOSO that never saw that driver"
-            if cfg["detect"]["outer"] == "loso"
+            if cfg.detect.outer == "loso"
             else "the final detector (its hold-out drivers only)"
         )
         (tmp / "alarm.md").write_text(alarm.markdown(alarms, source))
-        return {"recordings": rows, "overlap": overlap, "detectors": cfg["detect"]["outer"], "alarm": alarms}
+        return {"recordings": rows, "overlap": overlap, "detectors": cfg.detect.outer, "alarm": alarms}
 
     return store.publish(
         "timelines", cache_params(cfg, "timelines"), {"detector": det_art.key}, build, progress=progress
     )
 
 
-def timeline_of(path: Path, det, cfg: dict, overlap: float, tmp: Path) -> dict:
+def timeline_of(path: Path, det, cfg: Settings, overlap: float, tmp: Path) -> dict:
     """One recording's timeline CSV (with the truth of each window) and its events, into ``tmp``."""
     from .detect.final import detect_recording
 
@@ -84,13 +87,13 @@ def timeline_of(path: Path, det, cfg: dict, overlap: float, tmp: Path) -> dict:
     ends = tl.time_s.to_numpy()
     truth = np.zeros(len(tl), dtype=bool)
     for e in rec.events_s:
-        truth |= (ends >= e - cfg["extract"]["window_s"]) & (ends <= e)
+        truth |= (ends >= e - cfg.extract.window_s) & (ends <= e)
     tl.assign(truth=truth.astype(int)).to_csv(tmp / f"{rec.stem}.csv", index=False)
     (tmp / f"{rec.stem}.events.json").write_text(json.dumps([float(e) for e in rec.events_s]))
     return {"recording": rec.stem, "windows": len(tl), "flagged": float(tl.decision.mean())}
 
 
-def theta_provider(cfg: dict, timelines: Artifact, part: str):
+def theta_provider(cfg: Settings, timelines: Artifact, part: str):
     """Episode drowsiness from the detector's timelines: DEW segments (ending at a button press:
     the driver is truly drowsy, θ is what the detector said) and NSRW segments (far from any
     press: truly alert), drawn from the scenario id, so a scenario replays with the same signal.
@@ -106,9 +109,9 @@ def theta_provider(cfg: dict, timelines: Artifact, part: str):
 
     if part not in ("train", "evaluate"):
         raise ValueError(f"part must be train or evaluate, got {part!r}")
-    s = cfg["sim"]
-    step_s = s["dt"] * s["decision_every"]
-    n = int(round(s["episode_s"] / step_s))
+    s = cfg.sim
+    step_s = s.dt * s.decision_every
+    n = int(round(s.episode_s / step_s))
     names = sorted(x for x in timelines.manifest["files"] if x.endswith(".csv"))
     subjects = sorted({x.split("_")[0] for x in names})
     if len(subjects) >= 2:
@@ -124,10 +127,10 @@ def theta_provider(cfg: dict, timelines: Artifact, part: str):
         events = json.loads((timelines.path / name.replace(".csv", ".events.json")).read_text())
         t0, t1 = tl.time_s.min(), tl.time_s.max()
         for e in events:
-            if t0 <= e - s["episode_s"] and e <= t1:
-                pool["drowsy"].append((tl, e - s["episode_s"]))
-        for o in np.arange(t0, t1 - s["episode_s"], s["episode_s"]):
-            if all(abs(o - e) > 300 and abs(o + s["episode_s"] - e) > 300 for e in events):
+            if t0 <= e - s.episode_s and e <= t1:
+                pool["drowsy"].append((tl, e - s.episode_s))
+        for o in np.arange(t0, t1 - s.episode_s, s.episode_s):
+            if all(abs(o - e) > 300 and abs(o + s.episode_s - e) > 300 for e in events):
                 pool["alert"].append((tl, float(o)))
     if not pool["drowsy"] or not pool["alert"]:
         raise DataError(f"{timelines.path}: timelines ({part} part) hold no usable drowsy/alert segments for episodes")
@@ -155,7 +158,7 @@ class ThetaProvider:
 
 
 def drowsiness_source(
-    cfg: dict, store: ArtifactStore, setting: str, part: str, data_dir=None, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, setting: str, part: str, data_dir=None, progress: Progress | None = None
 ):
     """(provider, cache-key string): detector timelines (``part`` of them) or scripted (None)."""
     if setting != "detector":

@@ -14,11 +14,13 @@ Times are in seconds, windows are half-open ``[start, start + L)``.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from .config import require, validates
+from .settings import Settings
 
 
 @dataclass(frozen=True)
@@ -32,29 +34,23 @@ class Window:
 
 
 @validates
-def validate(cfg: dict) -> None:
-    e = cfg["extract"]
-    require(e["window_s"] > 0, "extract.window_s", "positive", e["window_s"])
+def validate(cfg: Settings) -> None:
+    e = cfg.extract
+    require(e.window_s > 0, "extract.window_s", "positive", e.window_s)
+    require(e.dew_align in ("end", "start", "center"), "extract.dew_align", "one of end, start, center", e.dew_align)
+    require(e.dew_min_gap_s >= 0, "extract.dew_min_gap_s", "non-negative", e.dew_min_gap_s)
+    require(e.nsrw_guard_s >= 0, "extract.nsrw_guard_s", "non-negative", e.nsrw_guard_s)
     require(
-        e["dew_align"] in ("end", "start", "center"), "extract.dew_align", "one of end, start, center", e["dew_align"]
-    )
-    require(e["dew_min_gap_s"] >= 0, "extract.dew_min_gap_s", "non-negative", e["dew_min_gap_s"])
-    require(e["nsrw_guard_s"] >= 0, "extract.nsrw_guard_s", "non-negative", e["nsrw_guard_s"])
-    require(
-        isinstance(e["baseline_s"], (int, float)) and 0 <= e["baseline_s"] < float("inf"),
+        isinstance(e.baseline_s, (int, float)) and 0 <= e.baseline_s < float("inf"),
         "extract.baseline_s",
         "a finite number of seconds >= 0 (0: no baseline period)",
-        e["baseline_s"],
+        e.baseline_s,
     )
-    require(e["nsrw_per_dew"] >= 1, "extract.nsrw_per_dew", "at least 1", e["nsrw_per_dew"])
-    require(
-        isinstance(e["nsrw_time_matched"], bool), "extract.nsrw_time_matched", "true or false", e["nsrw_time_matched"]
-    )
-    r = e["reject"]
-    require(0 < r["min_rr_s"] < r["max_rr_s"], "extract.reject.min_rr_s", "positive and below max_rr_s", r["min_rr_s"])
-    require(
-        0 <= r["max_bad_rr_fraction"] <= 1, "extract.reject.max_bad_rr_fraction", "in [0, 1]", r["max_bad_rr_fraction"]
-    )
+    require(e.nsrw_per_dew >= 1, "extract.nsrw_per_dew", "at least 1", e.nsrw_per_dew)
+    require(isinstance(e.nsrw_time_matched, bool), "extract.nsrw_time_matched", "true or false", e.nsrw_time_matched)
+    r = e.reject
+    require(0 < r.min_rr_s < r.max_rr_s, "extract.reject.min_rr_s", "positive and below max_rr_s", r.min_rr_s)
+    require(0 <= r.max_bad_rr_fraction <= 1, "extract.reject.max_bad_rr_fraction", "in [0, 1]", r.max_bad_rr_fraction)
 
 
 def dew_start(event_s: float, length_s: float, align: str) -> float:
@@ -120,7 +116,7 @@ def overlaps(a_start: float, b_start: float, length_s: float) -> bool:
     return a_start < b_start + length_s and b_start < a_start + length_s
 
 
-def window_quality(ecg: np.ndarray, peaks: np.ndarray, sampling_rate: float, reject: dict) -> str | None:
+def window_quality(ecg: np.ndarray, peaks: np.ndarray, sampling_rate: float, reject: Mapping) -> str | None:
     """``None`` for a usable window, else the rejection reason."""
     if ecg.size == 0 or np.nanstd(ecg) < reject["flat_mv"]:
         return "flat_line"

@@ -11,7 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pipelines.config import load_config  # noqa: E402
+from pipelines.config import load_config, merge  # noqa: E402
 from pipelines.synth import synthesize  # noqa: E402
 
 # keep BLAS from oversubscribing the 2 CI cores when joblib workers start
@@ -61,9 +61,7 @@ def detect_cfg(**detect):
     cfg = tiny_config(subjects=6, minutes=40.0, events_per_hour=[8.0, 10.0])
     d = {"folds": 3, "max_epochs": 3, "patience": 2, "n_jobs": 2, "search": {"top_k": 0}}
     d.update(detect)
-    cfg["detect"] = {**cfg["detect"], **{k: v for k, v in d.items() if k != "search"},
-                     "search": {**cfg["detect"]["search"], **d["search"]}}
-    return cfg
+    return merge(cfg, {"detect": d}, "test")  # settings are immutable: a change is a new config
 
 
 @pytest.fixture(scope="session")
@@ -90,6 +88,6 @@ def trained(world):
     cfg, store, hrv_arts, _ = world
     bench = benchmark(cfg, store, hrv_arts)
     sel = bench.summary["selection"]
-    cfg_final = dict(cfg, detect=dict(cfg["detect"], max_epochs=40, patience=8))
+    cfg_final = merge(cfg, {"detect": {"max_epochs": 40, "patience": 8}}, "test")
     det = train_detector(cfg_final, store, hrv_arts[sel["cnm"]], sel)
     return cfg_final, store, bench, det

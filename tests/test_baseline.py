@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from helpers import sine_ecg, write_edf
+from pipelines.config import merge
 from pipelines import baseline
 from pipelines.config import load_config
 from pipelines.detect import personal
@@ -139,7 +140,7 @@ def test_a_calibration_period_longer_than_a_recording_fails_before_any_work(coho
     from pipelines.extract import extract
 
     dest, cfg = cohort_copy
-    cfg = dict(cfg, extract=dict(cfg["extract"], baseline_s=3000.0))  # the tiny cohort's trials: 30 min
+    cfg = merge(cfg, {"extract": {"baseline_s": 3000.0}}, "test")  # the tiny cohort's trials: 30 min
     with pytest.raises(DataError, match=r"\.edf: recording is 1800 s long, shorter than its calibration period"):
         extract(cfg, ArtifactStore(tmp_path / "art"), dest)
     assert not (tmp_path / "art" / "extract").exists() or not any((tmp_path / "art" / "extract").iterdir())

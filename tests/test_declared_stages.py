@@ -10,6 +10,7 @@ import pytest
 
 from pipelines import pipeline, stages
 from pipelines.cache import ArtifactStore
+from pipelines.config import merge
 from pipelines.report import build_report
 from pipelines.reads import stage_function
 from pipelines.stages import STAGES, Stage, cache_params
@@ -67,11 +68,11 @@ def test_a_stage_added_by_one_declaration_runs_reports_and_is_drawn(with_toy, ti
     # its key is what it declared it reads: another seed is another artefact, the same seed a hit
     again = pipeline.resolve("toy", cfg, ArtifactStore(store.root), cohort)
     assert again.key == art.key
-    other = dict(cfg, seed=cfg["seed"] + 1)
+    other = merge(cfg, {"seed": cfg.seed + 1}, "test")
     assert ArtifactStore(store.root).key("toy", cache_params(other, "toy"), {"extract": ext.key}) != art.key
 
     # the report has its section, with its title and table, from the declaration alone
-    report_cfg = dict(cfg, paths=dict(cfg["paths"], results_dir=str(tmp_path / "results")))
+    report_cfg = merge(cfg, {"paths": {"results_dir": str(tmp_path / "results")}}, "test")
     md, _, missing_stages = build_report(report_cfg, ArtifactStore(store.root))
     text = md.read_text()
     assert "## A toy stage added by one declaration" in text

@@ -5,6 +5,7 @@ import pandas as pd
 import pytest
 import torch
 
+from pipelines.config import merge
 from pipelines.cache import ArtifactStore
 from pipelines.config import load_config
 from pipelines.detect import models as M
@@ -254,7 +255,7 @@ def test_select_applies_f1_then_every_tie_break(tie_break, cvs, expected):
     from pipelines.detect.benchmark import select
 
     cfg = load_config(None)
-    cfg["detect"] = {**cfg["detect"], "protocol": "subject", "tie_break": tie_break}
+    cfg = merge(cfg, {"detect": {"protocol": "subject", "tie_break": tie_break}}, "test")
     sel = select(cfg, {name: _cv(res) for name, res in cvs.items()}, None)
     assert (sel["cnm"], sel["model"]) == expected
     assert (", ".join(tie_break) or "name") in sel["why"]
@@ -266,7 +267,7 @@ def test_select_takes_a_tuned_candidate_that_beats_phase_one():
     from pipelines.detect.benchmark import select
 
     cfg = load_config(None)
-    cfg["detect"] = {**cfg["detect"], "protocol": "subject", "tie_break": []}
+    cfg = merge(cfg, {"detect": {"protocol": "subject", "tie_break": []}}, "test")
     space = cfg["detect"]["search"]["space"]
     tuned = {"cnm": "C6400_N6_M72", "model": "lstm", "f1_mean": 0.8, "f1_std": 0.0, "accuracy_mean": 0.5,
              **{k: v[0] for k, v in space.items()}}
@@ -288,7 +289,7 @@ def test_cv_on_a_dask_local_cluster_is_bit_identical_to_loky(trained, world, tmp
     ref = phase1(cfg, store, hrv_arts)  # the loky artefacts the trained fixture built (cache hits)
     with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
                       processes=True) as cluster:
-        dask_cfg = dict(cfg, detect=dict(cfg["detect"], backend="dask", scheduler=cluster.scheduler_address))
+        dask_cfg = merge(cfg, {"detect": {"backend": "dask", "scheduler": cluster.scheduler_address}}, "test")
         got = phase1(dask_cfg, ArtifactStore(tmp_path), hrv_arts)
     assert got.keys() == ref.keys()
     for name in ref:
@@ -303,15 +304,15 @@ def test_unknown_search_strategy_and_unreachable_cv_scheduler(world, tmp_path):
     from pipelines.detect.cv import phase1
 
     cfg, _, hrv_arts, _ = world
-    bad = dict(cfg, detect=dict(cfg["detect"], search=dict(cfg["detect"]["search"], strategy="hyperband")))
+    bad = merge(cfg, {"detect": {"search": {"strategy": "hyperband"}}}, "test")
     with pytest.raises(ConfigError, match="detect.search.strategy.*grid, random or halving.*hyperband"):
         validate(bad)
     s = socket.socket()
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
     s.close()
-    unreachable = dict(cfg, detect=dict(cfg["detect"], backend="dask", scheduler=f"tcp://127.0.0.1:{port}",
-                                        connect_timeout_s=2.0))
+    unreachable = merge(cfg, {"detect": {"backend": "dask", "scheduler": f"tcp://127.0.0.1:{port}",
+                                         "connect_timeout_s": 2.0}}, "test")
     with pytest.raises(DrowsyError, match=f"--scheduler tcp://127.0.0.1:{port}: cannot reach .* within 2 s"):
         phase1(unreachable, ArtifactStore(tmp_path), hrv_arts)
 
@@ -325,7 +326,7 @@ def test_halving_search_prunes_by_rungs_and_keeps_the_winner_comparable(world, t
     space = {"units": [8, 16, 32], "layers": [1, 2], "dropout": [0.2], "lr": [0.001, 0.003], "batch_size": [0]}
     search = {**cfg["detect"]["search"], "strategy": "halving", "top_k": 1, "models": ["rnn"], "max_epochs": 9,
               "space": space, "halving": {"min_epochs": 1, "factor": 3}}
-    c = dict(cfg, detect=dict(cfg["detect"], search=search))
+    c = merge(cfg, {"detect": {"search": search}}, "test")
     cv = phase1(cfg, store, hrv_arts)
     art = phase2(c, ArtifactStore(tmp_path), hrv_arts, cv)
     rungs = pd.read_csv(art.file("halving.csv"))
@@ -352,7 +353,7 @@ def test_search_covers_the_named_configurations_besides_the_top_k(world, tmp_pat
     def searched(top_k, names):
         search = {**cfg["detect"]["search"], "strategy": "grid", "top_k": top_k, "configs": names,
                   "models": ["rnn"], "max_epochs": 2, "space": space}
-        c = dict(cfg, detect=dict(cfg["detect"], search=search))
+        c = merge(cfg, {"detect": {"search": search}}, "test")
         validate(c)
         art = phase2(c, ArtifactStore(tmp_path / f"{top_k}-{'-'.join(names)}"), hrv_arts, cv)
         best = pd.read_csv(art.file("best.csv"))
@@ -367,10 +368,9 @@ def test_search_covers_the_named_configurations_besides_the_top_k(world, tmp_pat
 @pytest.mark.parametrize("names, needle", [
     (["C6400_N6_M7"], "unknown CNM configuration 'C6400_N6_M7'; nearest valid: C6400_N6_M72"),
     (["C5120_N5_M50"], "detect.search.configs.*configurations the sweep runs.*C5120_N5_M50"),
-    ("C6400_N6_M72", "detect.search.configs.*a list of CNM configuration names"),
+    ("C6400_N6_M72", "detect.search.configs' expects a list"),  # a typed setting: refused when it is set
 ])
 def test_named_search_configurations_are_checked(names, needle):
     cfg = load_config(None)
-    cfg["detect"]["search"]["configs"] = names
     with pytest.raises(ConfigError, match=needle):
-        validate(cfg)
+        validate(merge(cfg, {"detect": {"search": {"configs": names}}}, "test"))

@@ -22,7 +22,7 @@ class TwoStepEnv:
     num_envs = 2
 
     def __init__(self, keep_up: float):
-        self.cfg = {"sim": {"keep_up_fraction": keep_up}}
+        self.cfg = load_config(None, {"sim": {"keep_up_fraction": keep_up}})
         self.sim = SimpleNamespace(step_s=0.05)
         self.t = 0
 

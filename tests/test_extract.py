@@ -4,6 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from pipelines.config import merge
 from pipelines import windows as W
 from pipelines.cache import ArtifactStore
 from pipelines.data import read_edf
@@ -125,7 +126,7 @@ def test_changed_parameter_gives_windows_that_honour_it(extracted):
         return min(nearest)
 
     assert closest(art, cfg["extract"]["nsrw_guard_s"]) >= cfg["extract"]["nsrw_guard_s"]
-    other = dict(cfg, extract=dict(cfg["extract"], nsrw_guard_s=240.0))
+    other = merge(cfg, {"extract": {"nsrw_guard_s": 240.0}}, "test")
     art2 = extract(other, store, dest)
     assert art2.key != art.key and art.path.exists()
     assert closest(art2, 240.0) >= 240.0 > closest(art, 60.0)  # the wider guard moved some windows

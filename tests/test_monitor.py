@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT
+from pipelines.config import merge
 from pipelines import monitor as M
 from pipelines import stream as S
 from pipelines.data import read_edf
@@ -128,7 +129,7 @@ def test_rate_watch_and_stream_resampler():
 
 def test_monitor_validates_its_settings(setup):
     cfg, det, _, _ = setup
-    bad = dict(cfg, monitor=dict(cfg["monitor"], pad_s=0.0))
+    bad = merge(cfg, {"monitor": {"pad_s": 0.0}}, "test")
     with pytest.raises(ConfigError, match="monitor.pad_s"):
         M.DrowsinessMonitor(det, bad)
 

@@ -160,5 +160,7 @@ def test_every_module_that_computes_is_some_stage_s_code():
         "pipeline.py", "reads.py",  # which stages are built and which keys they read, not what they compute
         "inputs.py", "stream.py",  # command-line arguments; the live monitor's session (no cached artefact)
         "locks.py",  # the store's build locks and leftovers (how it publishes, not what)
+        "settings/__init__.py", "settings/section.py", "settings/generate.py",  # the settings' machinery
+        "settings/sections.py",  # generated from default.yaml, whose values enter every key
     }
     assert every - declared == infrastructure

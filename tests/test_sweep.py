@@ -5,6 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from pipelines.config import merge
 from pipelines.cache import ArtifactStore
 from pipelines.cnm import by_name
 from pipelines.errors import DrowsyError
@@ -25,7 +26,7 @@ def base(tiny_extracted, tmp_path_factory):
 
 
 def with_sweep(cfg, **kw):
-    return dict(cfg, sweep=dict(cfg["sweep"], **kw))
+    return merge(cfg, {"sweep": kw}, "test")
 
 
 def files_of(arts):
@@ -143,7 +144,7 @@ def test_windows_artifact_without_rpeaks_is_rejected(base, tmp_path):
 
 def test_ranking_table_and_figure(base, tmp_path):
     cfg, ext, configs, ref, _ = base
-    cfg_rank = dict(cfg, features=dict(cfg["features"], rf_trees=30, permutation_repeats=2, top_k=5))
+    cfg_rank = merge(cfg, {"features": {"rf_trees": 30, "permutation_repeats": 2, "top_k": 5}}, "test")
     art = rank(cfg_rank, ArtifactStore(tmp_path), ref["C6400_N6_M72"])
     table = pd.read_csv(art.file("ranking.csv"), index_col=0)
     assert list(table.columns) == METHODS + ["mean"] and len(table) == len(cfg["hrv"]["features"])

@@ -7,6 +7,7 @@ import pyedflib
 import pytest
 
 from conftest import tiny_config
+from pipelines.config import merge
 from pipelines.extract import extract, load_windows
 from pipelines.cache import ArtifactStore
 from pipelines.synth import synthesize
@@ -44,7 +45,7 @@ def test_same_seed_same_bytes_other_seed_differs(tmp_path):
     cfg = tiny_config(subjects=1, minutes=10.0)
     a, b = synthesize(tmp_path / "a", cfg), synthesize(tmp_path / "b", cfg)
     assert (tmp_path / "a" / "01F_1.edf").read_bytes() == (tmp_path / "b" / "01F_1.edf").read_bytes()
-    cfg2 = dict(cfg, seed=1)
+    cfg2 = merge(cfg, {"seed": 1}, "test")
     synthesize(tmp_path / "c", cfg2)
     edf_c = next((tmp_path / "c").glob("*_1.edf"))
     assert edf_c.read_bytes() != (tmp_path / "a" / "01F_1.edf").read_bytes()
@@ -76,7 +77,7 @@ def test_classes_overlap_as_in_real_drivers(tmp_path):
     from sklearn.preprocessing import StandardScaler
 
     cfg = tiny_config(subjects=8, trials=1, minutes=90.0, events_per_hour=[6.0, 9.0])
-    cfg["paths"]["synth_dir"] = str(tmp_path / "cohort")
+    cfg = merge(cfg, {"paths": {"synth_dir": str(tmp_path / "cohort")}}, "test")
     art = extract(cfg, ArtifactStore(tmp_path / "art"))
     meta, _, peaks = load_windows(art)
     rows = []

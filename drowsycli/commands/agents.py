@@ -41,7 +41,7 @@ def train_agent(
     if drowsiness is not None:
         over["agent"]["drowsiness"] = drowsiness
     cfg = st.config(over)
-    algos = cfg["agent"]["algos"] if algo == "all" else [algo]
+    algos = cfg.agent.algos if algo == "all" else [algo]
     if seeds is not None:
         parsed = seed_list(seeds)
         cfg = st.config(
@@ -52,7 +52,7 @@ def train_agent(
                 agent=dict(
                     over["agent"],
                     seeds=parsed,
-                    algo_seeds={a: parsed for a in algos if a in cfg["agent"]["algo_seeds"]},
+                    algo_seeds={a: parsed for a in algos if a in cfg.agent.algo_seeds},
                 ),
             )
         )
@@ -116,7 +116,7 @@ def simulate(
         raise ConfigError(
             f"--scenarios {scenarios}: expected at least 1 and at most 10000 (one figure is written per scenario)"
         )
-    target = out_dir or Path(cfg["paths"]["results_dir"]) / "simulate"
+    target = out_dir or Path(cfg.paths.results_dir) / "simulate"
     writable_dir(target, "--out")
     summary = run(cfg, st.store(), policy, scenarios, drowsy, target, progress=st.progress)
     out.print(

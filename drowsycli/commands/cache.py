@@ -27,10 +27,11 @@ def config_show(
 
     from pipelines.checks import validate_config
     from pipelines.config import load_config
+    from pipelines.settings import plain
 
     st: State = ctx.obj
     cfg = validate_config(load_config(profile)) if profile is not None else st.config()
-    out.print(yaml.safe_dump(cfg, sort_keys=False).rstrip(), highlight=False, markup=False)
+    out.print(yaml.safe_dump(plain(cfg), sort_keys=False).rstrip(), highlight=False, markup=False)
 
 
 @config_app.command("init")

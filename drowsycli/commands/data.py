@@ -35,7 +35,7 @@ def synth(
     if seed is not None:
         overrides["seed"] = seed
     cfg = st.config(overrides)
-    target = dest or Path(cfg["paths"]["synth_dir"])
+    target = dest or Path(cfg.paths.synth_dir)
     meta = synthesize(target, cfg, st.progress, force=force)
     out.print(
         f"cohort: {len(meta['subjects'])} subjects x {meta['trials']} trials, "
@@ -54,7 +54,7 @@ def download(
 
     st: State = ctx.obj
     cfg = st.config()
-    target = dest or Path(cfg["paths"]["dddb_dir"])
+    target = dest or Path(cfg.paths.dddb_dir)
     rep = fetch(target, cfg, st.progress)
     out.print(
         f"{rep['source']}: {rep['files']} files: {len(rep['downloaded'])} downloaded, "
@@ -86,9 +86,9 @@ def inspect(
     recording_path(path)
     info = describe(
         path,
-        sampling_rate=cfg["data"]["sampling_rate"],
-        ecg_channel=ecg_channel or cfg["data"]["ecg_channel"],
-        event_annotation=cfg["data"]["event_annotation"],
+        sampling_rate=cfg.data.sampling_rate,
+        ecg_channel=ecg_channel or cfg.data.ecg_channel,
+        event_annotation=cfg.data.event_annotation,
     )
     if as_json:
         out.print_json(json.dumps(info))

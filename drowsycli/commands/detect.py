@@ -32,12 +32,12 @@ def detect(
         from pipelines.errors import ConfigError
 
         raise ConfigError(f"--overlap {overlap}: expected a fraction in [0, 1)")
-    writable_dir(out_dir or Path(cfg["paths"]["results_dir"]), "--out" if out_dir else "paths.results_dir")
+    writable_dir(out_dir or Path(cfg.paths.results_dir), "--out" if out_dir else "paths.results_dir")
     from pipelines.detect.final import detect_recording, plot_timeline
 
     det = st.detector(cfg, detector, "detect")
     timeline, rec = detect_recording(recording, det, cfg, overlap=overlap, progress=st.progress)
-    target = out_dir or Path(cfg["paths"]["results_dir"])
+    target = out_dir or Path(cfg.paths.results_dir)
     target.mkdir(parents=True, exist_ok=True)
     csv = target / f"{rec.stem}_timeline.csv"
     timeline.to_csv(csv, index=False)

@@ -8,6 +8,7 @@ from typing import Optional
 import typer
 
 from pipelines.inputs import tensorboard_dir
+from pipelines.settings import Settings
 from pipelines.stages import owned_by, results_of
 
 from ..app import FLAG, State, app, guarded
@@ -58,7 +59,7 @@ def sweep_configs(
         tensorboard, st.config()["paths"]["tensorboard_dir"]
     )  # the extra is checked before the sweep
     if configs:
-        by_name(cfg["cnm"]["configs"], cfg)  # unknown names fail before any work
+        by_name(cfg.cnm.configs or [], cfg)  # unknown names fail before any work
     if list_only:
         table = sweep_table(cfg)
         out.print(
@@ -84,7 +85,7 @@ def sweep_configs(
     _report_loso(cfg, st, data_dir, force)
 
 
-def _detection_chain(cfg: dict, st: State, data_dir, hrv_only: bool = False) -> None:
+def _detection_chain(cfg: Settings, st: State, data_dir, hrv_only: bool = False) -> None:
     """What sweep-configs / train-detector resolve (for the announcement)."""
     from pipelines.pipeline import detector_stage, hrv_stage, loso_stage
 
@@ -92,13 +93,13 @@ def _detection_chain(cfg: dict, st: State, data_dir, hrv_only: bool = False) -> 
         hrv_stage(cfg, st.store(), data_dir, progress=st.progress)
         return
     detector_stage(cfg, st.store(), data_dir, progress=st.progress)
-    if cfg["detect"]["outer"] == "loso":
+    if cfg.detect.outer == "loso":
         loso_stage(cfg, st.store(), data_dir, progress=st.progress)
 
 
-def _report_loso(cfg: dict, st: State, data_dir, force: bool) -> None:
+def _report_loso(cfg: Settings, st: State, data_dir, force: bool) -> None:
     """The nested leave-one-subject-out study (``detect.outer: loso``): run or reuse, one line."""
-    if cfg["detect"]["outer"] != "loso":
+    if cfg.detect.outer != "loso":
         return
     from pipelines.pipeline import export_results, loso_stage
 
@@ -117,7 +118,7 @@ def _report_loso(cfg: dict, st: State, data_dir, force: bool) -> None:
     )
 
 
-def _report_detector(cfg: dict, st: State, det, tb_dir: Optional[Path] = None) -> None:
+def _report_detector(cfg: Settings, st: State, det, tb_dir: Optional[Path] = None) -> None:
     from pipelines.pipeline import export_results
     from pipelines.report import for_config
 

@@ -41,12 +41,12 @@ def evaluate(
     if drowsiness is not None:
         over["drowsiness"] = drowsiness
     cfg = st.config({"evaluate": over} if over else None)
-    names = [p.strip() for p in policies.split(",")] if policies else cfg["evaluate"]["policies"]
-    n = cfg["evaluate"]["scenarios"] if scenarios is None else count(scenarios, "--scenarios", "evaluate.scenarios")
+    names = [p.strip() for p in policies.split(",")] if policies else cfg.evaluate.policies
+    n = cfg.evaluate.scenarios if scenarios is None else count(scenarios, "--scenarios", "evaluate.scenarios")
     from pipelines.evaluate import check_policies
     from pipelines.evaluate import validate as validate_evaluation
 
-    validate_evaluation(cfg, suite or cfg["evaluate"]["suite"], n)  # before torch and the upstream stages
+    validate_evaluation(cfg, suite or cfg.evaluate.suite, n)  # before torch and the upstream stages
     check_policies(cfg, names)
     from pipelines.pipeline import evaluate_stage, export_results
 

@@ -31,6 +31,7 @@ import torch
 from torch import nn
 
 from ..config import load_config
+from ..settings import Settings
 from ..threads import denormals_flushed
 from .networks import QNetwork, StackedQNetwork
 from .replay import ReplayBuffer
@@ -76,12 +77,12 @@ class DQNConfig:
     seed: int = 0
 
     @classmethod
-    def from_config(cls, cfg: dict, algo: str, seed: int) -> DQNConfig:
+    def from_config(cls, cfg: Settings, algo: str, seed: int) -> DQNConfig:
         from ..sim.core import history_of, observation_names
 
-        a = cfg["agent"]
+        a = cfg.agent
         double, dueling, blind = ALGOS[algo]
-        demo = {f"demo_{k}": v for k, v in a["demonstrations"].items()}
+        demo = {f"demo_{k}": v for k, v in a.demonstrations.items()}
         keys = {k for k in cls.__dataclass_fields__} - {"double", "dueling", "blind", "seed", "n_obs"} - set(demo)
         return cls(
             double=double,
@@ -391,7 +392,7 @@ def _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_e
 
 
 def _finish_episodes(learner, env, s, st: SeedState, info, episodes, on_episode, t0, steps0) -> None:
-    keep_up = env.cfg["sim"]["keep_up_fraction"]
+    keep_up = env.cfg.sim.keep_up_fraction
     fin = info["final_info"]
     for j, i in enumerate(fin["index"]):
         if st.episodes >= episodes:

@@ -13,6 +13,7 @@ import numpy as np
 import torch
 
 from ..errors import DrowsyError
+from ..settings import Settings
 from ..sim.core import N_ACTIONS, THETA
 from ..threads import torch_threads  # noqa: F401  (re-exported)
 
@@ -31,7 +32,7 @@ class GreedyPolicy:
             return self.net(torch.from_numpy(x)).argmax(1).numpy()
 
 
-def load_policy(art_or_dir, cfg: dict | None = None) -> tuple[torch.nn.Module, dict]:
+def load_policy(art_or_dir, cfg: Settings | None = None) -> tuple[torch.nn.Module, dict]:
     """The exported policy (online Q-network) and its description; checks the spaces (against
     the observation ``cfg`` makes, when given: a policy trained on other columns is refused)."""
     from ..sim.core import history_of, observation_names
@@ -62,6 +63,6 @@ def load_policy(art_or_dir, cfg: dict | None = None) -> tuple[torch.nn.Module, d
     return net, meta
 
 
-def greedy_from(art_or_dir, cfg: dict | None = None) -> GreedyPolicy:
+def greedy_from(art_or_dir, cfg: Settings | None = None) -> GreedyPolicy:
     net, meta = load_policy(art_or_dir, cfg)
     return GreedyPolicy(net, blind=bool(meta.get("blind", False)))

@@ -4,6 +4,7 @@ argument fails in well under a second, before any stage runs)."""
 from __future__ import annotations
 
 from ..config import require, validates
+from ..settings import Settings
 
 # (double, dueling, blind). dd-dqn-blind is the θ ablation: DD-DQN that always observes θ = 0.
 ALGOS = {
@@ -16,13 +17,11 @@ ALGOS = {
 
 
 @validates
-def validate(cfg: dict, algos: list[str]) -> None:
+def validate(cfg: Settings, algos: list[str]) -> None:
     for a in algos:
         require(a in ALGOS, "--algo", f"one of {', '.join(ALGOS)} or all", a)
-    ag = cfg["agent"]
-    for name, seeds in [("agent.seeds", ag["seeds"])] + [
-        (f"agent.algo_seeds.{k}", v) for k, v in ag["algo_seeds"].items()
-    ]:
+    ag = cfg.agent
+    for name, seeds in [("agent.seeds", ag.seeds)] + [(f"agent.algo_seeds.{k}", v) for k, v in ag.algo_seeds.items()]:
         require(
             isinstance(seeds, list)
             and len(seeds) > 0
@@ -32,30 +31,28 @@ def validate(cfg: dict, algos: list[str]) -> None:
             "a non-empty list of distinct non-negative integers",
             seeds,
         )
-    for k in ag["algo_seeds"]:
+    for k in ag.algo_seeds:
         require(k in ALGOS, "agent.algo_seeds", f"keys among {', '.join(ALGOS)}", k)
-    require(ag["episodes"] >= 1, "agent.episodes", "at least 1", ag["episodes"])
-    require(ag["n_jobs"] >= 0, "agent.n_jobs", "0 (all cores) or a positive count", ag["n_jobs"])
+    require(ag.episodes >= 1, "agent.episodes", "at least 1", ag.episodes)
+    require(ag.n_jobs >= 0, "agent.n_jobs", "0 (all cores) or a positive count", ag.n_jobs)
     require(
-        isinstance(ag["seed_batch"], int) and ag["seed_batch"] >= 0,
+        isinstance(ag.seed_batch, int) and ag.seed_batch >= 0,
         "agent.seed_batch",
         "0 (balance the cores) or a positive count of runs per batch",
-        ag["seed_batch"],
+        ag.seed_batch,
     )
-    require(ag["num_envs"] >= 1, "agent.num_envs", "at least 1", ag["num_envs"])
-    require(0 <= ag["gamma"] <= 1, "agent.gamma", "in [0, 1]", ag["gamma"])
-    require(ag["loss"] in ("mse", "huber"), "agent.loss", "mse or huber", ag["loss"])
-    require(ag["buffer_size"] >= ag["batch_size"], "agent.buffer_size", "at least the batch size", ag["buffer_size"])
-    require(ag["drowsiness"] in ("scripted", "detector"), "agent.drowsiness", "scripted or detector", ag["drowsiness"])
+    require(ag.num_envs >= 1, "agent.num_envs", "at least 1", ag.num_envs)
+    require(0 <= ag.gamma <= 1, "agent.gamma", "in [0, 1]", ag.gamma)
+    require(ag.loss in ("mse", "huber"), "agent.loss", "mse or huber", ag.loss)
+    require(ag.buffer_size >= ag.batch_size, "agent.buffer_size", "at least the batch size", ag.buffer_size)
+    require(ag.drowsiness in ("scripted", "detector"), "agent.drowsiness", "scripted or detector", ag.drowsiness)
+    require(ag.select_by in ("success", "worst_family"), "agent.select_by", "success or worst_family", ag.select_by)
+    demo = ag.demonstrations
     require(
-        ag["select_by"] in ("success", "worst_family"), "agent.select_by", "success or worst_family", ag["select_by"]
-    )
-    demo = ag["demonstrations"]
-    require(
-        demo["expert"] in ("idm", "idm-aware", "rule"),
+        demo.expert in ("idm", "idm-aware", "rule"),
         "agent.demonstrations.expert",
         "idm, idm-aware or rule",
-        demo["expert"],
+        demo.expert,
     )
     for key in ("episodes", "pretrain_updates"):
         v = demo[key]
@@ -65,14 +62,14 @@ def validate(cfg: dict, algos: list[str]) -> None:
             "an integer in [0, 1000000]",
             v,
         )
-    bf = demo["batch_fraction"]
+    bf = demo.batch_fraction
     require(
-        isinstance(bf, (int, float)) and 0 <= bf < 1 and round(bf * ag["batch_size"]) >= (1 if demo["episodes"] else 0),
+        isinstance(bf, (int, float)) and 0 <= bf < 1 and round(bf * ag.batch_size) >= (1 if demo.episodes else 0),
         "agent.demonstrations.batch_fraction",
         "in [0, 1), at least one transition of agent.batch_size when demonstrations are on",
         bf,
     )
-    mg = demo["min_gap_m"]
+    mg = demo.min_gap_m
     require(
         mg is None or (isinstance(mg, (int, float)) and not isinstance(mg, bool) and 0 < mg < 100),
         "agent.demonstrations.min_gap_m",
@@ -85,8 +82,8 @@ def validate(cfg: dict, algos: list[str]) -> None:
     for key in ("select_every", "select_after"):
         require(ag[key] >= 0, f"agent.{key}", "non-negative (episodes)", ag[key])
     require(
-        ag["select_scenarios"] >= 1 or not ag["select_every"],
+        ag.select_scenarios >= 1 or not ag.select_every,
         "agent.select_scenarios",
         "at least 1 when agent.select_every is set",
-        ag["select_scenarios"],
+        ag.select_scenarios,
     )

@@ -12,7 +12,6 @@ differ, unless ``--force``.
 
 from __future__ import annotations
 
-import copy
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,12 +21,13 @@ import pandas as pd
 import torch
 
 from ..cache import Artifact, ArtifactStore
-from ..config import digest
+from ..config import digest, merge
 from ..errors import DrowsyError
 from ..plotting import pyplot
 from ..progress import Progress, ensure
 from ..reads import stage_function
 from ..rollout import run_episodes, validation_seeds
+from ..settings import Settings
 from ..sim.core import history_of, observation_names
 from ..stages import cache_params
 from ..stats import t_interval
@@ -199,13 +199,13 @@ def _differing(a: dict, b: dict, prefix: str = "") -> list[str]:
 
 
 # --------------------------------------------------------------------------- runs
-def make_env(cfg: dict, c: DQNConfig, theta_provider=None):
+def make_env(cfg: Settings, c: DQNConfig, theta_provider=None):
     from ..sim.env import VectorLongitudinalEnv
 
     return VectorLongitudinalEnv(c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed, blind=c.blind)
 
 
-def demonstrations(cfg: dict, c: DQNConfig, theta_provider=None):
+def demonstrations(cfg: Settings, c: DQNConfig, theta_provider=None):
     """The expert's episodes for seed ``c.seed``: the training mix on the demonstration stream
     (pipelines/seeds.py), θ as this seed's environment would give it."""
     from ..sim.controllers import make_baseline
@@ -216,20 +216,22 @@ def demonstrations(cfg: dict, c: DQNConfig, theta_provider=None):
     # the expert's standstill gap: the baselines' IDM stops 4.8 m behind a stopped car, inside the
     # reward's 5 m d_min floor, which the reward then punishes every step to the episode's end
     # while a slow collision would end it; demonstrated, that teaches that stopping does not pay
-    expert_cfg = copy.deepcopy(cfg)
-    expert_cfg["baselines"] = {k: cfg["baselines"][k] for k in cfg["baselines"]}  # read here: in the key
+    expert_cfg = cfg
+    baselines = {k: cfg.baselines[k] for k in cfg.baselines}  # read here: in the key
     if c.demo_min_gap_m is not None:
-        expert_cfg["baselines"]["min_gap_m"] = c.demo_min_gap_m
+        expert_cfg = merge(
+            cfg, {"baselines": dict(baselines, min_gap_m=c.demo_min_gap_m)}, "the expert's standstill gap"
+        )
     expert = make_baseline(c.demo_expert, expert_cfg)
     return collect_demonstrations(env, expert, c.demo_episodes, blind=c.blind)
 
 
-def algo_seeds(cfg: dict, algo: str) -> list[int]:
+def algo_seeds(cfg: Settings, algo: str) -> list[int]:
     """The training seeds of ``algo``: ``agent.algo_seeds[algo]`` where set, else ``agent.seeds``."""
-    return list(cfg["agent"]["algo_seeds"].get(algo) or cfg["agent"]["seeds"])
+    return list(cfg.agent.algo_seeds.get(algo) or cfg.agent.seeds)
 
 
-def train_params(cfg: dict, algo: str, seed: int, theta_key: str) -> dict:
+def train_params(cfg: Settings, algo: str, seed: int, theta_key: str) -> dict:
     """What a training run's artefact depends on (its cache key)."""
     return cache_params(
         cfg, STAGE, algo=algo, seed=seed, dqn=config_dict(DQNConfig.from_config(cfg, algo, seed)), drowsiness=theta_key
@@ -243,7 +245,7 @@ def batch_key(member_keys: list[str]) -> str:
 
 @stage_function(STAGE)
 def train_one(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     algo: str,
     seed: int,
@@ -268,7 +270,7 @@ def train_one(
 
 @stage_function(STAGE)
 def train_batch(
-    members: list[tuple[dict, str, int]],
+    members: list[tuple[Settings, str, int]],
     store: ArtifactStore,
     *,
     resume: bool = False,
@@ -330,7 +332,7 @@ def train_batch(
             part.replace(ck_file)
 
         ag = ms[0][0]["agent"]
-        val_seeds = [validation_seeds(cfg, cfg["agent"]["select_scenarios"]) for cfg, _, _ in ms]
+        val_seeds = [validation_seeds(cfg, cfg.agent.select_scenarios) for cfg, _, _ in ms]
 
         def select(s, st):
             cfg = ms[s][0]
@@ -363,10 +365,10 @@ def train_batch(
     return store.publish_many(STAGE, entries, build, force=force and not resume, progress=progress)
 
 
-def _write_run(tmp: Path, cfg: dict, algo: str, seed: int, c: DQNConfig, state: SeedState, best: Selection) -> dict:
+def _write_run(tmp: Path, cfg: Settings, algo: str, seed: int, c: DQNConfig, state: SeedState, best: Selection) -> dict:
     """One run's artefact files and summary."""
     log = pd.DataFrame(state.log)
-    w = cfg["agent"]["smoothing"]
+    w = cfg.agent.smoothing
     log["return_mean10"] = log["return"].rolling(w, min_periods=1).mean().round(4)
     log["return_min10"] = log["return"].rolling(w, min_periods=1).min().round(4)
     log.drop(columns=["steps_per_s"]).to_csv(tmp / "log.csv", index=False)  # wall-clock rates are not data
@@ -413,7 +415,7 @@ def _write_run(tmp: Path, cfg: dict, algo: str, seed: int, c: DQNConfig, state: 
     }
 
 
-def validation_record(cfg: dict, policy, seeds: list[int], theta_provider=None) -> dict:
+def validation_record(cfg: Settings, policy, seeds: list[int], theta_provider=None) -> dict:
     """The greedy ``policy`` over ``seeds``, drowsy and alert each, by the evaluation's own
     metric (no collision and keeping up), on scenarios the evaluation never uses: success over
     all of them, mean return, and the success of the worst (family, condition)."""
@@ -428,14 +430,14 @@ def validation_record(cfg: dict, policy, seeds: list[int], theta_provider=None) 
     }
 
 
-def selection_key(cfg: dict, record: dict) -> list[float]:
+def selection_key(cfg: Settings, record: dict) -> list[float]:
     """What policy selection maximises (``agent.select_by``): overall success, then return; or the
     worst family's success first, so that one failing family decides which snapshot is kept."""
-    head = [record["val_worst_family"]] if cfg["agent"]["select_by"] == "worst_family" else []
+    head = [record["val_worst_family"]] if cfg.agent.select_by == "worst_family" else []
     return head + [record["val_success"], record["val_return"]]
 
 
-def validation_score(cfg: dict, policy, seeds: list[int], theta_provider=None) -> tuple[float, float]:
+def validation_score(cfg: Settings, policy, seeds: list[int], theta_provider=None) -> tuple[float, float]:
     """(success, mean return) of ``validation_record``."""
     r = validation_record(cfg, policy, seeds, theta_provider)
     return r["val_success"], r["val_return"]
@@ -444,7 +446,7 @@ def validation_score(cfg: dict, policy, seeds: list[int], theta_provider=None) -
 # --------------------------------------------------------------------------- comparison
 @stage_function("agent-comparison")
 def comparison(
-    cfg: dict, store: ArtifactStore, runs: dict[tuple[str, int], Artifact], *, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, runs: dict[tuple[str, int], Artifact], *, progress: Progress | None = None
 ) -> Artifact:
     """The paper's training figure: min and mean episode reward (10-episode moving window) per algorithm."""
     params = cache_params(cfg, "agent-comparison", runs=sorted(f"{a}/{s}" for a, s in runs))

@@ -19,6 +19,7 @@ from ..cache import Artifact, ArtifactStore
 from ..config import digest
 from ..progress import Progress, ensure
 from ..reads import stage_function
+from ..settings import Settings, plain
 from ..stages import cache_params
 from .cv import LABEL, model_hparams, phase1
 from .protocol import PROTOCOLS
@@ -26,9 +27,9 @@ from .search import phase2
 from .settings import MODELS, validate  # noqa: F401  (validate re-exported: the stage's checks)
 
 
-def select(cfg: dict, cv_arts: dict[str, Artifact], search_art: Artifact | None) -> dict:
+def select(cfg: Settings, cv_arts: dict[str, Artifact], search_art: Artifact | None) -> dict:
     """The (model, configuration, hyperparameters) with the highest mean CV F1 under the protocol."""
-    protocol = cfg["detect"]["protocol"]
+    protocol = cfg.detect.protocol
     rows = []
     for name, art in cv_arts.items():
         n_caps = int(name.split("_N")[1].split("_")[0])
@@ -47,7 +48,7 @@ def select(cfg: dict, cv_arts: dict[str, Artifact], search_art: Artifact | None)
                 )
     if search_art is not None:
         for b in search_art.summary["best"]:
-            hp = {**cfg["detect"]["models"][b["model"]], **{k: b[k] for k in cfg["detect"]["search"]["space"]}}
+            hp = {**cfg.detect.models[b["model"]], **{k: b[k] for k in cfg.detect.search.space}}
             rows.append(
                 {
                     "cnm": b["cnm"],
@@ -64,7 +65,7 @@ def select(cfg: dict, cv_arts: dict[str, Artifact], search_art: Artifact | None)
             )
     table = pd.DataFrame(rows)
     keys, ascending = ["f1_mean"], [False]
-    for tb in cfg["detect"]["tie_break"]:
+    for tb in cfg.detect.tie_break:
         col = {"accuracy": "accuracy_mean", "roc_auc": "roc_auc_mean", "brier": "brier_mean", "longer_sequence": "N"}[
             tb
         ]
@@ -73,7 +74,7 @@ def select(cfg: dict, cv_arts: dict[str, Artifact], search_art: Artifact | None)
     best = table.sort_values(keys + ["cnm", "model"], ascending=ascending + [True, True]).iloc[0]
     why = (
         f"highest mean CV F1 under the {protocol} protocol ({best.f1_mean:.3f} ± {best.f1_std:.3f}); "
-        f"ties broken by {', '.join(cfg['detect']['tie_break']) or 'name'}; {best.source}"
+        f"ties broken by {', '.join(cfg.detect.tie_break) or 'name'}; {best.source}"
     )
     hp = {k: (v.item() if hasattr(v, "item") else v) for k, v in dict(best.hparams).items()}
     return {
@@ -150,7 +151,7 @@ def best_configurations_markdown(search_art: Artifact | None, selection: dict) -
 
 @stage_function("benchmark")
 def benchmark(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     hrv_arts: dict[str, Artifact],
     *,
@@ -162,7 +163,7 @@ def benchmark(
     progress = ensure(progress)
     cv_arts = phase1(cfg, store, hrv_arts, force=force, progress=progress)
     search_art = None
-    if cfg["detect"]["search"]["top_k"] > 0 or cfg["detect"]["search"]["configs"]:
+    if cfg.detect.search.top_k > 0 or cfg.detect.search.configs:
         search_art = phase2(cfg, store, hrv_arts, cv_arts, force=force, progress=progress)
     inputs = {f"cv:{n}": a.key for n, a in cv_arts.items()}
     if search_art is not None:
@@ -170,12 +171,12 @@ def benchmark(
     params = cache_params(cfg, "benchmark")
 
     def build(tmp: Path) -> dict:
-        table = cv_table(cv_arts, cfg["detect"]["benchmark_models"])
+        table = cv_table(cv_arts, cfg.detect.benchmark_models)
         table.round(6).to_csv(tmp / "cv_table.csv", index=False)
         (tmp / "cv_table.md").write_text(cv_markdown(table))
         selection = select(cfg, cv_arts, search_art)
         (tmp / "best_configurations.md").write_text(best_configurations_markdown(search_art, selection))
-        (tmp / "selection.json").write_text(json.dumps(selection, indent=2, sort_keys=True) + "\n")
+        (tmp / "selection.json").write_text(json.dumps(plain(selection), indent=2, sort_keys=True) + "\n")
         return {
             "selection": selection,
             "configurations": len(cv_arts),

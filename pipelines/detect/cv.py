@@ -23,6 +23,7 @@ from ..errors import DataError
 from ..features import load_features, load_reference
 from ..progress import Progress, ensure
 from ..reads import stage_function
+from ..settings import Settings
 from ..stages import cache_params
 from ..threads import released
 from .protocol import PROTOCOLS, Plan, make_plan, metrics
@@ -32,10 +33,10 @@ METRICS = ["accuracy", "f1", "precision", "recall", "roc_auc", "brier"]
 LABEL = {"rnn": "RNN", "lstm": "LSTM", "gru": "GRU", "cnn_lstm": "CNN-LSTM", "ae_lstm": "AE-LSTM"}
 
 
-def device(cfg: dict) -> str:
+def device(cfg: Settings) -> str:
     import torch
 
-    want = cfg["detect"]["device"]
+    want = cfg.detect.device
     if want == "auto":
         return "cuda" if torch.cuda.is_available() else "cpu"
     return want
@@ -43,14 +44,14 @@ def device(cfg: dict) -> str:
 
 # --------------------------------------------------------------------------- data
 def window_data(
-    hrv_art: Artifact, cfg: dict, baseline: str | None = None
+    hrv_art: Artifact, cfg: Settings, baseline: str | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, pd.DataFrame, list[str]]:
     """(X, y, groups, windows, features) relative to each recording's baseline
     (``detect.baseline``, or ``baseline``), after the configured feature subset and NaN policy."""
     from ..baseline import per_window, settings
 
     X, names, rows = load_features(hrv_art)
-    wanted = cfg["detect"]["features"]
+    wanted = cfg.detect.features
     cols = list(range(len(names)))
     if wanted:
         missing = [f for f in wanted if f not in names]
@@ -68,10 +69,10 @@ def window_data(
         base["method"] = baseline
     if base["method"] != "none":
         C = int(json.loads(hrv_art.file("features.json").read_text())["C"])
-        fs = float(cfg["data"]["sampling_rate"])
+        fs = float(cfg.data.sampling_rate)
         grids = {k: (starts, G[:, cols]) for k, (starts, G) in load_reference(hrv_art).items()}
         X = per_window(X, rows, grids, base, C, fs)
-    if cfg["detect"]["nan_policy"] == "drop":
+    if cfg.detect.nan_policy == "drop":
         keep = ~np.isnan(X).any(axis=(1, 2))
         X, rows = X[keep], rows[keep].reset_index(drop=True)
     if len(rows) < 10 or rows.label.nunique() < 2:
@@ -82,21 +83,21 @@ def window_data(
     return X, rows.label.to_numpy(), rows.subject.astype(str).to_numpy(), rows, names
 
 
-def plans(y: np.ndarray, groups: np.ndarray, cfg: dict) -> dict[str, Plan]:
-    d = cfg["detect"]
+def plans(y: np.ndarray, groups: np.ndarray, cfg: Settings) -> dict[str, Plan]:
+    d = cfg.detect
     return {
-        p: make_plan(
-            y, groups, p, folds=d["folds"], test_size=d["test_size"], val_fraction=d["val_fraction"], seed=cfg["seed"]
-        )
+        p: make_plan(y, groups, p, folds=d.folds, test_size=d.test_size, val_fraction=d.val_fraction, seed=cfg.seed)
         for p in PROTOCOLS
     }
 
 
 # --------------------------------------------------------------------------- one fit
-def fold_columns(X: np.ndarray, rows: pd.DataFrame, feats: list[str], train: np.ndarray, cfg: dict) -> list[int] | None:
+def fold_columns(
+    X: np.ndarray, rows: pd.DataFrame, feats: list[str], train: np.ndarray, cfg: Settings
+) -> list[int] | None:
     """``features.top_k``: the k best feature columns ranked on the fold's training windows only
     (``None``: every feature)."""
-    k = cfg["features"]["top_k"]
+    k = cfg.features.top_k
     if k is None:
         return None
     from ..ranking import top_features
@@ -145,18 +146,18 @@ def fit_fold(
     return {"test": metrics(y[test], p_test, settings["threshold"]), "holdout_prob": p_hold, "epochs": hist["epochs"]}
 
 
-def _settings(cfg: dict) -> dict:
-    d = cfg["detect"]
+def _settings(cfg: Settings) -> dict:
+    d = cfg.detect
     return {
-        "max_epochs": d["max_epochs"],
-        "patience": d["patience"],
-        "threshold": d["threshold"],
+        "max_epochs": d.max_epochs,
+        "patience": d.patience,
+        "threshold": d.threshold,
         "device": device(cfg),
     }
 
 
 @contextlib.contextmanager
-def _parallel(cfg: dict):
+def _parallel(cfg: Settings):
     """The fits' worker pool: ``detect.backend`` (loky, or Dask on ``detect.scheduler`` / a local
     cluster), one torch and BLAS thread per fit; one process on CUDA. Every fit seeds its own
     streams, so the results are bit-identical whatever the backend (tests/test_loso.py)."""
@@ -179,17 +180,17 @@ def summarise_fits(y: np.ndarray, plan: Plan, fits: list[dict], threshold: float
     return out
 
 
-def model_hparams(cfg: dict, model: str, phase1: bool) -> dict:
-    hp = dict(cfg["detect"]["models"][model])
-    if phase1 and cfg["detect"]["phase1_batch_size"] is not None:
-        hp["batch_size"] = cfg["detect"]["phase1_batch_size"]
+def model_hparams(cfg: Settings, model: str, phase1: bool) -> dict:
+    hp = dict(cfg.detect.models[model])
+    if phase1 and cfg.detect.phase1_batch_size is not None:
+        hp["batch_size"] = cfg.detect.phase1_batch_size
     return hp
 
 
 # --------------------------------------------------------------------------- phase 1
 @stage_function("cv")
 def phase1(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     hrv_arts: dict[str, Artifact],
     *,
@@ -199,7 +200,7 @@ def phase1(
     """Every configuration x benchmark model x protocol x fold (default settings); one artefact per config."""
     validate(cfg)
     progress = ensure(progress)
-    models = cfg["detect"]["benchmark_models"]
+    models = cfg.detect.benchmark_models
     # the whole `detect` section and the seed are in the key (pipelines/stages.py); the benchmark
     # models' phase-1 settings follow from it
     params = cache_params(cfg, "cv")
@@ -239,7 +240,7 @@ def phase1(
                     pl[p].folds[f].test,
                     pl[p].holdout,
                     settings,
-                    cfg["seed"] + 1000 * f,
+                    cfg.seed + 1000 * f,
                     cols[(p, f)],
                 )
                 for m, p, f in tasks

@@ -24,6 +24,7 @@ from ..hrv import options_from_config as hrv_options
 from ..plotting import pyplot
 from ..progress import Progress, ensure
 from ..reads import stage_function
+from ..settings import Settings, plain
 from ..stages import cache_params
 from .calibration import brier, calibrate, fit_calibration, reliability
 from .cv import _settings, window_data
@@ -33,7 +34,7 @@ from .protocol import _inner_split, make_plan, metrics
 
 @stage_function("detector")
 def train_detector(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     hrv_art: Artifact,
     selection: dict,
@@ -47,7 +48,7 @@ def train_detector(
     from .training import predict_proba
 
     progress = ensure(progress)
-    d = cfg["detect"]
+    d = cfg.detect
     params = cache_params(cfg, "detector", selection=selection)
 
     def build(tmp: Path) -> dict:
@@ -56,10 +57,10 @@ def train_detector(
             y,
             groups,
             selection["protocol"],
-            folds=d["folds"],
-            test_size=d["test_size"],
-            val_fraction=d["val_fraction"],
-            seed=cfg["seed"],
+            folds=d.folds,
+            test_size=d.test_size,
+            val_fraction=d.val_fraction,
+            seed=cfg.seed,
         )
         rest = np.setdiff1d(np.arange(len(y)), plan.holdout)
         fit = fit_detector(
@@ -96,7 +97,7 @@ def train_detector(
         info = json.loads(hrv_art.file("features.json").read_text())
         meta = detector_meta(hrv_art, cfg, selection["model"], selection["hparams"], fit, selection["protocol"], feats)
         meta.update(holdout_metrics=scores, n_holdout=int(len(y_hold)))
-        (tmp / "detector.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        (tmp / "detector.json").write_text(json.dumps(plain(meta), indent=2, sort_keys=True) + "\n")
         pd.DataFrame(
             {
                 "window_id": rows.window_id.iloc[plan.holdout].to_numpy(),
@@ -120,7 +121,7 @@ def train_detector(
 
 
 def detector_meta(
-    hrv_art: Artifact, cfg: dict, model: str, hparams: dict, fit: dict, protocol: str, features: list[str]
+    hrv_art: Artifact, cfg: Settings, model: str, hparams: dict, fit: dict, protocol: str, features: list[str]
 ) -> dict:
     """``detector.json``: everything ``Detector`` needs to rebuild the detector and apply it to a
     new recording (features, capsules, HRV options, scaler, calibration, threshold)."""
@@ -130,8 +131,8 @@ def detector_meta(
         "hparams": hparams,
         "features": list(features),
         "cnm": {k: info[k] for k in ("C", "N", "M", "capsule_starts")} | {"name": info["cnm"]},
-        "sampling_rate": cfg["data"]["sampling_rate"],
-        "window_s": cfg["extract"]["window_s"],
+        "sampling_rate": cfg.data.sampling_rate,
+        "window_s": cfg.extract.window_s,
         # the personal baseline a new recording is judged against (pipelines.baseline)
         "baseline": baseline_settings(cfg),
         "hrv_options": hrv_options(cfg),
@@ -153,7 +154,7 @@ def fit_detector(
     pool: np.ndarray,
     model: str,
     hparams: dict,
-    cfg: dict,
+    cfg: Settings,
     protocol: str,
     seed: int | None = None,
     rows: pd.DataFrame | None = None,
@@ -168,11 +169,11 @@ def fit_detector(
     from .cv import fold_columns
     from .training import fit_scaled, predict_proba
 
-    d = cfg["detect"]
-    seed = cfg["seed"] if seed is None else seed
-    train, val = _inner_split(np.asarray(pool), y, groups, protocol, d["val_fraction"], seed + 99)
+    d = cfg.detect
+    seed = cfg.seed if seed is None else seed
+    train, val = _inner_split(np.asarray(pool), y, groups, protocol, d.val_fraction, seed + 99)
     columns = None
-    if cfg["features"]["top_k"] is not None:
+    if cfg.features.top_k is not None:
         if rows is None or features is None:
             raise ValueError("features.top_k needs the windows' rows and feature names")
         columns = fold_columns(X, rows, features, train, cfg)
@@ -185,16 +186,16 @@ def fit_detector(
         hparams,
         train,
         val,
-        max_epochs=d["max_epochs"],
-        patience=d["patience"],
+        max_epochs=d.max_epochs,
+        patience=d.patience,
         seed=seed,
         device=settings["device"],
     )
     raw_val = predict_proba(net, scaler.transform(X[val]), settings["device"])
-    cal = fit_calibration(y[val], raw_val, d["calibration"])
-    threshold = d["threshold"]
-    if d["tune_threshold"]:
-        threshold = tune_threshold(y[val], calibrate(cal, raw_val), d["threshold"])
+    cal = fit_calibration(y[val], raw_val, d.calibration)
+    threshold = d.threshold
+    if d.tune_threshold:
+        threshold = tune_threshold(y[val], calibrate(cal, raw_val), d.threshold)
     return {
         "net": net,
         "scaler": scaler,
@@ -333,7 +334,7 @@ class Detector:
 
 
 def detect_recording(
-    path: str | Path, detector: Detector, cfg: dict, *, overlap: float, progress: Progress | None = None
+    path: str | Path, detector: Detector, cfg: Settings, *, overlap: float, progress: Progress | None = None
 ) -> tuple[pd.DataFrame, Recording]:
     """Slide 2-minute windows over a whole recording; returns the drowsiness timeline θ(t) and the
     recording it was computed on."""
@@ -344,7 +345,7 @@ def detect_recording(
     meta = detector.meta
     fs = float(meta["sampling_rate"])
     rec = read_recording(
-        path, sampling_rate=fs, ecg_channel=cfg["data"]["ecg_channel"], event_annotation=cfg["data"]["event_annotation"]
+        path, sampling_rate=fs, ecg_channel=cfg.data.ecg_channel, event_annotation=cfg.data.event_annotation
     )
     L = int(round(meta["window_s"] * fs))
     if rec.ecg.size < L:

@@ -21,6 +21,7 @@ F1 minus the outer F1). Every outer detector is kept, so the drowsiness timeline
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,7 @@ from ..cache import Artifact, ArtifactStore
 from ..errors import DataError
 from ..progress import Progress, ensure
 from ..reads import stage_function
+from ..settings import Settings, plain
 from ..stages import cache_params
 from ..threads import released
 from .cv import _parallel, _settings, fit_fold, fold_columns, model_hparams, window_data
@@ -40,7 +42,7 @@ METRICS = ["accuracy", "f1", "roc_auc", "brier"]
 
 
 def aligned(
-    hrv_arts: dict[str, Artifact], cfg: dict, baseline: str | None = None
+    hrv_arts: dict[str, Artifact], cfg: Settings, baseline: str | None = None
 ) -> tuple[dict, np.ndarray, np.ndarray, pd.DataFrame, dict]:
     """Every candidate configuration's windows in one common order (the windows all have), and
     each configuration's feature names (``baseline``: another ``detect.baseline`` method)."""
@@ -57,17 +59,17 @@ def aligned(
     return X, rows.label.to_numpy(), rows.subject.astype(str).to_numpy(), rows, names
 
 
-def inner_plan(y: np.ndarray, groups: np.ndarray, pool: np.ndarray, cfg: dict, seed: int) -> list[tuple]:
+def inner_plan(y: np.ndarray, groups: np.ndarray, pool: np.ndarray, cfg: Settings, seed: int) -> list[tuple]:
     """(train, val, test) index triples of the inner folds over ``pool`` (the outer training
     subjects): subject-grouped, each with a grouped early-stopping split of its training part."""
     from sklearn.model_selection import StratifiedGroupKFold
 
-    d = cfg["detect"]
-    k = min(d["loso"]["inner_folds"], len(np.unique(groups[pool])))
+    d = cfg.detect
+    k = min(d.loso.inner_folds, len(np.unique(groups[pool])))
     split = StratifiedGroupKFold(n_splits=k, shuffle=True, random_state=seed)
     out = []
     for f, (tr, te) in enumerate(split.split(pool, y[pool], groups[pool])):
-        train, val = _inner_split(pool[tr], y, groups, "subject", d["val_fraction"], seed + 1 + f)
+        train, val = _inner_split(pool[tr], y, groups, "subject", d.val_fraction, seed + 1 + f)
         out.append((np.sort(train), np.sort(val), np.sort(pool[te])))
     return out
 
@@ -86,7 +88,7 @@ def bootstrap_ci(values: np.ndarray, n: int, seed: int) -> tuple[float, float]:
 
 @stage_function(STAGE)
 def nested_loso(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     hrv_arts: dict[str, Artifact],
     *,
@@ -95,7 +97,7 @@ def nested_loso(
 ) -> Artifact:
     """Run (or reuse) the nested leave-one-subject-out study over the candidate configurations."""
     progress = ensure(progress)
-    lo = cfg["detect"]["loso"]
+    lo = cfg.detect.loso
     params = cache_params(cfg, STAGE)
     inputs = {name: art.key for name, art in sorted(hrv_arts.items())}
 
@@ -104,25 +106,25 @@ def nested_loso(
         subjects = sorted(np.unique(groups))
         if len(subjects) < 3:
             raise DataError(f"detect.outer loso needs at least 3 subjects, the cohort has {len(subjects)}")
-        method = cfg["detect"]["baseline"]["method"]
+        method = cfg.detect.baseline.method
         summary = _nested(X, y, groups, rows, names, hrv_arts, cfg, tmp, progress, suffix="", keep=True)
         summary["baseline"] = method
-        b = cfg["detect"]["baseline"]
+        b = cfg.detect.baseline
         summary["reference"] = (
-            f"the calibration period, each recording's first {cfg['extract']['baseline_s']:g} s"
-            if b["reference"] == "initial"
+            f"the calibration period, each recording's first {cfg.extract.baseline_s:g} s"
+            if b.reference == "initial"
             else "every capsule of the recording that ends before the window"
-            + ("" if b["history_s"] is None else f", at most {b['history_s']:g} s back")
-            + f" (no window in the first {cfg['extract']['baseline_s']:g} s)"
+            + ("" if b.history_s is None else f", at most {b.history_s:g} s back")
+            + f" (no window in the first {cfg.extract.baseline_s:g} s)"
         )
         studies = [(f"{method} (deployed)" if method != "none" else "none (deployed)", summary)]
-        if method != "none" and lo["compare_baseline"]:
+        if method != "none" and lo.compare_baseline:
             # the paper's raw features on the same windows: what the personal baseline changes
             Xn, *_ = aligned(hrv_arts, cfg, baseline="none")
             raw = _nested(Xn, y, groups, rows, names, hrv_arts, cfg, tmp, progress, suffix="_none", keep=False)
             summary["without_baseline"] = _headline(raw)
             studies.append(("none (the paper's raw features)", raw))
-        if cfg["detect"]["personal"]["enabled"]:
+        if cfg.detect.personal.enabled:
             per_p, pred_p = _personal(hrv_arts, rows, y, cfg)
             per_p.to_csv(tmp / "loso_personal.csv", index=False)
             pred_p.to_csv(tmp / "loso_personal_predictions.csv", index=False)
@@ -144,15 +146,15 @@ def _nested(X, y, groups, rows, names, hrv_arts, cfg, tmp: Path, progress, *, su
     from .final import detector_meta, fit_detector
     from .training import predict_proba
 
-    lo = cfg["detect"]["loso"]
+    lo = cfg.detect.loso
     subjects = sorted(np.unique(groups))
-    cands = [(c, m) for c in lo["configs"] for m in lo["models"]]
+    cands = [(c, m) for c in lo.configs for m in lo.models]
     settings = _settings(cfg)
     tasks, cols = [], {}
     for i, s in enumerate(subjects):
         pool = np.flatnonzero(groups != s)
-        for f, (tr, va, te) in enumerate(inner_plan(y, groups, pool, cfg, cfg["seed"] + 17 * i)):
-            for c in lo["configs"]:  # top-k features ranked on the inner training windows only
+        for f, (tr, va, te) in enumerate(inner_plan(y, groups, pool, cfg, cfg.seed + 17 * i)):
+            for c in lo.configs:  # top-k features ranked on the inner training windows only
                 cols[(s, f, c)] = fold_columns(X[c], rows, names[c], tr, cfg)
             for c, m in cands:
                 tasks.append((s, f, c, m, tr, va, te))
@@ -165,7 +167,7 @@ def _nested(X, y, groups, rows, names, hrv_arts, cfg, tmp: Path, progress, *, su
     ):
         gen = pool(
             delayed(released(fit_fold))(
-                X[c], y, m, model_hparams(cfg, m, True), tr, va, te, te, settings, cfg["seed"] + f, cols[(s, f, c)]
+                X[c], y, m, model_hparams(cfg, m, True), tr, va, te, te, settings, cfg.seed + f, cols[(s, f, c)]
             )
             for s, f, c, m, tr, va, te in tasks
         )
@@ -208,7 +210,7 @@ def _nested(X, y, groups, rows, names, hrv_arts, cfg, tmp: Path, progress, *, su
             torch.save({k: v.cpu() for k, v in fit["net"].state_dict().items()}, tmp / f"outer_{s}.pt")
             meta = detector_meta(hrv_arts[c], cfg, m, hp, fit, "subject", fit["features"])
             meta["outer_subject"] = s
-            (tmp / f"outer_{s}.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
+            (tmp / f"outer_{s}.json").write_text(json.dumps(plain(meta), indent=2, sort_keys=True) + "\n")
         subject_rows.append(
             {
                 "subject": s,
@@ -245,13 +247,13 @@ def _nested(X, y, groups, rows, names, hrv_arts, cfg, tmp: Path, progress, *, su
     return summary
 
 
-def _summarise(per: pd.DataFrame, pred: pd.DataFrame, cfg: dict, lo: dict) -> dict:
+def _summarise(per: pd.DataFrame, pred: pd.DataFrame, cfg: Settings, lo: Mapping) -> dict:
     """Per-driver means with subject-bootstrap intervals, and the pooled figures: ROC-AUC and
     Brier of every left-out window together, accuracy of the deployed decisions, and how many
     left-out drivers had every window flagged (a threshold that does not transfer)."""
     out: dict = {}
     for k in [m for m in METRICS + ["optimism_f1"] if m in per]:
-        ci = bootstrap_ci(per[k].to_numpy(), lo["bootstrap"], cfg["seed"])
+        ci = bootstrap_ci(per[k].to_numpy(), lo["bootstrap"], cfg.seed)
         out[k] = {"mean": float(per[k].mean()), "ci95": [round(ci[0], 4), round(ci[1], 4)]}
     pooled = metrics(pred.label.to_numpy(), pred.probability.to_numpy(), 0.5)
     out["pooled_roc_auc"] = pooled["roc_auc"]
@@ -272,23 +274,23 @@ def per_main(tmp: Path) -> pd.DataFrame:
     return pd.read_csv(tmp / "loso_subjects.csv")
 
 
-def _personal(hrv_arts: dict[str, Artifact], rows: pd.DataFrame, y: np.ndarray, cfg: dict):
+def _personal(hrv_arts: dict[str, Artifact], rows: pd.DataFrame, y: np.ndarray, cfg: Settings):
     """The label-free personal detector (``personal.py``) on the LOSO windows: one control model
     per recording from its own baseline capsules; per-driver table and window predictions."""
     from ..features import load_features, load_reference
     from . import personal
 
-    p = cfg["detect"]["personal"]
-    art = hrv_arts[p["cnm"]]
+    p = cfg.detect.personal
+    art = hrv_arts[p.cnm]
     X, names, wrows = load_features(art)
-    cols = [names.index(f) for f in p["features"]]
+    cols = [names.index(f) for f in p.features]
     pos = {w: i for i, w in enumerate(wrows.window_id)}
     X = X[[pos[w] for w in rows.window_id]][:, :, cols]
     from ..baseline import reference_mask, settings
 
     grids = load_reference(art)
     C = int(json.loads(art.file("features.json").read_text())["C"])
-    fs = float(cfg["data"]["sampling_rate"])
+    fs = float(cfg.data.sampling_rate)
     # the control model of each window: the same reference capsules the networks' baseline uses
     # (detect.baseline.reference: the calibration period, or the drive before the window)
     base = settings(cfg)
@@ -306,9 +308,9 @@ def _personal(hrv_arts: dict[str, Artifact], rows: pd.DataFrame, y: np.ndarray, 
             reference=base["reference"],
             history=history,
         )
-        model = personal.fit(G[mask][:, cols], variance=p["variance"], alpha=p["alpha"])
+        model = personal.fit(G[mask][:, cols], variance=p.variance, alpha=p.alpha)
         scores[i] = personal.score(model, X[[i]])[0]
-    prob = personal.probability(scores, p["limit_factor"])
+    prob = personal.probability(scores, p.limit_factor)
     prob = np.where(np.isfinite(prob), prob, 0.0)  # no capsule with beats: no alarm
     pred = pd.DataFrame(
         {

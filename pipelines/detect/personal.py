@@ -37,18 +37,17 @@ import numpy as np
 
 from ..baseline import level, relative
 from ..config import require, validates
+from ..settings import Settings
 
 
 @validates
-def validate(cfg: dict) -> None:
-    p = cfg["detect"]["personal"]
-    require(isinstance(p["enabled"], bool), "detect.personal.enabled", "true or false", p["enabled"])
-    require(0 < p["variance"] <= 1, "detect.personal.variance", "in (0, 1]", p["variance"])
-    require(0 < p["alpha"] < 0.5, "detect.personal.alpha", "in (0, 0.5)", p["alpha"])
-    require(
-        0 < p["limit_factor"] < float("inf"), "detect.personal.limit_factor", "a positive number", p["limit_factor"]
-    )
-    require(len(p["features"]) >= 2, "detect.personal.features", "at least 2 HRV features", p["features"])
+def validate(cfg: Settings) -> None:
+    p = cfg.detect.personal
+    require(isinstance(p.enabled, bool), "detect.personal.enabled", "true or false", p.enabled)
+    require(0 < p.variance <= 1, "detect.personal.variance", "in (0, 1]", p.variance)
+    require(0 < p.alpha < 0.5, "detect.personal.alpha", "in (0, 0.5)", p.alpha)
+    require(0 < p.limit_factor < float("inf"), "detect.personal.limit_factor", "a positive number", p.limit_factor)
+    require(len(p.features) >= 2, "detect.personal.features", "at least 2 HRV features", p.features)
 
 
 @dataclass(frozen=True)

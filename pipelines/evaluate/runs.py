@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..rollout import run_episodes
+from ..settings import Settings
 from ..threads import released
 
 
@@ -17,7 +18,7 @@ def _rollout(cfg, provider, policy, seeds, condition, kinds, keep, sim_override=
         return run_episodes(cfg, policy, seeds, condition, provider, kinds, keep_traces=keep)
 
 
-def rollouts(cfg: dict, provider, jobs: list[tuple], advance=None):
+def rollouts(cfg: Settings, provider, jobs: list[tuple], advance=None):
     """``run_episodes`` for every job ``(policy, seeds, condition, kinds, keep_traces[, sim
     override])``, yielding ``(rows, traces)`` in the jobs' order, on ``evaluate.n_jobs`` processes
     (0: all cores); the results do not depend on the count (tested)."""
@@ -25,7 +26,7 @@ def rollouts(cfg: dict, provider, jobs: list[tuple], advance=None):
 
     from joblib import Parallel, delayed
 
-    n_jobs = min(cfg["evaluate"]["n_jobs"] or os.cpu_count() or 1, max(len(jobs), 1))
+    n_jobs = min(cfg.evaluate.n_jobs or os.cpu_count() or 1, max(len(jobs), 1))
     if n_jobs == 1:
         gen = (_rollout(cfg, provider, *job) for job in jobs)
     else:

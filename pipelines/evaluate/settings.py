@@ -6,6 +6,7 @@ from pathlib import Path
 
 from ..config import validates
 from ..errors import DrowsyError
+from ..settings import Settings
 from ..sim.controllers import BASELINES, make_baseline
 
 STAGE = "evaluate"
@@ -21,75 +22,75 @@ PAPER = {
 
 
 @validates
-def validate(cfg: dict, suite: str, n_scenarios: int) -> None:
+def validate(cfg: Settings, suite: str, n_scenarios: int) -> None:
     """The evaluation's settings and arguments, before any work."""
     from ..config import require
     from ..sim.core import validate as validate_sim
 
     validate_sim(cfg)
-    e = cfg["evaluate"]
+    e = cfg.evaluate
     suites_for(suite)
     require(n_scenarios >= 1, "--scenarios / evaluate.scenarios", "at least 1", n_scenarios)
-    require(e["batch"] >= 1, "evaluate.batch", "at least 1", e["batch"])
-    require(e["n_jobs"] >= 0, "evaluate.n_jobs", "0 (all cores) or a positive count", e["n_jobs"])
+    require(e.batch >= 1, "evaluate.batch", "at least 1", e.batch)
+    require(e.n_jobs >= 0, "evaluate.n_jobs", "0 (all cores) or a positive count", e.n_jobs)
     require(
-        e["drowsiness"] in ("detector", "scripted"),
+        e.drowsiness in ("detector", "scripted"),
         "evaluate.drowsiness / --drowsiness",
         "detector or scripted",
-        e["drowsiness"],
+        e.drowsiness,
     )
     require(
-        e["phase_speed_tolerance_mps"] >= 0,
+        e.phase_speed_tolerance_mps >= 0,
         "evaluate.phase_speed_tolerance_mps",
         "non-negative",
-        e["phase_speed_tolerance_mps"],
+        e.phase_speed_tolerance_mps,
     )
     require(
-        set(e["robustness_suites"]) <= set(SUITES),
+        set(e.robustness_suites) <= set(SUITES),
         "evaluate.robustness_suites",
         f"names among {SUITES}",
-        e["robustness_suites"],
+        e.robustness_suites,
     )
-    require(e["robustness_scenarios"] >= 1, "evaluate.robustness_scenarios", "at least 1", e["robustness_scenarios"])
+    require(e.robustness_scenarios >= 1, "evaluate.robustness_scenarios", "at least 1", e.robustness_scenarios)
     hard = hard_fraction(cfg)
-    if hard < e["hard_fraction_min"]:
+    if hard < e.hard_fraction_min:
         raise DrowsyError(
             f"the paper suite's mix has {hard:.1%} hard decelerations + emergency stops, below "
-            f"evaluate.hard_fraction_min ({e['hard_fraction_min']:.0%}); raise their "
+            f"evaluate.hard_fraction_min ({e.hard_fraction_min:.0%}); raise their "
             "sim.scenario.weights"
         )
-    step = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
-    for d in e["delays_s"]:
+    step = cfg.sim.dt * cfg.sim.decision_every
+    for d in e.delays_s:
         require(
             d >= 0 and abs(d / step - round(d / step)) < 1e-9,
             "evaluate.delays_s",
             f"non-negative multiples of the decision step ({step:g} s)",
-            e["delays_s"],
+            e.delays_s,
         )
-    kinds = cfg["sim"]["scenario"]["kinds"]
+    kinds = cfg.sim.scenario.kinds
     require(
-        isinstance(e["heldout_families"], list)
-        and set(e["heldout_families"]) <= set(kinds)
-        and len(set(kinds) - set(e["heldout_families"])) >= 1,
+        isinstance(e.heldout_families, list)
+        and set(e.heldout_families) <= set(kinds)
+        and len(set(kinds) - set(e.heldout_families)) >= 1,
         "evaluate.heldout_families",
         f"a list of families from sim.scenario.kinds ({', '.join(kinds)}), leaving at least one to train on",
-        e["heldout_families"],
+        e.heldout_families,
     )
     from ..agents.settings import ALGOS
 
-    require(e["heldout_algo"] in ALGOS, "evaluate.heldout_algo", f"one of {', '.join(ALGOS)}", e["heldout_algo"])
+    require(e.heldout_algo in ALGOS, "evaluate.heldout_algo", f"one of {', '.join(ALGOS)}", e.heldout_algo)
     require(
-        all(0 < m <= 1.5 for m in e["frictions"].values()),
+        all(0 < m <= 1.5 for m in e.frictions.values()),
         "evaluate.frictions",
         "friction coefficients in (0, 1.5]",
-        e["frictions"],
+        e.frictions,
     )
 
 
-def hard_fraction(cfg: dict) -> float:
+def hard_fraction(cfg: Settings) -> float:
     """Expected share of hard decelerations + emergency stops in the paper suite (from the weights)."""
-    s = cfg["sim"]["scenario"]
-    w = {k: (s["weights"][s["kinds"].index(k)] if k in s["kinds"] else 1.0) for k in s["suites"]["paper"]}
+    s = cfg.sim.scenario
+    w = {k: (s.weights[s.kinds.index(k)] if k in s.kinds else 1.0) for k in s.suites.paper}
     return (w.get("hard_decel", 0.0) + w.get("emergency_stop", 0.0)) / max(sum(w.values()), 1e-12)
 
 
@@ -99,7 +100,7 @@ def suites_for(suite: str) -> list[str]:
     return SUITES if suite == "all" else [suite]
 
 
-def resolve_policies(cfg: dict, names: list[str], agent_runs: dict) -> dict:
+def resolve_policies(cfg: Settings, names: list[str], agent_runs: dict) -> dict:
     """{name: {training seed (-1 for rule-based): policy}}."""
     from ..agents.policy import greedy_from
 
@@ -119,13 +120,13 @@ def resolve_policies(cfg: dict, names: list[str], agent_runs: dict) -> dict:
     return out
 
 
-def known_policies(cfg: dict) -> list[str]:
+def known_policies(cfg: Settings) -> list[str]:
     from ..agents.settings import ALGOS
 
     return list(ALGOS) + BASELINES
 
 
-def check_policies(cfg: dict, policies: list[str]) -> None:
+def check_policies(cfg: Settings, policies: list[str]) -> None:
     """Policy names are checked before any upstream work."""
     known = known_policies(cfg)
     for name in policies:

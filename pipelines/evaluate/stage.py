@@ -10,6 +10,7 @@ from ..cache import Artifact, ArtifactStore
 from ..progress import Progress, ensure
 from ..reads import stage_function
 from ..rollout import evaluation_seeds
+from ..settings import Settings
 from ..sim.scenarios import draw_scenario, suite_kinds
 from ..stages import cache_params
 from .figures import figures
@@ -22,7 +23,7 @@ from .tables import tables
 
 @stage_function(STAGE)
 def evaluate(
-    cfg: dict,
+    cfg: Settings,
     store: ArtifactStore,
     policies: list[str],
     agent_runs: dict,
@@ -52,12 +53,10 @@ def evaluate(
     params = cache_params(cfg, STAGE, policies=policies, n=n_scenarios, suites=suites, drowsiness=provider_key)
     inputs = {f"{p}/{s}": art.key for p in policies if p in agent_runs for s, art in agent_runs[p].items()}
     inputs.update({f"heldout/{f}": art.key for f, art in sorted(heldout_runs.items())})
-    step_s = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
-    batch = cfg["evaluate"]["batch"]
+    step_s = cfg.sim.dt * cfg.sim.decision_every
+    batch = cfg.evaluate.batch
     impairment = (
-        "the driver's true state"
-        if cfg["sim"]["drowsiness"]["impairment_from"] == "true"
-        else "the detector's θ (paper)"
+        "the driver's true state" if cfg.sim.drowsiness.impairment_from == "true" else "the detector's θ (paper)"
     )
 
     def build(tmp: Path) -> dict:
@@ -97,9 +96,9 @@ def evaluate(
             else "scripted (θ = the driver's true state)"
         )
         robust = None
-        if cfg["evaluate"]["robustness"]:
+        if cfg.evaluate.robustness:
             robust = robustness(cfg, {k: v[min(v)] for k, v in resolved.items()}, provider, tmp, progress)
-            algo = cfg["evaluate"]["heldout_algo"]
+            algo = cfg.evaluate.heldout_algo
             if heldout_runs and algo in resolved:
                 from ..agents.policy import greedy_from
 

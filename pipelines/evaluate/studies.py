@@ -9,16 +9,17 @@ import pandas as pd
 from ..config import merge
 from ..plotting import pyplot
 from ..rollout import evaluation_seeds
+from ..settings import Settings
 from ..sim.scenarios import suite_kinds
 from .runs import rollouts
 
 
-def heldout_study(cfg: dict, trained_with: object, held_out: dict, provider, progress) -> pd.DataFrame:
+def heldout_study(cfg: Settings, trained_with: object, held_out: dict, provider, progress) -> pd.DataFrame:
     """Each held-out family, drowsy and alert, on ``robustness_scenarios`` evaluation scenarios of
     that family only: the agent trained on the whole mix vs the same algorithm and seed trained
     without the family (``held_out[family]``)."""
-    e = cfg["evaluate"]
-    seeds = evaluation_seeds(cfg, e["robustness_scenarios"])
+    e = cfg.evaluate
+    seeds = evaluation_seeds(cfg, e.robustness_scenarios)
     cells = [
         (fam, label, policy, cond)
         for fam, pol in held_out.items()
@@ -35,7 +36,7 @@ def heldout_study(cfg: dict, trained_with: object, held_out: dict, provider, pro
                     "suite": fam,
                     "study": "heldout_family",
                     "value": f"{label}, {cond}",
-                    "policy": e["heldout_algo"],
+                    "policy": e.heldout_algo,
                     "success_paper": round(d.success_paper.mean(), 4),
                     "success_ours": round(d.success_ours.mean(), 4),
                     "time_below_dmin_s": round(d.time_below_dmin_s.mean(), 3),
@@ -44,21 +45,21 @@ def heldout_study(cfg: dict, trained_with: object, held_out: dict, provider, pro
     return pd.DataFrame(rows)
 
 
-def robustness(cfg: dict, policies: dict, provider, out: Path, progress) -> pd.DataFrame:
+def robustness(cfg: Settings, policies: dict, provider, out: Path, progress) -> pd.DataFrame:
     """Delay sweep, impairment from truth vs detector, road friction; drowsy condition, on
     ``evaluate.robustness_suites`` (``evaluate.robustness_scenarios`` evaluation scenarios each)."""
 
-    e = cfg["evaluate"]
+    e = cfg.evaluate
     studies = {
-        "delay_s": [({"drowsiness": {"delay_s": d}}, d) for d in e["delays_s"]],
+        "delay_s": [({"drowsiness": {"delay_s": d}}, d) for d in e.delays_s],
         "impairment_from": [({"drowsiness": {"impairment_from": m}}, m) for m in ("detected", "true")],
-        "road_mu": [({"road": {"mu": mu}}, name) for name, mu in e["frictions"].items()],
+        "road_mu": [({"road": {"mu": mu}}, name) for name, mu in e.frictions.items()],
     }
-    seeds = evaluation_seeds(cfg, e["robustness_scenarios"])
+    seeds = evaluation_seeds(cfg, e.robustness_scenarios)
     rows = []
     tasks = [
         (su, study, override, value, name)
-        for su in e["robustness_suites"]
+        for su in e.robustness_suites
         for study, settings in studies.items()
         for override, value in settings
         for name in policies

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DrowsyError
+from ..settings import Settings
 from .core import COAST, FULL_THROTTLE, N_ACTIONS, OBS_SCALE
 
 BRAKE_LEVELS = np.array([1.0, 0.7, 0.4, 0.2])
@@ -23,15 +24,15 @@ BASELINES = ["idm", "idm-aware", "rule"]
 
 
 class IDMController:
-    def __init__(self, cfg: dict, *, aware: bool = False, slow_factor: float = 1.0):
-        b = cfg["baselines"]
-        self.T, self.s0, self.a, self.b = b["headway_s"], b["min_gap_m"], b["max_accel"], b["comfortable_decel"]
-        self.extra_T = cfg["sim"]["drowsiness"]["delay_s"] + b["aware_margin_s"] if aware else 0.0
-        self.extra_s0 = b["aware_min_gap_m"] if aware else 0.0
+    def __init__(self, cfg: Settings, *, aware: bool = False, slow_factor: float = 1.0):
+        b = cfg.baselines
+        self.T, self.s0, self.a, self.b = b.headway_s, b.min_gap_m, b.max_accel, b.comfortable_decel
+        self.extra_T = cfg.sim.drowsiness.delay_s + b.aware_margin_s if aware else 0.0
+        self.extra_s0 = b.aware_min_gap_m if aware else 0.0
         self.aware, self.slow_factor = aware, slow_factor
-        self.v0 = np.array([cfg["sim"]["scenario"]["speed_limit_mps"]])
-        self.mu_g = np.array([cfg["sim"]["road"]["mu"] * cfg["sim"]["road"]["gravity"]])
-        self.range = cfg["sim"]["radar"]["range_m"]
+        self.v0 = np.array([cfg.sim.scenario.speed_limit_mps])
+        self.mu_g = np.array([cfg.sim.road.mu * cfg.sim.road.gravity])
+        self.range = cfg.sim.radar.range_m
 
     def bind(self, sim) -> IDMController:
         """Take the desired speed and road friction of the scenarios ``sim`` is playing."""
@@ -73,18 +74,18 @@ class RandomPolicy:
         return self.rng.integers(0, N_ACTIONS, np.atleast_2d(obs).shape[0])
 
 
-def make_baseline(name: str, cfg: dict):
+def make_baseline(name: str, cfg: Settings):
     """The rule-based policy ``name`` (``idm``, ``idm-aware``, ``rule``, ``constant``, ``random``)."""
     if name == "idm":
         return IDMController(cfg)
     if name == "idm-aware":
         return IDMController(cfg, aware=True)
     if name == "rule":
-        return IDMController(cfg, aware=True, slow_factor=cfg["baselines"]["rule_speed_factor"])
+        return IDMController(cfg, aware=True, slow_factor=cfg.baselines.rule_speed_factor)
     if name == "constant":
         return ConstantPolicy(FULL_THROTTLE)
     if name == "random":
-        return RandomPolicy(cfg["seed"])
+        return RandomPolicy(cfg.seed)
     raise DrowsyError(f"unknown baseline policy {name!r}")
 
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import require, validates
+from ..settings import Settings
 from .kernel import (  # noqa: F401  (the action table and reward terms: the simulator's API)
     ACTION_NAMES,
     ACTIONS,
@@ -59,20 +60,20 @@ def observation_scale(names: list[str]) -> np.ndarray:
     return np.concatenate([OBS_SCALE, np.ones(len(names) - N_BASE_OBS)])
 
 
-def history_of(cfg: dict) -> int:
-    return int(cfg["sim"]["observation"]["history"])
+def history_of(cfg: Settings) -> int:
+    return int(cfg.sim.observation.history)
 
 
 PHASES = np.array(["acceleration", "braking", "following"])
 
 
 @validates
-def validate(cfg: dict) -> None:
-    s = cfg["sim"]
-    v, road = s["vehicle"], s["road"]
-    require(s["dt"] > 0, "sim.dt", "positive", s["dt"])
-    require(s["decision_every"] >= 1, "sim.decision_every", "at least 1", s["decision_every"])
-    require(s["episode_s"] > 0, "sim.episode_s", "positive", s["episode_s"])
+def validate(cfg: Settings) -> None:
+    s = cfg.sim
+    v, road = s.vehicle, s.road
+    require(s.dt > 0, "sim.dt", "positive", s.dt)
+    require(s.decision_every >= 1, "sim.decision_every", "at least 1", s.decision_every)
+    require(s.episode_s > 0, "sim.episode_s", "positive", s.episode_s)
     for key in ("mass_kg", "max_tractive_force_n", "max_power_w", "max_brake_force_n", "length_m"):
         require(v[key] > 0, f"sim.vehicle.{key}", "positive", v[key])
     for key in (
@@ -84,9 +85,9 @@ def validate(cfg: dict) -> None:
         "brake_lag_s",
     ):
         require(v[key] >= 0, f"sim.vehicle.{key}", "non-negative", v[key])
-    require(road["mu"] > 0, "sim.road.mu", "positive", road["mu"])
-    step = s["dt"] * s["decision_every"]
-    delay = s["drowsiness"]["delay_s"]
+    require(road.mu > 0, "sim.road.mu", "positive", road.mu)
+    step = s.dt * s.decision_every
+    delay = s.drowsiness.delay_s
     require(
         delay >= 0 and abs(delay / step - round(delay / step)) < 1e-9,
         "sim.drowsiness.delay_s",
@@ -94,22 +95,22 @@ def validate(cfg: dict) -> None:
         delay,
     )
     require(
-        s["drowsiness"]["impairment_from"] in ("detected", "true"),
+        s.drowsiness.impairment_from in ("detected", "true"),
         "sim.drowsiness.impairment_from",
         "detected or true",
-        s["drowsiness"]["impairment_from"],
+        s.drowsiness.impairment_from,
     )
     validate_scenarios(cfg)
-    require(s["radar"]["mode"] in ("noisy", "ideal"), "sim.radar.mode", "noisy or ideal", s["radar"]["mode"])
+    require(s.radar.mode in ("noisy", "ideal"), "sim.radar.mode", "noisy or ideal", s.radar.mode)
     for key in ("catch_up", "drowsy_headway_s"):
-        require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative", s["reward"][key])
+        require(s.reward[key] >= 0, f"sim.reward.{key}", "non-negative", s.reward[key])
     for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty", "lagging", "required_decel"):
-        require(s["reward"][key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)", s["reward"][key])
-    frm = s["reward"]["required_decel_from"]
+        require(s.reward[key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)", s.reward[key])
+    frm = s.reward.required_decel_from
     require(0 <= frm <= 1, "sim.reward.required_decel_from", "a fraction of the road's mu g in [0, 1]", frm)
     for key in ("smooth_only_when_safe", "catch_up_moving_only"):
-        require(isinstance(s["reward"][key], bool), f"sim.reward.{key}", "true or false", s["reward"][key])
-    h = s["observation"]["history"]
+        require(isinstance(s.reward[key], bool), f"sim.reward.{key}", "true or false", s.reward[key])
+    h = s.observation.history
     require(
         isinstance(h, int) and not isinstance(h, bool) and 0 <= h <= 100,
         "sim.observation.history",
@@ -129,31 +130,31 @@ class Episode:
 
 
 class BatchedSimulator:
-    def __init__(self, cfg: dict, batch: int, seed: int = 0):
+    def __init__(self, cfg: Settings, batch: int, seed: int = 0):
         validate(cfg)
         self.cfg = cfg
-        s = cfg["sim"]
+        s = cfg.sim
         self.B = batch
-        self.dt = s["dt"]
-        self.k = s["decision_every"]
+        self.dt = s.dt
+        self.k = s.decision_every
         self.step_s = self.dt * self.k
-        self.n_decisions = int(round(s["episode_s"] / self.step_s))
+        self.n_decisions = int(round(s.episode_s / self.step_s))
         self.n_sim = self.n_decisions * self.k
-        self.delay = int(round(s["drowsiness"]["delay_s"] / self.step_s))
+        self.delay = int(round(s.drowsiness.delay_s / self.step_s))
         self.rng = np.random.default_rng([seed, 31337])
-        v = s["vehicle"]
-        self.a_thr = 1 - np.exp(-self.dt / v["throttle_lag_s"]) if v["throttle_lag_s"] > 0 else 1.0
-        self.a_brk = 1 - np.exp(-self.dt / v["brake_lag_s"]) if v["brake_lag_s"] > 0 else 1.0
-        road, rw = s["road"], s["reward"]
+        v = s.vehicle
+        self.a_thr = 1 - np.exp(-self.dt / v.throttle_lag_s) if v.throttle_lag_s > 0 else 1.0
+        self.a_brk = 1 - np.exp(-self.dt / v.brake_lag_s) if v.brake_lag_s > 0 else 1.0
+        road, rw = s.road, s.reward
         vehicle = {
-            "mass_kg": v["mass_kg"],
-            "max_tractive_force_n": v["max_tractive_force_n"],
-            "max_power_w": v["max_power_w"],
-            "max_brake_force_n": v["max_brake_force_n"],
-            "drag_n_per_mps2": 0.5 * v["air_density"] * v["drag_coefficient"] * v["frontal_area_m2"],
-            "rolling_resistance": v["rolling_resistance"],
-            "mu_g": road["mu"] * road["gravity"],
-            "gravity": road["gravity"],
+            "mass_kg": v.mass_kg,
+            "max_tractive_force_n": v.max_tractive_force_n,
+            "max_power_w": v.max_power_w,
+            "max_brake_force_n": v.max_brake_force_n,
+            "drag_n_per_mps2": 0.5 * v.air_density * v.drag_coefficient * v.frontal_area_m2,
+            "rolling_resistance": v.rolling_resistance,
+            "mu_g": road.mu * road.gravity,
+            "gravity": road.gravity,
         }
         self._vehicle = np.array([vehicle[f.name] for f in VEH], dtype=float)
         self._reward = np.array([float(rw[f.name]) for f in RW], dtype=float)
@@ -166,7 +167,7 @@ class BatchedSimulator:
         self.prev_brake_cmd, self.lead_start, self.prev_excess = z.copy(), z.copy(), z.copy()
         # per scenario: tyre-road friction (mu g), IDM's desired speed, the cut-in step and fraction
         self.mu_g = np.full(batch, self._vehicle[VEH.mu_g])
-        self.speed_limit = np.full(batch, s["scenario"]["speed_limit_mps"])
+        self.speed_limit = np.full(batch, s.scenario.speed_limit_mps)
         self.cut_step = np.full(batch, -1, dtype=np.int64)
         self.cut_frac = z.copy()
         self.prev_action = np.full(batch, COAST, dtype=np.int64)
@@ -177,7 +178,7 @@ class BatchedSimulator:
         self.theta_det = np.zeros((batch, self.n_decisions), dtype=np.int8)
         self.theta_true = np.zeros((batch, self.n_decisions), dtype=np.int8)
         self.episodes: list[Episode | None] = [None] * batch
-        self.d_rel, self.v_rel = np.full(batch, s["radar"]["range_m"]), z.copy()
+        self.d_rel, self.v_rel = np.full(batch, s.radar.range_m), z.copy()
 
     # ------------------------------------------------------------------ reset
     def reset_slot(self, i: int, episode: Episode, sense: bool = True) -> None:
@@ -186,14 +187,12 @@ class BatchedSimulator:
         sc = episode.scenario
         self.t[i] = 0
         self.ego_x[i], self.ego_v[i], self.thr[i], self.brk[i] = 0.0, sc.ego_speed_mps, 0.0, 0.0
-        self.lead_x[i] = sc.initial_gap_m + self.cfg["sim"]["vehicle"]["length_m"]
+        self.lead_x[i] = sc.initial_gap_m + self.cfg.sim.vehicle.length_m
         self.lead_start[i] = self.lead_x[i]
         self.prev_brake_cmd[i] = 0.0
-        theta = (
-            episode.theta_true if self.cfg["sim"]["drowsiness"]["impairment_from"] == "true" else episode.theta_detected
-        )
+        theta = episode.theta_true if self.cfg.sim.drowsiness.impairment_from == "true" else episode.theta_detected
         self.prev_excess[i] = self._excess(sc.initial_gap_m, sc.ego_speed_mps, bool(theta[0]))
-        self.mu_g[i] = sc.mu * self.cfg["sim"]["road"]["gravity"]
+        self.mu_g[i] = sc.mu * self.cfg.sim.road.gravity
         self.speed_limit[i] = sc.speed_limit_mps
         self.cut_step[i], self.cut_frac[i] = lead_switch_step(sc, self.cfg), sc.new_lead_fraction
         self.prev_action[i] = COAST
@@ -206,21 +205,19 @@ class BatchedSimulator:
 
     def _excess(self, gap, v, impaired: bool = False):
         """How far the gap lies beyond the reward's d_max (0 inside or below the band)."""
-        rw = self.cfg["sim"]["reward"]
-        headway = rw["headway_s"] + rw["drowsy_headway_s"] * impaired
-        return np.maximum(gap - (np.maximum(rw["d_min_floor_m"], headway * v) + rw["buffer_m"]), 0.0)
+        rw = self.cfg.sim.reward
+        headway = rw.headway_s + rw.drowsy_headway_s * impaired
+        return np.maximum(gap - (np.maximum(rw.d_min_floor_m, headway * v) + rw.buffer_m), 0.0)
 
     def gap(self) -> np.ndarray:
-        return self.lead_x - self.ego_x - self.cfg["sim"]["vehicle"]["length_m"]
+        return self.lead_x - self.ego_x - self.cfg.sim.vehicle.length_m
 
     def _lead_speed(self, idx=None) -> np.ndarray:
         idx = np.arange(self.B) if idx is None else idx
         return self.lead_v[idx, np.minimum(self.t[idx] * self.k, self.n_sim)]
 
     def sense(self, idx: np.ndarray) -> None:
-        d, v, _ = sense(
-            self.gap()[idx], self.ego_v[idx], self._lead_speed(idx), self.rng, self.cfg["sim"]["radar"], self.dt
-        )
+        d, v, _ = sense(self.gap()[idx], self.ego_v[idx], self._lead_speed(idx), self.rng, self.cfg.sim.radar, self.dt)
         self.d_rel[idx], self.v_rel[idx] = d, v
 
     def theta(self) -> tuple[np.ndarray, np.ndarray]:
@@ -240,10 +237,10 @@ class BatchedSimulator:
 
     # ------------------------------------------------------------------ step
     def step(self, chosen: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict]:
-        s = self.cfg["sim"]
+        s = self.cfg.sim
         chosen = np.asarray(chosen, dtype=np.int64)
         det, true = self.theta()
-        impaired = (true if s["drowsiness"]["impairment_from"] == "true" else det).astype(np.bool_)
+        impaired = (true if s.drowsiness.impairment_from == "true" else det).astype(np.bool_)
         executed, collided, truncated, gap, lead_v, d_min, d_max, terms = _advance(
             chosen,
             impaired,
@@ -266,7 +263,7 @@ class BatchedSimulator:
             self.lead_x,
             self.prev_brake_cmd,
             self.prev_excess,
-            self.cfg["sim"]["vehicle"]["length_m"],
+            self.cfg.sim.vehicle.length_m,
             self.mu_g,
             self.cut_step,
             self.cut_frac,
@@ -300,33 +297,33 @@ class BatchedSimulator:
         return self.observe(), reward, collided, truncated, info
 
 
-def decisions_per_episode(cfg: dict) -> int:
+def decisions_per_episode(cfg: Settings) -> int:
     """Agent decisions in one (untruncated) episode: ``episode_s / (dt * decision_every)``."""
-    s = cfg["sim"]
-    return int(round(s["episode_s"] / (s["dt"] * s["decision_every"])))
+    s = cfg.sim
+    return int(round(s.episode_s / (s.dt * s.decision_every)))
 
 
 def make_episode(
     scenario: Scenario,
-    cfg: dict,
+    cfg: Settings,
     theta: tuple[np.ndarray, np.ndarray] | None = None,
     rng: np.random.Generator | None = None,
 ) -> Episode:
     """Lead profile + drowsiness of one episode (scripted from the config unless ``theta`` is given)."""
     from .drowsiness import scripted
 
-    s = cfg["sim"]
-    step_s = s["dt"] * s["decision_every"]
+    s = cfg.sim
+    step_s = s.dt * s.decision_every
     n_dec = decisions_per_episode(cfg)
-    lead_v = lead_speed_profile(scenario, cfg, n_dec * s["decision_every"])
+    lead_v = lead_speed_profile(scenario, cfg, n_dec * s.decision_every)
     if theta is None:
         rng = rng or np.random.default_rng([scenario.seed, 999])
-        theta = scripted(s["drowsiness"]["scripted"], n_dec, rng, s["drowsiness"], step_s)
+        theta = scripted(s.drowsiness.scripted, n_dec, rng, s.drowsiness, step_s)
     return Episode(scenario, lead_v, np.asarray(theta[0], np.int8), np.asarray(theta[1], np.int8))
 
 
 def start_batch(
-    cfg: dict,
+    cfg: Settings,
     seeds: list[int],
     condition: str,
     provider=None,
@@ -338,8 +335,8 @@ def start_batch(
     from .drowsiness import scripted
     from .scenarios import draw_scenario
 
-    s = cfg["sim"]
-    step_s = s["dt"] * s["decision_every"]
+    s = cfg.sim
+    step_s = s.dt * s.decision_every
     sim = BatchedSimulator(cfg, len(seeds), seed=seeds[0] if sim_seed is None else sim_seed)
     for i, sd in enumerate(seeds):
         if provider is not None:
@@ -349,7 +346,7 @@ def start_batch(
                 "on" if condition == "drowsy" else "off",
                 sim.n_decisions,
                 np.random.default_rng(sd),
-                s["drowsiness"],
+                s.drowsiness,
                 step_s,
             )
         sim.reset_slot(i, make_episode(draw_scenario(sd, cfg, kinds), cfg, theta), sense=False)

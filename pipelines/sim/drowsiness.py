@@ -10,6 +10,7 @@ window's decision until the next window ends.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ from numba import njit
 from ..errors import DataError
 
 
-def scripted(kind: str, n: int, rng: np.random.Generator, d: dict, step_s: float) -> tuple[np.ndarray, np.ndarray]:
+def scripted(kind: str, n: int, rng: np.random.Generator, d: Mapping, step_s: float) -> tuple[np.ndarray, np.ndarray]:
     if kind == "off":
         theta = np.zeros(n, dtype=np.int8)
     elif kind == "on":

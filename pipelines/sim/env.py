@@ -17,6 +17,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from ..config import load_config, merge
 from ..seeds import scenario_id
+from ..settings import Settings
 from .core import N_BASE_OBS, OBS_SCALE, THETA, BatchedSimulator, history_of, make_episode, observation_names
 from .scenarios import draw_scenario
 
@@ -26,19 +27,21 @@ OBS_LOW = np.array([0.0, 0.0, 0.0, -60.0, 0.0]) / OBS_SCALE
 OBS_HIGH = np.array([80.0, 5.0, 200.0, 60.0, 1.0]) / OBS_SCALE
 
 
-def default_config() -> dict:
+def default_config() -> Settings:
     """The ``sim`` defaults of configs/default.yaml (with every other section)."""
     return load_config(None)
 
 
-def _config(config: dict | None) -> dict:
+def _config(config: Settings | dict | None) -> Settings:
+    if isinstance(config, Settings):
+        return config
     base = default_config()
     if not config:
         return base
     return merge(base, config if "sim" in config or "seed" in config else {"sim": config}, "env config")
 
 
-def observation_space(cfg: dict | None = None) -> spaces.Box:
+def observation_space(cfg: Settings | None = None) -> spaces.Box:
     """The observation's box under ``cfg`` (default: the paper's five columns); the appended
     columns (``sim.observation.history``) are applied actuator levels in [0, 1] and commands in
     [-1, 1]."""
@@ -60,7 +63,7 @@ class LongitudinalBrakingEnv(gym.Env):
 
     def __init__(
         self,
-        config: dict | None = None,
+        config: Settings | dict | None = None,
         theta_provider: ThetaProvider | None = None,
         scenario_kinds: list[str] | None = None,
     ):
@@ -106,7 +109,7 @@ class VectorLongitudinalEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int,
-        config: dict | None = None,
+        config: Settings | dict | None = None,
         theta_provider: ThetaProvider | None = None,
         scenario_kinds: list[str] | None = None,
         seed: int = 0,

@@ -19,6 +19,7 @@ of its points ``v_rel``. With no lead cluster the estimate reads "nothing ahead"
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from enum import IntEnum
 
 import numpy as np
@@ -46,14 +47,14 @@ class GEOM(IntEnum):
     velocity_noise_mps = 11
 
 
-def radar_counts(r: dict, dt: float) -> tuple[int, int]:
+def radar_counts(r: Mapping, dt: float) -> tuple[int, int]:
     total = int(round(r["points_per_second"] * dt))
     n_lead = int(round(total * r["lead_hit_fraction"]))
     return n_lead, r["clutter_road"] + r["clutter_roadside"] + r["clutter_spurious"]
 
 
 def sense(
-    gap: np.ndarray, v_ego: np.ndarray, v_lead: np.ndarray, rng: np.random.Generator, r: dict, dt: float
+    gap: np.ndarray, v_ego: np.ndarray, v_lead: np.ndarray, rng: np.random.Generator, r: Mapping, dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(d_rel, v_rel, lead_seen) estimates for a batch of B vehicles."""
     rel_v = v_lead - v_ego
@@ -69,7 +70,7 @@ def sense(
 _GEOMETRY: dict[tuple, np.ndarray] = {}
 
 
-def geometry(r: dict) -> np.ndarray:
+def geometry(r: Mapping) -> np.ndarray:
     """The ``sim.radar`` settings as the kernel's array (``GEOM`` order), built once per setting."""
     raw = (
         r["range_m"],
@@ -104,7 +105,7 @@ def geometry(r: dict) -> np.ndarray:
     return _GEOMETRY[raw]
 
 
-def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: dict, dt: float):
+def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: Mapping, dt: float):
     """One step of radar returns for B vehicles: points (B x P x 3, Cartesian, z from the road),
     radial velocities (B x P) and which returns are real detections (B x P).
 

@@ -26,12 +26,14 @@ rule-based driver (IDM) takes as its desired speed.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 import numpy as np
 from numba import njit
 
 from ..config import require, validates
+from ..settings import Settings
 
 PAPER_KINDS = ["start_from_rest", "cruise", "gentle_decel", "hard_decel", "emergency_stop", "stop_and_go"]
 STRESS_KINDS = ["highway_stop", "cut_in", "low_friction_stop"]
@@ -69,23 +71,23 @@ def _check_range(value, key: str, low: float = 0.0, strict: bool = False) -> Non
 
 
 @validates
-def validate(cfg: dict) -> None:
+def validate(cfg: Settings) -> None:
     """Every family's ranges: non-empty and physically possible (no negative gap, speed or decel)."""
-    s = cfg["sim"]["scenario"]
+    s = cfg.sim.scenario
     known = set(KIND_CODES)
     require(
-        len(s["kinds"]) > 0 and set(s["kinds"]) <= known and len(set(s["kinds"])) == len(s["kinds"]),
+        len(s.kinds) > 0 and set(s.kinds) <= known and len(set(s.kinds)) == len(s.kinds),
         "sim.scenario.kinds",
         f"distinct names among {', '.join(KIND_CODES)}",
-        s["kinds"],
+        s.kinds,
     )
     require(
-        len(s["weights"]) == len(s["kinds"]) and all(w >= 0 for w in s["weights"]) and sum(s["weights"]) > 0,
+        len(s.weights) == len(s.kinds) and all(w >= 0 for w in s.weights) and sum(s.weights) > 0,
         "sim.scenario.weights",
         "one non-negative weight per kind, not all zero",
-        s["weights"],
+        s.weights,
     )
-    for suite, kinds in s["suites"].items():
+    for suite, kinds in s.suites.items():
         require(
             isinstance(kinds, list) and len(kinds) > 0 and set(kinds) <= known,
             f"sim.scenario.suites.{suite}",
@@ -102,7 +104,7 @@ def validate(cfg: dict) -> None:
         "event_time_s",
     ):
         _check_range(s[key], f"sim.scenario.{key}")
-    require(s["speed_limit_mps"] > 0, "sim.scenario.speed_limit_mps", "positive", s["speed_limit_mps"])
+    require(s.speed_limit_mps > 0, "sim.scenario.speed_limit_mps", "positive", s.speed_limit_mps)
     for fam in ("highway_stop", "cut_in", "low_friction_stop"):
         f = s[fam]
         _check_range(f["headway_s"], f"sim.scenario.{fam}.headway_s", strict=True)
@@ -117,73 +119,73 @@ def validate(cfg: dict) -> None:
         _check_range(s[fam]["reveal_fraction"], f"sim.scenario.{fam}.reveal_fraction", strict=True)
     for fam in ("highway_stop", "cut_in"):
         _check_range(s[fam]["speed_mps"], f"sim.scenario.{fam}.speed_mps", strict=True)
-    c = s["cut_in"]
-    _check_range(c["gap_fraction"], "sim.scenario.cut_in.gap_fraction", strict=True)
+    c = s.cut_in
+    _check_range(c.gap_fraction, "sim.scenario.cut_in.gap_fraction", strict=True)
     require(
-        c["gap_fraction"][1] < 1,
+        c.gap_fraction[1] < 1,
         "sim.scenario.cut_in.gap_fraction",
         "below 1 (the vehicle enters inside the gap)",
-        c["gap_fraction"],
+        c.gap_fraction,
     )
-    _check_range(c["slower_mps"], "sim.scenario.cut_in.slower_mps")
+    _check_range(c.slower_mps, "sim.scenario.cut_in.slower_mps")
     require(
-        c["slower_mps"][1] < c["speed_mps"][0],
+        c.slower_mps[1] < c.speed_mps[0],
         "sim.scenario.cut_in.slower_mps",
-        f"below the lowest cut_in.speed_mps ({c['speed_mps'][0]}) so the new lead still moves",
-        c["slower_mps"],
+        f"below the lowest cut_in.speed_mps ({c.speed_mps[0]}) so the new lead still moves",
+        c.slower_mps,
     )
-    lf = s["low_friction_stop"]
+    lf = s.low_friction_stop
     require(
-        len(lf["mu"]) > 0 and all(0 < m <= 1.5 for m in lf["mu"]),
+        len(lf.mu) > 0 and all(0 < m <= 1.5 for m in lf.mu),
         "sim.scenario.low_friction_stop.mu",
         "a non-empty list of friction coefficients in (0, 1.5]",
-        lf["mu"],
+        lf.mu,
     )
     require(
-        len(lf["speed_mps"]) == len(lf["mu"]),
+        len(lf.speed_mps) == len(lf.mu),
         "sim.scenario.low_friction_stop.speed_mps",
         "one [low, high] range per entry of low_friction_stop.mu",
-        lf["speed_mps"],
+        lf.speed_mps,
     )
-    for j, r in enumerate(lf["speed_mps"]):
+    for j, r in enumerate(lf.speed_mps):
         _check_range(r, f"sim.scenario.low_friction_stop.speed_mps[{j}]", strict=True)
 
 
-def suite_kinds(cfg: dict, suite: str) -> list[str]:
+def suite_kinds(cfg: Settings, suite: str) -> list[str]:
     """The kinds of a suite (``all``: every kind of the training mix)."""
-    s = cfg["sim"]["scenario"]
-    return list(s["kinds"]) if suite == "all" else list(s["suites"][suite])
+    s = cfg.sim.scenario
+    return list(s.kinds) if suite == "all" else list(s.suites[suite])
 
 
-def draw_scenario(seed: int, cfg: dict, kinds: list[str] | None = None) -> Scenario:
-    s = cfg["sim"]["scenario"]
+def draw_scenario(seed: int, cfg: Settings, kinds: list[str] | None = None) -> Scenario:
+    s = cfg.sim.scenario
     rng = np.random.default_rng([seed, 777])
-    names = kinds or s["kinds"]
+    names = kinds or s.kinds
     # a kind outside the training mix (a suite's, or a held-out one) weighs 1
-    weights = np.array([s["weights"][s["kinds"].index(k)] if k in s["kinds"] else 1.0 for k in names], dtype=float)
+    weights = np.array([s.weights[s.kinds.index(k)] if k in s.kinds else 1.0 for k in names], dtype=float)
     kind = str(rng.choice(names, p=weights / weights.sum()))
     if kind in STRESS_KINDS:
-        return _draw_stress(seed, kind, s, cfg["sim"]["road"]["mu"])
+        return _draw_stress(seed, kind, s, cfg.sim.road.mu)
     decel_range = {
-        "gentle_decel": s["gentle_decel"],
-        "hard_decel": s["hard_decel"],
-        "emergency_stop": s["emergency_decel"],
-        "stop_and_go": s["hard_decel"],
+        "gentle_decel": s.gentle_decel,
+        "hard_decel": s.hard_decel,
+        "emergency_stop": s.emergency_decel,
+        "stop_and_go": s.hard_decel,
     }.get(kind, [0.0, 0.0])
     return Scenario(
         seed=int(seed),
         kind=kind,
-        initial_gap_m=round(float(rng.uniform(*s["initial_gap_m"])), 3),
-        lead_speed_mps=round(float(rng.uniform(*s["lead_speed_mps"])), 3),
-        lead_throttle=round(float(rng.uniform(*s["lead_throttle"])), 3),
+        initial_gap_m=round(float(rng.uniform(*s.initial_gap_m)), 3),
+        lead_speed_mps=round(float(rng.uniform(*s.lead_speed_mps)), 3),
+        lead_throttle=round(float(rng.uniform(*s.lead_throttle)), 3),
         decel_mps2=round(float(rng.uniform(*decel_range)), 3),
-        event_time_s=round(float(rng.uniform(*s["event_time_s"])), 3),
-        mu=float(cfg["sim"]["road"]["mu"]),
-        speed_limit_mps=float(s["speed_limit_mps"]),
+        event_time_s=round(float(rng.uniform(*s.event_time_s)), 3),
+        mu=float(cfg.sim.road.mu),
+        speed_limit_mps=float(s.speed_limit_mps),
     )
 
 
-def _draw_stress(seed: int, kind: str, s: dict, road_mu: float) -> Scenario:
+def _draw_stress(seed: int, kind: str, s: Mapping, road_mu: float) -> Scenario:
     f = s[kind]
     rng = np.random.default_rng([seed, 778, KIND_CODES[kind]])
     mu = road_mu
@@ -216,24 +218,24 @@ def _draw_stress(seed: int, kind: str, s: dict, road_mu: float) -> Scenario:
     )
 
 
-def lead_switch_step(sc: Scenario, cfg: dict) -> int:
+def lead_switch_step(sc: Scenario, cfg: Settings) -> int:
     """The simulation step at which a new vehicle becomes the lead (-1: none)."""
-    return int(np.ceil(sc.event_time_s / cfg["sim"]["dt"] - 1e-9)) if sc.kind in STRESS_KINDS else -1
+    return int(np.ceil(sc.event_time_s / cfg.sim.dt - 1e-9)) if sc.kind in STRESS_KINDS else -1
 
 
-def lead_speed_profile(sc: Scenario, cfg: dict, n_steps: int) -> np.ndarray:
+def lead_speed_profile(sc: Scenario, cfg: Settings, n_steps: int) -> np.ndarray:
     """Lead speed (m/s) at every simulation step (length ``n_steps + 1``).
 
     Braking leads are friction-limited (μg of the scenario's road). In the stress suite the
     speed switches at the event to the new lead's."""
-    s, dt = cfg["sim"]["scenario"], cfg["sim"]["dt"]
-    mu_g = sc.mu * cfg["sim"]["road"]["gravity"]
+    s, dt = cfg.sim.scenario, cfg.sim.dt
+    mu_g = sc.mu * cfg.sim.road.gravity
     return _profile(
         KIND_CODES[sc.kind],
         n_steps,
         dt,
         sc.lead_speed_mps,
-        sc.lead_throttle * s["lead_max_accel"],
+        sc.lead_throttle * s.lead_max_accel,
         min(sc.decel_mps2, mu_g),
         sc.event_time_s,
         sc.new_lead_slower_mps,
