@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from pipelines import alarm  # noqa: E402
 from pipelines.cache import ArtifactStore  # noqa: E402
-from pipelines.config import load_config  # noqa: E402
+from pipelines.config import load_config, merge  # noqa: E402
 
 
 def main() -> None:
@@ -49,7 +49,8 @@ def main() -> None:
     print("| consecutive | P level | refractory_s | detected | median delay (s) | false alarms / alert h |")
     print("|---|---|---|---|---|---|")
     for k, level, refractory in itertools.product([1, 2, 3, 4, 6], [0.0, 0.6, 0.7, 0.8, 0.9], [120.0, 300.0]):
-        rule = dict(cfg["alarm"], consecutive=k, refractory_s=refractory, shuffles=10, bootstrap=10)
+        over = {"consecutive": k, "refractory_s": refractory, "shuffles": 10, "bootstrap": 10}
+        rule = merge(cfg, {"alarm": over}, "alarm choice").alarm
         shown = {
             s: (f.assign(decision=((f.decision == 1) & (f.probability.fillna(0) >= level)).astype(int)), e)
             for s, (f, e) in timelines.items()

@@ -27,7 +27,6 @@ Examples
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +34,7 @@ import pandas as pd
 
 from .config import require, validates
 from .settings import Settings
+from .settings.sections import AlarmSettings
 
 
 @validates
@@ -71,17 +71,17 @@ def episodes_of(recording: Path, events_s: list[float], window_s: float) -> list
     return [(float(e) - window_s, float(e)) for e in events_s]
 
 
-def score(time_s: np.ndarray, alarms: np.ndarray, episodes: list[tuple[float, float]], a: Mapping) -> dict:
+def score(time_s: np.ndarray, alarms: np.ndarray, episodes: list[tuple[float, float]], a: AlarmSettings) -> dict:
     """One recording: episodes detected and their delays, false alarms and alert hours."""
     delays = []
     for onset, end in episodes:
-        hit = alarms[(alarms >= onset) & (alarms <= end + a["grace_s"])]
+        hit = alarms[(alarms >= onset) & (alarms <= end + a.grace_s)]
         delays.append(float(hit[0] - onset) if hit.size else np.nan)
     far = np.ones(len(time_s), bool)
     fa_ok = np.ones(len(alarms), bool)
     for onset, end in episodes:
-        far &= (time_s < onset - a["alert_margin_s"]) | (time_s > end + a["alert_margin_s"])
-        fa_ok &= (alarms < onset - a["alert_margin_s"]) | (alarms > end + a["alert_margin_s"])
+        far &= (time_s < onset - a.alert_margin_s) | (time_s > end + a.alert_margin_s)
+        fa_ok &= (alarms < onset - a.alert_margin_s) | (alarms > end + a.alert_margin_s)
     step = float(np.median(np.diff(time_s))) if len(time_s) > 1 else 0.0
     return {
         "episodes": len(episodes),
@@ -92,7 +92,7 @@ def score(time_s: np.ndarray, alarms: np.ndarray, episodes: list[tuple[float, fl
     }
 
 
-def evaluate(timelines: dict[str, tuple[pd.DataFrame, list[tuple[float, float]]]], a: Mapping, seed: int) -> dict:
+def evaluate(timelines: dict[str, tuple[pd.DataFrame, list[tuple[float, float]]]], a: AlarmSettings, seed: int) -> dict:
     """Every recording's timeline (``time_s``, ``decision``) with its episodes: the alarm's
     figures, their subject-bootstrap intervals and the circular-shift chance test."""
     rng = np.random.default_rng([seed, 5051])
@@ -104,7 +104,7 @@ def evaluate(timelines: dict[str, tuple[pd.DataFrame, list[tuple[float, float]]]
             th = tl.decision.to_numpy()
             if shift is not None:
                 th = np.roll(th, shift[name])
-            al = raise_alarms(t, th, consecutive=a["consecutive"], refractory_s=a["refractory_s"])
+            al = raise_alarms(t, th, consecutive=a.consecutive, refractory_s=a.refractory_s)
             out[name] = score(t, al, eps, a)
         return out
 
@@ -112,17 +112,17 @@ def evaluate(timelines: dict[str, tuple[pd.DataFrame, list[tuple[float, float]]]
     n = {k: len(tl) for k, (tl, _) in timelines.items()}
     step = {k: float(np.median(np.diff(tl.time_s))) if len(tl) > 1 else 1.0 for k, (tl, _) in timelines.items()}
     chance = []
-    for _ in range(a["shuffles"]):
+    for _ in range(a.shuffles):
         shift = {}
         for k in timelines:
-            lo = min(int(np.ceil(a["min_shift_s"] / step[k])), max(0, n[k] // 2))
+            lo = min(int(np.ceil(a.min_shift_s / step[k])), max(0, n[k] // 2))
             shift[k] = int(rng.integers(lo, max(lo + 1, n[k] - lo))) if n[k] > 1 else 0
         chance.append(_totals(run(shift)))
     obs = _totals(observed)
     det_chance = np.array([c["detected"] for c in chance])
     subjects = sorted({k.split("_")[0] for k in timelines})
     boot = []
-    for _ in range(a["bootstrap"]):
+    for _ in range(a.bootstrap):
         pick = rng.choice(subjects, size=len(subjects), replace=True)
         boot.append(
             _totals({f"{k}#{i}": v for i, s in enumerate(pick) for k, v in observed.items() if k.split("_")[0] == s})

@@ -197,7 +197,9 @@ def load_config(path: str | Path | None = None, overrides: dict | None = None) -
     if path is not None and Path(path).resolve() != DEFAULT_CONFIG.resolve():
         cfg = _merge(defaults, _read_yaml(Path(path)), str(path))
     if overrides:
-        cfg = _merge(cfg, overrides, "command line")
+        from .settings import plain
+
+        cfg = _merge(cfg, plain(overrides), "command line")
     return Settings.from_dict(cfg)
 
 

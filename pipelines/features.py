@@ -92,16 +92,16 @@ WORKER_MODULES = {
 
 @contextlib.contextmanager
 def execution(cfg: Settings, section: str = "sweep"):
-    """joblib's backend as ``cfg[section]`` configures it (``sweep``: the HRV sweep; ``detect``:
+    """joblib's backend as ``cfg.<section>`` configures it (``sweep``: the HRV sweep; ``detect``:
     the CV, the search and the LOSO loop); for Dask, connect (or start a local cluster) first."""
-    s = cfg[section]
-    n_jobs = s["n_jobs"] or os.cpu_count() or 1
-    if s["backend"] == "loky":
+    s = getattr(cfg, section)  # the sweep or the detect section: both have n_jobs, backend, scheduler
+    n_jobs = s.n_jobs or os.cpu_count() or 1
+    if s.backend == "loky":
         with worker_pool(n_jobs, WORKER_MODULES[section]):
             yield n_jobs
         return
-    if s["backend"] != "dask":
-        with parallel_config(backend=s["backend"], n_jobs=n_jobs):
+    if s.backend != "dask":
+        with parallel_config(backend=s.backend, n_jobs=n_jobs):
             yield n_jobs
         return
     try:
@@ -112,8 +112,8 @@ def execution(cfg: Settings, section: str = "sweep"):
         ) from None
     cluster = None
     try:
-        if s["scheduler"]:
-            client = Client(s["scheduler"], timeout=f"{s['connect_timeout_s']}s")
+        if s.scheduler:
+            client = Client(s.scheduler, timeout=f"{s.connect_timeout_s}s")
         else:
             cluster = LocalCluster(
                 n_workers=n_jobs, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
@@ -121,7 +121,7 @@ def execution(cfg: Settings, section: str = "sweep"):
             client = Client(cluster)
     except (OSError, TimeoutError) as exc:
         raise DrowsyError(
-            f"--scheduler {s['scheduler']}: cannot reach the Dask scheduler within {s['connect_timeout_s']:g} s ({exc})"
+            f"--scheduler {s.scheduler}: cannot reach the Dask scheduler within {s.connect_timeout_s:g} s ({exc})"
         ) from None
     try:
         with parallel_config(backend="dask", n_jobs=-1):

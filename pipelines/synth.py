@@ -39,7 +39,6 @@ import json
 import os
 import shutil
 import uuid
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -51,6 +50,7 @@ from .config import digest, require, validates
 from .errors import DataError
 from .progress import Progress, ensure
 from .settings import Settings, plain
+from .settings.sections import SynthSettings
 from .threads import released
 
 COHORT_FILE = "cohort.json"
@@ -110,21 +110,21 @@ class Subject:
     r_amp_mv: float
 
 
-def draw_subject(sid: str, index: int, s: Mapping, seed: int) -> Subject:
+def draw_subject(sid: str, index: int, s: SynthSettings, seed: int) -> Subject:
     rng = np.random.default_rng([seed, 101, index])
-    d = s["drowsy"]
+    d = s.drowsy
     return Subject(
         sid=sid,
-        hr_bpm=float(np.clip(rng.normal(s["hr_mean_bpm"], s["hr_sd_bpm"]), 48, 100)),
-        lf_ms=float(s["lf_ms"] * rng.lognormal(0, s["hrv_between_subject_sd"])),
-        hf_ms=float(s["hf_ms"] * rng.lognormal(0, s["hrv_between_subject_sd"])),
-        resp_hz=float(rng.uniform(*s["resp_hz"])),
-        lf_hz=float(rng.uniform(*s["lf_hz"])),
+        hr_bpm=float(np.clip(rng.normal(s.hr_mean_bpm, s.hr_sd_bpm), 48, 100)),
+        lf_ms=float(s.lf_ms * rng.lognormal(0, s.hrv_between_subject_sd)),
+        hf_ms=float(s.hf_ms * rng.lognormal(0, s.hrv_between_subject_sd)),
+        resp_hz=float(rng.uniform(*s.resp_hz)),
+        lf_hz=float(rng.uniform(*s.lf_hz)),
         drowsy_hr_change_bpm=float(rng.normal(*d["hr_change_bpm"])),
         drowsy_log_hf_gain=float(rng.normal(*d["log_hf_gain"])),
         drowsy_log_lf_gain=float(rng.normal(*d["log_lf_gain"])),
         drowsy_resp_slowing=float(np.clip(rng.normal(*d["resp_slowing"]), -0.2, 0.5)),
-        r_amp_mv=float(rng.uniform(*s["r_amp_mv"])),
+        r_amp_mv=float(rng.uniform(*s.r_amp_mv)),
     )
 
 
@@ -138,11 +138,11 @@ def _band_noise(rng, n: int, fs: float, lo: float, hi: float) -> np.ndarray:
     return x / (x.std() + 1e-12)
 
 
-def draw_events(rng, duration_s: float, s: Mapping) -> np.ndarray:
+def draw_events(rng, duration_s: float, s: SynthSettings) -> np.ndarray:
     """Button presses: more frequent as the drive goes on, a minimum gap apart."""
-    lo, hi = s["events_per_hour"]
+    lo, hi = s.events_per_hour
     n = rng.poisson(rng.uniform(lo, hi) * duration_s / 3600.0)
-    start = s["events_quiet_start_s"]
+    start = s.events_quiet_start_s
     if n == 0 or duration_s <= start + 60:
         return np.zeros(0)
     # density rising linearly with time: inverse-CDF sampling of p(t) ∝ t on [start, end]
@@ -151,7 +151,7 @@ def draw_events(rng, duration_s: float, s: Mapping) -> np.ndarray:
     t = np.sort(t)
     keep = [t[0]]
     for x in t[1:]:
-        if x - keep[-1] >= s["events_min_gap_s"]:
+        if x - keep[-1] >= s.events_min_gap_s:
             keep.append(x)
     kept = np.array(keep)
     if kept.size > n:
@@ -159,13 +159,13 @@ def draw_events(rng, duration_s: float, s: Mapping) -> np.ndarray:
     return np.round(kept, 3)
 
 
-def drowsiness_level(t: np.ndarray, events: np.ndarray, rng, s: Mapping) -> tuple[np.ndarray, list]:
+def drowsiness_level(t: np.ndarray, events: np.ndarray, rng, s: SynthSettings) -> tuple[np.ndarray, list]:
     """d(t) in [0, 1] and the exact episodes ``[onset, end]``: each press ends an episode that
     ramps up gradually (its own ramp time) and ends ``press_latency_s`` before the press (a
     drawn latency, negative: the press comes before the episode's end), then recovers."""
     d = np.zeros_like(t)
     episodes = []
-    dd = s["drowsy"]
+    dd = s.drowsy
     for e in events:
         dur = rng.uniform(*dd["episode_s"])
         end = e - rng.uniform(*dd["press_latency_s"])
@@ -179,14 +179,14 @@ def drowsiness_level(t: np.ndarray, events: np.ndarray, rng, s: Mapping) -> tupl
     return d, episodes
 
 
-def beat_times(subject: Subject, duration_s: float, d_fn, rng, s: Mapping) -> tuple[np.ndarray, np.ndarray]:
+def beat_times(subject: Subject, duration_s: float, d_fn, rng, s: SynthSettings) -> tuple[np.ndarray, np.ndarray]:
     """Beat times (s) and a per-beat flag for premature (ectopic) beats."""
     grid_fs = 4.0
     n = int(duration_s * grid_fs) + 8
     tg = np.arange(n) / grid_fs
     d = d_fn(tg)
     hours = tg / 3600.0
-    nu, tot = s["nuisance"], s["time_on_task"]
+    nu, tot = s.nuisance, s.time_on_task
     slow = (1.0 / nu["period_s"][1], 1.0 / nu["period_s"][0])  # the nuisance band (Hz)
     # heart rate: the subject's rest, the drowsy shift, time on task and unrelated slow changes
     hr = (
@@ -196,7 +196,7 @@ def beat_times(subject: Subject, duration_s: float, d_fn, rng, s: Mapping) -> tu
         + nu["hr_bpm"] * _band_noise(rng, n, grid_fs, *slow)
     )
     rr_base = 60.0 / np.clip(hr, 35.0, 150.0)
-    trend = s["trend_ms"] / 1000.0 * _band_noise(rng, n, grid_fs, 1e-4 * 4, 0.004)
+    trend = s.trend_ms / 1000.0 * _band_noise(rng, n, grid_fs, 1e-4 * 4, 0.004)
     lf = _band_noise(rng, n, grid_fs, max(0.04, subject.lf_hz - 0.02), subject.lf_hz + 0.02)
     resp_rate = subject.resp_hz * (1 + 0.05 * _band_noise(rng, n, grid_fs, 0.001, 0.02))
     resp_rate = resp_rate * (1 - subject.drowsy_resp_slowing * d)
@@ -210,7 +210,7 @@ def beat_times(subject: Subject, duration_s: float, d_fn, rng, s: Mapping) -> tu
     hf_amp = subject.hf_ms / 1000.0 * np.exp(log_hf)
     rr_grid = rr_base + trend + lf_amp * lf + hf_amp * np.sqrt(2) * np.sin(resp_phase)
 
-    jitter = s["jitter_ms"] / 1000.0
+    jitter = s.jitter_ms / 1000.0
     n_beats_max = int(duration_s / 0.3) + 10
     noise = rng.standard_normal(n_beats_max) * jitter
     ectopic_draw = rng.uniform(size=n_beats_max)
@@ -223,7 +223,7 @@ def beat_times(subject: Subject, duration_s: float, d_fn, rng, s: Mapping) -> tu
         rr = rr_grid[min(int(t * grid_fs), n - 1)] + noise[k]
         if pending_pause:
             rr, pending_pause = pending_pause, 0.0
-        elif ectopic_draw[k] < s["ectopic_per_beat"]:
+        elif ectopic_draw[k] < s.ectopic_per_beat:
             # a premature beat follows after 65 % of the interval, then a compensatory pause
             ectopic[k + 1 if k + 1 < n_beats_max else k] = True
             pending_pause = 1.35 * rr
@@ -268,9 +268,9 @@ def render_ecg(times: np.ndarray, ectopic: np.ndarray, n: int, fs: float, r_amp:
     return ecg
 
 
-def add_noise(ecg: np.ndarray, fs: float, rng, s: Mapping, duration_s: float) -> tuple[np.ndarray, list]:
+def add_noise(ecg: np.ndarray, fs: float, rng, s: SynthSettings, duration_s: float) -> tuple[np.ndarray, list]:
     n = ecg.size
-    nz = s["noise"]
+    nz = s.noise
     t = np.arange(n) / fs
     wander = nz["baseline_mv"] * _band_noise(rng, n, fs, 0.05, 0.5)
     mains = nz["mains_mv"] * np.sin(2 * np.pi * nz["mains_hz"] * t + rng.uniform(0, 2 * np.pi))

@@ -14,13 +14,13 @@ Times are in seconds, windows are half-open ``[start, start + L)``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from .config import require, validates
 from .settings import Settings
+from .settings.sections import ExtractRejectSettings
 
 
 @dataclass(frozen=True)
@@ -116,14 +116,16 @@ def overlaps(a_start: float, b_start: float, length_s: float) -> bool:
     return a_start < b_start + length_s and b_start < a_start + length_s
 
 
-def window_quality(ecg: np.ndarray, peaks: np.ndarray, sampling_rate: float, reject: Mapping) -> str | None:
+def window_quality(
+    ecg: np.ndarray, peaks: np.ndarray, sampling_rate: float, reject: ExtractRejectSettings
+) -> str | None:
     """``None`` for a usable window, else the rejection reason."""
-    if ecg.size == 0 or np.nanstd(ecg) < reject["flat_mv"]:
+    if ecg.size == 0 or np.nanstd(ecg) < reject.flat_mv:
         return "flat_line"
-    if peaks.size < reject["min_beats"]:
+    if peaks.size < reject.min_beats:
         return "too_few_beats"
     rr = np.diff(peaks) / sampling_rate
-    bad = (rr < reject["min_rr_s"]) | (rr > reject["max_rr_s"])
-    if bad.mean() > reject["max_bad_rr_fraction"]:
+    bad = (rr < reject.min_rr_s) | (rr > reject.max_rr_s)
+    if bad.mean() > reject.max_bad_rr_fraction:
         return "impossible_rr"
     return None

@@ -53,7 +53,7 @@ def test_a_detector_that_sees_the_episodes_beats_its_own_flags_shifted_in_time()
         # the same number of flags, at random times
         starts = rng.uniform(600, 7000, 5)
         blind[f"S{r:02d}_1"] = timeline(2, eps, [(s, s + 150) for s in starts])
-    rule = dict(RULE, shuffles=200, bootstrap=200)
+    rule = load_config(None, {"alarm": {"shuffles": 200, "bootstrap": 200}}).alarm
     g, b = alarm.evaluate(good, rule, 0), alarm.evaluate(blind, rule, 0)
     assert g["detected_fraction"] == 1.0 and g["false_alarms_per_h"] == 0.0
     assert g["median_delay_s"] == pytest.approx(48.0)  # first flag on the 12-s grid at onset + 36 s, the second 12 s on

@@ -4,7 +4,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipelines.config import merge
+from pipelines.config import load_config, merge
 from pipelines import windows as W
 from pipelines.cache import ArtifactStore
 from pipelines.data import read_edf
@@ -43,7 +43,8 @@ def test_nsrw_candidates_avoid_every_forbidden_interval():
 
 
 def test_window_quality_reasons():
-    rej = {"min_beats": 60, "min_rr_s": 0.3, "max_rr_s": 2.0, "max_bad_rr_fraction": 0.05, "flat_mv": 0.02}
+    rej = load_config(None, {"extract": {"reject": {"min_beats": 60, "min_rr_s": 0.3, "max_rr_s": 2.0,
+                                                   "max_bad_rr_fraction": 0.05, "flat_mv": 0.02}}}).extract.reject
     good = np.arange(0, 15360, 128)
     ecg = np.sin(np.arange(15360) / 10)
     assert W.window_quality(ecg, good, 128, rej) is None

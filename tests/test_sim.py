@@ -8,7 +8,7 @@ import pytest
 from sklearn.cluster import DBSCAN
 
 from conftest import ROOT
-from pipelines.config import load_config
+from pipelines.config import load_config, merge
 from pipelines.errors import ConfigError, DataError
 from pipelines.sim import drowsiness
 from pipelines.seeds import scenario_id
@@ -155,7 +155,7 @@ def test_radar_estimate_error_is_within_target():
     assert np.sqrt(np.mean(err_d ** 2)) <= 0.5 and np.sqrt(np.mean(err_v ** 2)) <= 0.3
     d0, v0, seen0 = sense(np.full(10, 150.0), v_ego[:10], v_lead[:10], rng, cfg["sim"]["radar"], 0.05)
     assert not seen0.any() and np.all(d0 == 100.0)  # no lead in range: nothing ahead
-    di, vi, _ = sense(gap[:5], v_ego[:5], v_lead[:5], rng, {**cfg["sim"]["radar"], "mode": "ideal"}, 0.05)
+    di, vi, _ = sense(gap[:5], v_ego[:5], v_lead[:5], rng, merge(cfg, {"sim": {"radar": {"mode": "ideal"}}}, "test").sim.radar, 0.05)
     assert np.array_equal(di, gap[:5])
 
 

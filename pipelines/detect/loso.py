@@ -21,7 +21,6 @@ F1 minus the outer F1). Every outer detector is kept, so the drowsiness timeline
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +31,7 @@ from ..errors import DataError
 from ..progress import Progress, ensure
 from ..reads import stage_function
 from ..settings import Settings, plain
+from ..settings.sections import DetectLosoSettings
 from ..stages import cache_params
 from ..threads import released
 from .cv import _parallel, _settings, fit_fold, fold_columns, model_hparams, window_data
@@ -247,13 +247,13 @@ def _nested(X, y, groups, rows, names, hrv_arts, cfg, tmp: Path, progress, *, su
     return summary
 
 
-def _summarise(per: pd.DataFrame, pred: pd.DataFrame, cfg: Settings, lo: Mapping) -> dict:
+def _summarise(per: pd.DataFrame, pred: pd.DataFrame, cfg: Settings, lo: DetectLosoSettings) -> dict:
     """Per-driver means with subject-bootstrap intervals, and the pooled figures: ROC-AUC and
     Brier of every left-out window together, accuracy of the deployed decisions, and how many
     left-out drivers had every window flagged (a threshold that does not transfer)."""
     out: dict = {}
     for k in [m for m in METRICS + ["optimism_f1"] if m in per]:
-        ci = bootstrap_ci(per[k].to_numpy(), lo["bootstrap"], cfg.seed)
+        ci = bootstrap_ci(per[k].to_numpy(), lo.bootstrap, cfg.seed)
         out[k] = {"mean": float(per[k].mean()), "ci95": [round(ci[0], 4), round(ci[1], 4)]}
     pooled = metrics(pred.label.to_numpy(), pred.probability.to_numpy(), 0.5)
     out["pooled_roc_auc"] = pooled["roc_auc"]

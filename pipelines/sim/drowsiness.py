@@ -10,7 +10,6 @@ window's decision until the next window ends.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -18,16 +17,19 @@ import pandas as pd
 from numba import njit
 
 from ..errors import DataError
+from ..settings.sections import SimDrowsinessSettings
 
 
-def scripted(kind: str, n: int, rng: np.random.Generator, d: Mapping, step_s: float) -> tuple[np.ndarray, np.ndarray]:
+def scripted(
+    kind: str, n: int, rng: np.random.Generator, d: SimDrowsinessSettings, step_s: float
+) -> tuple[np.ndarray, np.ndarray]:
     if kind == "off":
         theta = np.zeros(n, dtype=np.int8)
     elif kind == "on":
         theta = np.ones(n, dtype=np.int8)
     elif kind == "markov":
-        state = int(rng.uniform() < d["start_drowsy"])
-        p_on, p_off = 1 - np.exp(-d["p_on"] * step_s), 1 - np.exp(-d["p_off"] * step_s)
+        state = int(rng.uniform() < d.start_drowsy)
+        p_on, p_off = 1 - np.exp(-d.p_on * step_s), 1 - np.exp(-d.p_off * step_s)
         theta = _markov(rng.uniform(size=n), state, p_on, p_off)
     else:
         raise DataError(f"sim.drowsiness.scripted must be off, on or markov, got {kind!r}")

@@ -19,12 +19,12 @@ of its points ``v_rel``. With no lead cluster the estimate reads "nothing ahead"
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from enum import IntEnum
 
 import numpy as np
 from numba import njit
 
+from ..settings.sections import SimRadarSettings
 from .dbscan import cluster_batch
 
 
@@ -47,65 +47,63 @@ class GEOM(IntEnum):
     velocity_noise_mps = 11
 
 
-def radar_counts(r: Mapping, dt: float) -> tuple[int, int]:
-    total = int(round(r["points_per_second"] * dt))
-    n_lead = int(round(total * r["lead_hit_fraction"]))
-    return n_lead, r["clutter_road"] + r["clutter_roadside"] + r["clutter_spurious"]
+def radar_counts(r: SimRadarSettings, dt: float) -> tuple[int, int]:
+    total = int(round(r.points_per_second * dt))
+    n_lead = int(round(total * r.lead_hit_fraction))
+    return n_lead, r.clutter_road + r.clutter_roadside + r.clutter_spurious
 
 
 def sense(
-    gap: np.ndarray, v_ego: np.ndarray, v_lead: np.ndarray, rng: np.random.Generator, r: Mapping, dt: float
+    gap: np.ndarray, v_ego: np.ndarray, v_lead: np.ndarray, rng: np.random.Generator, r: SimRadarSettings, dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(d_rel, v_rel, lead_seen) estimates for a batch of B vehicles."""
     rel_v = v_lead - v_ego
-    in_view = (gap > 0) & (gap <= r["range_m"])
-    if r["mode"] == "ideal":
-        return np.where(in_view, gap, r["range_m"]), np.where(in_view, rel_v, 0.0), in_view
+    in_view = (gap > 0) & (gap <= r.range_m)
+    if r.mode == "ideal":
+        return np.where(in_view, gap, r.range_m), np.where(in_view, rel_v, 0.0), in_view
     pts, vr, valid = detections(gap, v_ego, rel_v, in_view, rng, r, dt)
-    return cluster_batch(
-        pts, vr, valid, r["dbscan_eps"], r["dbscan_min_samples"], r["lane_half_width_m"], 0.3, float(r["range_m"])
-    )
+    return cluster_batch(pts, vr, valid, r.dbscan_eps, r.dbscan_min_samples, r.lane_half_width_m, 0.3, float(r.range_m))
 
 
 _GEOMETRY: dict[tuple, np.ndarray] = {}
 
 
-def geometry(r: Mapping) -> np.ndarray:
+def geometry(r: SimRadarSettings) -> np.ndarray:
     """The ``sim.radar`` settings as the kernel's array (``GEOM`` order), built once per setting."""
     raw = (
-        r["range_m"],
-        r["lead_width_m"],
-        r["lead_height_m"],
-        r["lane_half_width_m"],
-        r["height_m"],
-        r["pitch_deg"],
-        r["horizontal_fov_deg"],
-        r["vertical_fov_deg"],
-        r["depth_noise_m"],
-        r["azimuth_noise_deg"],
-        r["altitude_noise_deg"],
-        r["velocity_noise_mps"],
+        r.range_m,
+        r.lead_width_m,
+        r.lead_height_m,
+        r.lane_half_width_m,
+        r.height_m,
+        r.pitch_deg,
+        r.horizontal_fov_deg,
+        r.vertical_fov_deg,
+        r.depth_noise_m,
+        r.azimuth_noise_deg,
+        r.altitude_noise_deg,
+        r.velocity_noise_mps,
     )
     if raw not in _GEOMETRY:
         by_name = {
-            "range_m": r["range_m"],
-            "lead_width_m": r["lead_width_m"],
-            "lead_height_m": r["lead_height_m"],
-            "lane_half_width_m": r["lane_half_width_m"],
-            "height_m": r["height_m"],
-            "pitch_rad": np.deg2rad(r["pitch_deg"]),
-            "half_hfov_rad": np.deg2rad(r["horizontal_fov_deg"]) / 2,
-            "half_vfov_rad": np.deg2rad(r["vertical_fov_deg"]) / 2,
-            "depth_noise_m": r["depth_noise_m"],
-            "azimuth_noise_rad": np.deg2rad(r["azimuth_noise_deg"]),
-            "altitude_noise_rad": np.deg2rad(r["altitude_noise_deg"]),
-            "velocity_noise_mps": r["velocity_noise_mps"],
+            "range_m": r.range_m,
+            "lead_width_m": r.lead_width_m,
+            "lead_height_m": r.lead_height_m,
+            "lane_half_width_m": r.lane_half_width_m,
+            "height_m": r.height_m,
+            "pitch_rad": np.deg2rad(r.pitch_deg),
+            "half_hfov_rad": np.deg2rad(r.horizontal_fov_deg) / 2,
+            "half_vfov_rad": np.deg2rad(r.vertical_fov_deg) / 2,
+            "depth_noise_m": r.depth_noise_m,
+            "azimuth_noise_rad": np.deg2rad(r.azimuth_noise_deg),
+            "altitude_noise_rad": np.deg2rad(r.altitude_noise_deg),
+            "velocity_noise_mps": r.velocity_noise_mps,
         }
         _GEOMETRY[raw] = np.array([by_name[f.name] for f in GEOM], dtype=np.float64)
     return _GEOMETRY[raw]
 
 
-def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: Mapping, dt: float):
+def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: SimRadarSettings, dt: float):
     """One step of radar returns for B vehicles: points (B x P x 3, Cartesian, z from the road),
     radial velocities (B x P) and which returns are real detections (B x P).
 
@@ -114,7 +112,7 @@ def detections(gap, v_ego, rel_v, in_view, rng: np.random.Generator, r: Mapping,
     """
     B = gap.shape[0]
     n_lead, _ = radar_counts(r, dt)
-    nr, ns, nsp = r["clutter_road"], r["clutter_roadside"], r["clutter_spurious"]
+    nr, ns, nsp = r.clutter_road, r.clutter_roadside, r.clutter_spurious
     u = rng.random((B, 2 * n_lead + 2 * nr + 4 * ns + 4 * nsp))
     g = rng.standard_normal((B, n_lead + nr + ns + nsp, 4))
     geom = geometry(r)

@@ -26,7 +26,6 @@ rule-based driver (IDM) takes as its desired speed.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -34,6 +33,7 @@ from numba import njit
 
 from ..config import require, validates
 from ..settings import Settings
+from ..settings.sections import SimScenarioSettings
 
 PAPER_KINDS = ["start_from_rest", "cruise", "gentle_decel", "hard_decel", "emergency_stop", "stop_and_go"]
 STRESS_KINDS = ["highway_stop", "cut_in", "low_friction_stop"]
@@ -185,7 +185,7 @@ def draw_scenario(seed: int, cfg: Settings, kinds: list[str] | None = None) -> S
     )
 
 
-def _draw_stress(seed: int, kind: str, s: Mapping, road_mu: float) -> Scenario:
+def _draw_stress(seed: int, kind: str, s: SimScenarioSettings, road_mu: float) -> Scenario:
     f = s[kind]
     rng = np.random.default_rng([seed, 778, KIND_CODES[kind]])
     mu = road_mu
