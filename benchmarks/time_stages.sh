@@ -16,3 +16,5 @@ for stage in "extract" "sweep-configs" "features" "train-agent --algo all" "eval
   echo "time-stages: $stage $(($(date +%s) - s)) s" >&2
 done
 echo "time-stages: total $(($(date +%s) - t0)) s ($profile)" >&2
+# where train-agent's time went, part by part (the agents' manifests)
+.venv/bin/python benchmarks/profile_agent.py "$artifacts" >&2 || true

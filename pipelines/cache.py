@@ -386,6 +386,8 @@ class ArtifactStore:
     ) -> Artifact:
         """Seal ``tmp`` (summary, manifest with checksums) and rename it to the artefact's path."""
         final = self.path(stage, key)
+        # wall-clock figures are not data: a "_profile" entry goes to the manifest, not the summary
+        profile = summary.pop("_profile", None)
         write_json(tmp / SUMMARY, summary)
         files = {
             p.name: {"size": p.stat().st_size, "sha256": file_sha256(p)} for p in sorted(tmp.iterdir()) if p.is_file()
@@ -401,6 +403,8 @@ class ArtifactStore:
             "command": COMMAND,  # what the user ran (the report credits it)
             "files": files,
         }
+        if profile is not None:
+            manifest["profile"] = profile
         write_json(tmp / MANIFEST, manifest)
         fsync_dir(tmp)
         if final.exists():

@@ -319,8 +319,9 @@ def agents_stage(
     """Train every (algo, seed); with several algorithms, also the comparison figure. ``extra``:
     ``{tag: (cfg, algo, seed)}`` runs of other configs (the held-out-family agents), trained in
     the same worker pool; their artefacts come back in ``runs[tag]``."""
+    from .agents.comparison import comparison
     from .agents.stage import STAGE as STAGE_AGENT
-    from .agents.stage import algo_seeds, comparison, train_one, train_params, validate
+    from .agents.stage import algo_seeds, train_one, train_params, validate
 
     validate(cfg, algos)
     progress = ensure(progress)

@@ -299,7 +299,7 @@ STAGES: dict[str, Stage] = {
             "drowsy train-agent --algo all",
             reads=("agent.smoothing",),
             upstream=("agent",),
-            modules=("agents/stage.py", "stats.py"),
+            modules=("agents/comparison.py", "stats.py"),
             figures=("training_comparison.png",),
             exports=("training_curves.csv",),
             owners=("train-agent",),

@@ -226,3 +226,21 @@ def test_the_plotting_backend_is_chosen_in_one_place():
     users = [p.relative_to(root).as_posix() for p in (root / "pipelines").rglob("*.py")
              if "matplotlib.use(" in p.read_text()]
     assert users == ["pipelines/plotting.py"]
+
+
+def test_the_manifest_says_where_training_time_went_and_the_artefact_does_not(tmp_path):
+    """Wall-clock parts (benchmarks/profile_agent.py) are recorded in the manifest only: the
+    artefact's files stay the same however fast the machine (a second store gets the same bytes)."""
+    from pipelines.agents.dqn import PROFILE_PARTS
+
+    cfg = small_cfg(episodes=8, select_after=4, select_every=2, select_scenarios=4, learning_starts=300)
+    art = train_one(cfg, ArtifactStore(tmp_path / "a"), "dd-dqn", 0)
+    prof = art.manifest["profile"]
+    assert set(PROFILE_PARTS) | {"other", "wall", "runs"} == set(prof) and prof["runs"] == 1
+    assert prof["select"] > 0 and prof["update"] > 0 and prof["simulate"] > 0
+    assert sum(prof[k] for k in PROFILE_PARTS) <= prof["wall"] + 0.05 and prof["other"] >= -0.05
+    assert "_profile" not in art.summary and "profile" not in art.summary
+    again = train_one(cfg, ArtifactStore(tmp_path / "b"), "dd-dqn", 0)
+    assert {n: m["sha256"] for n, m in again.manifest["files"].items()} == {
+        n: m["sha256"] for n, m in art.manifest["files"].items()
+    }

@@ -135,6 +135,9 @@ def replay_bytes(c: DQNConfig, max_steps: int | None = None) -> int:
     return per * cap
 
 
+PROFILE_PARTS = ("demonstrations", "pretrain", "act", "simulate", "update", "select", "checkpoint")
+
+
 class Learner:
     """The learners of S seeds of one network shape, trained as one computation.
 
@@ -190,6 +193,8 @@ class Learner:
         self.demos: list[ReplayBuffer] = []  # the expert's transitions per seed (set_demonstrations)
         self.rngs = [np.random.default_rng([c.seed, 5150]) for c in configs]
         self.updates = 0
+        # where this process's training wall time goes, by part (the artefacts' manifest "profile")
+        self.seconds = dict.fromkeys(PROFILE_PARTS, 0.0)
 
     def set_demonstrations(self, demos: list[ReplayBuffer]) -> None:
         """Give every seed its expert transitions (``collect_demonstrations``)."""
@@ -336,13 +341,15 @@ def train(
                 SeedState(obs, np.zeros(env.num_envs), next_checkpoint=checkpoint_every, next_select=select_after)
             )
         with denormals_flushed():
+            t = time.perf_counter()
             learner.pretrain()  # DQfD's pre-training on the expert's transitions (none without them)
+            learner.seconds["pretrain"] += time.perf_counter() - t
     with denormals_flushed():
         return _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_every, select, select_every)
 
 
 def _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_every, select, select_every):
-    c, S = learner.c, learner.S
+    c, S, clock, spent = learner.c, learner.S, time.perf_counter, learner.seconds
     t0 = time.perf_counter()
     steps0 = [st.steps for st in states]
     live = [s for s in range(S) if states[s].episodes < episodes]
@@ -350,7 +357,9 @@ def _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_e
         if s not in live and states[s].final_weights is None:
             states[s].final_weights = learner.online.seed_state(s)
     while live:
+        t = clock()
         actions = learner.act(np.stack([st.obs for st in states]), [st.episodes for st in states])
+        t, spent["act"] = clock(), spent["act"] + clock() - t
         steps, stepped = [], {}
         for s in live:
             st, env, buf = states[s], envs[s], learner.buffers[s]
@@ -364,11 +373,14 @@ def _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_e
             st.steps += env.num_envs
             st.obs, stepped[s] = next_obs, (info, done)
             steps.append((len(buf), st.steps // env.num_envs))
+        spent["simulate"] += clock() - t
         # seeds step in lockstep: the same buffer fill and step count, so they update together
         fill, vstep = steps[0]
         if fill >= c.learning_starts and vstep % c.train_every == 0:
+            t = clock()
             for _ in range(c.gradient_steps):
                 losses = learner.update()
+            spent["update"] += clock() - t
             for s in live:
                 states[s].last_loss = float(losses[s])
         save = False
@@ -379,7 +391,9 @@ def _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_e
                 _finish_episodes(learner, env, s, st, info, episodes, on_episode, t0, steps0[s])
             if select and select_every and st.episodes >= st.next_select:
                 st.next_select += select_every
+                t = clock()
                 select(s, st)
+                spent["select"] += clock() - t
             if checkpoint_every and st.episodes >= st.next_checkpoint:
                 st.next_checkpoint += checkpoint_every
                 save = True
@@ -387,7 +401,9 @@ def _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_e
                 st.final_weights = learner.online.seed_state(s)
                 live.remove(s)
         if checkpoint and save:
+            t = clock()
             checkpoint(states)
+            spent["checkpoint"] += clock() - t
     return states
 
 
