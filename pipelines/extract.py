@@ -40,7 +40,7 @@ from .progress import Progress, ensure
 from .reads import stage_function
 from .settings import Settings
 from .stages import cache_params
-from .threads import released
+from .threads import released, worker_pool
 
 STAGE = "extract"
 
@@ -259,12 +259,14 @@ def extract(
         n_jobs = cfg.extract.n_jobs or os.cpu_count() or 1
         results = []
         with progress.task(f"extract: {len(files)} recordings", total=len(files)) as advance:
-            gen = Parallel(n_jobs=min(n_jobs, len(files)), return_as="generator")(
-                delayed(released(process_recording))(p, cfg) for p in files
-            )
-            for res in gen:
-                results.append(res)
-                advance(1)
+            n = min(n_jobs, len(files))
+            with worker_pool(n, ("neurokit2", "pipelines.extract")):
+                gen = Parallel(n_jobs=n, return_as="generator")(
+                    delayed(released(process_recording))(p, cfg) for p in files
+                )
+                for res in gen:
+                    results.append(res)
+                    advance(1)
         return write_artifact(tmp, results, cfg, progress)
 
     return store.publish(STAGE, stage_params(cfg), inputs, build, force=force, progress=progress)

@@ -51,7 +51,7 @@ from .errors import DataError
 from .progress import Progress, ensure
 from .settings import Settings, plain
 from .settings.sections import SynthSettings
-from .threads import released
+from .threads import released, worker_pool
 
 COHORT_FILE = "cohort.json"
 EEG_LABELS = ["EEG Fp1", "EEG Fp2", "EEG C3", "EEG C4"]
@@ -441,12 +441,13 @@ def synthesize(dest: str | Path, cfg: Settings, progress: Progress | None = None
         n_jobs = min(s.n_jobs if s.n_jobs > 0 else os.cpu_count() or 1, len(jobs))
         truths = []
         with progress.task("synth: generating trials", total=len(jobs)) as advance:
-            results = Parallel(n_jobs=n_jobs, return_as="generator")(
-                delayed(released(synth_trial))(subj, i, trial, cfg, tmp) for subj, i, trial in jobs
-            )
-            for truth in results:
-                truths.append(truth)
-                advance(1)
+            with worker_pool(n_jobs, ("scipy.signal", "pipelines.synth")):
+                results = Parallel(n_jobs=n_jobs, return_as="generator")(
+                    delayed(released(synth_trial))(subj, i, trial, cfg, tmp) for subj, i, trial in jobs
+                )
+                for truth in results:
+                    truths.append(truth)
+                    advance(1)
         files = {p.name: p.stat().st_size for p in sorted(tmp.iterdir())}
         meta = {
             "kind": "drowsy synthetic DDDB cohort",

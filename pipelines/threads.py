@@ -38,8 +38,28 @@ def denormals_flushed() -> Iterator[None]:
         torch.set_flush_denormal(False)
 
 
+def watch_parent(poll_s: float = 0.5) -> None:
+    """End this worker when the process that started it is gone, however it ended (SIGKILL
+    included): loky's workers otherwise outlived a killed ``drowsy`` by minutes, holding cores
+    and memory. A daemon thread polls the parent pid; a reparented worker exits at once."""
+    import os
+    import threading
+    import time
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="drowsy-parent-watch", daemon=True).start()
+
+
 def preload(modules: tuple[str, ...]) -> None:
-    """A worker pool's initializer: import the workload's heavy modules before its first job.
+    """A worker pool's initializer: end with the parent (``watch_parent``), and import the workload's
+    heavy modules before its first job.
 
     loky restarts a worker whose memory grows 300 MB past what it held after its first job
     (its leak heuristic) and warns "A worker stopped while some jobs were given to the
@@ -49,6 +69,7 @@ def preload(modules: tuple[str, ...]) -> None:
     """
     import importlib
 
+    watch_parent()
     for name in modules:
         importlib.import_module(name)
 

@@ -4,9 +4,12 @@ worker (what made loky mistake growth for a leak, restart workers and warn)."""
 
 from __future__ import annotations
 
+import os
 import pickle
+from pathlib import Path
 
 import numpy as np
+import pytest
 from joblib import Parallel, delayed
 
 from pipelines import hrv, spectra
@@ -51,3 +54,48 @@ def test_an_hrv_task_leaves_no_cached_bases_behind():
     values = _task(*args)
     assert spectra._dft_basis.cache_info().currsize == 0  # ... which the sweep's task drops
     np.testing.assert_array_equal(values, direct)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # a zombie (exited, not yet reaped) counts as gone
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize("how", ["SIGKILL", "SIGTERM"])
+def test_workers_end_with_their_parent(tmp_path, how):
+    """A killed ``drowsy`` (SIGTERM, or SIGKILL, which no handler sees) leaves no worker behind:
+    each loky worker of ``threads.worker_pool`` watches its parent and exits once it is gone."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    script = (
+        "import os, sys, time\n"
+        "from joblib import Parallel, delayed\n"
+        "from pipelines.threads import worker_pool\n"
+        "with worker_pool(2, ('numpy',)):\n"
+        "    pids = set(Parallel(n_jobs=2)(delayed(os.getpid)() for _ in range(8)))\n"
+        "    print(' '.join(map(str, sorted(pids))), flush=True)\n"
+        "    time.sleep(120)\n"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True,
+                            cwd=Path(__file__).resolve().parent.parent)
+    workers = [int(p) for p in proc.stdout.readline().split()]
+    assert workers and proc.pid not in workers and all(_alive(w) for w in workers)
+    proc.send_signal(getattr(signal, how))
+    proc.wait(timeout=30)
+    deadline = time.monotonic() + 15
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = [w for w in workers if _alive(w)]
+    for w in left:  # do not leave them to the next test either
+        os.kill(w, signal.SIGKILL)
+    assert not left, f"workers {left} outlived their parent ({how})"

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+
 from ..rollout import run_episodes
 from ..settings import Settings
-from ..threads import released
+from ..threads import released, worker_pool
 
 
 def _rollout(cfg, provider, policy, seeds, condition, kinds, keep, sim_override=None):
@@ -27,12 +29,14 @@ def rollouts(cfg: Settings, provider, jobs: list[tuple], advance=None):
     from joblib import Parallel, delayed
 
     n_jobs = min(cfg.evaluate.n_jobs or os.cpu_count() or 1, max(len(jobs), 1))
-    if n_jobs == 1:
-        gen = (_rollout(cfg, provider, *job) for job in jobs)
-    else:
-        rollout = delayed(released(_rollout))
-        gen = Parallel(n_jobs=n_jobs, return_as="generator")(rollout(cfg, provider, *job) for job in jobs)
-    for res in gen:
-        if advance is not None:
-            advance(1)
-        yield res
+    with contextlib.ExitStack() as pool:
+        if n_jobs == 1:
+            gen = (_rollout(cfg, provider, *job) for job in jobs)
+        else:  # workers of their own, which end with this process (threads.watch_parent)
+            pool.enter_context(worker_pool(n_jobs, ("numba", "torch", "pipelines.rollout")))
+            rollout = delayed(released(_rollout))
+            gen = Parallel(n_jobs=n_jobs, return_as="generator")(rollout(cfg, provider, *job) for job in jobs)
+        for res in gen:
+            if advance is not None:
+                advance(1)
+            yield res
