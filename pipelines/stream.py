@@ -117,6 +117,15 @@ def replay(ecg: np.ndarray, fs: float, speed: float, chunk_s: float = 0.25):
         yield Chunk(ecg[i : i + n])
 
 
+def _finite_or_nan(x: np.ndarray) -> np.ndarray:
+    """Samples as float64, every non-finite one (a NaN payload, an infinity) a lost sample: the
+    quality rules flag it, and no RuntimeWarning is printed per chunk of garbage."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        y = x.astype(float)
+    y[~np.isfinite(y)] = np.nan
+    return y
+
+
 def read_stdin(stream, fmt: str, stall_s: float, chunk: int = 256):
     """Raw samples from a binary stream: ``text`` (one value per line; ``nan`` marks a lost
     sample) or ``f32`` (little-endian float32). A reader thread feeds a queue so that a stalled
@@ -145,7 +154,7 @@ def read_stdin(stream, fmt: str, stall_s: float, chunk: int = 256):
                     cut = len(data) - len(data) % 4
                     rest = data[cut:]
                     if cut:
-                        q.put(np.frombuffer(data[:cut], dtype="<f4").astype(float))
+                        q.put(_finite_or_nan(np.frombuffer(data[:cut], dtype="<f4")))
             else:
                 values: list[float] = []
                 for number, line in enumerate(stream, start=1):
@@ -159,10 +168,10 @@ def read_stdin(stream, fmt: str, stall_s: float, chunk: int = 256):
                         q.put(DataError(f"standard input line {number}: '{shown}' is not a number (one per line)"))
                         return
                     if len(values) >= chunk:
-                        q.put(np.asarray(values))
+                        q.put(_finite_or_nan(np.asarray(values)))
                         values = []
                 if values:
-                    q.put(np.asarray(values))
+                    q.put(_finite_or_nan(np.asarray(values)))
         finally:
             q.put(END)
 

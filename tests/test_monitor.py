@@ -199,3 +199,28 @@ def test_a_nan_feature_is_imputed_by_the_detector_not_a_bad_signal(setup, monkey
     ups = [u for u in M.DrowsinessMonitor(det, cfg).push(x) if u.quality != M.CALIBRATING]
     assert ups and all(u.quality == "ok" and u.theta in (0, 1) for u in ups)
     assert all(np.isfinite(u.probability) for u in ups)
+
+
+def test_without_a_terminal_a_stall_is_said_and_garbage_samples_warn_nothing(setup):
+    """Piped output has no status line to redraw: a silent sender gets its own line; random
+    float32 bytes (NaN payloads, infinities) are lost samples, not a RuntimeWarning per chunk."""
+    import time
+
+    _, _, det_art, _ = setup
+    args = [sys.executable, "-m", "drowsycli.main", "monitor", "-", "--detector", str(det_art.path)]
+    proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            cwd=ROOT, env={**os.environ, "COLUMNS": "200"})
+    banner = b""
+    while b"on standard input" not in banner:  # the monitor is up and reading (torch imported)
+        line = proc.stdout.readline()
+        assert line, banner.decode()
+        banner += line
+    time.sleep(4.0)  # silent for twice monitor.stall_s (2 s)
+    out = banner.decode() + proc.communicate(input=b"", timeout=120)[0].decode()
+    assert "monitor: no samples for 2 s: stream stalled" in out, out[-2000:]
+    assert proc.returncode == 2 and "no complete window" in out
+    res = cli(["monitor", "-", "--format", "f32", "--detector", str(det_art.path)],
+              stdin=np.random.default_rng(0).bytes(4 * 128 * 300))
+    err = (res.stdout + res.stderr).decode()
+    assert "RuntimeWarning" not in err and "Traceback" not in err, err[-2000:]
+    assert res.returncode == 2 and "no window with a usable signal" in err

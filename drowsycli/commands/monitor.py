@@ -81,11 +81,31 @@ def monitor(
     last: list = [None]
     live = None if st.quiet else Live(Text("waiting for the first window ..."), console=console, auto_refresh=False)
 
+    said: dict = {"stalled": False, "rate_hz": False}
+
     def on_update(u, flags) -> None:
         if u is not None:
             last[0] = u
         if live is not None:
             live.update(line(last[0], flags), refresh=True)
+        if not st.quiet and not console.is_terminal:
+            # no terminal to redraw a status line on: say each change of the stream's state once
+            if flags["stalled"] != said["stalled"]:
+                said["stalled"] = flags["stalled"]
+                stall = session.cfg.monitor.stall_s
+                console.print(
+                    f"monitor: no samples for {stall:g} s: stream stalled"
+                    if flags["stalled"]
+                    else "monitor: samples again",
+                    highlight=False,
+                )
+            if (flags["rate_hz"] is not None) != said["rate_hz"]:
+                said["rate_hz"] = flags["rate_hz"] is not None
+                if said["rate_hz"]:
+                    console.print(
+                        f"monitor: samples arrive at {flags['rate_hz']:.1f} Hz, declared {session.rate:g} Hz",
+                        highlight=False,
+                    )
 
     try:
         with live or contextlib.nullcontext():
