@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import sys
 
+import typer
+
 from .app import app
 from .commands import agents, cache, data, detect, detection, evaluate, extract, monitor  # noqa: F401 (registers them)
 
@@ -52,8 +54,28 @@ def hoist_globals(argv: list[str]) -> list[str]:
 
 
 def run() -> None:
-    """The ``drowsy`` entry point."""
-    app(args=hoist_globals(sys.argv[1:]), prog_name="drowsy")
+    """The ``drowsy`` entry point. A usage error (an option's value of the wrong type, an unknown
+    command) is one line like every other bad input, not a framed panel."""
+    from typer.exceptions import TyperException
+
+    from .ui import console
+
+    try:
+        code = app(args=hoist_globals(sys.argv[1:]), prog_name="drowsy", standalone_mode=False)
+    except typer.Abort:
+        console.print("[red]aborted[/red]")
+        sys.exit(1)
+    except TyperException as exc:  # click's usage errors, as typer ships them
+        message = getattr(exc, "format_message", None)
+        if type(exc).__name__ == "NoArgsIsHelpError" or message is None:
+            exc.show()  # type: ignore[attr-defined]  # the help a bare `drowsy` asks for
+            sys.exit(getattr(exc, "exit_code", 2))
+        ctx = getattr(exc, "ctx", None)
+        path = ctx.command_path if ctx is not None else "drowsy"
+        where = f"drowsy {path.split(' ', 1)[1]} --help" if " " in path else "drowsy --help"
+        console.print(f"[red]error:[/red] {message()} (see {where})", highlight=False)
+        sys.exit(getattr(exc, "exit_code", 2))
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":

@@ -108,16 +108,38 @@ def annotation_path(path: Path) -> Path:
     return path.with_name(f"{path.stem}_annotations.edf")
 
 
-def read_edf_annotations(path: Path) -> np.ndarray:
+def open_edf(path: Path, what: str = "not a readable EDF/EDF+ file"):
+    """``pyedflib.EdfReader`` with its C library's own messages kept off the terminal (it prints
+    "filesize ... != ..." to the process's stdout, which glued itself to our one-line error) and
+    folded into the error instead."""
+    import os
+    import sys
+    import tempfile
+
     import pyedflib
 
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 1)
+        try:
+            reader = pyedflib.EdfReader(str(path))
+        except OSError as exc:
+            os.dup2(saved, 1)
+            sink.seek(0)
+            said = sink.read().decode(errors="replace").strip()
+            reason = str(exc).replace(str(path), "").strip(" :") or "corrupt header"
+            raise DataError(f"{path}: {what} ({reason}{'; ' + said if said else ''})") from None
+        finally:
+            os.dup2(saved, 1)
+            os.close(saved)
+    return reader
+
+
+def read_edf_annotations(path: Path) -> np.ndarray:
     if not path.is_file():
         raise DataError(f"{path}: annotation file not found (expected beside the recording)")
-    try:
-        reader = pyedflib.EdfReader(str(path))
-    except OSError as exc:
-        reason = str(exc).replace(str(path), "").strip(" :") or "corrupt header"
-        raise DataError(f"{path}: annotation file is not a readable EDF+ file ({reason})") from None
+    reader = open_edf(path, "annotation file is not a readable EDF+ file")
     try:
         onsets, _, _ = reader.readAnnotations()
     finally:
@@ -147,14 +169,13 @@ def read_edf(
     path = Path(path)
     if not path.is_file():
         raise DataError(f"{path}: recording not found")
-    try:
-        reader = pyedflib.EdfReader(str(path))
-    except OSError as exc:
-        reason = str(exc).replace(str(path), "").strip(" :") or "corrupt header"
-        raise DataError(f"{path}: not a readable EDF/EDF+ file ({reason})") from None
+    reader = open_edf(path)
     try:
         labels = [label.strip() for label in reader.getSignalLabels()]
-        rates = [float(reader.getSampleFrequency(i)) for i in range(reader.signals_in_file)]
+        try:
+            rates = [float(reader.getSampleFrequency(i)) for i in range(reader.signals_in_file)]
+        except ZeroDivisionError:
+            raise DataError(f"{path}: the EDF header's data records last 0 s (damaged header)") from None
         idx = find_ecg_channel(labels, ecg_channel, path)
         check_edf_channel(reader, idx, labels[idx], path)
         try:
@@ -404,9 +425,7 @@ def check_ecg_channel(rec: Recording, option: str = "data.ecg_channel / --ecg-ch
     chosen = rec.ecg_channel
     others = []
     if rec.path.suffix.lower() in (".edf", ".bdf"):
-        import pyedflib
-
-        with pyedflib.EdfReader(str(rec.path)) as f:
+        with open_edf(rec.path) as f:
             for i, label in enumerate(rec.channels):
                 if label != chosen and f.getSampleFrequency(i) >= MIN_RATE_HZ:
                     x = f.readSignal(i, n=int(300 * f.getSampleFrequency(i)))
@@ -422,9 +441,7 @@ def header_duration_s(path: str | Path) -> float | None:
     path = Path(path)
     try:
         if path.suffix.lower() in (".edf", ".bdf"):
-            import pyedflib
-
-            with pyedflib.EdfReader(str(path)) as f:
+            with open_edf(path) as f:
                 return float(f.getFileDuration())
         import wfdb
 

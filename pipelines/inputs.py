@@ -107,3 +107,19 @@ def tensorboard_dir(option: Path | None, configured: str | None) -> Path | None:
     if target.exists() and not target.is_dir():
         raise DrowsyError(f"--tensorboard {target}: exists and is not a directory")
     return target
+
+
+def name_list(text: str, option: str, what: str) -> list[str]:
+    """``--policies a,b``: the comma-separated names, or one clear error when none is given (an
+    empty value must not fall back to the defaults and run them)."""
+    names = [p.strip() for p in text.split(",") if p.strip()]
+    if not names:
+        raise ConfigError(f"{option} {text!r}: expected comma-separated {what}")
+    return names
+
+
+def given(text: str | None, option: str, what: str) -> str | None:
+    """An option's value as given, refusing an empty one (which would otherwise mean "the default")."""
+    if text is not None and not text.strip():
+        raise ConfigError(f"{option} {text!r}: expected {what}")
+    return text

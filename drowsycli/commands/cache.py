@@ -9,7 +9,7 @@ from typing import Optional
 import typer
 
 from pipelines.errors import DrowsyError
-from pipelines.inputs import known_stage
+from pipelines.inputs import known_stage, writable
 
 from ..app import FLAG, State, cache_app, config_app, guarded
 from ..ui import out, size
@@ -47,6 +47,7 @@ def config_init(
         raise DrowsyError(f"{path}: already exists (pass --force to overwrite)")
     if path.suffix not in (".yaml", ".yml"):
         raise DrowsyError(f"{path}: a profile's name must end in .yaml or .yml")
+    writable(path, "config init")
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(starter_profile())
     tmp.replace(path)

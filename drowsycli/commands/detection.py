@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from pipelines.inputs import tensorboard_dir
+from pipelines.inputs import given, tensorboard_dir
 from pipelines.settings import Settings
 from pipelines.stages import owned_by, results_of
 
@@ -177,6 +177,7 @@ def features(
     from pipelines.pipeline import features_stage
 
     st: State = ctx.obj
+    cnm = given(cnm, "--cnm", "a CNM configuration name (see sweep-configs --list)")
     cfg = st.config({"features": {"top_k": top_k}} if top_k is not None else None)
     st.announce(
         "features", {"features"}, lambda: features_stage(cfg, st.store(), cnm, data_dir, progress=st.progress), cfg

@@ -6,7 +6,7 @@ from typing import Optional
 
 import typer
 
-from pipelines.inputs import count
+from pipelines.inputs import count, given, name_list
 from pipelines.stages import results_of
 
 from ..app import FLAG, State, app, guarded
@@ -41,7 +41,8 @@ def evaluate(
     if drowsiness is not None:
         over["drowsiness"] = drowsiness
     cfg = st.config({"evaluate": over} if over else None)
-    names = [p.strip() for p in policies.split(",")] if policies else cfg.evaluate.policies
+    names = cfg.evaluate.policies if policies is None else name_list(policies, "--policies", "policy names")
+    suite = given(suite, "--suite", "paper, stress or all")
     n = cfg.evaluate.scenarios if scenarios is None else count(scenarios, "--scenarios", "evaluate.scenarios")
     from pipelines.evaluate import check_policies
     from pipelines.evaluate import validate as validate_evaluation

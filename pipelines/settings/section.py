@@ -20,17 +20,19 @@ class Section(Mapping):
     __slots__ = ()
 
     @classmethod
-    def from_dict(cls: type[S], data: Mapping) -> S:
-        """The section from its mapping (validated before: ``config.merge`` and the validators);
-        nested mappings become their own sections."""
+    def from_dict(cls: type[S], data: Mapping, prefix: str = "") -> S:
+        """The section from its mapping (keys and the types of non-null defaults are checked by
+        ``config.merge``); nested mappings become their own sections, and a value is checked
+        against its declared type here, which covers the settings whose default is null."""
         scope = vars(sys.modules[cls.__module__])
         values = {}
         for f in dataclasses.fields(cls):  # type: ignore[arg-type]
             value = data[f.name]
             sub = scope.get(str(f.type))
             if isinstance(sub, type) and issubclass(sub, Section):
-                value = sub.from_dict(value)
+                value = sub.from_dict(value, f"{prefix}{f.name}.")
             else:
+                _check_type(f"{prefix}{f.name}", str(f.type), value)
                 value = copy.deepcopy(_plain(value))
             values[f.name] = value
         return cls(**values)
@@ -65,6 +67,37 @@ class Section(Mapping):
 
     def __len__(self) -> int:
         return len(self.keys())
+
+
+_TYPES = {
+    "int": "an integer",
+    "float": "a number",
+    "str": "a string",
+    "bool": "a boolean",
+    "list": "a list",
+    "dict": "a mapping",
+}
+
+
+def _check_type(path: str, declared: str, value: Any) -> None:
+    """``value`` fits the declared type (``"int"``, ``"str | None"``, ...), or one ConfigError."""
+    from ..errors import ConfigError
+
+    names = [t.strip() for t in declared.split("|")]
+    if value is None:
+        return  # where null is allowed is checks._no_stray_nulls's (it names the default)
+    base = names[0]
+    ok = {
+        "int": isinstance(value, int) and not isinstance(value, bool),
+        "float": isinstance(value, (int, float)) and not isinstance(value, bool),
+        "str": isinstance(value, str),
+        "bool": isinstance(value, bool),
+        "list": isinstance(value, list),
+        "dict": isinstance(value, Mapping),
+    }.get(base, True)
+    if not ok:
+        kind = _TYPES.get(base, base) + (" or null" if "None" in names else "")
+        raise ConfigError(f"config key '{path}' expects {kind}, got {type(value).__name__} ({value!r})")
 
 
 def _plain(value: Any) -> Any:
