@@ -15,11 +15,14 @@ from pipelines.settings.generate import TARGET, render
 
 
 def test_the_generated_classes_are_the_yaml_s_shape():
-    """``sections.py`` is what ``python -m pipelines.settings.generate`` writes from the YAML now:
+    """``sections/`` is what ``python -m pipelines.settings.generate`` writes from the YAML now:
     a key added to default.yaml without regenerating fails here."""
     from pipelines.config import DEFAULT_CONFIG, _read_yaml
 
-    assert TARGET.read_text() == render(_read_yaml(DEFAULT_CONFIG))
+    files = render(_read_yaml(DEFAULT_CONFIG))
+    assert {p.name for p in TARGET.glob("*.py")} == set(files)
+    for name, text in files.items():
+        assert (TARGET / name).read_text() == text, name
 
 
 def test_a_config_is_typed_frozen_and_reads_the_same_by_attribute_and_by_key():

@@ -161,6 +161,6 @@ def test_every_module_that_computes_is_some_stage_s_code():
         "inputs.py", "stream.py",  # command-line arguments; the live monitor's session (no cached artefact)
         "locks.py",  # the store's build locks and leftovers (how it publishes, not what)
         "settings/__init__.py", "settings/section.py", "settings/generate.py",  # the settings' machinery
-        "settings/sections.py",  # generated from default.yaml, whose values enter every key
+        *(f"settings/sections/{p.name}" for p in (PACKAGE / "settings" / "sections").glob("*.py")),  # generated
     }
     assert every - declared == infrastructure

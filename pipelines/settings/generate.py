@@ -1,4 +1,5 @@
-"""Write ``sections.py``: one frozen dataclass per mapping of ``configs/default.yaml``.
+"""Write ``sections/``: one frozen dataclass per mapping of ``configs/default.yaml``, a module per
+top-level section and the root ``Settings`` in the package's ``__init__``.
 
 The YAML stays the single source of every default (and of the comments users read); this
 script only turns its shape into types. ``tests/test_settings.py`` fails when the generated
@@ -12,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 HERE = Path(__file__).resolve().parent
-TARGET = HERE / "sections.py"
+TARGET = HERE / "sections"
 
 # defaults of null: the type a value takes when set (checked by the section's validator)
 NULLABLE_TYPES = {
@@ -62,41 +63,78 @@ def type_of(path: str, value: Any) -> str:
     return f"{t} | None" if path in NULLABLE else t
 
 
-def render(defaults: dict) -> str:
-    classes: list[str] = []
+HEAD = '"""Generated from configs/default.yaml by ``python -m pipelines.settings.generate``: do not edit."""\n\n'
 
-    def emit(path: str, mapping: dict) -> str:
+
+def _import(module: str, names: list[str]) -> str:
+    """One import line, or ruff's parenthesised form when it does not fit in 120 columns."""
+    line = f"from .{module} import {', '.join(names)}\n"
+    if len(line) <= 121:
+        return line
+    return f"from .{module} import (\n" + "".join(f"    {n},\n" for n in names) + ")\n"
+
+
+def render(defaults: dict) -> dict[str, str]:
+    """``{file name: text}`` of the ``sections`` package."""
+    files: dict[str, str] = {}
+    names: dict[str, list[str]] = {}  # module -> its classes
+
+    def emit(path: str, mapping: dict, classes: list[str], module: str) -> str:
         name = class_name(path)
         fields = []
         for key, value in mapping.items():
             sub = f"{path}.{key}" if path else key
             if is_section(value):
-                fields.append(f"    {key}: {emit(sub, value)}")
+                fields.append(f"    {key}: {emit(sub, value, classes, module)}")
             else:
                 fields.append(f"    {key}: {type_of(sub, value)}")
-        doc = f"``{path}``" if path else "the whole config"
         classes.append(
             f"@dataclass(frozen=True)\nclass {name}(Section):\n"
-            + f'    """{doc} (configs/default.yaml)."""\n\n'
+            + f'    """``{path}`` (configs/default.yaml)."""\n\n'
             + "\n".join(fields)
         )
+        names.setdefault(module, []).append(name)
         return name
 
-    emit("", defaults)
-    head = (
-        '"""Generated from configs/default.yaml by ``python -m pipelines.settings.generate``: do not edit."""\n\n'
-        "from __future__ import annotations\n\n"
-        "from dataclasses import dataclass\n\n"
-        "from .section import Section\n"
+    root_fields = []
+    for key, value in defaults.items():
+        if is_section(value):
+            classes: list[str] = []
+            root_fields.append(f"    {key}: {emit(key, value, classes, key)}")
+            files[f"{key}.py"] = (
+                HEAD + "from __future__ import annotations\n\nfrom dataclasses import dataclass\n\n"
+                "from ..section import Section\n\n\n" + "\n\n\n".join(classes) + "\n"
+            )
+        else:
+            root_fields.append(f"    {key}: {type_of(key, value)}")
+    imports = "".join(_import(m, sorted(ns)) for m, ns in sorted(names.items()))
+    every = sorted([n for ns in names.values() for n in ns] + ["Settings"])
+    files["__init__.py"] = (
+        HEAD
+        + "from __future__ import annotations\n\nfrom dataclasses import dataclass\n\n"
+        + "from ..section import Section\n"
+        + imports
+        + "\n__all__ = [\n"
+        + "".join(f'    "{n}",\n' for n in every)
+        + "]\n\n\n@dataclass(frozen=True)\nclass Settings(Section):\n"
+        + '    """The whole config (configs/default.yaml)."""\n\n'
+        + "\n".join(root_fields)
+        + "\n"
     )
-    return head + "\n\n" + "\n\n\n".join(classes) + "\n"
+    return files
 
 
 def main() -> None:
     from ..config import DEFAULT_CONFIG, _read_yaml
 
-    TARGET.write_text(render(_read_yaml(DEFAULT_CONFIG)))
-    print(f"wrote {TARGET}")
+    files = render(_read_yaml(DEFAULT_CONFIG))
+    TARGET.mkdir(exist_ok=True)
+    for old in TARGET.glob("*.py"):
+        if old.name not in files:
+            old.unlink()
+    for name, text in files.items():
+        (TARGET / name).write_text(text)
+    print(f"wrote {len(files)} files under {TARGET}")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,38 @@
+"""Generated from configs/default.yaml by ``python -m pipelines.settings.generate``: do not edit."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..section import Section
+
+
+@dataclass(frozen=True)
+class EvaluateFrictionsSettings(Section):
+    """``evaluate.frictions`` (configs/default.yaml)."""
+
+    dry: float
+    wet: float
+    snow: float
+
+
+@dataclass(frozen=True)
+class EvaluateSettings(Section):
+    """``evaluate`` (configs/default.yaml)."""
+
+    scenarios: int
+    policies: list
+    suite: str
+    drowsiness: str
+    detector_overlap: float
+    hard_fraction_min: float
+    batch: int
+    n_jobs: int
+    phase_speed_tolerance_mps: float
+    robustness: bool
+    robustness_suites: list
+    robustness_scenarios: int
+    delays_s: list
+    frictions: EvaluateFrictionsSettings
+    heldout_families: list
+    heldout_algo: str
