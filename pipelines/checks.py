@@ -24,7 +24,8 @@ SIZE_BOUNDS: dict[str, tuple[float, str]] = {
     "evaluate.batch": (1_000_000, "scenarios per simulator batch"),
     "agent.episodes": (1_000_000_000, "training episodes"),
     "agent.num_envs": (4096, "parallel environments"),
-    "agent.buffer_size": (100_000_000, "transitions per replay memory (about 14 GiB with the default observation)"),
+    # absurd values at load; whether the runs trained at once fit this machine, train-agent checks
+    "agent.buffer_size": (1_000_000_000_000, "transitions per replay memory"),
     "agent.select_scenarios": (1_000_000, "validation scenarios"),
     "download.timeout_s": (3600, "seconds per request"),
     "download.retries": (100, "retries"),
