@@ -40,7 +40,7 @@ def merge(a: dict, b: dict) -> dict:
     return out
 
 
-def score(cfg: dict, policy, name: str, seed, n: int) -> list[dict]:
+def score(cfg: dict, policy, name: str, seed, n: int, provider=None) -> list[dict]:
     from pipelines.rollout import run_episodes
     from pipelines.seeds import scenario_ids
     from pipelines.sim.scenarios import suite_kinds
@@ -49,7 +49,7 @@ def score(cfg: dict, policy, name: str, seed, n: int) -> list[dict]:
     rows = []
     for suite in ("stress", "paper"):
         for cond in ("drowsy", "alert"):
-            d = pd.DataFrame(run_episodes(cfg, policy, ids, cond, None, suite_kinds(cfg, suite))[0])
+            d = pd.DataFrame(run_episodes(cfg, policy, ids, cond, provider, suite_kinds(cfg, suite))[0])
             groups = [("all " + suite, d)] + (list(d.groupby("kind")) if suite == "stress" else [])
             for fam, g in groups:
                 rows.append(
@@ -67,19 +67,27 @@ def score(cfg: dict, policy, name: str, seed, n: int) -> list[dict]:
     return rows
 
 
-def run_variant(name: str, overrides: dict, seeds: list[int], episodes: int, n: int, artifacts: str) -> list[dict]:
+def run_variant(
+    name: str, overrides: dict, seeds: list[int], episodes: int, n: int, artifacts: str, drowsiness: str = "scripted"
+) -> list[dict]:
+    """Train ``seeds`` of DD-DQN under ``overrides`` and score them. ``drowsiness``: scripted (θ =
+    truth) or detector (θ from the detector's timelines of the training half of the drivers, in
+    training, selection and scoring alike; the evaluation half stays with ``drowsy evaluate``)."""
     from pipelines.agents.policy import greedy_from
     from pipelines.agents.stage import train_batch
     from pipelines.cache import ArtifactStore
+    from pipelines.timelines import drowsiness_source
 
-    base = {"agent": {"episodes": episodes, "drowsiness": "scripted", "n_jobs": 1}}
+    base = {"agent": {"episodes": episodes, "drowsiness": drowsiness, "n_jobs": 1}}
     cfg = load_config(None, merge(base, overrides))
+    store = ArtifactStore(artifacts)
+    provider, theta_key = drowsiness_source(cfg, store, drowsiness, "train")
     t0 = time.perf_counter()
-    arts = train_batch([(cfg, "dd-dqn", s) for s in seeds], ArtifactStore(artifacts))
+    arts = train_batch([(cfg, "dd-dqn", s) for s in seeds], store, theta_provider=provider, theta_key=theta_key)
     wall = time.perf_counter() - t0
     rows = []
     for s, art in zip(seeds, arts):
-        for r in score(cfg, greedy_from(art, cfg), name, s, n):
+        for r in score(cfg, greedy_from(art, cfg), name, s, n, provider):
             r["train_s"] = round(wall, 1)
             rows.append(r)
     return rows
@@ -113,6 +121,8 @@ def main() -> None:
     ap.add_argument("--scenarios", type=int, default=300)
     ap.add_argument("--variant", action="append", default=[], help="NAME=KEY:VALUE,... (config overrides)")
     ap.add_argument("--baselines", action="store_true", help="also score idm and idm-aware")
+    ap.add_argument("--drowsiness", default="scripted", choices=["scripted", "detector"],
+                    help="θ in training and scoring: truth, or the detector's (training half of the drivers)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--artifacts", default="artifacts")
     ap.add_argument("--out", default=None)
@@ -123,7 +133,7 @@ def main() -> None:
         return
     variants = [parse_variant(v) for v in args.variant]
     jobs = [
-        delayed(run_variant)(name, ov, args.seeds, args.episodes, args.scenarios, args.artifacts)
+        delayed(run_variant)(name, ov, args.seeds, args.episodes, args.scenarios, args.artifacts, args.drowsiness)
         for name, ov in variants
     ]
     rows = [r for part in Parallel(n_jobs=args.jobs)(jobs) for r in part]

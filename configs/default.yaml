@@ -433,6 +433,11 @@ agent:
   # success of the worst family and condition first: one failing family decides)
   select_by: worst_family
   drowsiness: detector       # detector (timelines of the final detector, the default) | scripted (sim.drowsiness)
+  # beyond the paper (0: off): the share of training episodes in which the agent observes θ = 0
+  # whatever the detector said (drawn per scenario; selection and evaluation see θ as it is).
+  # The detector misses ~12 % of drowsy episodes; an agent that trusts θ = 0 then drives as if
+  # alert under the drowsy delay (README, "Making the agent learn", the θ coverage table).
+  theta_dropout: 0.0
   smoothing: 10              # moving window of the reward curves (paper: current + 9 preceding)
 
 baselines:

@@ -46,6 +46,13 @@ def validate(cfg: Settings, algos: list[str]) -> None:
     require(ag.loss in ("mse", "huber"), "agent.loss", "mse or huber", ag.loss)
     require(ag.buffer_size >= ag.batch_size, "agent.buffer_size", "at least the batch size", ag.buffer_size)
     require(ag.drowsiness in ("scripted", "detector"), "agent.drowsiness", "scripted or detector", ag.drowsiness)
+    td = ag.theta_dropout
+    require(
+        isinstance(td, (int, float)) and not isinstance(td, bool) and 0 <= td <= 1,
+        "agent.theta_dropout",
+        "a probability in [0, 1]",
+        td,
+    )
     require(ag.select_by in ("success", "worst_family"), "agent.select_by", "success or worst_family", ag.select_by)
     demo = ag.demonstrations
     require(

@@ -201,7 +201,9 @@ def _differing(a: dict, b: dict, prefix: str = "") -> list[str]:
 def make_env(cfg: Settings, c: DQNConfig, theta_provider=None):
     from ..sim.env import VectorLongitudinalEnv
 
-    return VectorLongitudinalEnv(c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed, blind=c.blind)
+    return VectorLongitudinalEnv(
+        c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed, blind=c.blind, theta_dropout=c.theta_dropout
+    )
 
 
 def demonstrations(cfg: Settings, c: DQNConfig, theta_provider=None):

@@ -115,11 +115,16 @@ class VectorLongitudinalEnv(VectorEnv):
         seed: int = 0,
         blind: bool = False,
         stream: str = "train",
+        theta_dropout: float = 0.0,
     ):
         self.cfg = _config(config)
         self.stream = stream  # which scenario stream of pipelines/seeds.py the slots draw from
         self.num_envs = num_envs
         self.blind = blind  # the θ ablation: the agent observes θ = 0 whatever the driver's state
+        # training only (agent.theta_dropout): the share of episodes whose θ the agent never sees,
+        # as when the detector misses a drowsy driver; drawn from the scenario id
+        self.theta_dropout = float(theta_dropout)
+        self.hidden = np.zeros(num_envs, dtype=bool)
         self.sim = BatchedSimulator(self.cfg, num_envs, seed)
         self.theta_provider = theta_provider
         self.kinds = scenario_kinds
@@ -137,6 +142,7 @@ class VectorLongitudinalEnv(VectorEnv):
         sc_seed = scenario_id(self.stream, self.stream_seed, self._next_seed)
         self._next_seed += 1
         self.slot_seed[i] = sc_seed
+        self.hidden[i] = self.theta_dropout > 0 and np.random.default_rng([sc_seed, 8191]).uniform() < self.theta_dropout
         theta = self.theta_provider(sc_seed) if self.theta_provider else None
         self.sim.reset_slot(i, make_episode(draw_scenario(sc_seed, self.cfg, self.kinds), self.cfg, theta), sense=False)
         self.returns[i], self.lengths[i] = 0.0, 0
@@ -153,6 +159,8 @@ class VectorLongitudinalEnv(VectorEnv):
     def _mask(self, obs: np.ndarray) -> np.ndarray:
         if self.blind:
             obs[:, THETA] = 0.0
+        elif self.hidden.any():
+            obs[self.hidden, THETA] = 0.0
         return obs
 
     def step(self, actions):

@@ -55,4 +55,5 @@ class AgentSettings(Section):
     select_scenarios: int
     select_by: str
     drowsiness: str
+    theta_dropout: float
     smoothing: int

@@ -1,0 +1,92 @@
+"""Where θ from the detector helps and where it hurts: trained policies on the *tuning* scenario
+stream (never trained, selected or evaluated on), drowsy and alert, with θ drawn from the
+detector's timelines of the **training half** of the drivers (what training and selection see;
+the evaluation half stays with ``drowsy evaluate``). Each drowsy episode is split by how much of
+it the detector flagged: missed (θ = 0 throughout), partly, fully. The question it answers: does
+an agent that sees θ fail where θ misses, and does it gain where θ is right?
+
+    .venv/bin/python benchmarks/agent_theta.py --policy dd-dqn=artifacts/agent/<key> ... \\
+        --policy blind=artifacts/agent/<key> [--baselines] [--scenarios 1000] [--out theta.csv]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from overrides import parse_sets  # noqa: E402
+
+from pipelines.config import load_config  # noqa: E402
+
+
+def provider_for(cfg, artifacts: str, part: str):
+    from pipelines.cache import ArtifactStore
+    from pipelines.timelines import theta_provider, timelines_stage
+
+    return theta_provider(cfg, timelines_stage(cfg, ArtifactStore(artifacts)), part)
+
+
+def score(cfg, policy, name: str, ids: list[int], provider) -> pd.DataFrame:
+    from pipelines.rollout import run_episodes
+    from pipelines.sim.scenarios import suite_kinds
+
+    out = []
+    for cond in ("drowsy", "alert"):
+        rows, _ = run_episodes(cfg, policy, ids, cond, provider, suite_kinds(cfg, "stress"))
+        out.append(pd.DataFrame(rows).assign(policy=name))
+    return pd.concat(out, ignore_index=True)
+
+
+def caught(frac: float) -> str:
+    return "missed" if frac == 0 else ("fully" if frac >= 0.999 else "partly")
+
+
+def main() -> None:
+    from pipelines.agents.policy import greedy_from
+    from pipelines.seeds import scenario_ids
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", action="append", default=[], metavar="NAME=DIR", help="a policy artefact (repeat)")
+    ap.add_argument("--baselines", action="store_true", help="also score idm and idm-aware")
+    ap.add_argument("--scenarios", type=int, default=1000)
+    ap.add_argument("--part", default="train", choices=["train"], help="the drivers' half θ comes from")
+    ap.add_argument("--artifacts", default="artifacts")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    cfg = load_config(None, parse_sets(args.set))
+    provider = provider_for(cfg, args.artifacts, args.part)
+    ids = scenario_ids("tuning", cfg.seed, args.scenarios)
+    frames = []
+    for spec in args.policy:
+        name, _, path = spec.partition("=")
+        frames.append(score(cfg, greedy_from(path, cfg), name, ids, provider))
+    if args.baselines:
+        from pipelines.sim.controllers import make_baseline
+
+        for b in ("idm", "idm-aware"):
+            frames.append(score(cfg, make_baseline(b, cfg), b, ids, provider))
+    df = pd.concat(frames, ignore_index=True)
+    df["theta"] = np.where(df.condition == "drowsy", df.drowsy_detected_fraction.map(caught), "alert")
+    if args.out:
+        df.to_csv(args.out, index=False)
+    pd.set_option("display.width", 200)
+    n = df[df.policy == df.policy.iloc[0]].groupby(["condition", "theta"]).size().rename("episodes")
+    print("episodes per cell:", n.to_dict())
+    fail = df.assign(failures=~df.success_paper).pivot_table(
+        index="policy", columns=["theta", "kind"], values="failures", aggfunc="sum", sort=False
+    )
+    print("\nfailures (collisions) per θ coverage and family:")
+    print(fail.to_string())
+    succ = df.pivot_table(index="policy", columns="condition", values="success_paper", aggfunc="mean", sort=False)
+    print("\nsuccess (paper definition):")
+    print((100 * succ).round(2).to_string())
+
+
+if __name__ == "__main__":
+    main()
