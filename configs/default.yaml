@@ -432,6 +432,13 @@ agent:
   # what selection maximises: success (over the whole mix, then return) | worst_family (the
   # success of the worst family and condition first: one failing family decides)
   select_by: worst_family
+  # beyond the paper (0: off): keep the select_final best snapshots of that screening and, when
+  # the run has finished, score each again on select_final_scenarios fresh validation scenarios
+  # (drowsy and alert); the best of this final round is exported. The screening's winner is the
+  # luckiest of many noisy estimates (~35 scenarios per family and condition); the final round
+  # judges the few that remain on more (README, "Making the agent learn").
+  select_final: 0
+  select_final_scenarios: 500
   drowsiness: detector       # detector (timelines of the final detector, the default) | scripted (sim.drowsiness)
   # beyond the paper (0: off): the share of training episodes in which the agent observes θ = 0
   # whatever the detector said (drawn per scenario; selection and evaluation see θ as it is).

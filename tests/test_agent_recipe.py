@@ -193,6 +193,36 @@ def test_selection_by_worst_family_orders_snapshots_by_their_worst_family():
     assert selection_key(by_worst, worse_mix) > selection_key(by_worst, better_mix)
 
 
+def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only():
+    """θ dropout masks the θ column of whole training episodes, drawn from the scenario id, and
+    nothing else: the simulator's detected and true θ (delay, reward) are those of the episode."""
+    from pipelines.sim.core import THETA
+    from pipelines.sim.env import VectorLongitudinalEnv
+
+    cfg = load_config(None, {"sim": {"radar": {"mode": "ideal"}, "drowsiness": {"scripted": "on"}}})
+
+    def run(p):
+        env = VectorLongitudinalEnv(8, cfg, seed=3, theta_dropout=p)
+        seen, said, hidden = [], [], []
+        obs, _ = env.reset()
+        for _ in range(3000):  # ~ five episodes per slot
+            hidden.append(env.hidden.copy())
+            seen.append(obs[:, THETA].copy())
+            said.append(env.sim.theta()[0].astype(float))
+            obs, _, _, _, _ = env.step(np.full(8, COAST))
+        return np.array(seen), np.array(said), np.array(hidden), env._next_seed
+
+    seen0, said0, hidden0, _ = run(0.0)
+    assert not hidden0.any() and np.array_equal(seen0, said0) and said0.mean() > 0.9  # scripted on: θ = 1
+    seen, said, hidden, started = run(0.5)
+    assert np.array_equal(said, said0)  # the episodes themselves are unchanged
+    assert np.all(seen[hidden] == 0.0) and np.array_equal(seen[~hidden], said[~hidden])
+    share = hidden.mean()
+    assert 0.25 < share < 0.75 and started > 30
+    assert np.array_equal(run(0.5)[2], hidden)  # drawn from the scenario: the same episodes again
+    assert run(1.0)[0].max() == 0.0
+
+
 @pytest.mark.parametrize(
     "override, key",
     [
@@ -208,6 +238,8 @@ def test_selection_by_worst_family_orders_snapshots_by_their_worst_family():
         ({"agent": {"demonstrations": {"episodes": 10, "batch_fraction": 1.0}}}, "agent.demonstrations.batch_fraction"),
         ({"agent": {"demonstrations": {"margin": float("inf")}}}, "agent.demonstrations.margin"),
         ({"agent": {"select_by": "luck"}}, "agent.select_by"),
+        ({"agent": {"theta_dropout": 1.5}}, "agent.theta_dropout"),
+        ({"agent": {"theta_dropout": float("nan")}}, "agent.theta_dropout"),
     ],
 )
 def test_each_new_setting_is_checked_with_its_key(override, key):

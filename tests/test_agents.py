@@ -148,6 +148,50 @@ def test_exported_policy_is_the_validation_best_snapshot(tmp_path):
     assert not set(validation_seeds(cfg, 6)) & set(evaluation_seeds(cfg, 1000))
 
 
+def test_final_round_keeps_the_screenings_best_and_exports_the_best_on_fresh_scenarios():
+    """Selection with a final round, by hand: the k best screening scores are kept (ties: the
+    earlier), the final round decides, and a checkpoint round trip keeps all of it."""
+    sel = Selection(keep=2)
+    weights = lambda e: (lambda: {"w": torch.tensor([float(e)])})
+    for episode, score in [(10, [0.5]), (20, [0.9]), (30, [0.7]), (40, [0.9]), (50, [0.6])]:
+        sel.offer(episode, {"val_success": score[0]}, score, weights(episode))
+    assert [c["episode"] for c in sel.candidates] == [20, 40] and sel.episode == 20  # 40 ties 20: later
+    meta, w = sel.state()
+    again = Selection(keep=2)
+    again.load(json.loads(json.dumps(meta)), w)
+    final = {20: 0.93, 40: 0.97}  # the later snapshot is better on more scenarios
+    for one in (sel, again):
+        one.decide(lambda wt: {"val_success": final[int(wt["w"].item())]}, lambda r: [r["val_success"]])
+        assert one.episode == 40 and float(one.weights["w"]) == 40.0 and [r["episode"] for r in one.final] == [20, 40]
+    sel.decide(lambda wt: pytest.fail("decided twice"), lambda r: [0])  # done once (a resumed run)
+    off = Selection()  # keep 0: today's selection, nothing kept beyond the best
+    off.offer(1, {}, [0.1], weights(1))
+    off.decide(lambda wt: pytest.fail("no final round"), lambda r: [0])
+    assert off.candidates == [] and off.episode == 1
+
+
+def test_exported_policy_is_the_final_rounds_best(tmp_path):
+    from pipelines.agents.stage import final_seeds, validation_score
+    from pipelines.rollout import validation_seeds
+
+    cfg = small_cfg(episodes=16, select_after=8, select_every=2, select_scenarios=6, learning_starts=300,
+                    select_final=2, select_final_scenarios=8)
+    assert not set(final_seeds(cfg)) & set(validation_seeds(cfg, 6)) and len(final_seeds(cfg)) == 8
+    art = train_one(cfg, ArtifactStore(tmp_path), "dd-dqn", 0)
+    import pandas as pd
+
+    final = pd.read_csv(art.file("selection_final.csv"))
+    screen = pd.read_csv(art.file("selection.csv"))
+    order = ["val_worst_family", "val_success", "val_return"]
+    assert len(final) == 2 and set(final.episode) <= set(screen.episode)
+    top = screen.sort_values(order, ascending=False, kind="stable").episode.iloc[:2]
+    assert set(final.episode) == set(top)
+    best = final.sort_values(order, ascending=False, kind="stable").iloc[0]
+    net, meta = load_policy(art)
+    assert meta["selected_episode"] == int(best.episode)
+    assert validation_score(cfg, GreedyPolicy(net), final_seeds(cfg)) == pytest.approx((best.val_success, best.val_return))
+
+
 @pytest.mark.slow
 def test_quick_dd_dqn_learns(tmp_path):
     cfg = load_config(None, {"agent": {"num_envs": 16, "learning_starts": 2000, "guided_episodes": 20,

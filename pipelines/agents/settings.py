@@ -46,6 +46,18 @@ def validate(cfg: Settings, algos: list[str]) -> None:
     require(ag.loss in ("mse", "huber"), "agent.loss", "mse or huber", ag.loss)
     require(ag.buffer_size >= ag.batch_size, "agent.buffer_size", "at least the batch size", ag.buffer_size)
     require(ag.drowsiness in ("scripted", "detector"), "agent.drowsiness", "scripted or detector", ag.drowsiness)
+    require(
+        isinstance(ag.select_final, int) and not isinstance(ag.select_final, bool) and 0 <= ag.select_final <= 100,
+        "agent.select_final",
+        "an integer in [0, 100] (snapshots kept for the final round; 0: off)",
+        ag.select_final,
+    )
+    require(
+        ag.select_final_scenarios >= 1 or not ag.select_final,
+        "agent.select_final_scenarios",
+        "at least 1 when agent.select_final is set",
+        ag.select_final_scenarios,
+    )
     td = ag.theta_dropout
     require(
         isinstance(td, (int, float)) and not isinstance(td, bool) and 0 <= td <= 1,

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,12 +25,13 @@ from ..config import digest, merge
 from ..errors import DrowsyError
 from ..progress import Progress, ensure
 from ..reads import stage_function
-from ..rollout import run_episodes, validation_seeds
+from ..rollout import validation_seeds
 from ..settings import Settings
 from ..sim.core import history_of, observation_names
 from ..stages import cache_params
 from .dqn import DQNConfig, Learner, SeedState, batch_signature, config_dict, train
 from .policy import GreedyPolicy, torch_threads
+from .selection import Selection, final_seeds, selection_key, validation_record, validation_score  # noqa: F401
 from .settings import validate  # noqa: F401  (re-exported: the stage's checks)
 
 STAGE = "agent"
@@ -91,24 +91,6 @@ def _set_env_state(env, e: dict) -> None:
     )
 
 
-@dataclass
-class Selection:
-    """One seed's policy selection: every validation score so far (``trace``) and the best
-    snapshot (its episode, score, validation record and weights)."""
-
-    episode: int | None = None
-    score: list | None = None  # selection_key's, compared as a list
-    record: dict | None = None
-    trace: list[dict] = field(default_factory=list)
-    weights: dict | None = None
-
-    def offer(self, episode: int, record: dict, score: list, weights) -> None:
-        """A validation result: traced, and kept when it beats the best so far (``weights()``)."""
-        self.trace.append({"episode": episode, **record})
-        if self.score is None or score > self.score:
-            self.episode, self.score, self.record, self.weights = episode, score, record, weights()
-
-
 def _state_out(st: SeedState) -> dict:
     out = {
         "obs": torch.from_numpy(st.obs.copy()),
@@ -156,10 +138,8 @@ def snapshot(
         "torch_rng": torch.get_rng_state(),
         "seeds": [
             {
-                "best_json": json.dumps(
-                    {"episode": best.episode, "score": best.score, "record": best.record, "trace": best.trace}
-                ),
-                "best_weights": best.weights or {},
+                "best_json": json.dumps(best.state()[0]),
+                "best_weights": best.state()[1],
                 "buffer": buf.state_dict(),
                 "agent_rng": _np_state(rng),
                 "env": _env_state(env),
@@ -175,10 +155,7 @@ def restore(learner: Learner, envs: list, ck: dict, bests: list[Selection]) -> l
     torch.set_rng_state(ck["torch_rng"])
     states = []
     for one, buf, rng, env, best in zip(ck["seeds"], learner.buffers, learner.rngs, envs, bests):
-        saved = json.loads(one["best_json"])
-        best.episode, best.record, best.trace = saved["episode"], saved["record"], saved["trace"]
-        best.score = saved["score"]
-        best.weights = one["best_weights"] or None
+        best.load(json.loads(one["best_json"]), one["best_weights"])
         buf.load_state_dict(one["buffer"])
         _set_np_state(rng, one["agent_rng"])
         _set_env_state(env, one["env"])
@@ -310,7 +287,7 @@ def train_batch(
         if cs[0].demo_episodes:
             learner.set_demonstrations([demonstrations(cfg, c, theta_provider) for (cfg, _, _), c in zip(ms, cs)])
             learner.seconds["demonstrations"] += time.perf_counter() - t_start
-        bests = [Selection() for _ in ms]
+        bests = [Selection(keep=cfg.agent.select_final if cfg.agent.select_every else 0) for cfg, _, _ in ms]
         states = None
         names = ", ".join(f"{algo} seed {seed}" for _, algo, seed in ms)
         if resume and ck_file.exists():
@@ -360,6 +337,14 @@ def train_batch(
                 select_every=ag["select_every"],
                 select_after=ag["select_after"],
             )
+        t_final = time.perf_counter()
+        for s, ((cfg, _, _), c) in enumerate(zip(ms, cs)):  # the final round of selection, if any
+            ids = final_seeds(cfg)
+            bests[s].decide(
+                lambda w, cfg=cfg, c=c, ids=ids: validation_record(cfg, policy_of(c, w), ids, theta_provider),
+                lambda record, cfg=cfg: selection_key(cfg, record),
+            )
+        learner.seconds["select"] += time.perf_counter() - t_final
         wall = time.perf_counter() - t_start
         profile = {k: round(v, 2) for k, v in learner.seconds.items()}
         profile.update(other=round(wall - sum(learner.seconds.values()), 2), wall=round(wall, 2), runs=len(ms))
@@ -369,6 +354,15 @@ def train_batch(
         ]
 
     return store.publish_many(STAGE, entries, build, force=force and not resume, progress=progress)
+
+
+def policy_of(c: DQNConfig, weights: dict) -> GreedyPolicy:
+    """The greedy policy of one seed's snapshot ``weights``."""
+    from .networks import QNetwork
+
+    net = QNetwork(c.n_obs, 6, c.shared_layers, c.stream_layers, c.dueling)
+    net.load_state_dict(weights)
+    return GreedyPolicy(net.eval(), blind=c.blind)
 
 
 def _write_run(tmp: Path, cfg: Settings, algo: str, seed: int, c: DQNConfig, state: SeedState, best: Selection) -> dict:
@@ -385,6 +379,8 @@ def _write_run(tmp: Path, cfg: Settings, algo: str, seed: int, c: DQNConfig, sta
     torch.save({k: v.cpu() for k, v in weights.items()}, tmp / "policy.pt")
     if best.trace:
         pd.DataFrame(best.trace).to_csv(tmp / "selection.csv", index=False)
+    if best.final:  # the final round: the screening's best snapshots on fresh validation scenarios
+        pd.DataFrame(best.final).to_csv(tmp / "selection_final.csv", index=False)
     (tmp / "policy.json").write_text(
         json.dumps(
             {
@@ -419,31 +415,3 @@ def _write_run(tmp: Path, cfg: Settings, algo: str, seed: int, c: DQNConfig, sta
         "selected_episode": best.episode or int(len(log)),
         "selected_val_success": best.record["val_success"] if best.record else None,
     }
-
-
-def validation_record(cfg: Settings, policy, seeds: list[int], theta_provider=None) -> dict:
-    """The greedy ``policy`` over ``seeds``, drowsy and alert each, by the evaluation's own
-    metric (no collision and keeping up), on scenarios the evaluation never uses: success over
-    all of them, mean return, and the success of the worst (family, condition)."""
-    rows = []
-    for condition in ("drowsy", "alert"):
-        rows += run_episodes(cfg, policy, seeds, condition, theta_provider)[0]
-    by_family = pd.DataFrame(rows).groupby(["kind", "condition"]).success_ours.mean()
-    return {
-        "val_success": round(float(np.mean([r["success_ours"] for r in rows])), 6),
-        "val_return": round(float(np.mean([r["return"] for r in rows])), 4),
-        "val_worst_family": round(float(by_family.min()), 6),
-    }
-
-
-def selection_key(cfg: Settings, record: dict) -> list[float]:
-    """What policy selection maximises (``agent.select_by``): overall success, then return; or the
-    worst family's success first, so that one failing family decides which snapshot is kept."""
-    head = [record["val_worst_family"]] if cfg.agent.select_by == "worst_family" else []
-    return head + [record["val_success"], record["val_return"]]
-
-
-def validation_score(cfg: Settings, policy, seeds: list[int], theta_provider=None) -> tuple[float, float]:
-    """(success, mean return) of ``validation_record``."""
-    r = validation_record(cfg, policy, seeds, theta_provider)
-    return r["val_success"], r["val_return"]

@@ -27,38 +27,58 @@ def dbscan_labels(points: np.ndarray, valid: np.ndarray, eps: float, min_samples
         valid,
         eps,
         min_samples,
-        np.empty((n, n), dtype=np.bool_),
+        np.empty((n, n), dtype=np.int64),
         np.empty(n, dtype=np.int64),
         labels,
+        np.empty(n, dtype=np.int64),
         np.empty(n, dtype=np.int64),
     )
     return labels
 
 
 @njit(cache=True)
-def _dbscan_into(points, valid, eps, min_samples, nb, count, labels, stack) -> int:
-    """sklearn's DBSCAN into preallocated buffers; returns the number of clusters."""
+def _dbscan_into(points, valid, eps, min_samples, nb, count, labels, stack, order) -> int:
+    """sklearn's DBSCAN into preallocated buffers; returns the number of clusters.
+
+    ``nb[i, :count[i]]`` lists i's neighbours in index order, the order in which sklearn's growth
+    visits them. Each pair is measured once (the squared distance of (j, i) is that of (i, j) bit
+    for bit: the differences only change sign), and a pair whose depth difference alone exceeds
+    eps is dropped before the other coordinates are read (a rounded sum of non-negative terms
+    never falls below one of them), so the neighbourhoods, and the labels, are those of the
+    exhaustive loop over all pairs exactly (``tests/test_sim.py``; ``benchmarks/bench_sim.py``
+    times both)."""
     n, dim = points.shape
     eps2 = eps * eps
-    nb[:, :] = False
     count[:] = 0
-    for i in range(n):
-        if not valid[i]:
-            continue
-        for j in range(n):
-            if not valid[j]:
+    m = 0
+    for i in range(n):  # the valid points, in index order
+        if valid[i]:
+            order[m] = i
+            m += 1
+    # row i receives its neighbours below i while the rows above are scanned (in ascending order),
+    # then itself and those above it: every list comes out ascending
+    for a in range(m):
+        i = order[a]
+        for b in range(a, m):
+            j = order[b]
+            diff = points[i, 0] - points[j, 0]
+            d2 = diff * diff
+            if d2 > eps2:
                 continue
-            d2 = 0.0
-            for k in range(dim):
+            for k in range(1, dim):
                 diff = points[i, k] - points[j, k]
                 d2 += diff * diff
             if d2 <= eps2:
-                nb[i, j] = True
+                nb[i, count[i]] = j
                 count[i] += 1
+                if j != i:
+                    nb[j, count[j]] = i
+                    count[j] += 1
     labels[:] = -1
     label = 0
-    for i in range(n):
-        if labels[i] != -1 or count[i] < min_samples or not valid[i]:
+    for a in range(m):
+        i = order[a]
+        if labels[i] != -1 or count[i] < min_samples:
             continue
         top = 0
         labels[i] = label
@@ -69,8 +89,9 @@ def _dbscan_into(points, valid, eps, min_samples, nb, count, labels, stack) -> i
             p = stack[top]
             if count[p] < min_samples:
                 continue
-            for q in range(n):
-                if nb[p, q] and labels[q] == -1:
+            for t in range(count[p]):
+                q = nb[p, t]
+                if labels[q] == -1:
                     labels[q] = label
                     stack[top] = q
                     top += 1
@@ -99,10 +120,11 @@ def cluster_batch(
     d_rel = np.full(B, nothing)
     v_rel = np.zeros(B)
     seen = np.zeros(B, dtype=np.bool_)
-    nb = np.empty((P, P), dtype=np.bool_)
+    nb = np.empty((P, P), dtype=np.int64)
     count = np.empty(P, dtype=np.int64)
     labels = np.empty(P, dtype=np.int64)
     stack = np.empty(P, dtype=np.int64)
+    order = np.empty(P, dtype=np.int64)
     sx, sy, sz, sv, cnt = np.empty(P), np.empty(P), np.empty(P), np.empty(P), np.empty(P)
     for b in range(B):
         n_valid = 0
@@ -115,7 +137,7 @@ def cluster_batch(
             if abs(points[b, last, 1]) <= lane_half_width and points[b, last, 2] >= min_height:
                 d_rel[b], v_rel[b], seen[b] = points[b, last, 0], radial_v[b, last], True
             continue
-        k = _dbscan_into(points[b], valid[b], eps, min_samples, nb, count, labels, stack)
+        k = _dbscan_into(points[b], valid[b], eps, min_samples, nb, count, labels, stack, order)
         if k <= 0:
             continue
         sx[:k] = 0.0

@@ -142,7 +142,8 @@ class VectorLongitudinalEnv(VectorEnv):
         sc_seed = scenario_id(self.stream, self.stream_seed, self._next_seed)
         self._next_seed += 1
         self.slot_seed[i] = sc_seed
-        self.hidden[i] = self.theta_dropout > 0 and np.random.default_rng([sc_seed, 8191]).uniform() < self.theta_dropout
+        hide = self.theta_dropout > 0 and np.random.default_rng([sc_seed, 8191]).uniform() < self.theta_dropout
+        self.hidden[i] = hide
         theta = self.theta_provider(sc_seed) if self.theta_provider else None
         self.sim.reset_slot(i, make_episode(draw_scenario(sc_seed, self.cfg, self.kinds), self.cfg, theta), sense=False)
         self.returns[i], self.lengths[i] = 0.0, 0

@@ -54,6 +54,8 @@ class AgentSettings(Section):
     select_after: int
     select_scenarios: int
     select_by: str
+    select_final: int
+    select_final_scenarios: int
     drowsiness: str
     theta_dropout: float
     smoothing: int
