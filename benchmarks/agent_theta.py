@@ -73,19 +73,30 @@ def main() -> None:
             frames.append(score(cfg, make_baseline(b, cfg), b, ids, provider))
     df = pd.concat(frames, ignore_index=True)
     df["theta"] = np.where(df.condition == "drowsy", df.drowsy_detected_fraction.map(caught), "alert")
-    if args.out:
-        df.to_csv(args.out, index=False)
+    if args.out:  # per policy, θ coverage and family: episodes, collisions, kept up, RMS jerk
+        summary = df.assign(collisions=df.collision.astype(int), failures_ours=(~df.success_ours).astype(int))
+        summary = summary.groupby(["policy", "condition", "theta", "kind"], sort=False).agg(
+            episodes=("collisions", "size"), collisions=("collisions", "sum"),
+            failures_ours=("failures_ours", "sum"), rms_jerk=("rms_jerk", "mean"),
+        )
+        summary.round(4).to_csv(args.out)
+    print(report(df))
+
+
+def report(df: pd.DataFrame) -> str:
+    """Collisions per policy by θ coverage and by family (drowsy), and success per condition."""
     pd.set_option("display.width", 200)
-    n = df[df.policy == df.policy.iloc[0]].groupby(["condition", "theta"]).size().rename("episodes")
-    print("episodes per cell:", n.to_dict())
-    fail = df.assign(failures=~df.success_paper).pivot_table(
-        index="policy", columns=["theta", "kind"], values="failures", aggfunc="sum", sort=False
-    )
-    print("\nfailures (collisions) per θ coverage and family:")
-    print(fail.to_string())
+    drowsy = df[df.condition == "drowsy"].assign(collisions=lambda d: d.collision.astype(int))
+    n = drowsy[drowsy.policy == drowsy.policy.iloc[0]].groupby("theta").size()
+    by_theta = drowsy.pivot_table(index="policy", columns="theta", values="collisions", aggfunc="sum", sort=False)
+    by_kind = drowsy.pivot_table(index="policy", columns="kind", values="collisions", aggfunc="sum", sort=False)
     succ = df.pivot_table(index="policy", columns="condition", values="success_paper", aggfunc="mean", sort=False)
-    print("\nsuccess (paper definition):")
-    print((100 * succ).round(2).to_string())
+    return "\n".join([
+        f"drowsy episodes per θ coverage: {n.to_dict()}",
+        "\ndrowsy collisions by θ coverage:", by_theta.to_string(),
+        "\ndrowsy collisions by family:", by_kind.to_string(),
+        "\nsuccess (paper definition, %):", (100 * succ).round(2).to_string(),
+    ])
 
 
 if __name__ == "__main__":
