@@ -73,14 +73,20 @@ def main() -> None:
             frames.append(score(cfg, make_baseline(b, cfg), b, ids, provider))
     df = pd.concat(frames, ignore_index=True)
     df["theta"] = np.where(df.condition == "drowsy", df.drowsy_detected_fraction.map(caught), "alert")
-    if args.out:  # per policy, θ coverage and family: episodes, collisions, kept up, RMS jerk
-        summary = df.assign(collisions=df.collision.astype(int), failures_ours=(~df.success_ours).astype(int))
-        summary = summary.groupby(["policy", "condition", "theta", "kind"], sort=False).agg(
-            episodes=("collisions", "size"), collisions=("collisions", "sum"),
-            failures_ours=("failures_ours", "sum"), rms_jerk=("rms_jerk", "mean"),
-        )
-        summary.round(4).to_csv(args.out)
+    if args.out:
+        summary(df).to_csv(args.out)
     print(report(df))
+
+
+def summary(df: pd.DataFrame) -> pd.DataFrame:
+    """Per policy, condition, θ coverage and family: episodes, collisions, failures by our
+    definition (collision or not keeping up) and mean RMS jerk (what ``--out`` writes)."""
+    out = df.assign(collisions=df.collision.astype(int), failures_ours=(~df.success_ours).astype(int))
+    out = out.groupby(["policy", "condition", "theta", "kind"], sort=False).agg(
+        episodes=("collisions", "size"), collisions=("collisions", "sum"),
+        failures_ours=("failures_ours", "sum"), rms_jerk=("rms_jerk", "mean"),
+    )
+    return out.round(4)
 
 
 def report(df: pd.DataFrame) -> str:
