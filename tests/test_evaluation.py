@@ -350,6 +350,7 @@ def test_a_held_out_family_is_never_drawn_in_training_or_selection_and_is_report
     from pipelines.cache import ArtifactStore
     from pipelines.evaluate import evaluate
     from pipelines.pipeline import heldout_config
+    from pipelines.agents.selection import final_seeds
     from pipelines.rollout import validation_seeds
     from pipelines.seeds import scenario_ids
     from pipelines.sim.scenarios import draw_scenario
@@ -358,7 +359,7 @@ def test_a_held_out_family_is_never_drawn_in_training_or_selection_and_is_report
                                           "batch": 8, "hard_fraction_min": 0.0, "n_jobs": 1}})
     held = heldout_config(cfg, "cut_in")
     train_kinds = {draw_scenario(s, held).kind for s in scenario_ids("train", 0, 400)}
-    select_kinds = {draw_scenario(s, held).kind for s in validation_seeds(held, 200)}
+    select_kinds = {draw_scenario(s, held).kind for s in validation_seeds(held, 200) + final_seeds(held)}
     assert "cut_in" not in train_kinds | select_kinds and "highway_stop" in train_kinds
     assert {draw_scenario(s, held, ["cut_in"]).kind for s in scenario_ids("train", 0, 20)} == {"cut_in"}
     runs, tagged = {}, {}
