@@ -239,6 +239,8 @@ def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only
         ({"agent": {"demonstrations": {"margin": float("inf")}}}, "agent.demonstrations.margin"),
         ({"agent": {"select_by": "luck"}}, "agent.select_by"),
         ({"agent": {"theta_dropout": 1.5}}, "agent.theta_dropout"),
+        ({"agent": {"select_final": -1}}, "agent.select_final"),
+        ({"agent": {"select_final": 2, "select_final_scenarios": 0}}, "agent.select_final_scenarios"),
         ({"agent": {"theta_dropout": float("nan")}}, "agent.theta_dropout"),
     ],
 )
