@@ -281,6 +281,7 @@ STAGES: dict[str, Stage] = {
                 "agents/dqn.py",
                 "agents/networks.py",
                 "agents/replay.py",
+                "agents/selection.py",
                 "agents/stage.py",
                 "agents/policy.py",
                 "agents/settings.py",
