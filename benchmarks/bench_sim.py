@@ -22,6 +22,7 @@ import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
 from pipelines.sim import radar  # noqa: E402
+from pipelines.sim.dbscan import lead_estimate  # noqa: E402
 from pipelines.sim.env import LongitudinalBrakingEnv, VectorLongitudinalEnv  # noqa: E402
 
 
@@ -113,27 +114,9 @@ def exhaustive_cluster_batch(points, radial_v, valid, eps, min_samples, lane_hal
         k = _exhaustive_dbscan(points[b], valid[b], eps, min_samples, nb, count, labels, stack)
         if k <= 0:
             continue
-        sx[:k] = 0.0
-        sy[:k] = 0.0
-        sz[:k] = 0.0
-        sv[:k] = 0.0
-        cnt[:k] = 0.0
-        for i in range(P):
-            c = labels[i]
-            if c >= 0:
-                sx[c] += points[b, i, 0]
-                sy[c] += points[b, i, 1]
-                sz[c] += points[b, i, 2]
-                sv[c] += radial_v[b, i]
-                cnt[c] += 1
-        acc_x, acc_v, n_lead = 0.0, 0.0, 0
-        for c in range(k):
-            if abs(sy[c] / cnt[c]) <= lane_half_width and sz[c] / cnt[c] >= min_height:
-                acc_x += sx[c] / cnt[c]
-                acc_v += sv[c] / cnt[c]
-                n_lead += 1
-        if n_lead > 0:
-            d_rel[b], v_rel[b], seen[b] = acc_x / n_lead, acc_v / n_lead, True
+        d_rel[b], v_rel[b], seen[b] = lead_estimate(
+            points[b], radial_v[b], labels, k, lane_half_width, min_height, nothing, sx, sy, sz, sv, cnt
+        )
     return d_rel, v_rel, seen
 
 

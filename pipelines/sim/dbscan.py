@@ -100,6 +100,34 @@ def _dbscan_into(points, valid, eps, min_samples, nb, count, labels, stack, orde
 
 
 @njit(cache=True)
+def lead_estimate(points, radial_v, labels, k, lane_half_width, min_height, nothing, sx, sy, sz, sv, cnt):
+    """(d_rel, v_rel, seen) of one labelled point set: the mean of the centroids of the clusters
+    inside the lane and above the road (``sx`` ... ``cnt``: buffers of at least ``k``)."""
+    sx[:k] = 0.0
+    sy[:k] = 0.0
+    sz[:k] = 0.0
+    sv[:k] = 0.0
+    cnt[:k] = 0.0
+    for i in range(points.shape[0]):
+        c = labels[i]
+        if c >= 0:
+            sx[c] += points[i, 0]
+            sy[c] += points[i, 1]
+            sz[c] += points[i, 2]
+            sv[c] += radial_v[i]
+            cnt[c] += 1
+    acc_x, acc_v, n_lead = 0.0, 0.0, 0
+    for c in range(k):
+        if abs(sy[c] / cnt[c]) <= lane_half_width and sz[c] / cnt[c] >= min_height:
+            acc_x += sx[c] / cnt[c]
+            acc_v += sv[c] / cnt[c]
+            n_lead += 1
+    if n_lead > 0:
+        return acc_x / n_lead, acc_v / n_lead, True
+    return nothing, 0.0, False
+
+
+@njit(cache=True)
 def cluster_batch(
     points: np.ndarray,
     radial_v: np.ndarray,
@@ -140,27 +168,9 @@ def cluster_batch(
         k = _dbscan_into(points[b], valid[b], eps, min_samples, nb, count, labels, stack, order)
         if k <= 0:
             continue
-        sx[:k] = 0.0
-        sy[:k] = 0.0
-        sz[:k] = 0.0
-        sv[:k] = 0.0
-        cnt[:k] = 0.0
-        for i in range(P):
-            c = labels[i]
-            if c >= 0:
-                sx[c] += points[b, i, 0]
-                sy[c] += points[b, i, 1]
-                sz[c] += points[b, i, 2]
-                sv[c] += radial_v[b, i]
-                cnt[c] += 1
-        acc_x, acc_v, n_lead = 0.0, 0.0, 0
-        for c in range(k):
-            if abs(sy[c] / cnt[c]) <= lane_half_width and sz[c] / cnt[c] >= min_height:
-                acc_x += sx[c] / cnt[c]
-                acc_v += sv[c] / cnt[c]
-                n_lead += 1
-        if n_lead > 0:
-            d_rel[b], v_rel[b], seen[b] = acc_x / n_lead, acc_v / n_lead, True
+        d_rel[b], v_rel[b], seen[b] = lead_estimate(
+            points[b], radial_v[b], labels, k, lane_half_width, min_height, nothing, sx, sy, sz, sv, cnt
+        )
     return d_rel, v_rel, seen
 
 
