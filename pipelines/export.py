@@ -1,4 +1,4 @@
-"""Standalone models: the detector and the greedy policy as TorchScript or ONNX files.
+"""Standalone models: the detector and the greedy policy as ``torch.export`` programs (``.pt2``) or ONNX files.
 
 Each export is one self-contained network with its preprocessing inside, plus its description
 (embedded in the file, and beside it as ``OUT.json``):
@@ -13,13 +13,17 @@ Each export is one self-contained network with its preprocessing inside, plus it
   simulator's observation scaling and the Q-network. Outputs ``q_values`` ``(batch, 6)`` and
   ``action`` ``(batch,)`` (argmax; ``meta["actions"]`` names each one).
 
-ONNX needs the optional ``export`` extra (``pip install 'drowsy[export]'``: onnx, onnxscript,
-onnxruntime for the parity check).
+Both come from one ``torch.export`` trace (batch axis dynamic); ONNX is written by the exporter
+torch recommends (``dynamo=True``) and needs the optional ``export`` extra (``pip install
+'drowsy[export]'``: onnx, onnxscript, onnxruntime for the parity check). TorchScript is refused:
+torch deprecates ``torch.jit``. Load a ``.pt2`` file with ``torch.export.load(path).module()``
+(or ``load_export``).
 """
 
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -30,8 +34,8 @@ from . import __version__
 from .errors import DrowsyError
 from .settings import plain
 
-FORMATS = ("torchscript", "onnx")
-EXPORT_FORMAT_VERSION = 1
+FORMATS = ("pt2", "onnx")
+EXPORT_FORMAT_VERSION = 2  # 2: torch.export / dynamo ONNX, the format named in the description
 EPS = 1e-6  # calibration.py clips probabilities to [EPS, 1 - EPS] before the logit
 
 
@@ -70,7 +74,8 @@ class DetectorModule(nn.Module):
         elif self.method == 2:  # np.interp: clamp to the ends, linear in between
             xs, ys = self.iso_x, self.iso_y
             pc = p.clamp(xs[0], xs[-1])
-            i = torch.searchsorted(xs, pc, right=True).clamp(1, int(xs.numel()) - 1)
+            # searchsorted(xs, pc, right=True) written as a count: ONNX has no searchsorted
+            i = (pc.unsqueeze(-1) >= xs).sum(-1).clamp(1, int(xs.numel()) - 1)
             x0, x1, y0, y1 = xs[i - 1], xs[i], ys[i - 1], ys[i]
             w = torch.where(x1 > x0, (pc - x0) / (x1 - x0), torch.zeros_like(pc))
             p = y0 + w * (y1 - y0)
@@ -97,7 +102,13 @@ class PolicyModule(nn.Module):
         return q, q.argmax(dim=1)
 
 
-def _check_format(fmt: str) -> None:
+def check_format(fmt: str) -> None:
+    if fmt == "torchscript":
+        # torch 2.13 warns on every torch.jit.trace/save/load call that TorchScript is deprecated
+        raise DrowsyError(
+            "--format torchscript: TorchScript (torch.jit) is deprecated by torch; use --format pt2 "
+            "(torch.export, load with torch.export.load(PATH).module()) or --format onnx"
+        )
     if fmt not in FORMATS:
         raise DrowsyError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
     if fmt == "onnx":
@@ -110,51 +121,78 @@ def _check_format(fmt: str) -> None:
             ) from None
 
 
-def _save(module: nn.Module, example: torch.Tensor, fmt: str, out: Path, meta: dict, names) -> Path:
-    """Write ``out`` (and ``out.json``) atomically: a half-written model is never left under its name."""
+@contextmanager
+def _quiet_exporter():
+    """torch.export and the ONNX exporter warn about their own internals (nn.RNN re-assigning its
+    flat weights while traced, pytree and symbolic-shape APIs they still call, torchvision ops they
+    cannot register): none of it concerns our modules, and none of it is our call."""
+    import logging
     import warnings
 
+    log = logging.getLogger("torch.onnx._internal.exporter._registration")
+    level = log.level
+    log.setLevel(logging.ERROR)
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="The tensor attributes .*_flat_weights", category=UserWarning)
+            warnings.filterwarnings("ignore", message=".*isinstance\\(treespec, LeafSpec\\)", category=FutureWarning)
+            warnings.filterwarnings("ignore", message="_check_is_size will be removed", category=FutureWarning)
+            yield
+    finally:
+        log.setLevel(level)
+
+
+def _save(module: nn.Module, example: torch.Tensor, fmt: str, out: Path, meta: dict, names) -> Path:
+    """Write ``out`` (and ``out.json``) atomically: a half-written model is never left under its name.
+    Both formats come from one ``torch.export`` trace with the batch axis dynamic."""
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp")
-    blob = json.dumps(plain(meta), indent=2, sort_keys=True)
+    blob = json.dumps(plain({**meta, "format": fmt}), indent=2, sort_keys=True)
     module.eval()
     for param in module.parameters():
         param.requires_grad_(False)  # an inference file: outputs usable without torch.no_grad
-    with warnings.catch_warnings():
-        # torch.jit is deprecated in favour of torch.export but is still how TorchScript is written;
-        # the tracer's warnings concern shape checks inside nn.LSTM that are constant here
-        warnings.simplefilter("ignore", DeprecationWarning)
-        warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        if fmt == "torchscript":
-            scripted = torch.jit.trace(module, example, check_trace=False)
-            torch.jit.save(scripted, str(tmp), _extra_files={"drowsy.json": blob})
-        else:
-            import onnx
+    batch = torch.export.Dim("batch", min=1)
+    try:
+        with _quiet_exporter():
+            if fmt == "pt2":
+                program = torch.export.export(module, (example,), dynamic_shapes=({0: batch},))
+                torch.export.save(program, str(tmp), extra_files={"drowsy.json": blob})
+            else:
+                import onnx
 
-            inputs, outputs = names
-            dynamic = {inputs[0]: {0: "batch"}, **{o: {0: "batch"} for o in outputs}}
-            torch.onnx.export(
-                module,
-                (example,),
-                str(tmp),
-                input_names=list(inputs),
-                output_names=list(outputs),
-                dynamic_axes=dynamic,
-                dynamo=False,
-            )
-            model = onnx.load(str(tmp))
-            entry = model.metadata_props.add()
-            entry.key, entry.value = "drowsy", blob
-            onnx.save(model, str(tmp))
-    side = out.with_name(out.name + ".json")
-    side.write_text(blob + "\n")
-    tmp.replace(out)
+                inputs, outputs = names
+                torch.onnx.export(
+                    module,
+                    (example,),
+                    str(tmp),
+                    input_names=list(inputs),
+                    output_names=list(outputs),
+                    dynamic_shapes=({0: batch},),
+                    dynamo=True,
+                    verbose=False,
+                )
+                model = onnx.load(str(tmp))
+                entry = model.metadata_props.add()
+                entry.key, entry.value = "drowsy", blob
+                onnx.save(model, str(tmp))
+        side = out.with_name(out.name + ".json")
+        side.write_text(blob + "\n")
+        tmp.replace(out)
+    finally:
+        tmp.unlink(missing_ok=True)
     return out
+
+
+def load_export(path: str | Path):
+    """An exported ``.pt2`` file as a callable module (``torch.export.load(path).module()``), its
+    description checked first (another kind of file or format version is refused by name)."""
+    read_description(path)
+    return torch.export.load(str(path)).module()
 
 
 def export_detector(detector, fmt: str, out: str | Path) -> Path:
     """Export a loaded ``Detector`` (see the module docstring for the file's contract)."""
-    _check_format(fmt)
+    check_format(fmt)
     meta = detector.meta
     module = DetectorModule(detector.net, detector.scaler, meta.get("calibration"))
     n, f = len(meta["cnm"]["capsule_starts"]), len(meta["features"])
@@ -181,7 +219,7 @@ def export_policy(art_or_dir, fmt: str, out: str | Path) -> Path:
     from .agents.policy import load_policy
     from .sim.core import ACTION_NAMES, N_BASE_OBS, THETA, observation_scale
 
-    _check_format(fmt)
+    check_format(fmt)
     net, meta = load_policy(art_or_dir)
     names = meta["observation"]
     scale = observation_scale(names)

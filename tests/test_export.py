@@ -1,10 +1,11 @@
-"""drowsy export: standalone TorchScript (and, with the export extra, ONNX) files that give our
-PyTorch models' outputs on real inputs."""
+"""drowsy export: standalone torch.export programs (and, with the export extra, ONNX) files that give
+our PyTorch models' outputs on real inputs, written without a deprecation warning of our own."""
 
 import json
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from conftest import ROOT
 from pipelines.detect.cv import window_data
 from pipelines.detect.final import Detector
 from pipelines.errors import DrowsyError
-from pipelines.export import export_detector, export_policy, read_description
+from pipelines.export import export_detector, export_policy, load_export, read_description
 
 
 @pytest.fixture(scope="module")
@@ -71,15 +72,22 @@ def simulator_observations(n=400):
     return scaled, (scaled * scale).astype(np.float32)
 
 
-def test_torchscript_detector_matches_pytorch(detector_inputs, tmp_path):
+def test_pt2_detector_matches_pytorch(detector_inputs, tmp_path):
     det, _, X = detector_inputs
-    path = export_detector(det, "torchscript", tmp_path / "detector.pt")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning from our export calls (deprecations included)
+        path = export_detector(det, "pt2", tmp_path / "detector.pt2")
     meta = read_description(path)
     assert meta["input"]["features"] == det.meta["features"] and meta["threshold"] == det.meta["threshold"]
-    module = torch.jit.load(str(path))
+    assert meta["format"] == "pt2"
+    extra = {"drowsy.json": ""}
+    module = torch.export.load(str(path), extra_files=extra).module()  # what a user without drowsy runs
+    assert json.loads(extra["drowsy.json"]) == meta
     got = module(torch.from_numpy(X)).numpy()
     assert got.shape == (len(X),)
     assert np.abs(got - det.predict(X)).max() < 1e-5
+    # the batch axis is dynamic: one window, and a batch the trace never saw
+    assert np.abs(module(torch.from_numpy(X[:1])).numpy() - det.predict(X[:1])).max() < 1e-5
 
 
 @pytest.mark.parametrize("method", ["platt", "isotonic", "none"])
@@ -91,16 +99,18 @@ def test_every_calibration_map_is_exported(detector_inputs, tmp_path, method):
     raw = predict_proba(det.net, det.scaler.transform(X))
     y = (np.random.default_rng(0).random(raw.size) < raw).astype(int)
     det.meta = dict(det.meta, calibration=fit_calibration(y, raw, method))
-    module = torch.jit.load(str(export_detector(det, "torchscript", tmp_path / "d.pt")))
+    module = load_export(export_detector(det, "pt2", tmp_path / "d.pt2"))
     assert np.abs(module(torch.from_numpy(X)).numpy() - det.predict(X)).max() < 1e-5
 
 
-def test_torchscript_policy_matches_pytorch_on_simulator_states(policy_dir, tmp_path):
+def test_pt2_policy_matches_pytorch_on_simulator_states(policy_dir, tmp_path):
     from pipelines.agents.policy import greedy_from, load_policy
 
     scaled, physical = simulator_observations()
-    path = export_policy(policy_dir, "torchscript", tmp_path / "policy.pt")
-    q, action = torch.jit.load(str(path))(torch.from_numpy(physical))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        path = export_policy(policy_dir, "pt2", tmp_path / "policy.pt2")
+    q, action = load_export(path)(torch.from_numpy(physical))
     net, _ = load_policy(policy_dir)
     with torch.no_grad():
         ref = net(torch.from_numpy(scaled)).numpy()
@@ -114,9 +124,13 @@ def test_onnx_exports_match_when_the_extra_is_installed(detector_inputs, policy_
     ort = pytest.importorskip("onnxruntime", reason="the optional export extra (onnxruntime) is not installed")
     pytest.importorskip("onnxscript", reason="the optional export extra (onnxscript) is not installed")
     det, _, X = detector_inputs
-    sess = ort.InferenceSession(str(export_detector(det, "onnx", tmp_path / "d.onnx")))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the exporter torch recommends (dynamo), no deprecated path
+        sess = ort.InferenceSession(str(export_detector(det, "onnx", tmp_path / "d.onnx")))
     (got,) = sess.run(None, {"features": X})
     assert np.abs(got - det.predict(X)).max() < 1e-5
+    (one,) = sess.run(None, {"features": X[:1]})
+    assert np.abs(one - det.predict(X[:1])).max() < 1e-5
     scaled, physical = simulator_observations(200)
     sess = ort.InferenceSession(str(export_policy(policy_dir, "onnx", tmp_path / "p.onnx")))
     q, _ = sess.run(None, {"observation": physical})
@@ -129,28 +143,33 @@ def test_onnx_exports_match_when_the_extra_is_installed(detector_inputs, policy_
 
 def test_export_bad_input(detector_inputs, tmp_path):
     det, det_art, _ = detector_inputs
-    with pytest.raises(DrowsyError, match="--format tflite: expected one of torchscript, onnx"):
+    with pytest.raises(DrowsyError, match="--format tflite: expected one of pt2, onnx"):
         export_detector(det, "tflite", tmp_path / "x")
-    path = export_detector(det, "torchscript", tmp_path / "d.pt")
-    side = tmp_path / "d.pt.json"
+    with pytest.raises(DrowsyError, match="--format torchscript: .*deprecated.*use --format pt2"):
+        export_detector(det, "torchscript", tmp_path / "x.pt")
+    assert not list(tmp_path.glob("*x*"))
+    path = export_detector(det, "pt2", tmp_path / "d.pt2")
+    side = tmp_path / "d.pt2.json"
     side.write_text(json.dumps({**json.loads(side.read_text()), "format_version": 99}))
     with pytest.raises(DrowsyError, match="export format version 99"):
         read_description(path)
     env = {**os.environ}
     run = lambda *a: subprocess.run([sys.executable, "-m", "drowsycli.main", *a], capture_output=True,  # noqa: E731
                                     text=True, cwd=ROOT, env=env, timeout=120)
-    res = run("export", "policy", str(tmp_path / "p.pt"))
+    res = run("export", "policy", str(tmp_path / "p.pt2"))
     assert res.returncode == 2 and "name the agent artefact with --from" in res.stdout + res.stderr
-    res = run("export", "detector", str(tmp_path / "d2.pt"), "--from", str(det_art.path))
-    assert res.returncode == 0 and (tmp_path / "d2.pt").is_file(), res.stdout + res.stderr
+    res = run("export", "detector", str(tmp_path / "d2.pt"), "--format", "torchscript", "--from", str(det_art.path))
+    assert res.returncode == 2 and "use --format pt2" in res.stdout + res.stderr and "Traceback" not in res.stderr
+    res = run("export", "detector", str(tmp_path / "d2.pt2"), "--from", str(det_art.path))
+    assert res.returncode == 0 and (tmp_path / "d2.pt2").is_file(), res.stdout + res.stderr
     manifest = det_art.path / "manifest.json"
     text = manifest.read_text()
     try:  # an artefact from another release is refused with both versions named
         m = json.loads(text)
         m["versions"]["drowsy"] = "0.0.9"
         manifest.write_text(json.dumps(m))
-        res = run("export", "detector", str(tmp_path / "d3.pt"), "--from", str(det_art.path))
+        res = run("export", "detector", str(tmp_path / "d3.pt2"), "--from", str(det_art.path))
         assert res.returncode == 2 and "written by drowsy 0.0.9" in res.stdout + res.stderr
-        assert not (tmp_path / "d3.pt").exists()
+        assert not (tmp_path / "d3.pt2").exists()
     finally:
         manifest.write_text(text)

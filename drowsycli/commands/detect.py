@@ -60,8 +60,10 @@ def detect(
 def export(
     ctx: typer.Context,
     what: str = typer.Argument(..., help="detector or policy."),
-    out_file: Path = typer.Argument(..., help="Output file (.pt for TorchScript, .onnx for ONNX)."),
-    fmt: str = typer.Option("torchscript", "--format", help="torchscript or onnx (needs the export extra)."),
+    out_file: Path = typer.Argument(..., help="Output file (.pt2 for torch.export, .onnx for ONNX)."),
+    fmt: str = typer.Option(
+        "pt2", "--format", help="pt2 (torch.export) or onnx (needs the export extra); torchscript is refused."
+    ),
     source: Optional[Path] = typer.Option(
         None, "--from", help="Detector or agent artefact directory (detector default: the current config's)."
     ),
@@ -72,9 +74,9 @@ def export(
 
     if what not in ("detector", "policy"):
         raise ConfigError(f"export {what}: expected detector or policy")
-    from pipelines.export import _check_format, export_detector, export_policy
+    from pipelines.export import check_format, export_detector, export_policy
 
-    _check_format(fmt)  # an unknown or uninstalled format fails before any artefact is read
+    check_format(fmt)  # an unknown or uninstalled format fails before any artefact is read
     writable(out_file, "export")
     out_file.parent.mkdir(parents=True, exist_ok=True)
     st: State = ctx.obj
