@@ -489,3 +489,15 @@ evaluate:
   # ever meets it, then compared on that family with the same seed trained on the whole mix
   heldout_families: [low_friction_stop]
   heldout_algo: dd-dqn
+  # policies across training seeds as Agarwal et al. (NeurIPS 2021) ask (pipelines/rlstats.py):
+  # tasks = a suite's (family, condition) cells, runs = training seeds; IQM, mean, median and
+  # optimality gap with stratified-bootstrap intervals, P(reference > every other policy), and
+  # performance profiles over success thresholds from profile_tau_min to profile_tau_max
+  aggregates:
+    metrics: [success_paper, success_ours]
+    reps: 2000               # bootstrap resamples
+    confidence: 0.95
+    reference: dd-dqn
+    profile_tau_min: 0.9
+    profile_tau_max: 0.995   # a score must exceed τ (rliable's definition): none exceeds 1
+    profile_points: 20

@@ -292,12 +292,27 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     assert set(abl.reference) == {"dd-dqn-blind", "idm"} and (abl[abl.family == "all"].pairs == [16, 8]).all()
     rob = pd.read_csv(art.file("robustness.csv"))
     assert set(rob.study) == {"delay_s", "impairment_from", "road_mu"} and set(rob.value.astype(str)) >= {"0.0", "0.5"}
+    # across seeds the modern way: runs = training seeds, tasks = (family, condition) cells
+    agg = pd.read_csv(art.file("evaluation_aggregates.csv"))
+    cell = df[(df.suite == "stress") & (df.policy == "dd-dqn")].groupby(["kind", "condition", "agent_seed"])
+    per_task = cell.success_paper.mean().groupby(["kind", "condition"]).mean()
+    got = agg[(agg.suite == "stress") & (agg.policy == "dd-dqn") & (agg.metric == "success_paper")]
+    got = got.set_index("estimator")
+    assert got.runs.iloc[0] == 2 and got.tasks.iloc[0] == len(per_task)
+    assert got.value["mean"] == pytest.approx(per_task.mean()) and got.low["mean"] <= got.value["mean"]
+    assert got.value["optimality_gap"] == pytest.approx(1 - per_task.mean())
+    assert (agg[agg.policy == "idm"].low == agg[agg.policy == "idm"].high).all()  # one run: no width
+    imp = pd.read_csv(art.file("evaluation_improvement.csv"))
+    assert set(imp.other) == {"dd-dqn-blind", "idm"} and set(imp.policy) == {"dd-dqn"}
+    assert imp.probability_of_improvement.between(0, 1).all() and (imp.low <= imp.high).all()
+    assert art.file("performance_profile.png").stat().st_size > 0
     md = art.file("evaluation.md").read_text()
     assert "Suite `stress`" in md and "Does seeing θ help" in md and "/work" not in md
+    assert "as Agarwal et al. (2021) ask" in md
     serial = load_config(None, {"evaluate": dict(cfg["evaluate"], n_jobs=1)})
     again = evaluate(serial, ArtifactStore(tmp_path / "store"), ["dd-dqn", "dd-dqn-blind", "idm"], runs, 8, force=True)
     assert again.key == art.key  # the process count is not part of the artefact ...
-    for name in ("evaluation.csv", "robustness.csv"):  # ... and does not change it
+    for name in ("evaluation.csv", "robustness.csv", "evaluation_aggregates.csv"):  # ... and does not change it
         assert again.file(name).read_bytes() == art.file(name).read_bytes()
 
 

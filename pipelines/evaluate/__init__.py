@@ -12,12 +12,15 @@ Both suites are reported (``--suite paper|stress|all``), per family. Success has
 definitions: the paper's (no collision within the episode) and ours, which also needs
 the ego to keep up (distance travelled at least ``sim.keep_up_fraction`` of the lead's).
 Learned agents are reported per training seed and across seeds (mean and 95 % t
-interval); the θ ablation (``dd-dqn-blind``) is compared with DD-DQN and IDM by paired
-McNemar tests on success and Wilcoxon tests on time below d_min.
+interval) and, as Agarwal et al. (2021) ask, by IQM with stratified-bootstrap intervals,
+probability of improvement and performance profiles (``aggregates``); the θ ablation
+(``dd-dqn-blind``) is compared with DD-DQN and IDM by paired McNemar tests on success and
+Wilcoxon tests on time below d_min.
 
 The package: ``settings`` (the section's checks, suites, policies by name), ``runs`` (the one
-parallel rollout runner), ``tables`` (the statistics), ``markdown``, ``figures``, ``studies``
-(robustness and held-out families) and ``stage`` (``drowsy evaluate`` itself).
+parallel rollout runner), ``tables`` (the statistics), ``aggregates`` (across seeds, the
+modern way), ``markdown``, ``figures``, ``studies`` (robustness and held-out families) and
+``stage`` (``drowsy evaluate`` itself).
 """
 
 from .runs import rollouts

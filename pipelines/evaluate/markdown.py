@@ -23,7 +23,15 @@ def _md_table(df: pd.DataFrame, cols: list[str]) -> list[str]:
     return out
 
 
-def markdown(tables: Tables, mix: dict, n: int, source: str, impairment: str, robust: pd.DataFrame | None) -> str:
+def markdown(
+    tables: Tables,
+    mix: dict,
+    n: int,
+    source: str,
+    impairment: str,
+    robust: pd.DataFrame | None,
+    aggregates: list[str] | None = None,
+) -> str:
     """``evaluation.md`` from the evaluation's tables, its scenario mix and where θ came from."""
     table, paired, families, seeds_table, abl = (
         tables.summary,
@@ -99,6 +107,7 @@ def markdown(tables: Tables, mix: dict, n: int, source: str, impairment: str, ro
                 "return_mean",
             ],
         ) + [""]
+    out += aggregates or []
     if not abl.empty:
         out += [
             "## Does seeing θ help? Stress suite, drowsy condition",

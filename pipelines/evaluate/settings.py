@@ -85,6 +85,9 @@ def validate(cfg: Settings, suite: str, n_scenarios: int) -> None:
         "friction coefficients in (0, 1.5]",
         e.frictions,
     )
+    from .aggregates import validate as validate_aggregates
+
+    validate_aggregates(cfg)
 
 
 def hard_fraction(cfg: Settings) -> float:

@@ -13,6 +13,8 @@ from ..rollout import evaluation_seeds
 from ..settings import Settings
 from ..sim.scenarios import draw_scenario, suite_kinds
 from ..stages import cache_params
+from .aggregates import aggregates, plot_profiles
+from .aggregates import markdown as aggregates_markdown
 from .figures import figures
 from .markdown import markdown
 from .runs import rollouts
@@ -90,6 +92,11 @@ def evaluate(
         tabs.families.to_csv(tmp / "evaluation_families.csv", index=False)
         tabs.seeds.to_csv(tmp / "evaluation_seeds.csv", index=False)
         tabs.ablation.to_csv(tmp / "evaluation_ablation.csv", index=False)
+        agg = aggregates(df, cfg)
+        agg.estimates.to_csv(tmp / "evaluation_aggregates.csv", index=False)
+        agg.improvement.to_csv(tmp / "evaluation_improvement.csv", index=False)
+        agg.profiles.to_csv(tmp / "performance_profiles.csv", index=False)
+        plot_profiles(agg, tmp / "performance_profile.png", cfg.evaluate.aggregates.metrics[0])
         source = (
             "detector timelines (DEW segments: drowsy driver, NSRW segments: alert driver)"
             if provider is not None
@@ -111,7 +118,9 @@ def evaluate(
                 )
                 held.to_csv(tmp / "heldout_families.csv", index=False)
                 robust = pd.concat([robust, held], ignore_index=True)
-        (tmp / "evaluation.md").write_text(markdown(tabs, mix, n_scenarios, source, impairment, robust))
+        (tmp / "evaluation.md").write_text(
+            markdown(tabs, mix, n_scenarios, source, impairment, robust, aggregates_markdown(agg, cfg))
+        )
         figures(df, dyn, policies[0], seeds[:batch], suites, tmp, step_s)
         summary = {
             "scenarios": n_scenarios,

@@ -26,7 +26,7 @@ from .detect import (
     DetectSettings,
 )
 from .download import DownloadSettings
-from .evaluate import EvaluateFrictionsSettings, EvaluateSettings
+from .evaluate import EvaluateAggregatesSettings, EvaluateFrictionsSettings, EvaluateSettings
 from .extract import ExtractRejectSettings, ExtractSettings
 from .features import FeaturesSettings
 from .hrv import HrvBandsSettings, HrvSettings
@@ -76,6 +76,7 @@ __all__ = [
     "DetectSearchSpaceSettings",
     "DetectSettings",
     "DownloadSettings",
+    "EvaluateAggregatesSettings",
     "EvaluateFrictionsSettings",
     "EvaluateSettings",
     "ExtractRejectSettings",

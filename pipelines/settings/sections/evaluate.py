@@ -17,6 +17,19 @@ class EvaluateFrictionsSettings(Section):
 
 
 @dataclass(frozen=True)
+class EvaluateAggregatesSettings(Section):
+    """``evaluate.aggregates`` (configs/default.yaml)."""
+
+    metrics: list
+    reps: int
+    confidence: float
+    reference: str
+    profile_tau_min: float
+    profile_tau_max: float
+    profile_points: int
+
+
+@dataclass(frozen=True)
 class EvaluateSettings(Section):
     """``evaluate`` (configs/default.yaml)."""
 
@@ -36,3 +49,4 @@ class EvaluateSettings(Section):
     frictions: EvaluateFrictionsSettings
     heldout_families: list
     heldout_algo: str
+    aggregates: EvaluateAggregatesSettings
