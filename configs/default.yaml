@@ -99,7 +99,13 @@ monitor:
   flat_mv: 0.02
   min_beats: 3               # a capsule with fewer beats: theta unknown
   rate_tolerance: 0.05       # live stdin: arrival rate this far from --rate is flagged
-  stall_s: 2.0               # live stdin: no sample for this long is flagged as a gap
+  stall_s: 2.0               # live stdin / LSL: no sample for this long is flagged as a stall
+  # Lab Streaming Layer (`monitor --lsl QUERY`, `--publish NAME`; the optional lsl extra)
+  publish: null              # an LSL stream name to publish theta, P and the quality flag to
+  lsl_timeout_s: 5.0         # wait this long for the queried ECG stream to appear
+  lsl_buffer_s: 3600         # the inlet keeps this much unread stream (s) while the monitor catches up
+  lsl_gap_s: 0.05            # consecutive timestamps further apart than 1/rate + this: a gap (NaN samples)
+  lsl_linger_s: 1.0          # at the end, keep the published stream this long for subscribers to drain
 
 extract:
   n_jobs: 0                  # 0: all cores (one recording per worker)

@@ -62,6 +62,17 @@ def validate(cfg: Settings) -> None:
     require(m.flat_mv >= 0, "monitor.flat_mv", ">= 0", m.flat_mv)
     require(m.min_beats >= 3, "monitor.min_beats", "at least 3", m.min_beats)
     require(0 < m.rate_tolerance < 1, "monitor.rate_tolerance", "in (0, 1)", m.rate_tolerance)
+    require(m.stall_s > 0, "monitor.stall_s", "> 0", m.stall_s)
+    require(
+        m.publish is None or (isinstance(m.publish, str) and m.publish.strip() != ""),
+        "monitor.publish / --publish",
+        "null or an LSL stream name",
+        m.publish,
+    )
+    require(m.lsl_timeout_s > 0, "monitor.lsl_timeout_s", "> 0", m.lsl_timeout_s)
+    require(m.lsl_buffer_s >= 1, "monitor.lsl_buffer_s", "at least 1 s", m.lsl_buffer_s)
+    require(m.lsl_gap_s >= 0, "monitor.lsl_gap_s", ">= 0", m.lsl_gap_s)
+    require(m.lsl_linger_s >= 0, "monitor.lsl_linger_s", ">= 0", m.lsl_linger_s)
 
 
 @dataclass

@@ -24,8 +24,11 @@ from .settings import Settings
 
 
 class RateWatch:
-    """Compares a live stream's arrival rate with its declared rate (``--rate``): a sender at
-    the wrong rate shifts every HRV feature, so a mismatch beyond ``tolerance`` is a flag."""
+    """Compares a live stream's arrival rate with its declared rate (``--rate``, an LSL stream's
+    nominal rate): a sender at the wrong rate shifts every HRV feature, so a mismatch beyond
+    ``tolerance`` is a flag. ``now`` is the arrival time of a chunk's last sample (the wall clock
+    by default, an LSL stream's own timestamps); the first chunk only starts the clock, since its
+    samples all lie before it."""
 
     def __init__(self, declared_hz: float, tolerance: float, min_wall_s: float = 10.0):
         self.declared = declared_hz
@@ -38,6 +41,7 @@ class RateWatch:
         now = time.monotonic() if now is None else now
         if self.t0 is None:
             self.t0 = now
+            return
         self.n += n
 
     def mismatch(self, now: float | None = None) -> float | None:
@@ -102,6 +106,21 @@ class Chunk:
 
     samples: np.ndarray
     stalled: bool = False
+    stamp: float | None = None  # the source's clock at the last sample (LSL time), where it has one
+
+
+def first_seconds(chunks, seconds: float | None, rate: float):
+    """The first ``seconds`` of samples of ``chunks`` (all of them for ``None``); stops pulling there."""
+    if seconds is None:
+        yield from chunks
+        return
+    left = int(round(seconds * rate))
+    for chunk in chunks:
+        if chunk.samples.size >= left:
+            yield Chunk(chunk.samples[:left], chunk.stalled, chunk.stamp)
+            return
+        left -= chunk.samples.size
+        yield chunk
 
 
 def replay(ecg: np.ndarray, fs: float, speed: float, chunk_s: float = 0.25):
@@ -229,9 +248,9 @@ def run(monitor: DrowsinessMonitor, chunks, *, out=None, on_update=None, resampl
             if on_update is not None:
                 on_update(None, flags)
             continue
-        if rate_watch is not None:
-            rate_watch.add(chunk.samples.size)
-            flags["rate_hz"] = rate_watch.mismatch()
+        if rate_watch is not None:  # on the source's own clock where it has one (LSL timestamps)
+            rate_watch.add(chunk.samples.size, now=chunk.stamp)
+            flags["rate_hz"] = rate_watch.mismatch(now=chunk.stamp)
         x = chunk.samples if resampler is None else resampler.push(chunk.samples)
         t0 = time.perf_counter()
         before = monitor.rpeaks.next_segment
@@ -256,10 +275,14 @@ def run(monitor: DrowsinessMonitor, chunks, *, out=None, on_update=None, resampl
     }
 
 
-def check_options(*, speed: float, fmt: str, rate: float | None, overlap: float | None) -> None:
+def check_options(
+    *, speed: float, fmt: str, rate: float | None, overlap: float | None, duration: float | None = None
+) -> None:
     """``drowsy monitor``'s options, before any work."""
     import math
 
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ConfigError(f"--duration {duration:g}: expected a positive number of seconds of stream")
     if not (math.isfinite(speed) and 0 <= speed <= 10000):
         raise ConfigError(f"--speed {speed:g}: expected 0 (as fast as possible) or a factor up to 10000")
     if fmt not in ("text", "f32"):
@@ -273,17 +296,22 @@ def check_options(*, speed: float, fmt: str, rate: float | None, overlap: float 
 @dataclass
 class MonitorSession:
     """One ``drowsy monitor`` run: the detector, its source and the CSV log, checked before the
-    stream starts. ``source`` is a recording path or ``"-"`` (standard input at ``rate``, or at
-    the detector's rate, in ``fmt``)."""
+    stream starts. ``source`` is a recording path, ``"-"`` (standard input at ``rate``, or at
+    the detector's rate, in ``fmt``) or ``None`` with ``lsl`` (a Lab Streaming Layer query,
+    ``pipelines.lsl``). ``publish`` names an LSL stream that θ is published to; ``duration_s``
+    ends the run after that many seconds of samples."""
 
     detector: object
     cfg: Settings
-    source: str
+    source: str | None
     speed: float = 1.0
     rate: float | None = None
     fmt: str = "text"
     overlap: float | None = None
     out_csv: Path | None = None
+    lsl: str | None = None
+    publish: str | None = None
+    duration_s: float | None = None
     label: str = field(init=False, default="")
 
     def __post_init__(self) -> None:
@@ -295,7 +323,19 @@ class MonitorSession:
         self.resampler: StreamResampler | None = None
         self.rate_watch: RateWatch | None = None
         m = self.cfg.monitor
-        if self.source == "-":
+        self.start_stamp: float | None = None  # the LSL time of the first sample (LSL sources)
+        self.outlet = None
+        if self.lsl is not None:
+            from .lsl import read_lsl, resolve_ecg
+
+            src = resolve_ecg(self.lsl, m.lsl_timeout_s, m.lsl_buffer_s, self.cfg.data.ecg_channel)
+            self.rate = src.rate
+            if abs(self.rate - self.fs) > 1e-9:
+                self.resampler = StreamResampler(self.rate, self.fs)
+            self.rate_watch = RateWatch(self.rate, m.rate_tolerance)
+            self.chunks = read_lsl(src, m.stall_s, m.lsl_gap_s, on_start=self._started)
+            self.label = f"LSL stream {src.description}, channel '{src.label}'"
+        elif self.source == "-":
             import sys
 
             self.rate = self.rate or self.fs
@@ -317,6 +357,20 @@ class MonitorSession:
             self.chunks = replay(rec.ecg, self.fs, self.speed)
             speed = "full speed" if self.speed == 0 else f"{self.speed:g}x"
             self.label = f"{rec.path.name} ({rec.duration_s / 60:.1f} min) at {speed}"
+            self.rate = self.fs
+        self.chunks = first_seconds(self.chunks, self.duration_s, self.rate)
+        if self.publish:
+            from .lsl import ThetaOutlet
+
+            self.outlet = ThetaOutlet(self.publish, meta, m.lsl_linger_s)
+            self.label += f"; θ published as LSL stream '{self.publish}'"
+
+    def _started(self, stamp: float) -> None:
+        self.start_stamp = stamp
+
+    def stamp_of(self, u: Update) -> float | None:
+        """The LSL time of an update's last window sample (``None`` for a source without LSL time)."""
+        return None if self.start_stamp is None else self.start_stamp + u.time_s - 1.0 / self.fs
 
     def run(self, on_update=None) -> dict:
         """Drive the monitor to the end of the stream; SIGTERM unwinds like Ctrl-C. The CSV's header
@@ -336,6 +390,12 @@ class MonitorSession:
         def on_term(signum, frame):  # SIGTERM unwinds like Ctrl-C: the terminal and the CSV are restored
             raise KeyboardInterrupt
 
+        def publish_then(u, flags) -> None:
+            if u is not None and self.outlet is not None:
+                self.outlet.push(u, self.stamp_of(u))
+            if on_update is not None:
+                on_update(u, flags)
+
         previous = signal.signal(signal.SIGTERM, on_term)
         t_start = time.perf_counter()
         try:
@@ -343,7 +403,7 @@ class MonitorSession:
                 self.monitor,
                 self.chunks,
                 out=handle,
-                on_update=on_update,
+                on_update=publish_then,
                 resampler=self.resampler,
                 rate_watch=self.rate_watch,
             )
@@ -358,6 +418,8 @@ class MonitorSession:
             raise
         finally:
             signal.signal(signal.SIGTERM, previous)
+            if self.outlet is not None:
+                self.outlet.close()
             if handle is not None and self.out_csv is not None:
                 handle.close()
                 side = self.out_csv.with_name(self.out_csv.name + ".status.json")
@@ -365,5 +427,6 @@ class MonitorSession:
                 side.write_text(json.dumps({**status, "rows": rows}, indent=2) + "\n")
         summary["wall_s"] = time.perf_counter() - t_start
         if not status["complete"]:
-            raise DataError(f"monitor {self.source}: {status['reason']} ({summary['updates']} update(s))")
+            what = self.source if self.lsl is None else f"--lsl {self.lsl}"
+            raise DataError(f"monitor {what}: {status['reason']} ({summary['updates']} update(s))")
         return summary

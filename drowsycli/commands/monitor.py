@@ -18,7 +18,9 @@ from ..ui import console, out
 @guarded
 def monitor(
     ctx: typer.Context,
-    source: str = typer.Argument(..., help="An EDF/EDF+/BDF or WFDB recording to replay, or - for standard input."),
+    source: Optional[str] = typer.Argument(
+        None, help="An EDF/EDF+/BDF or WFDB recording to replay, or - for standard input (or use --lsl)."
+    ),
     detector: Optional[Path] = typer.Option(None, "--detector", help="Detector artefact directory (default: latest)."),
     speed: float = typer.Option(1.0, "--speed", help="Replay speed x real time (0: as fast as possible)."),
     rate: Optional[float] = typer.Option(
@@ -30,23 +32,61 @@ def monitor(
     ),
     out_csv: Optional[Path] = typer.Option(None, "--out", help="CSV with one row per update."),
     ecg_channel: Optional[str] = typer.Option(None, "--ecg-channel", help="ECG channel label."),
+    lsl: Optional[str] = typer.Option(
+        None, "--lsl", help="Read a Lab Streaming Layer ECG stream: name=NAME, type=TYPE or source_id=ID."
+    ),
+    publish: Optional[str] = typer.Option(
+        None, "--publish", help="Publish θ, P and the quality flag as an LSL stream of this name."
+    ),
+    duration: Optional[float] = typer.Option(None, "--duration", help="Stop after this many seconds of stream."),
 ) -> None:
     """Live drowsiness estimation: the final detector run causally over a replayed or live ECG."""
     from rich.live import Live
     from rich.text import Text
 
+    from pipelines.errors import ConfigError
     from pipelines.monitor import CALIBRATING
     from pipelines.stream import MonitorSession, check_options
 
     st: State = ctx.obj
-    cfg = st.config({"data": {"ecg_channel": ecg_channel}} if ecg_channel else None)
-    check_options(speed=speed, fmt=fmt, rate=rate, overlap=overlap)
-    if source != "-":
+    overrides: dict = {}
+    if ecg_channel:
+        overrides["data"] = {"ecg_channel": ecg_channel}
+    if publish is not None:
+        overrides["monitor"] = {"publish": publish}
+    cfg = st.config(overrides or None)
+    check_options(speed=speed, fmt=fmt, rate=rate, overlap=overlap, duration=duration)
+    if (source is None) == (lsl is None):
+        raise ConfigError("monitor: give a recording, - (standard input) or --lsl QUERY, exactly one of them")
+    if lsl is not None:
+        from pipelines.lsl import parse_query, require_pylsl
+
+        if rate is not None:
+            raise ConfigError("--rate: an LSL stream declares its own rate (its nominal rate is used)")
+        parse_query(lsl)
+        require_pylsl("--lsl")
+    if cfg.monitor.publish:
+        from pipelines.lsl import require_pylsl
+
+        require_pylsl("--publish")
+    if source is not None and source != "-":
         recording_path(Path(source))
     if out_csv is not None:
         writable(out_csv, "--out")
     det = st.detector(cfg, detector, "monitor")
-    session = MonitorSession(det, cfg, source, speed=speed, rate=rate, fmt=fmt, overlap=overlap, out_csv=out_csv)
+    session = MonitorSession(
+        det,
+        cfg,
+        source,
+        speed=speed,
+        rate=rate,
+        fmt=fmt,
+        overlap=overlap,
+        out_csv=out_csv,
+        lsl=lsl,
+        publish=cfg.monitor.publish,
+        duration_s=duration,
+    )
     fs = session.fs
     if not st.quiet:
         console.print(

@@ -25,6 +25,7 @@ NULLABLE_TYPES = {
     "features.top_k": "int | None",
     "detect.features": "list | None",
     "detect.scheduler": "str | None",
+    "monitor.publish": "str | None",
 }
 
 

@@ -18,3 +18,8 @@ class MonitorSettings(Section):
     min_beats: int
     rate_tolerance: float
     stall_s: float
+    publish: str | None
+    lsl_timeout_s: float
+    lsl_buffer_s: int
+    lsl_gap_s: float
+    lsl_linger_s: float
