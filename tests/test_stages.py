@@ -158,7 +158,7 @@ def test_every_module_that_computes_is_some_stage_s_code():
         "download.py", "report.py", "simulate.py", "export.py",  # commands that publish no cached artefact
         "tensorboard.py",  # writes views of artefacts, publishes none
         "pipeline.py", "reads.py",  # which stages are built and which keys they read, not what they compute
-        "inputs.py", "stream.py",  # command-line arguments; the live monitor's session (no cached artefact)
+        "inputs.py", "stream.py", "lsl.py",  # arguments; the live monitor's session and LSL (no cached artefact)
         "locks.py",  # the store's build locks and leftovers (how it publishes, not what)
         "settings/__init__.py", "settings/section.py", "settings/generate.py",  # the settings' machinery
         *(f"settings/sections/{p.name}" for p in (PACKAGE / "settings" / "sections").glob("*.py")),  # generated
