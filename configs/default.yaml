@@ -391,7 +391,9 @@ agent:
   # (~1.7 s) against 0.95 on tuning scenarios of the training mix (one seed each; README,
   # "Choosing the agent"). paper.yaml restores 0.9.
   gamma: 0.97
-  lr: 0.001
+  # 5e-4 against 1e-3 on tuning scenarios with the detector's θ, 5 training seeds: drowsy stress
+  # collisions 20 against 62 of 3000, better on every seed (README, "Making the agent learn", 6.)
+  lr: 0.0005
   batch_size: 128
   buffer_size: 1000000       # paper: 10^6 transitions, FIFO
   # The paper starts learning "once the buffer holds 10^6 transitions" but its curves improve

@@ -41,6 +41,7 @@ agent:
   episodes: 500              # the paper's training length
   loss: mse                  # the paper's loss
   gamma: 0.9                 # the paper's discount
+  lr: 0.001                  # not stated by the paper; the reproduction's measured value
   select_every: 0            # the paper exports its last network
   demonstrations:
     episodes: 0              # no demonstrations: the paper's guided exploration only

@@ -237,7 +237,7 @@ STAGES: dict[str, Stage] = {
             reads=("seed", "evaluate.detector_overlap", "data", "extract", "hrv", "detect.outer", "monitor", "alarm"),
             upstream=("detector", "loso"),
             # the loso artefact's key covers which configurations it ran (detect.loso, cnm); the
-            # live stream's rate and stall checks do not touch a recording read from disk
+            # live stream's rate, stall and LSL settings do not touch a recording read from disk
             ignores=(
                 "paths",
                 "extract.n_jobs",
@@ -246,6 +246,11 @@ STAGES: dict[str, Stage] = {
                 "cnm",
                 "monitor.rate_tolerance",
                 "monitor.stall_s",
+                "monitor.publish",  # Lab Streaming Layer in and out: live sessions only
+                "monitor.lsl_timeout_s",
+                "monitor.lsl_buffer_s",
+                "monitor.lsl_gap_s",
+                "monitor.lsl_linger_s",
             ),
             modules=(
                 "timelines.py",
