@@ -106,6 +106,7 @@ def validate_config(cfg: Settings) -> Settings:
         cfg.seed,
     )
     _within_bounds(raw)
+    _within_domains(raw, _read_yaml(DEFAULT_CONFIG))
     # checks across sections (the sections' own validators run inside their stages too)
     from .cnm import by_name
 
@@ -140,3 +141,237 @@ def validate_config(cfg: Settings) -> Settings:
     agents(cfg, [])
     evaluate(cfg, cfg.evaluate.suite, cfg.evaluate.scenarios)  # sim and scenarios included
     return cfg
+
+
+# The domain of every numeric setting of the defaults, declared once (first matching pattern
+# wins; ``tests/test_domains.py`` requires every numeric key of default.yaml to match one, the
+# three profiles to lie inside, and a value outside each to be refused naming its key). The
+# sections' validators add the checks across keys (a range's order, one key against another).
+#   count: integer >= 0 · positive_int: integer >= 1 · positive: > 0 · nonneg: >= 0
+#   unit: [0, 1] · open_unit: (0, 1) · finite: any finite number
+#   positive_pair / nonneg_pair / finite_pair / unit_pair: two numbers of that kind
+#   positive_list / nonneg_list / unit_list / count_list / positive_int_list: a list of them
+#   positive_pairs: a list of positive pairs
+DOMAINS: tuple[tuple[str, str], ...] = (
+    ("seed", "count"),
+    ("*.n_jobs", "count"),
+    ("detect.phase1_batch_size", "count"),
+    ("agent.seed_batch", "count"),
+    ("agent.select_final", "count"),
+    ("agent.select_every", "count"),
+    ("agent.guided_episodes", "count"),
+    ("agent.demonstrations.episodes", "count"),
+    ("agent.demonstrations.pretrain_updates", "count"),
+    ("agent.learning_starts", "count"),
+    ("agent.select_after", "count"),
+    ("agent.epsilon_decay_episodes", "count"),
+    ("agent.seeds", "count_list"),
+    ("agent.algo_seeds.*", "count_list"),
+    ("download.retries", "count"),
+    ("sim.radar.clutter_*", "count"),
+    ("cnm.decimals", "count"),
+    ("hrv.bands.*", "nonneg_pair"),
+    ("cnm.capsule_s", "positive_pair"),
+    ("cnm.capsules", "positive_pair"),
+    ("synth.lf_hz", "positive_pair"),
+    ("synth.resp_hz", "positive_pair"),
+    ("synth.r_amp_mv", "positive_pair"),
+    ("synth.events_per_hour", "nonneg_pair"),
+    ("synth.drowsy.episode_s", "positive_pair"),
+    ("synth.drowsy.ramp_s", "nonneg_pair"),
+    ("synth.drowsy.press_latency_s", "finite_pair"),
+    ("synth.drowsy.hr_change_bpm", "finite_pair"),
+    ("synth.drowsy.log_hf_gain", "finite_pair"),
+    ("synth.drowsy.log_lf_gain", "finite_pair"),
+    ("synth.drowsy.resp_slowing", "finite_pair"),
+    ("synth.nuisance.period_s", "positive_pair"),
+    ("synth.noise.artefact_s", "positive_pair"),
+    ("synth.time_on_task.*", "finite"),
+    ("synth.hr_mean_bpm", "positive"),
+    ("synth.hrv_between_subject_sd", "nonneg"),
+    ("synth.ectopic_per_beat", "unit"),
+    ("synth.noise.*", "nonneg"),
+    ("synth.nuisance.*", "nonneg"),
+    ("synth.*_ms", "nonneg"),
+    ("synth.hr_sd_bpm", "nonneg"),
+    ("synth.events_*_s", "nonneg"),
+    ("synth.drowsy.recovery_s", "nonneg"),
+    ("synth.subjects", "positive_int"),
+    ("synth.trials", "positive_int"),
+    ("synth.minutes", "positive"),
+    ("*.sampling_rate", "positive"),
+    ("download.chunk_bytes", "positive_int"),
+    ("download.timeout_s", "positive"),
+    ("monitor.min_beats", "positive_int"),
+    ("monitor.rate_tolerance", "open_unit"),
+    ("monitor.lsl_gap_s", "nonneg"),
+    ("monitor.lsl_linger_s", "nonneg"),
+    ("monitor.flat_mv", "nonneg"),
+    ("monitor.*", "positive"),
+    ("extract.nsrw_per_dew", "positive_int"),
+    ("extract.reject.min_beats", "positive_int"),
+    ("extract.reject.max_bad_rr_fraction", "unit"),
+    ("extract.reject.flat_mv", "nonneg"),
+    ("extract.dew_min_gap_s", "nonneg"),
+    ("extract.nsrw_guard_s", "nonneg"),
+    ("extract.baseline_s", "nonneg"),
+    ("extract.*", "positive"),
+    ("hrv.baseline_step_s", "positive"),
+    ("hrv.interpolation_rate", "positive"),
+    ("sweep.window_batch", "positive_int"),
+    ("sweep.connect_timeout_s", "positive"),
+    ("features.folds", "positive_int"),
+    ("features.rf_trees", "positive_int"),
+    ("features.permutation_repeats", "positive_int"),
+    ("features.rfe_step", "positive_int"),
+    ("detect.folds", "positive_int"),
+    ("detect.max_epochs", "positive_int"),
+    ("detect.patience", "positive_int"),
+    ("detect.test_size", "open_unit"),
+    ("detect.val_fraction", "open_unit"),
+    ("detect.threshold", "unit"),
+    ("detect.baseline.history_s", "positive"),
+    ("detect.loso.inner_folds", "positive_int"),
+    ("detect.loso.bootstrap", "positive_int"),
+    ("detect.personal.variance", "open_unit"),
+    ("detect.personal.alpha", "open_unit"),
+    ("detect.personal.limit_factor", "positive"),
+    ("detect.connect_timeout_s", "positive"),
+    ("detect.models.*.dropout", "unit"),
+    ("detect.models.*.l2", "nonneg"),
+    ("detect.models.*.ae_weight", "nonneg"),
+    ("detect.models.*.lr", "positive"),
+    ("detect.models.*.batch_size", "count"),
+    ("detect.models.*", "positive_int"),
+    ("detect.search.space.dropout", "unit_list"),
+    ("detect.search.space.lr", "positive_list"),
+    ("detect.search.space.*", "positive_int_list"),
+    ("detect.search.top_k", "count"),
+    ("detect.search.*", "positive_int"),
+    ("sim.scenario.weights", "nonneg_list"),
+    ("sim.scenario.lead_throttle", "unit_pair"),
+    ("sim.scenario.low_friction_stop.mu", "positive_list"),
+    ("sim.scenario.low_friction_stop.speed_mps", "positive_pairs"),
+    ("sim.scenario.cut_in.gap_fraction", "unit_pair"),
+    ("sim.scenario.*.reveal_fraction", "positive_pair"),
+    ("sim.scenario.*.speed_limit_margin_mps", "nonneg"),
+    ("sim.scenario.lead_max_accel", "positive"),
+    ("sim.scenario.speed_limit_mps", "positive"),
+    ("sim.scenario.*", "positive_pair"),
+    ("sim.decision_every", "positive_int"),
+    ("sim.observation.history", "count"),
+    ("sim.drowsiness.delay_s", "nonneg"),
+    ("sim.drowsiness.*", "unit"),
+    ("sim.reward.*", "nonneg"),
+    ("sim.keep_up_fraction", "unit"),
+    ("sim.radar.pitch_deg", "finite"),
+    ("sim.radar.lead_hit_fraction", "unit"),
+    ("sim.radar.*_noise_*", "nonneg"),
+    ("sim.radar.height_m", "nonneg"),
+    ("sim.radar.dbscan_min_samples", "positive_int"),
+    ("sim.radar.points_per_second", "positive_int"),
+    ("sim.vehicle.mass_kg", "positive"),
+    ("sim.vehicle.*", "nonneg"),
+    ("sim.*", "positive"),
+    ("agent.gamma", "unit"),
+    ("agent.epsilon_*", "unit"),
+    ("agent.guided_prob", "unit"),
+    ("agent.theta_dropout", "unit"),
+    ("agent.demonstrations.batch_fraction", "unit"),
+    ("agent.demonstrations.margin", "nonneg"),
+    ("agent.demonstrations.weight", "nonneg"),
+    ("agent.demonstrations.min_gap_m", "nonneg"),
+    ("agent.lr", "positive"),
+    ("agent.grad_clip", "positive"),
+    ("agent.shared_layers", "positive_int_list"),
+    ("agent.stream_layers", "positive_int_list"),
+    ("agent.*", "positive_int"),
+    ("baselines.rule_speed_factor", "open_unit"),
+    ("baselines.*", "positive"),
+    ("alarm.consecutive", "positive_int"),
+    ("alarm.shuffles", "positive_int"),
+    ("alarm.bootstrap", "positive_int"),
+    ("alarm.*", "nonneg"),
+    ("evaluate.detector_overlap", "unit"),
+    ("evaluate.hard_fraction_min", "unit"),
+    ("evaluate.phase_speed_tolerance_mps", "nonneg"),
+    ("evaluate.delays_s", "nonneg_list"),
+    ("evaluate.frictions.*", "positive"),
+    ("evaluate.aggregates.confidence", "open_unit"),
+    ("evaluate.aggregates.profile_tau_*", "unit"),
+    ("evaluate.*", "positive_int"),
+)
+
+_SCALAR = {
+    "count": ("an integer >= 0", lambda v: _is_int(v) and v >= 0),
+    "positive_int": ("an integer >= 1", lambda v: _is_int(v) and v >= 1),
+    "positive": ("a number > 0", lambda v: _is_num(v) and v > 0),
+    "nonneg": ("a number >= 0", lambda v: _is_num(v) and v >= 0),
+    "unit": ("a number in [0, 1]", lambda v: _is_num(v) and 0 <= v <= 1),
+    "open_unit": ("a number in (0, 1)", lambda v: _is_num(v) and 0 < v < 1),
+    "finite": ("a number", lambda v: _is_num(v)),
+}
+
+
+def _is_num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def domain_of(path: str) -> str | None:
+    """The declared domain of a setting (``None``: none declared)."""
+    from fnmatch import fnmatchcase
+
+    return next((d for pattern, d in DOMAINS if fnmatchcase(path, pattern)), None)
+
+
+def describe_domain(domain: str) -> str:
+    base, _, shape = domain.rpartition("_") if domain.endswith(("_pair", "_list", "_pairs")) else (domain, "", "")
+    what = _SCALAR[base][0]
+    return {"": what, "pair": f"two numbers, each {what}", "list": f"a list, each {what}"}.get(
+        shape, f"a list of pairs, each {what}"
+    )
+
+
+def in_domain(value, domain: str) -> bool:
+    if domain.endswith("_pairs"):
+        ok = _SCALAR[domain[: -len("_pairs")]][1]
+        return (
+            isinstance(value, list)
+            and bool(value)
+            and all(isinstance(p, list) and len(p) == 2 and all(ok(x) for x in p) for p in value)
+        )
+    for suffix, length in (("_pair", 2), ("_list", None)):
+        if domain.endswith(suffix):
+            ok = _SCALAR[domain[: -len(suffix)]][1]
+            return isinstance(value, list) and (len(value) == length if length else True) and all(ok(x) for x in value)
+    return _SCALAR[domain][1](value)
+
+
+def _numeric_default(d) -> bool:
+    """A number, or a non-empty list of numbers or of number lists: a setting with a domain."""
+    if isinstance(d, list):
+        return bool(d) and all(_is_num(x) or isinstance(x, list) for x in d)
+    return _is_num(d)
+
+
+def _within_domains(raw: dict, defaults: dict, prefix: str = "") -> None:
+    """Every numeric setting of the defaults inside its declared domain (one line naming the key)."""
+    from .config import require
+
+    for k, d in defaults.items():
+        path = f"{prefix}{k}"
+        if not isinstance(raw, dict) or k not in raw:
+            continue
+        v = raw[k]
+        if isinstance(d, dict):
+            _within_domains(v, d, f"{path}.")
+            continue
+        if v is None or not _numeric_default(d):
+            continue
+        domain = domain_of(path)
+        if domain is not None:
+            require(in_domain(v, domain), path, describe_domain(domain), v)
