@@ -497,6 +497,20 @@ evaluate:
   # ever meets it, then compared on that family with the same seed trained on the whole mix
   heldout_families: [low_friction_stop]
   heldout_algo: dd-dqn
+  # The Euro NCAP AEB Car-to-Car Rear suite (`--suite euroncap`, part of `all`): the test points
+  # of the protocol (v4.3, 2023) on our longitudinal track, full overlap only. A test suite: no
+  # agent is trained or selected on it. Each point runs `repeats` times drowsy and alert (the
+  # repetitions differ in their drowsiness timeline)
+  euroncap:
+    ccrs_speeds_kmh: [10, 15, 20, 25, 30, 35, 40, 45, 50, 55, 60, 65, 70, 75, 80]   # stationary target
+    ccrm_speeds_kmh: [30, 35, 40, 45, 50, 55, 60, 65, 70, 75, 80]                   # slower moving target
+    ccrm_target_kmh: 20
+    ccrb_speed_kmh: 50       # both vehicles; the target brakes to a standstill
+    ccrb_gaps_m: [12, 40]
+    ccrb_decels_mps2: [2, 6]
+    start_ttc_s: 4.0         # CCRs / CCRm start this long before impact at the test speeds
+    ccrb_brake_after_s: 2.0  # CCRb: the target starts braking this long into the test
+    repeats: 10
   # policies across training seeds as Agarwal et al. (NeurIPS 2021) ask (pipelines/rlstats.py):
   # tasks = a suite's (family, condition) cells, runs = training seeds; IQM, mean, median and
   # optimality gap with stratified-bootstrap intervals, P(reference > every other policy), and

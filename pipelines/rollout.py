@@ -58,6 +58,7 @@ def run_episodes(
     ret, collided = np.zeros(B), np.zeros(B, bool)
     ego_d, lead_d = np.zeros(B), np.zeros(B)
     delayed = np.zeros(B)
+    impact = np.zeros(B)  # closing speed (m/s) at the collision, 0 without one
     obs = sim.observe()
     for t in range(n):
         act = policy(obs)
@@ -68,6 +69,7 @@ def run_episodes(
         ret += np.where(alive, r, 0.0)
         ego_d = np.where(alive, info["ego_distance"], ego_d)
         lead_d = np.where(alive, info["lead_distance"], lead_d)
+        impact = np.where(alive & term, np.maximum(info["ego_speed"] - info["lead_speed"], 0.0), impact)
         collided |= alive & term
         alive &= ~(term | trunc)
         if not alive.any():
@@ -91,6 +93,7 @@ def run_episodes(
                 "kind": sc.kind,
                 "condition": condition,
                 "collision": bool(collided[i]),
+                "impact_speed_mps": round(float(impact[i]), 3),
                 "success_paper": not collided[i],
                 "kept_up": kept,
                 "success_ours": (not collided[i]) and kept,

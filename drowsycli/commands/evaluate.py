@@ -26,7 +26,9 @@ def evaluate(
     robustness: Optional[bool] = typer.Option(
         None, "--robustness/--no-robustness", help="Run the robustness studies (default: evaluate.robustness)."
     ),
-    suite: Optional[str] = typer.Option(None, "--suite", help="paper | stress | all (default: evaluate.suite)."),
+    suite: Optional[str] = typer.Option(
+        None, "--suite", help="paper | stress | euroncap | all (default: evaluate.suite)."
+    ),
     drowsiness: Optional[str] = typer.Option(
         None, "--drowsiness", help="detector | scripted (θ = truth; default: evaluate.drowsiness)."
     ),
@@ -42,7 +44,7 @@ def evaluate(
         over["drowsiness"] = drowsiness
     cfg = st.config({"evaluate": over} if over else None)
     names = cfg.evaluate.policies if policies is None else name_list(policies, "--policies", "policy names")
-    suite = given(suite, "--suite", "paper, stress or all")
+    suite = given(suite, "--suite", "paper, stress, euroncap or all")
     n = cfg.evaluate.scenarios if scenarios is None else count(scenarios, "--scenarios", "evaluate.scenarios")
     from pipelines.evaluate import check_policies
     from pipelines.evaluate import validate as validate_evaluation
@@ -59,7 +61,7 @@ def evaluate(
     results = export_results(cfg, [art], results_of("evaluate"))
     for row in art.summary["table"]:
         out.print(
-            f"{row['suite']:>6s} {row['policy']:>12s} {row['condition']:>6s}: "
+            f"{row['suite']:>8s} {row['policy']:>12s} {row['condition']:>6s}: "
             f"success {row['success_paper']:.3f} (paper def.), "
             f"{row['success_ours']:.3f} (ours) {row['success_ours_ci']}; below d_min "
             f"{row['time_below_dmin_total_s']:.1f} s total; return mean {row['return_mean']:.0f}"

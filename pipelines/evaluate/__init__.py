@@ -8,7 +8,8 @@ detector's timeline: the driver is truly drowsy, θ is what the detector said) a
 driver is truly drowsy, whatever θ says; ``--drowsiness scripted`` sets θ to the truth
 (no detector errors), the setting of the feasibility check.
 
-Both suites are reported (``--suite paper|stress|all``), per family. Success has two
+The suites are reported (``--suite paper|stress|euroncap|all``), per family; ``euroncap`` is
+the Euro NCAP car-to-car rear test matrix in the protocol's measures (``euroncap``). Success has two
 definitions: the paper's (no collision within the episode) and ours, which also needs
 the ego to keep up (distance travelled at least ``sim.keep_up_fraction`` of the lead's).
 Learned agents are reported per training seed and across seeds (mean and 95 % t

@@ -10,7 +10,7 @@ from ..settings import Settings
 from ..sim.controllers import BASELINES, make_baseline
 
 STAGE = "evaluate"
-SUITES = ["paper", "stress"]
+SUITES = ["paper", "stress", "euroncap"]
 PAPER = {
     "success_paper": 0.999,
     "mean_following_distance_m": (22.89, 22.90),
@@ -46,9 +46,9 @@ def validate(cfg: Settings, suite: str, n_scenarios: int) -> None:
         e.phase_speed_tolerance_mps,
     )
     require(
-        set(e.robustness_suites) <= set(SUITES),
+        set(e.robustness_suites) <= {"paper", "stress"},
         "evaluate.robustness_suites",
-        f"names among {SUITES}",
+        "names among ['paper', 'stress']",
         e.robustness_suites,
     )
     require(e.robustness_scenarios >= 1, "evaluate.robustness_scenarios", "at least 1", e.robustness_scenarios)
@@ -85,9 +85,37 @@ def validate(cfg: Settings, suite: str, n_scenarios: int) -> None:
         "friction coefficients in (0, 1.5]",
         e.frictions,
     )
+    validate_euroncap(cfg)
     from .aggregates import validate as validate_aggregates
 
     validate_aggregates(cfg)
+
+
+def validate_euroncap(cfg: Settings) -> None:
+    """The Euro NCAP grid: the ego faster than a CCRm target, every start inside the radar's range."""
+    from ..config import require
+    from ..sim.scenarios import euroncap_points
+
+    n = cfg.evaluate.euroncap
+    require(
+        len(n.ccrs_speeds_kmh) + len(n.ccrm_speeds_kmh) + len(n.ccrb_gaps_m) * len(n.ccrb_decels_mps2) >= 1,
+        "evaluate.euroncap",
+        "at least one test point",
+        "none",
+    )
+    slow = [v for v in n.ccrm_speeds_kmh if v <= n.ccrm_target_kmh]
+    require(not slow, "evaluate.euroncap.ccrm_speeds_kmh", f"above ccrm_target_kmh ({n.ccrm_target_kmh:g})", slow)
+    reach = cfg.sim.radar.range_m
+    for p in euroncap_points(cfg):
+        gap = p["gap_m"] or n.start_ttc_s * (p["vut_kmh"] - p["target_kmh"]) / 3.6
+        key = "ccrb_gaps_m" if p["kind"] == "ccrb" else "start_ttc_s"
+        require(
+            gap <= reach,
+            f"evaluate.euroncap.{key}",
+            f"a start inside the radar's range (sim.radar.range_m {reach:g} m): {p['kind']} at "
+            f"{p['vut_kmh']:g} km/h starts {gap:.0f} m away",
+            getattr(n, key),
+        )
 
 
 def hard_fraction(cfg: Settings) -> float:
@@ -99,7 +127,7 @@ def hard_fraction(cfg: Settings) -> float:
 
 def suites_for(suite: str) -> list[str]:
     if suite not in SUITES + ["all"]:
-        raise DrowsyError(f"--suite {suite!r}: expected paper, stress or all")
+        raise DrowsyError(f"--suite {suite!r}: expected paper, stress, euroncap or all")
     return SUITES if suite == "all" else [suite]
 
 

@@ -15,6 +15,7 @@ from ..sim.scenarios import draw_scenario, suite_kinds
 from ..stages import cache_params
 from .aggregates import aggregates, plot_profiles
 from .aggregates import markdown as aggregates_markdown
+from .euroncap import euroncap_markdown, euroncap_size, euroncap_table
 from .figures import figures
 from .markdown import markdown
 from .runs import rollouts
@@ -46,10 +47,13 @@ def evaluate(
     check_policies(cfg, policies)
     suites = suites_for(suite)
     seeds = evaluation_seeds(cfg, n_scenarios)
+    # the Euro NCAP suite enumerates its test points (each `repeats` times) instead of drawing
+    suite_seeds = {su: evaluation_seeds(cfg, euroncap_size(cfg)) if su == "euroncap" else seeds for su in suites}
     mix = {}
     for su in suites:
         kinds = suite_kinds(cfg, su)
-        mix[su] = pd.Series([draw_scenario(s, cfg, kinds).kind for s in seeds]).value_counts(normalize=True).to_dict()
+        kinds_drawn = [draw_scenario(s, cfg, kinds).kind for s in suite_seeds[su]]
+        mix[su] = pd.Series(kinds_drawn).value_counts(normalize=True).to_dict()
     paper_hard = hard_fraction(cfg)
     resolved = resolve_policies(cfg, policies, agent_runs)
     params = cache_params(cfg, STAGE, policies=policies, n=n_scenarios, suites=suites, drowsiness=provider_key)
@@ -69,10 +73,16 @@ def evaluate(
             for name, by_seed in resolved.items()
             for agent_seed in by_seed
             for cond in ("drowsy", "alert")
-            for a in range(0, len(seeds), batch)
+            for a in range(0, len(suite_seeds[su]), batch)
         ]
         jobs = [
-            (resolved[name][agent_seed], seeds[a : a + batch], cond, suite_kinds(cfg, su), batch if first else 0)
+            (
+                resolved[name][agent_seed],
+                suite_seeds[su][a : a + batch],
+                cond,
+                suite_kinds(cfg, su),
+                batch if first else 0,
+            )
             for su, name, agent_seed, cond, a, first in tasks
         ]
         with progress.task(
@@ -92,6 +102,12 @@ def evaluate(
         tabs.families.to_csv(tmp / "evaluation_families.csv", index=False)
         tabs.seeds.to_csv(tmp / "evaluation_seeds.csv", index=False)
         tabs.ablation.to_csv(tmp / "evaluation_ablation.csv", index=False)
+        if "euroncap" in suites:
+            ncap = euroncap_table(df, cfg)
+            ncap.to_csv(tmp / "euroncap.csv", index=False)
+            ncap_md = euroncap_markdown(ncap, cfg)
+        else:
+            ncap_md = []
         agg = aggregates(df, cfg)
         agg.estimates.to_csv(tmp / "evaluation_aggregates.csv", index=False)
         agg.improvement.to_csv(tmp / "evaluation_improvement.csv", index=False)
@@ -119,9 +135,10 @@ def evaluate(
                 held.to_csv(tmp / "heldout_families.csv", index=False)
                 robust = pd.concat([robust, held], ignore_index=True)
         (tmp / "evaluation.md").write_text(
-            markdown(tabs, mix, n_scenarios, source, impairment, robust, aggregates_markdown(agg, cfg))
+            markdown(tabs, mix, n_scenarios, source, impairment, robust, ncap_md + aggregates_markdown(agg, cfg))
         )
-        figures(df, dyn, policies[0], seeds[:batch], suites, tmp, step_s)
+        shown = "stress" if "stress" in suites else suites[0]  # the suite figures() draws
+        figures(df, dyn, policies[0], suite_seeds[shown][:batch], suites, tmp, step_s)
         summary = {
             "scenarios": n_scenarios,
             "suites": suites,

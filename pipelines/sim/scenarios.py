@@ -20,6 +20,14 @@ In all three the lead is *replaced* at the event time by another vehicle, at
 lead it replaces (stopped, for the two stops); the radar picks it up through its
 DBSCAN pipeline like any lead.
 
+A third suite, ``euroncap``, is not drawn but enumerated: the Euro NCAP AEB Car-to-Car Rear
+test points (``ccrs``: stationary target; ``ccrm``: target at a lower constant speed; ``ccrb``:
+target braking to a standstill at a fixed gap and deceleration), full overlap only, the grid in
+``evaluate.euroncap`` (``euroncap_points``). The ego starts at the test speed; ``ccrs`` and
+``ccrm`` start at ``start_ttc_s`` to impact, ``ccrb`` at the gap, both vehicles at the test
+speed, the target braking ``ccrb_brake_after_s`` in. Scenario index ``i`` of the stream is test
+point ``i mod points`` (repetitions differ in their drowsiness timeline).
+
 Each scenario carries its own road friction ``mu`` and the ``speed_limit_mps`` that a
 rule-based driver (IDM) takes as its desired speed.
 """
@@ -37,7 +45,9 @@ from ..settings.sections import SimScenarioSettings
 
 PAPER_KINDS = ["start_from_rest", "cruise", "gentle_decel", "hard_decel", "emergency_stop", "stop_and_go"]
 STRESS_KINDS = ["highway_stop", "cut_in", "low_friction_stop"]
-KIND_CODES = {k: i for i, k in enumerate(PAPER_KINDS + STRESS_KINDS)}
+# Euro NCAP AEB Car-to-Car Rear: a test suite (never trained on), its grid in evaluate.euroncap
+EURONCAP_KINDS = ["ccrs", "ccrm", "ccrb"]
+KIND_CODES = {k: i for i, k in enumerate(PAPER_KINDS + STRESS_KINDS + EURONCAP_KINDS)}
 
 
 @dataclass(frozen=True)
@@ -74,11 +84,12 @@ def _check_range(value, key: str, low: float = 0.0, strict: bool = False) -> Non
 def validate(cfg: Settings) -> None:
     """Every family's ranges: non-empty and physically possible (no negative gap, speed or decel)."""
     s = cfg.sim.scenario
-    known = set(KIND_CODES)
+    drawn = PAPER_KINDS + STRESS_KINDS  # the Euro NCAP points are a test suite, never drawn or trained on
+    known = set(drawn)
     require(
         len(s.kinds) > 0 and set(s.kinds) <= known and len(set(s.kinds)) == len(s.kinds),
         "sim.scenario.kinds",
-        f"distinct names among {', '.join(KIND_CODES)}",
+        f"distinct names among {', '.join(drawn)}",
         s.kinds,
     )
     require(
@@ -91,7 +102,7 @@ def validate(cfg: Settings) -> None:
         require(
             isinstance(kinds, list) and len(kinds) > 0 and set(kinds) <= known,
             f"sim.scenario.suites.{suite}",
-            f"a non-empty list of names among {', '.join(KIND_CODES)}",
+            f"a non-empty list of names among {', '.join(drawn)}",
             kinds,
         )
     for key in (
@@ -153,12 +164,70 @@ def validate(cfg: Settings) -> None:
 
 def suite_kinds(cfg: Settings, suite: str) -> list[str]:
     """The kinds of a suite (``all``: every kind of the training mix)."""
+    if suite == "euroncap":
+        return list(EURONCAP_KINDS)
     s = cfg.sim.scenario
     return list(s.kinds) if suite == "all" else list(s.suites[suite])
 
 
+def euroncap_points(cfg: Settings) -> list[dict]:
+    """The Euro NCAP car-to-car rear test matrix of ``evaluate.euroncap``, one dict per test point:
+    kind, the ego's (VUT) and the target's (GVT) speed in km/h, the gap (m, CCRb) and the target's
+    deceleration (m/s², CCRb)."""
+    e = cfg.evaluate.euroncap
+    pts = [
+        {"kind": "ccrs", "vut_kmh": float(v), "target_kmh": 0.0, "gap_m": 0.0, "decel_mps2": 0.0}
+        for v in e.ccrs_speeds_kmh
+    ]
+    pts += [
+        {"kind": "ccrm", "vut_kmh": float(v), "target_kmh": float(e.ccrm_target_kmh), "gap_m": 0.0, "decel_mps2": 0.0}
+        for v in e.ccrm_speeds_kmh
+    ]
+    pts += [
+        {
+            "kind": "ccrb",
+            "vut_kmh": float(e.ccrb_speed_kmh),
+            "target_kmh": float(e.ccrb_speed_kmh),
+            "gap_m": float(g),
+            "decel_mps2": float(d),
+        }
+        for g in e.ccrb_gaps_m
+        for d in e.ccrb_decels_mps2
+    ]
+    return pts
+
+
+def euroncap_point(seed: int, cfg: Settings) -> dict:
+    """The test point scenario id ``seed`` plays (its stream index modulo the matrix)."""
+    from ..seeds import INDEX_LIMIT
+
+    pts = euroncap_points(cfg)
+    return pts[(seed // 8) % INDEX_LIMIT % len(pts)]
+
+
+def euroncap_scenario(seed: int, cfg: Settings) -> Scenario:
+    e = cfg.evaluate.euroncap
+    p = euroncap_point(seed, cfg)
+    v, vt = p["vut_kmh"] / 3.6, p["target_kmh"] / 3.6
+    braking = p["kind"] == "ccrb"
+    return Scenario(
+        seed=int(seed),
+        kind=p["kind"],
+        initial_gap_m=round(p["gap_m"] if braking else e.start_ttc_s * (v - vt), 3),
+        lead_speed_mps=round(vt, 4),
+        lead_throttle=0.0,
+        decel_mps2=p["decel_mps2"],
+        event_time_s=float(e.ccrb_brake_after_s) if braking else 0.0,
+        ego_speed_mps=round(v, 4),
+        mu=float(cfg.sim.road.mu),
+        speed_limit_mps=round(v, 4),  # a driver holding the test speed
+    )
+
+
 def draw_scenario(seed: int, cfg: Settings, kinds: list[str] | None = None) -> Scenario:
     s = cfg.sim.scenario
+    if kinds and set(kinds) <= set(EURONCAP_KINDS):
+        return euroncap_scenario(seed, cfg)
     rng = np.random.default_rng([seed, 777])
     names = kinds or s.kinds
     # a kind outside the training mix (a suite's, or a held-out one) weighs 1
@@ -247,18 +316,18 @@ def _profile(
     kind: int, n_steps: int, dt: float, target: float, accel: float, decel: float, event_time: float, slower: float
 ) -> np.ndarray:
     v = np.empty(n_steps + 1)
-    at_speed = kind == 1 or kind >= 6  # cruise and every stress family start at the lead's speed
+    at_speed = kind == 1 or kind >= 6  # cruise, the stress families and Euro NCAP start at the lead's speed
     v[0] = target if at_speed else 0.0
     stopped_at = -1.0
     for k in range(n_steps):
         t = k * dt
         cur = v[k]
-        if kind >= 6:  # stress suite: from the event on, the lead is the new (slower or stopped) vehicle
+        if 6 <= kind <= 8:  # stress suite: from the event on, the lead is the new (slower or stopped) vehicle
             nxt = max(target - slower, 0.0) if (k + 1) * dt >= event_time - 1e-9 else target
         elif (kind == 2 or kind == 3) and t >= event_time:
             floor = 0.35 * target if kind == 3 else 0.6 * target
             nxt = max(cur - decel * dt, min(floor, cur))
-        elif (kind == 4 or kind == 5) and t >= event_time:
+        elif (kind == 4 or kind == 5 or kind == 11) and t >= event_time:  # 11: CCRb, the target brakes
             if kind == 5 and stopped_at >= 0 and t >= stopped_at + 3.0:
                 nxt = min(cur + accel * dt, target)
             else:

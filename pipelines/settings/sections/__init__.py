@@ -26,7 +26,7 @@ from .detect import (
     DetectSettings,
 )
 from .download import DownloadSettings
-from .evaluate import EvaluateAggregatesSettings, EvaluateFrictionsSettings, EvaluateSettings
+from .evaluate import EvaluateAggregatesSettings, EvaluateEuroncapSettings, EvaluateFrictionsSettings, EvaluateSettings
 from .extract import ExtractRejectSettings, ExtractSettings
 from .features import FeaturesSettings
 from .hrv import HrvBandsSettings, HrvSettings
@@ -77,6 +77,7 @@ __all__ = [
     "DetectSettings",
     "DownloadSettings",
     "EvaluateAggregatesSettings",
+    "EvaluateEuroncapSettings",
     "EvaluateFrictionsSettings",
     "EvaluateSettings",
     "ExtractRejectSettings",

@@ -17,6 +17,21 @@ class EvaluateFrictionsSettings(Section):
 
 
 @dataclass(frozen=True)
+class EvaluateEuroncapSettings(Section):
+    """``evaluate.euroncap`` (configs/default.yaml)."""
+
+    ccrs_speeds_kmh: list
+    ccrm_speeds_kmh: list
+    ccrm_target_kmh: int
+    ccrb_speed_kmh: int
+    ccrb_gaps_m: list
+    ccrb_decels_mps2: list
+    start_ttc_s: float
+    ccrb_brake_after_s: float
+    repeats: int
+
+
+@dataclass(frozen=True)
 class EvaluateAggregatesSettings(Section):
     """``evaluate.aggregates`` (configs/default.yaml)."""
 
@@ -49,4 +64,5 @@ class EvaluateSettings(Section):
     frictions: EvaluateFrictionsSettings
     heldout_families: list
     heldout_algo: str
+    euroncap: EvaluateEuroncapSettings
     aggregates: EvaluateAggregatesSettings
