@@ -47,3 +47,5 @@ evaluate:
   batch: 60
   robustness_scenarios: 20
   delays_s: [0.0, 0.5, 1.0]
+  euroncap:
+    repeats: 1               # each of the 30 test points once
