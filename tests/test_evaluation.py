@@ -259,7 +259,8 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     from pipelines.evaluate import evaluate
 
     cfg = load_config(None, {"evaluate": {"robustness": True, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
-                                          "batch": 8, "hard_fraction_min": 0.0, "n_jobs": 2}})
+                                          "batch": 8, "hard_fraction_min": 0.0, "n_jobs": 2,
+                                          "euroncap": {"repeats": 1}}})
     runs = {}
     for algo, blind in (("dd-dqn", False), ("dd-dqn-blind", True)):
         for seed in (0, 1):
@@ -277,7 +278,8 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     import pandas as pd
 
     df = pd.read_csv(art.file("evaluation.csv"))
-    assert set(df.suite) == {"paper", "stress"} and len(df) == 2 * 2 * 8 * (2 + 2 + 1)
+    # all suites: 8 scenarios each of paper and stress, the 30 Euro NCAP test points once
+    assert set(df.suite) == {"paper", "stress", "euroncap"} and len(df) == 2 * (8 + 8 + 30) * (2 + 2 + 1)
     fam = pd.read_csv(art.file("evaluation_families.csv"))
     stress_idm = df[(df.suite == "stress") & (df.policy == "idm") & (df.condition == "drowsy")]
     for kind, g in stress_idm.groupby("kind"):
