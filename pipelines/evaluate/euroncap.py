@@ -84,10 +84,11 @@ def euroncap_markdown(table: pd.DataFrame, cfg: Settings) -> list[str]:
         f"{e.start_ttc_s:g} s to impact. CCRb at {e.ccrb_speed_kmh:g} km/h, gaps "
         f"{', '.join(f'{g:g}' for g in e.ccrb_gaps_m)} m, target braking at "
         f"{', '.join(f'{d:g}' for d in e.ccrb_decels_mps2)} m/s² to a standstill. Full overlap only; "
-        f"{e.repeats} runs per point and training seed. Score in the protocol's style (not its official "
-        "weights): 1 per avoided run, else the relative speed reduction before contact; per family as a share "
-        "of its maximum. Not modelled: lateral overlap, the soft target's radar signature, the robot driver's "
-        "inputs, and the end of test at standstill (a later collision counts here).",
+        f"{e.repeats} run{'s' if e.repeats != 1 else ''} per point and training seed. Score in the protocol's "
+        "style (not its official weights): 1 per avoided run, else the relative speed reduction before "
+        "contact; per family as a share of its maximum. Not modelled: lateral overlap, the soft target's "
+        "radar signature, the robot driver's inputs, and the end of test at standstill (a later collision "
+        "counts here).",
         "",
         "| policy | condition | " + " | ".join(f"{k.upper()} score" for k in ("ccrs", "ccrm", "ccrb")) + " | all |",
         "|---|---|---:|---:|---:|---:|",
