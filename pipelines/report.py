@@ -65,6 +65,36 @@ def summary_block(store: ArtifactStore, cfg: Settings) -> list[str]:
                 lines.append(
                     f"- Stress suite, drowsy driver, **{policy}**: success {pooled.iloc[0].success_paper:.1%}."
                 )
+        files = set(ev.manifest["files"])
+        if {"evaluation_aggregates.csv", "evaluation_improvement.csv"} <= files:
+            agg = pd.read_csv(ev.file("evaluation_aggregates.csv"))
+            imp = pd.read_csv(ev.file("evaluation_improvement.csv"))
+            iqm = agg[(agg.suite == "stress") & (agg.metric == "success_paper") & (agg.estimator == "iqm")]
+            iqm = iqm.set_index("policy")
+            better = imp[(imp.suite == "stress") & (imp.metric == "success_paper")].set_index("other")
+            ref = str(imp.policy.iloc[0]) if not imp.empty else ""
+            if ref in iqm.index:
+                x = iqm.loc[ref]
+                parts = [
+                    f"P({ref} > {o}) {better.loc[o].probability_of_improvement:.2f} "
+                    f"[{better.loc[o].low:.2f}, {better.loc[o].high:.2f}]"
+                    for o in ("dd-dqn-blind", "idm-aware")
+                    if o in better.index
+                ]
+                lines.append(
+                    f"- Stress suite across training seeds (tasks: family x condition): **{ref}** IQM "
+                    f"{x.value:.3f} [{x.low:.3f}, {x.high:.3f}] (stratified bootstrap 95 %)"
+                    + ("; " + ", ".join(parts) if parts else "")
+                    + "."
+                )
+        if "euroncap.csv" in files:
+            ncap = pd.read_csv(ev.file("euroncap.csv"))
+            scores = ncap[ncap.condition == "drowsy"].groupby("policy", sort=False).score.mean()
+            lines.append(
+                "- Euro NCAP car-to-car rear (a test suite), drowsy driver, score in the protocol's style: "
+                + ", ".join(f"{p} {100 * v:.1f} %" for p, v in scores.items())
+                + "."
+            )
     return lines + [""] if len(lines) > 2 else []
 
 
