@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -83,7 +84,7 @@ def channel_labels(info) -> list[str]:
 class LslSource:
     """A resolved ECG stream: its inlet, nominal rate and the channel read as the ECG."""
 
-    inlet: object
+    inlet: Any  # pylsl.StreamInlet (pylsl is optional: imported where used)
     rate: float
     channel: int
     label: str

@@ -74,7 +74,7 @@ def summary_block(store: ArtifactStore, cfg: Settings) -> list[str]:
             better = imp[(imp.suite == "stress") & (imp.metric == "success_paper")].set_index("other")
             ref = str(imp.policy.iloc[0]) if not imp.empty else ""
             if ref in iqm.index:
-                x = iqm.loc[ref]
+                row = iqm.loc[[ref]].iloc[0]
                 parts = [
                     f"P({ref} > {o}) {better.loc[o].probability_of_improvement:.2f} "
                     f"[{better.loc[o].low:.2f}, {better.loc[o].high:.2f}]"
@@ -83,7 +83,7 @@ def summary_block(store: ArtifactStore, cfg: Settings) -> list[str]:
                 ]
                 lines.append(
                     f"- Stress suite across training seeds (tasks: family x condition): **{ref}** IQM "
-                    f"{x.value:.3f} [{x.low:.3f}, {x.high:.3f}] (stratified bootstrap 95 %)"
+                    f"{row.value:.3f} [{row.low:.3f}, {row.high:.3f}] (stratified bootstrap 95 %)"
                     + ("; " + ", ".join(parts) if parts else "")
                     + "."
                 )

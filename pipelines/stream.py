@@ -349,6 +349,7 @@ class MonitorSession:
             from .detect.final import check_baseline_fits
 
             d = self.cfg.data
+            assert self.source is not None  # a recording path (the CLI requires one of source / --lsl)
             rec = read_recording(
                 self.source, sampling_rate=self.fs, ecg_channel=d.ecg_channel, event_annotation=d.event_annotation
             )

@@ -117,7 +117,7 @@ def aggregates(df: pd.DataFrame, cfg: Settings) -> Aggregates:
             for other, m in mats.items():
                 if other == a.reference:
                     continue
-                p, lo, hi = rlstats.improvement_interval(
+                prob, p_lo, p_hi = rlstats.improvement_interval(
                     ref, m, a.reps, a.confidence, _rng(cfg.seed, suite, metric, a.reference, other)
                 )
                 imp.append(
@@ -129,9 +129,9 @@ def aggregates(df: pd.DataFrame, cfg: Settings) -> Aggregates:
                         "runs": ref.shape[0],
                         "other_runs": m.shape[0],
                         "tasks": len(tasks),
-                        "probability_of_improvement": p,
-                        "low": lo,
-                        "high": hi,
+                        "probability_of_improvement": prob,
+                        "low": p_lo,
+                        "high": p_hi,
                     }
                 )
     return Aggregates(pd.DataFrame(est), pd.DataFrame(imp), pd.DataFrame(prof))

@@ -65,10 +65,10 @@ def euroncap_table(df: pd.DataFrame, cfg: Settings) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _point_label(r) -> str:
-    if r.kind == "ccrb":
-        return f"{r.gap_m:g} m, -{r.decel_mps2:g}"
-    return f"{r.vut_kmh:g}"
+def _point_label(r: dict) -> str:
+    if r["kind"] == "ccrb":
+        return f"{r['gap_m']:g} m, -{r['decel_mps2']:g}"
+    return f"{r['vut_kmh']:g}"
 
 
 def euroncap_markdown(table: pd.DataFrame, cfg: Settings) -> list[str]:
@@ -102,7 +102,7 @@ def euroncap_markdown(table: pd.DataFrame, cfg: Settings) -> list[str]:
         k = table[table.kind == kind]
         if k.empty:
             continue
-        labels = list(dict.fromkeys(_point_label(r) for r in k.itertuples()))
+        labels = list(dict.fromkeys(_point_label(r) for r in k.to_dict("records")))
         unit = "gap, target decel. (m/s²)" if kind == "ccrb" else "test speed (km/h)"
         out += [
             f"### {kind.upper()}: avoided share per point, mean impact speed (km/h) where some were hit; {unit}",
@@ -111,11 +111,8 @@ def euroncap_markdown(table: pd.DataFrame, cfg: Settings) -> list[str]:
             "|---|---|" + "---:|" * len(labels),
         ]
         for (pol, cond), g in k.groupby(["policy", "condition"], sort=False):
-            by = {_point_label(r): r for r in g.itertuples()}
-            cells = [
-                f"{100 * by[lab].avoided:.0f}" + (f" ({by[lab].impact_kmh_mean:.0f})" if by[lab].avoided < 1 else "")
-                for lab in labels
-            ]
+            by = {_point_label(r): (float(r["avoided"]), float(r["impact_kmh_mean"])) for r in g.to_dict("records")}
+            cells = [f"{100 * by[lab][0]:.0f}" + (f" ({by[lab][1]:.0f})" if by[lab][0] < 1 else "") for lab in labels]
             out.append(f"| {pol} | {cond} | " + " | ".join(cells) + " |")
         out.append("")
     return out
