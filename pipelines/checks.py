@@ -7,6 +7,8 @@ not after the HRV sweep.
 
 from __future__ import annotations
 
+import functools
+
 from .settings import Settings
 
 # Sizes that must fit one machine (memory, disk, time): a value above its bound is refused with
@@ -82,11 +84,21 @@ def _within_bounds(cfg: dict) -> None:
             require(node <= bound, path, f"at most {bound:g} ({what})", node)
 
 
+@functools.lru_cache(maxsize=4)
+def _defaults(path: str) -> dict:
+    """The default profile's YAML, read once per process (only read here, never changed)."""
+    from pathlib import Path
+
+    from .config import _read_yaml
+
+    return _read_yaml(Path(path))
+
+
 def validate_config(cfg: Settings) -> Settings:
     """Run every section's checks; returns ``cfg`` (raises ``ConfigError`` naming the key)."""
     from .agents.settings import validate as agents
     from .cnm import validate as cnm
-    from .config import DEFAULT_CONFIG, _read_yaml, require
+    from .config import DEFAULT_CONFIG, require
     from .detect.settings import validate as detect
     from .evaluate import validate as evaluate
     from .features import validate as sweep
@@ -97,7 +109,8 @@ def validate_config(cfg: Settings) -> Settings:
     from .windows import validate as windows
 
     raw = plain(cfg)  # the YAML's shape (read without marking any key as a stage's read)
-    _no_stray_nulls(raw, _read_yaml(DEFAULT_CONFIG))
+    defaults = _defaults(str(DEFAULT_CONFIG))
+    _no_stray_nulls(raw, defaults)
     _finite_numbers(raw)
     require(
         isinstance(cfg.seed, int) and 0 <= cfg.seed < 2**32,
@@ -106,7 +119,7 @@ def validate_config(cfg: Settings) -> Settings:
         cfg.seed,
     )
     _within_bounds(raw)
-    _within_domains(raw, _read_yaml(DEFAULT_CONFIG))
+    _within_domains(raw, defaults)
     # checks across sections (the sections' own validators run inside their stages too)
     from .cnm import by_name
 

@@ -7,7 +7,7 @@ import yaml
 
 from conftest import ROOT
 from pipelines.checks import DOMAINS, domain_of, in_domain, validate_config
-from pipelines.config import load_config
+from pipelines.config import load_config, merge
 from pipelines.errors import ConfigError
 
 
@@ -28,6 +28,7 @@ def numeric_keys(node, prefix=""):
 
 
 DEFAULTS = dict(numeric_keys(yaml.safe_load((ROOT / "configs/default.yaml").read_text())))
+BASE = load_config(None)
 
 # a value outside each kind of domain, of the same type as the valid ones
 OUTSIDE = {"count": -1, "positive_int": 0, "positive": 0.0, "nonneg": -0.5, "unit": 1.5, "open_unit": 1.0}
@@ -78,7 +79,7 @@ def test_the_shipped_profiles_lie_inside_their_domains(profile):
 def test_a_value_outside_its_domain_is_refused_naming_the_key(path):
     bad = outside(domain_of(path), DEFAULTS[path])
     with pytest.raises(ConfigError, match=f"'{path.replace('.', '[.]')}'"):
-        validate_config(load_config(None, nested(path, bad)))  # what every command does first
+        validate_config(merge(BASE, nested(path, bad), "test"))  # what every command does first
 
 
 def test_domains_by_hand():
