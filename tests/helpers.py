@@ -49,3 +49,14 @@ def assert_clean_failure(res, *needles):
     assert len(lines) == 1 and lines[0].startswith("error:"), err
     for needle in needles:
         assert needle in lines[0], (needle, lines[0])
+
+
+def monitor_setup(trained, world):
+    """(config, detector, detector artefact, a quick-cohort recording) for the live-monitor tests."""
+    from pipelines.detect.final import Detector
+
+    cfg, _, _, det_art = trained
+    path = world[3] / "cohort" / "02M_1.edf"
+    if not path.exists():
+        path = sorted((world[3] / "cohort").glob("*_1.edf"))[1]
+    return cfg, Detector(det_art), det_art, path

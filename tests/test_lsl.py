@@ -16,10 +16,10 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT
+from helpers import monitor_setup
 from pipelines import monitor as M
 from pipelines import stream as S
 from pipelines.data import read_edf
-from pipelines.detect.final import Detector
 from pipelines.errors import ConfigError, DataError
 
 pylsl = pytest.importorskip("pylsl", reason="the optional lsl extra (pylsl) is not installed")
@@ -42,11 +42,7 @@ def ecg_outlet(name, rate=FS, labels=("ECG",)):
 
 @pytest.fixture(scope="module")
 def setup(trained, world):
-    cfg, _, _, det_art = trained
-    path = world[3] / "cohort" / "02M_1.edf"
-    if not path.exists():
-        path = sorted((world[3] / "cohort").glob("*_1.edf"))[1]
-    return cfg, Detector(det_art), det_art, path
+    return monitor_setup(trained, world)
 
 
 def start_monitor(args):

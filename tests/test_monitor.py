@@ -9,11 +9,12 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT
+from helpers import monitor_setup
 from pipelines.config import merge
 from pipelines import monitor as M
 from pipelines import stream as S
 from pipelines.data import read_edf
-from pipelines.detect.final import Detector, detect_recording
+from pipelines.detect.final import detect_recording
 from pipelines.errors import ConfigError
 from pipelines.extract import detect_rpeaks
 
@@ -22,11 +23,7 @@ FS = 128
 
 @pytest.fixture(scope="module")
 def setup(trained, world):
-    cfg, _, _, det_art = trained
-    path = world[3] / "cohort" / "02M_1.edf"
-    if not path.exists():
-        path = sorted((world[3] / "cohort").glob("*_1.edf"))[1]
-    return cfg, Detector(det_art), det_art, path
+    return monitor_setup(trained, world)
 
 
 def feed(mon, x, rng):
