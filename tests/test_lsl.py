@@ -222,3 +222,36 @@ def test_rate_watch_judges_lsl_timestamps():
     assert w.mismatch(now=120.0) is None
     w.add(128 * 20, now=160.0)  # a sender whose clock says 40 s for 20 s of samples at 128 Hz
     assert w.mismatch(now=160.0) == pytest.approx(128 * 40 / 60)
+
+
+@pytest.mark.slow
+def test_a_stream_at_another_rate_is_resampled_as_stdin_is(setup, tmp_path):
+    """A 256 Hz LSL stream for a 128 Hz detector: the monitor resamples it in the same one-second
+    polyphase blocks as standard input at --rate 256, so its timeline is that of the resampled samples."""
+    from scipy import signal
+
+    cfg, det, det_art, path = setup
+    x = read_edf(path).ecg[: FS * 600]
+    fast = signal.resample_poly(x, 2, 1).astype(np.float32)
+    name = f"ecg-{uuid.uuid4().hex[:8]}"
+    out = ecg_outlet(name, rate=2 * FS)
+    csv = tmp_path / "fast.csv"
+    proc = start_monitor(["--config", str(ROOT / "configs/quick.yaml"), "monitor", "--lsl", name, "--duration",
+                          "600", "--detector", str(det_art.path), "--overlap", "0.9", "--out", str(csv)])
+    while not out.have_consumers():
+        assert proc.poll() is None, proc.stdout.read().decode()[-2000:]
+        time.sleep(0.05)
+    t0 = pylsl.local_clock()
+    stamps = t0 + np.arange(fast.size) / (2 * FS)
+    for i in range(0, fast.size, 4096):
+        out.push_chunk(fast[i : i + 4096].reshape(-1, 1), stamps[i : i + 4096].tolist())
+    output = proc.communicate(timeout=300)[0].decode()
+    assert proc.returncode == 0, output[-2000:]
+    live = pd.read_csv(csv, keep_default_na=False, na_values=[""])
+    rs = S.StreamResampler(2 * FS, FS)
+    y = np.concatenate([rs.push(fast.astype(float)), rs.push(np.zeros(0), final=True)])
+    mon = M.DrowsinessMonitor(det, cfg, stride=int(round(det.meta["window_s"] * FS * 0.1)))
+    ref = mon.push(y) + mon.close()
+    assert live.sample_time_s.tolist() == [u.time_s for u in ref]
+    assert np.allclose(live.probability, [u.probability for u in ref], atol=1e-5, equal_nan=True)
+    assert live.quality.tolist() == [u.quality for u in ref]
