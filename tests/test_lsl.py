@@ -51,6 +51,23 @@ def start_monitor(args):
                             stderr=subprocess.STDOUT, cwd=ROOT, env=env)
 
 
+def monitor_over_lsl(det_art, out, samples, stamps, csv):
+    """Start the monitor on the outlet's stream (600 s of it), push ``samples`` at ``stamps`` as
+    fast as LSL takes them, and return the monitor's CSV (the flag "nan" kept as a string)."""
+    name = out.get_info().name()
+    proc = start_monitor(["--config", str(ROOT / "configs/quick.yaml"), "monitor", "--lsl", name, "--duration",
+                          "600", "--detector", str(det_art.path), "--overlap", "0.9", "--out", str(csv)])
+    while not out.have_consumers():
+        assert proc.poll() is None, proc.stdout.read().decode()[-2000:]
+        time.sleep(0.05)
+    block = np.asarray(samples, dtype=np.float32).reshape(-1, 1)
+    for i in range(0, block.shape[0], 4096):
+        out.push_chunk(block[i : i + 4096], list(stamps[i : i + 4096]))
+    output = proc.communicate(timeout=300)[0].decode()
+    assert proc.returncode == 0, output[-2000:]
+    return pd.read_csv(csv, keep_default_na=False, na_values=[""])
+
+
 def read_back(name, stop, got):
     """Pull the published θ stream until ``stop`` is set (an inlet drops what it has not pulled
     when its outlet goes away, so it pulls continuously)."""
@@ -130,22 +147,9 @@ def test_a_gap_in_the_timestamps_is_flagged_as_lost_samples(setup, tmp_path):
     hole = slice(FS * 400, FS * 410)
     keep = np.ones(x.size, bool)
     keep[hole] = False
-    name = f"ecg-{uuid.uuid4().hex[:8]}"
-    out = ecg_outlet(name)
-    csv = tmp_path / "gap.csv"
-    proc = start_monitor(["--config", str(ROOT / "configs/quick.yaml"), "monitor", "--lsl", name, "--duration",
-                          "600", "--detector", str(det_art.path), "--overlap", "0.9", "--out", str(csv)])
-    while not out.have_consumers():
-        assert proc.poll() is None, proc.stdout.read().decode()[-2000:]
-        time.sleep(0.05)
-    t0 = pylsl.local_clock()
-    stamps = (t0 + np.arange(x.size) / FS)[keep]
-    sent = x[keep].reshape(-1, 1)
-    for i in range(0, sent.shape[0], 2048):
-        out.push_chunk(sent[i : i + 2048], stamps[i : i + 2048].tolist())
-    output = proc.communicate(timeout=300)[0].decode()
-    assert proc.returncode == 0, output[-2000:]
-    live = pd.read_csv(csv, keep_default_na=False, na_values=[""])  # the flag "nan" stays a string
+    out = ecg_outlet(f"ecg-{uuid.uuid4().hex[:8]}")
+    stamps = (pylsl.local_clock() + np.arange(x.size) / FS)[keep]
+    live = monitor_over_lsl(det_art, out, x[keep], stamps, tmp_path / "gap.csv")
     lost = x.astype(float)
     lost[hole] = np.nan
     mon = M.DrowsinessMonitor(det, cfg, stride=int(round(det.meta["window_s"] * FS * 0.1)))
@@ -233,21 +237,9 @@ def test_a_stream_at_another_rate_is_resampled_as_stdin_is(setup, tmp_path):
     cfg, det, det_art, path = setup
     x = read_edf(path).ecg[: FS * 600]
     fast = signal.resample_poly(x, 2, 1).astype(np.float32)
-    name = f"ecg-{uuid.uuid4().hex[:8]}"
-    out = ecg_outlet(name, rate=2 * FS)
-    csv = tmp_path / "fast.csv"
-    proc = start_monitor(["--config", str(ROOT / "configs/quick.yaml"), "monitor", "--lsl", name, "--duration",
-                          "600", "--detector", str(det_art.path), "--overlap", "0.9", "--out", str(csv)])
-    while not out.have_consumers():
-        assert proc.poll() is None, proc.stdout.read().decode()[-2000:]
-        time.sleep(0.05)
-    t0 = pylsl.local_clock()
-    stamps = t0 + np.arange(fast.size) / (2 * FS)
-    for i in range(0, fast.size, 4096):
-        out.push_chunk(fast[i : i + 4096].reshape(-1, 1), stamps[i : i + 4096].tolist())
-    output = proc.communicate(timeout=300)[0].decode()
-    assert proc.returncode == 0, output[-2000:]
-    live = pd.read_csv(csv, keep_default_na=False, na_values=[""])
+    out = ecg_outlet(f"ecg-{uuid.uuid4().hex[:8]}", rate=2 * FS)
+    stamps = pylsl.local_clock() + np.arange(fast.size) / (2 * FS)
+    live = monitor_over_lsl(det_art, out, fast, stamps, tmp_path / "fast.csv")
     rs = S.StreamResampler(2 * FS, FS)
     y = np.concatenate([rs.push(fast.astype(float)), rs.push(np.zeros(0), final=True)])
     mon = M.DrowsinessMonitor(det, cfg, stride=int(round(det.meta["window_s"] * FS * 0.1)))
