@@ -23,17 +23,24 @@ SMALL = {"num_envs": 4, "learning_starts": 200, "batch_size": 32, "buffer_size":
          "guided_episodes": 4, "epsilon_decay_episodes": 8, "shared_layers": [32, 64, 32], "stream_layers": [32, 16]}
 
 
+FIRST_LAYER = (5, 32)  # observations (5 columns) into the first shared layer
+
+
 @pytest.mark.parametrize("shape", [(5, 32), (32, 16), (16, 6), (16, 1), (64, 1), (128, 256), (256, 128), (64, 6)])
 @pytest.mark.parametrize("S", [2, 5])
 @pytest.mark.parametrize("n", [1, 16, 33, 128])
 def test_a_stacked_layer_computes_each_seed_as_a_stack_of_one(shape, S, n):
-    """Forward and all three gradients, bit for bit (the value head's single output included,
-    where BLAS rounds a lone matrix-vector product differently from a batch)."""
+    """Forward and every gradient training computes, bit for bit (the value head's single output
+    included, where BLAS rounds a lone matrix-vector product differently from a batch). The
+    trunk's first layer takes the observations, which carry no gradient: its input gradient is
+    never computed in training (on some CPUs, e.g. an AMD EPYC's, a batched (33, 32) x (32, 5)
+    product rounds differently from a lone one), so it is checked absent, not equal."""
     torch.manual_seed(S * 1000 + n)
     layers = [torch.nn.Linear(*shape) for _ in range(S)]
     many, one = StackedLinear(layers), StackedLinear(layers[1:2])
-    x = torch.randn(S, n, shape[0], requires_grad=True)
-    x1 = x[1:2].detach().clone().requires_grad_()
+    hidden = shape != FIRST_LAYER
+    x = torch.randn(S, n, shape[0], requires_grad=hidden)
+    x1 = x[1:2].detach().clone().requires_grad_(hidden)
     g = torch.randn(S, n, shape[1])
     y, y1 = many(x), one(x1)
     (y * g).sum().backward()
@@ -41,7 +48,10 @@ def test_a_stacked_layer_computes_each_seed_as_a_stack_of_one(shape, S, n):
     assert torch.equal(y[1], y1[0])
     assert torch.equal(many.weight.grad[1], one.weight.grad[0])
     assert torch.equal(many.bias.grad[1], one.bias.grad[0])
-    assert torch.equal(x.grad[1], x1.grad[0])
+    if hidden:
+        assert torch.equal(x.grad[1], x1.grad[0])
+    else:
+        assert x.grad is None and x1.grad is None
 
 
 @pytest.mark.parametrize("dueling", [True, False])
