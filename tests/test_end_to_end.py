@@ -22,7 +22,11 @@ def e2e(tmp_path_factory):
     profile["cnm"] = {"configs": ["C6400_N6_M72", "C10240_N2_M50"]}
     profile["detect"].update({"max_epochs": 4, "benchmark_models": ["rnn", "lstm", "gru", "cnn_lstm", "ae_lstm"]})
     profile["agent"].update({"episodes": 12, "checkpoint_every": 6, "learning_starts": 500})
-    profile["evaluate"] = {"scenarios": 24, "batch": 24, "robustness_scenarios": 6, "delays_s": [0.0, 0.5]}
+    # a rollout costs its steps, almost whatever its batch: 15-s episodes, the 30 Euro NCAP points
+    # in one batch and the robustness sweeps on one suite keep every code path at half the cost
+    profile["sim"] = {"episode_s": 15.0}
+    profile["evaluate"] = {"scenarios": 24, "batch": 30, "robustness_scenarios": 6, "delays_s": [0.0, 0.5],
+                           "robustness_suites": ["stress"]}
     cfg = tmp_path / "e2e.yaml"
     cfg.write_text(yaml.safe_dump(profile))
     base = [sys.executable, "-m", "drowsycli.main", "--config", str(cfg), "--artifacts", str(tmp_path / "art")]

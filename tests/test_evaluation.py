@@ -258,8 +258,10 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     from pipelines.cache import ArtifactStore
     from pipelines.evaluate import evaluate
 
+    # batch 30: the 30 Euro NCAP points in one simulator batch per policy and condition (the
+    # cost of a rollout is its steps, almost whatever the batch)
     cfg = load_config(None, {"evaluate": {"robustness": True, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
-                                          "batch": 8, "hard_fraction_min": 0.0, "n_jobs": 2,
+                                          "batch": 30, "hard_fraction_min": 0.0, "n_jobs": 2,
                                           "euroncap": {"repeats": 1}}})
     runs = {}
     for algo, blind in (("dd-dqn", False), ("dd-dqn-blind", True)):
@@ -373,7 +375,8 @@ def test_a_held_out_family_is_never_drawn_in_training_or_selection_and_is_report
     from pipelines.sim.scenarios import draw_scenario
 
     cfg = load_config(None, {"evaluate": {"robustness": True, "robustness_scenarios": 6, "delays_s": [0.0],
-                                          "batch": 8, "hard_fraction_min": 0.0, "n_jobs": 1}})
+                                          "robustness_suites": ["stress"], "batch": 8, "hard_fraction_min": 0.0,
+                                          "n_jobs": 1}})
     held = heldout_config(cfg, "cut_in")
     train_kinds = {draw_scenario(s, held).kind for s in scenario_ids("train", 0, 400)}
     select_kinds = {draw_scenario(s, held).kind for s in validation_seeds(held, 200) + final_seeds(held)}
@@ -391,8 +394,8 @@ def test_a_held_out_family_is_never_drawn_in_training_or_selection_and_is_report
                                                    "dueling": True, "blind": False}))
         tagged[name] = dataclasses.make_dataclass("A", ["path", "key"])(d, f"k-{name}")
     runs["dd-dqn"] = {0: tagged["full"]}
-    art = evaluate(cfg, ArtifactStore(tmp_path / "store"), ["dd-dqn", "idm"], runs, 8,
-                   heldout_runs={"cut_in": tagged["held"]})
+    art = evaluate(cfg, ArtifactStore(tmp_path / "store"), ["dd-dqn", "idm"], runs, 8, suite="stress",
+                   heldout_runs={"cut_in": tagged["held"]})  # the study needs one suite, not all three
     assert art.manifest["inputs"]["heldout/cut_in"] == "k-held"
     h = pd.read_csv(art.file("heldout_families.csv"))
     assert set(h.suite) == {"cut_in"} and len(h) == 4

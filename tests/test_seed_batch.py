@@ -68,6 +68,22 @@ def test_the_stacked_network_is_its_seeds_networks(dueling):
             assert torch.equal(own.state_dict()[k], v), k  # the exported weights are the seed's own
 
 
+@pytest.mark.parametrize("dueling", [True, False])
+@pytest.mark.parametrize("n", [1, 7, 500])
+def test_the_policys_plain_q_function_is_forward_bit_for_bit(dueling, n):
+    """The greedy policy's hot path (``QNetwork.q_function``) computes what ``forward`` does,
+    and follows the parameters when they change in place (a loaded or trained network)."""
+    torch.manual_seed(n)
+    net = QNetwork(7, 6, [32, 64, 32], [32, 16], dueling)
+    q = net.q_function()
+    obs = torch.randn(n, 7)
+    with torch.no_grad():
+        assert torch.equal(q(obs), net(obs))
+        for p in net.parameters():
+            p.mul_(-1.5)
+        assert torch.equal(q(obs), net(obs))
+
+
 def envs_for(cfg, configs):
     return [VectorLongitudinalEnv(c.num_envs, cfg, seed=c.seed, blind=c.blind) for c in configs]
 

@@ -31,7 +31,10 @@ def reads(tmp_path_factory):
                       "epsilon_decay_episodes": 2, "checkpoint_every": 2, "select_after": 2, "select_every": 1,
                       "select_scenarios": 2, "algos": ["dd-dqn", "dqn"], "seeds": [0], "algo_seeds": {"dd-dqn": [0]},
                       "n_jobs": 1, "demonstrations": {"episodes": 4, "pretrain_updates": 20}},
-            "evaluate": {"scenarios": 4, "batch": 4, "robustness_scenarios": 2, "delays_s": [0.0, 0.5],
+            # a rollout costs its steps, almost whatever its batch: short episodes, one batch for
+            # the 30 Euro NCAP points
+            "sim": {"episode_s": 15.0},
+            "evaluate": {"scenarios": 4, "batch": 30, "robustness_scenarios": 2, "delays_s": [0.0, 0.5],
                          "hard_fraction_min": 0.0},
             "paths": {"results_dir": str(tmp_path_factory.mktemp("results"))}}
     log: set = set()

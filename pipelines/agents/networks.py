@@ -4,7 +4,10 @@ batched matrix products) so that seeds train as one computation (``dqn.Learner``
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -33,6 +36,35 @@ class QNetwork(nn.Module):
         if not self.dueling:
             return adv
         return self.value(z) + adv - adv.mean(dim=1, keepdim=True)  # paper Eq. dueling aggregation
+
+    def q_function(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """``forward`` as a plain function of the observations: the same operations on the same
+        parameters (so the same floats, tested), without ``nn.Module``'s dispatch per layer,
+        which costs more than the products themselves at a policy's batch sizes."""
+
+        def steps(seq: nn.Module) -> list:  # Linear -> its (weight, bias), ReLU -> None, in forward order
+            return [
+                (m.weight, m.bias) if isinstance(m, nn.Linear) else None
+                for m in seq.modules()
+                if isinstance(m, (nn.Linear, nn.ReLU))
+            ]
+
+        trunk, advantage = steps(self.trunk), steps(self.advantage)
+        value = steps(self.value) if self.dueling else []
+
+        def run(path, x):
+            for step in path:
+                x = torch.relu(x) if step is None else F.linear(x, *step)
+            return x
+
+        def q(obs: torch.Tensor) -> torch.Tensor:
+            z = run(trunk, obs)
+            adv = run(advantage, z)
+            if not value:
+                return adv
+            return run(value, z) + adv - adv.mean(dim=1, keepdim=True)
+
+        return q
 
 
 class StackedLinear(nn.Module):

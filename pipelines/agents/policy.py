@@ -7,6 +7,7 @@ selection read them through this module, so neither depends on the other.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from ..errors import DrowsyError
 from ..settings import Settings
 from ..sim.core import N_ACTIONS, THETA
 from ..threads import torch_threads  # noqa: F401  (re-exported)
+from .networks import QNetwork
 
 
 class GreedyPolicy:
@@ -23,20 +25,21 @@ class GreedyPolicy:
 
     def __init__(self, net: torch.nn.Module, blind: bool = False):
         self.net, self.blind = net, blind
+        # the hot path of every rollout: QNetwork's forward without per-layer module dispatch
+        self._q: Callable[[torch.Tensor], torch.Tensor] = net.q_function() if isinstance(net, QNetwork) else net
 
     def __call__(self, obs):
         x = np.array(np.atleast_2d(obs), dtype=np.float32)
         if self.blind:
             x[:, THETA] = 0.0
         with torch.no_grad():
-            return self.net(torch.from_numpy(x)).argmax(1).numpy()
+            return self._q(torch.from_numpy(x)).argmax(1).numpy()
 
 
 def load_policy(art_or_dir, cfg: Settings | None = None) -> tuple[torch.nn.Module, dict]:
     """The exported policy (online Q-network) and its description; checks the spaces (against
     the observation ``cfg`` makes, when given: a policy trained on other columns is refused)."""
     from ..sim.core import history_of, observation_names
-    from .networks import QNetwork
 
     path = Path(getattr(art_or_dir, "path", art_or_dir))
     meta_file, weights = path / "policy.json", path / "policy.pt"
