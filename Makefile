@@ -6,9 +6,11 @@ STAMP  := $(VENV)/.installed
 CONFIG ?= configs/default.yaml
 DROWSY := $(BIN)/drowsy --config $(CONFIG)
 # test files spread over the cores (pytest-xdist), each file on one worker so that its
-# module-scoped fixtures (a whole quick pipeline, for one) are built once
+# module-scoped fixtures (a whole quick pipeline, for one) are built once; in the order
+# tests/conftest.py gives them (the longest first: xdist's own order, most tests first, left
+# the end-to-end chain running alone at the end)
 TEST_WORKERS ?= auto
-PYTEST := $(BIN)/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile
+PYTEST := $(BIN)/python -m pytest -q -p no:cacheprovider -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 .PHONY: all quick paper test test-fast venv clean browser-check
 

@@ -91,3 +91,15 @@ def trained(world):
     cfg_final = merge(cfg, {"detect": {"max_epochs": 40, "patience": 8}}, "test")
     det = train_detector(cfg_final, store, hrv_arts[sel["cnm"]], sel)
     return cfg_final, store, bench, det
+
+
+# The longest test files first (seconds on a 2-core machine, `pytest --durations`): `make test`
+# hands whole files to the cores (xdist's loadfile), so starting the longest ones first keeps
+# both cores busy to the end instead of leaving the end-to-end chain running alone.
+LONGEST_FIRST = ["test_end_to_end.py", "test_monitor.py", "test_evaluation.py", "test_detect.py",
+                 "test_stages.py", "test_loso.py", "test_agents.py", "test_seed_batch.py", "test_lsl.py"]
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the rest keep their order
