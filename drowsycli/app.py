@@ -197,6 +197,13 @@ def main(
     no_upstream: bool = typer.Option(
         False, "--no-upstream", metavar=FLAG, help="Fail, listing them, instead of building missing upstream stages."
     ),
+    no_size_limits: bool = typer.Option(
+        False,
+        "--no-size-limits",
+        metavar=FLAG,
+        help="Accept sizes above the bounds that keep a run on one machine (pipelines/checks.py SIZE_BOUNDS), "
+        "for a machine that can take them.",
+    ),
     results: Optional[Path] = typer.Option(
         None,
         "--results",
@@ -209,6 +216,9 @@ def main(
     ),
 ) -> None:
     ctx.obj = State(config, artifacts, seed, quiet, debug, no_upstream, results)
+    from pipelines.checks import lift_size_bounds
+
+    lift_size_bounds(no_size_limits)  # set on every invocation: nothing carries over in one process
     import shlex
 
     import pipelines.cache

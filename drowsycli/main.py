@@ -27,6 +27,7 @@ GLOBAL_OPTIONS = {
     "-q": 0,
     "--debug": 0,
     "--no-upstream": 0,
+    "--no-size-limits": 0,
     "--results": 1,
 }
 

@@ -13,7 +13,9 @@ from .settings import Settings
 
 # Sizes that must fit one machine (memory, disk, time): a value above its bound is refused with
 # the reason, before any work, instead of a worker killed for memory an hour later. (The
-# replay memory is checked against the machine's memory by train-agent itself.)
+# replay memory is checked against the machine's memory by train-agent itself.) A user whose
+# machine can take more lifts them for one command: `drowsy --no-size-limits ...`
+# (``lift_size_bounds``); the domains (finite, positive, ...) still hold.
 SIZE_BOUNDS: dict[str, tuple[float, str]] = {
     "synth.subjects": (1000, "subjects in a synthetic cohort"),
     "synth.trials": (100, "trials per subject"),
@@ -73,15 +75,30 @@ def _no_stray_nulls(cfg: Settings, defaults: dict, prefix: str = "") -> None:
             raise ConfigError(f"config key '{path}' must not be null (its default is {d!r})")
 
 
+_BOUNDS = {"lifted": False}
+
+
+def lift_size_bounds(lifted: bool = True) -> None:
+    """``--no-size-limits``: this process checks no ``SIZE_BOUNDS`` (a config's keys and the count
+    options alike)."""
+    _BOUNDS["lifted"] = lifted
+
+
+def size_bounds_lifted() -> bool:
+    return _BOUNDS["lifted"]
+
+
 def _within_bounds(cfg: dict) -> None:
     from .config import require
 
+    if _BOUNDS["lifted"]:
+        return
     for path, (bound, what) in SIZE_BOUNDS.items():
         node = cfg
         for part in path.split("."):
             node = dict.__getitem__(node, part)
         if isinstance(node, (int, float)) and not isinstance(node, bool):
-            require(node <= bound, path, f"at most {bound:g} ({what})", node)
+            require(node <= bound, path, f"at most {bound:g} ({what}; --no-size-limits lifts this bound)", node)
 
 
 @functools.lru_cache(maxsize=4)

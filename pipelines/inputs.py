@@ -66,11 +66,15 @@ def recording_path(path: Path) -> None:
 
 def count(value: int, option: str, key: str) -> int:
     """A count option within the bound of the config key it stands for (pipelines.checks)."""
-    from .checks import SIZE_BOUNDS
+    from .checks import SIZE_BOUNDS, size_bounds_lifted
 
     bound, what = SIZE_BOUNDS[key]
-    if not 1 <= value <= bound:
-        raise ConfigError(f"{option} {value}: expected at least 1 and at most {bound:g} ({what}, as {key})")
+    if value < 1:
+        raise ConfigError(f"{option} {value}: expected at least 1")
+    if value > bound and not size_bounds_lifted():
+        raise ConfigError(
+            f"{option} {value}: expected at most {bound:g} ({what}, as {key}; --no-size-limits lifts this bound)"
+        )
     return value
 
 

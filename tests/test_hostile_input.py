@@ -60,6 +60,34 @@ def test_a_nonsense_option_is_refused_before_any_work(tmp_path, args, needles):
     assert_refused(run(tmp_path, *args), tmp_path, *needles)
 
 
+def test_no_size_limits_lifts_only_the_size_bounds_and_only_for_that_command(tmp_path):
+    """A size above its bound is refused with the way out named; ``--no-size-limits`` accepts
+    it (the domains still hold: an infinite value is still refused), and the next command
+    without the flag is bounded again (the switch is per invocation, not per process)."""
+    from pipelines.checks import size_bounds_lifted
+    from pipelines.inputs import count
+
+    big = "sim: {episode_s: 7200.0}\n"
+    assert_refused(run(tmp_path, "config", "show", config=big), tmp_path, "sim.episode_s", "--no-size-limits")
+    res = run(tmp_path, "--no-size-limits", "config", "show", config=big)
+    assert res.exit_code == 0 and "7200" in res.output, res.output
+    res = run(tmp_path, "--no-size-limits", "config", "show", config="sim: {episode_s: .inf}\n")
+    assert res.exit_code != 0 and "finite" in res.output, res.output
+    assert_refused(run(tmp_path, "config", "show", config=big), tmp_path, "at most 3600")
+    assert not size_bounds_lifted()
+    with pytest.raises(Exception, match="--no-size-limits lifts this bound"):
+        count(2_000_000, "--scenarios", "evaluate.scenarios")
+    with pytest.raises(Exception, match="at least 1"):
+        count(0, "--scenarios", "evaluate.scenarios")
+    from pipelines.checks import lift_size_bounds
+
+    lift_size_bounds()
+    try:
+        assert count(2_000_000, "--scenarios", "evaluate.scenarios") == 2_000_000
+    finally:
+        lift_size_bounds(False)
+
+
 @pytest.mark.parametrize("args", [
     ["--results", "/proc/drowsy/results", "extract"],
     ["monitor", "-", "--out", "/proc/drowsy/live.csv"],
