@@ -54,7 +54,7 @@ def main() -> None:
         timelines[stem] = (frame, alarm.episodes_of(data / f"{stem}.edf", events, cfg["extract"]["window_s"]))
     print(f"{len(timelines)} recordings from {tl.path.name}; cohort {data.name}")
     if args.floor:
-        floor(timelines, cfg["alarm"]["alert_margin_s"])
+        floor(timelines, cfg["alarm"]["alert_margin_s"], cfg["alarm"]["grace_s"])
     print("| consecutive | P level | refractory_s | detected | median delay (s) | false alarms / alert h |")
     print("|---|---|---|---|---|---|")
     for k, level, refractory in itertools.product([1, 2, 3, 4, 6], [0.0, 0.6, 0.7, 0.8, 0.9], [120.0, 300.0]):
@@ -81,23 +81,25 @@ def bouts(episodes: list[tuple[float, float]]) -> list[tuple[float, float]]:
     return [(a, b) for a, b in out]
 
 
-def floor(timelines: dict, margin_s: float) -> None:
+def floor(timelines: dict, margin_s: float, grace_s: float) -> None:
+    """A bout counts as reached by an update from its onset to ``grace_s`` after its end (the
+    window ``alarm.score`` gives an alarm); alert updates are ``margin_s`` from every episode."""
     levels = [("own threshold", None), ("p >= 0.5", 0.5), ("p >= 0.8", 0.8), ("p >= 0.9", 0.9)]
     merged = {s: bouts(e) for s, (_, e) in timelines.items()}
-    print(f"\n{sum(len(e) for _, e in timelines.values())} episodes in {sum(map(len, merged.values()))} bouts")
+    n_bouts = sum(map(len, merged.values()))
+    print(f"\n{sum(len(e) for _, e in timelines.values())} episodes in {n_bouts} bouts")
     print("| first update at | bouts reached | median delay from bout onset (s) |\n|---|---|---|")
     for label, level in levels:
         delays, reached = [], 0
         for s, (f, _) in timelines.items():
             hit = f.decision == 1 if level is None else f.probability.fillna(0) >= level
             for a, b in merged[s]:
-                t = f.time_s[hit & (f.time_s >= a) & (f.time_s <= b + 120)]
+                t = f.time_s[hit & (f.time_s >= a) & (f.time_s <= b + grace_s)]
                 if len(t):
                     reached += 1
                     delays.append(float(t.iloc[0] - a))
-        n = sum(map(len, merged.values()))
         med = float(pd.Series(delays).median()) if delays else float("nan")
-        print(f"| {label} | {reached} of {n} | {med:.0f} |")
+        print(f"| {label} | {reached} of {n_bouts} | {med:.0f} |")
     print("\n| time on task (s) | alert updates | flagged |\n|---|---|---|")
     for lo, hi in ((0, 900), (900, 1800), (1800, 3600), (3600, float("inf"))):
         n = flagged = 0

@@ -19,6 +19,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from pipelines.agents.networks import QNetwork  # noqa: E402
+from pipelines.config import load_config  # noqa: E402
 
 
 def per_call_us(fn, x, reps: int) -> float:
@@ -34,7 +35,8 @@ def per_call_us(fn, x, reps: int) -> float:
 def main() -> None:
     torch.set_num_threads(1)  # as in every rollout (evaluate/runs.py)
     torch.manual_seed(0)
-    net = QNetwork(5, 6, [128, 256, 128], [128, 64], dueling=True)  # the paper's sizes
+    agent = load_config(None).agent  # the default profile's network (the paper's sizes)
+    net = QNetwork(5, 6, list(agent.shared_layers), list(agent.stream_layers), dueling=True)
     q = net.q_function()
     print("| batch | nn.Module (us) | q_function (us) | ratio |\n|---|---|---|---|")
     with torch.no_grad():
