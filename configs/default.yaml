@@ -486,6 +486,7 @@ evaluate:
   hard_fraction_min: 0.3     # the scenario mix must hold at least this share of hard decelerations + emergency stops
   batch: 500                 # scenarios simulated at once
   n_jobs: 0                  # rollout processes (0: all cores); results do not depend on it
+  rollout_slots: 4000        # most scenarios one simulator plays at once (policies, seeds and conditions together); results do not depend on it
   phase_speed_tolerance_mps: 0.5   # |v_ego - v_lead| below this counts as 'following' (paper's v_rel ~ 0)
   robustness: true           # delay sweep, impairment source and road friction (drowsy condition)
   robustness_suites: [stress, paper]

@@ -26,6 +26,7 @@ SIZE_BOUNDS: dict[str, tuple[float, str]] = {
     "evaluate.scenarios": (1_000_000, "scenarios per suite"),
     "evaluate.robustness_scenarios": (1_000_000, "scenarios per robustness point"),
     "evaluate.batch": (1_000_000, "scenarios per simulator batch"),
+    "evaluate.rollout_slots": (10_000_000, "scenarios per simulator call"),
     "agent.episodes": (1_000_000_000, "training episodes"),
     "agent.num_envs": (4096, "parallel environments"),
     # absurd values at load; whether the runs trained at once fit this machine, train-agent checks

@@ -322,6 +322,7 @@ STAGES: dict[str, Stage] = {
                 "evaluate.scenarios",
                 "evaluate.drowsiness",
                 "evaluate.n_jobs",
+                "evaluate.rollout_slots",
             ),
             modules=(
                 "evaluate/__init__.py",

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..rollout import run_episodes
+from ..rollout import Group, run_groups
 from ..seeds import scenario_ids
 from ..settings import Settings
 
@@ -27,9 +27,9 @@ def validation_record(cfg: Settings, policy, seeds: list[int], theta_provider=No
     """The greedy ``policy`` over ``seeds``, drowsy and alert each, by the evaluation's own
     metric (no collision and keeping up), on scenarios the evaluation never uses: success over
     all of them, mean return, and the success of the worst (family, condition)."""
-    rows = []
-    for condition in ("drowsy", "alert"):
-        rows += run_episodes(cfg, policy, seeds, condition, theta_provider)[0]
+    # both conditions in one simulator: the rows each gets alone (rollout.run_groups)
+    played = run_groups(cfg, [Group(policy, seeds, condition) for condition in ("drowsy", "alert")], theta_provider)
+    rows = [row for part, _ in played for row in part]
     by_family = pd.DataFrame(rows).groupby(["kind", "condition"]).success_ours.mean()
     return {
         "val_success": round(float(np.mean([r["success_ours"] for r in rows])), 6),

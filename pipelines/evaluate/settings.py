@@ -33,6 +33,7 @@ def validate(cfg: Settings, suite: str, n_scenarios: int) -> None:
     require(n_scenarios >= 1, "--scenarios / evaluate.scenarios", "at least 1", n_scenarios)
     require(e.batch >= 1, "evaluate.batch", "at least 1", e.batch)
     require(e.n_jobs >= 0, "evaluate.n_jobs", "0 (all cores) or a positive count", e.n_jobs)
+    require(e.rollout_slots >= 1, "evaluate.rollout_slots", "at least 1", e.rollout_slots)
     require(
         e.drowsiness in ("detector", "scripted"),
         "evaluate.drowsiness / --drowsiness",

@@ -9,7 +9,7 @@ import pandas as pd
 from ..cache import Artifact, ArtifactStore
 from ..progress import Progress, ensure
 from ..reads import stage_function
-from ..rollout import evaluation_seeds
+from ..rollout import Group, evaluation_seeds
 from ..settings import Settings
 from ..sim.scenarios import draw_scenario, suite_kinds
 from ..stages import cache_params
@@ -75,13 +75,16 @@ def evaluate(
             for cond in ("drowsy", "alert")
             for a in range(0, len(suite_seeds[su]), batch)
         ]
-        jobs = [
+        groups = [
             (
-                resolved[name][agent_seed],
-                suite_seeds[su][a : a + batch],
-                cond,
-                suite_kinds(cfg, su),
-                batch if first else 0,
+                Group(
+                    resolved[name][agent_seed],
+                    suite_seeds[su][a : a + batch],
+                    cond,
+                    suite_kinds(cfg, su),
+                    batch if first else 0,
+                ),
+                None,
             )
             for su, name, agent_seed, cond, a, first in tasks
         ]
@@ -89,7 +92,7 @@ def evaluate(
             f"evaluate: {len(policies)} policies x {n_scenarios} x 2 x {len(suites)} suite(s)", total=len(tasks)
         ) as adv:
             for (su, name, agent_seed, cond, _, first), (part, traces) in zip(
-                tasks, rollouts(cfg, provider, jobs, adv)
+                tasks, rollouts(cfg, provider, groups, adv)
             ):
                 rows += [dict(r, policy=name, agent_seed=agent_seed, suite=su) for r in part]
                 if first:

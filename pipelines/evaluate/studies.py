@@ -2,19 +2,23 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from ..config import merge
 from ..plotting import pyplot
-from ..rollout import evaluation_seeds
+from ..rollout import Group, evaluation_seeds
 from ..settings import Settings
 from ..sim.scenarios import suite_kinds
 from .runs import rollouts
 
 
-def heldout_study(cfg: Settings, trained_with: object, held_out: dict, provider, progress) -> pd.DataFrame:
+def heldout_study(
+    cfg: Settings, trained_with: Callable[[np.ndarray], np.ndarray], held_out: dict, provider, progress
+) -> pd.DataFrame:
     """Each held-out family, drowsy and alert, on ``robustness_scenarios`` evaluation scenarios of
     that family only: the agent trained on the whole mix vs the same algorithm and seed trained
     without the family (``held_out[family]``)."""
@@ -26,10 +30,10 @@ def heldout_study(cfg: Settings, trained_with: object, held_out: dict, provider,
         for label, policy in (("trained with it", trained_with), ("held out in training", pol))
         for cond in ("drowsy", "alert")
     ]
-    jobs = [(policy, seeds, cond, [fam], 0) for fam, _, policy, cond in cells]
+    groups = [(Group(policy, seeds, cond, [fam]), None) for fam, _, policy, cond in cells]
     rows = []
-    with progress.task("evaluate: held-out families", total=len(jobs)) as adv:
-        for (fam, label, _, cond), (part, _) in zip(cells, rollouts(cfg, provider, jobs, adv)):
+    with progress.task("evaluate: held-out families", total=len(groups)) as adv:
+        for (fam, label, _, cond), (part, _) in zip(cells, rollouts(cfg, provider, groups, adv)):
             d = pd.DataFrame(part)
             rows.append(
                 {
@@ -65,11 +69,14 @@ def robustness(cfg: Settings, policies: dict, provider, out: Path, progress) -> 
         for name in policies
     ]
     with progress.task("evaluate: robustness studies", total=len(tasks)) as adv:
-        jobs = [
-            (policies[name], seeds, "drowsy", suite_kinds(merge(cfg, {"sim": override}, "robustness"), su), 0, override)
+        groups = [
+            (
+                Group(policies[name], seeds, "drowsy", suite_kinds(merge(cfg, {"sim": override}, "robustness"), su)),
+                override,
+            )
             for su, _, override, _, name in tasks
         ]
-        results = [rows for rows, _ in rollouts(cfg, provider, jobs, adv)]
+        results = [rows for rows, _ in rollouts(cfg, provider, groups, adv)]
     for (su, study, _, value, name), part in zip(tasks, results):
         d = pd.DataFrame(part)
         rows.append(

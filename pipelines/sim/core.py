@@ -322,6 +322,43 @@ def make_episode(
     return Episode(scenario, lead_v, np.asarray(theta[0], np.int8), np.asarray(theta[1], np.int8))
 
 
+class GroupedGenerator:
+    """Several random streams behind one generator's interface, one per group of consecutive
+    slots: a draw of shape ``(B, ...)`` is each group's draw for its own rows, concatenated, so
+    every slot gets the radar noise it gets when its group is simulated alone (``start_groups``).
+    Only whole-batch draws are defined (a group's rows cannot be drawn without the others')."""
+
+    def __init__(self, generators: list[np.random.Generator], sizes: list[int]):
+        self.generators, self.sizes = generators, sizes
+
+    def _draw(self, method: str, shape: tuple) -> np.ndarray:
+        if shape[0] != sum(self.sizes):
+            raise ValueError(f"a grouped draw covers all {sum(self.sizes)} slots, not {shape[0]}")
+        out = np.empty(shape)
+        i = 0
+        for g, n in zip(self.generators, self.sizes):  # each stream fills its rows in place, in C order
+            getattr(g, method)(out=out[i : i + n])
+            i += n
+        return out
+
+    def random(self, shape: tuple) -> np.ndarray:
+        return self._draw("random", shape)
+
+    def standard_normal(self, shape: tuple) -> np.ndarray:
+        return self._draw("standard_normal", shape)
+
+
+def _theta(cfg: Settings, seed: int, condition: str, provider, n_decisions: int):
+    """θ (detected, true) of scenario ``seed``: ``provider(seed, condition)`` or scripted on / off."""
+    from .drowsiness import scripted
+
+    if provider is not None:
+        return provider(seed, condition)
+    s = cfg.sim
+    on = "on" if condition == "drowsy" else "off"
+    return scripted(on, n_decisions, np.random.default_rng(seed), s.drowsiness, s.dt * s.decision_every)
+
+
 def start_batch(
     cfg: Settings,
     seeds: list[int],
@@ -332,23 +369,32 @@ def start_batch(
 ) -> BatchedSimulator:
     """A simulator playing scenarios ``seeds``, drowsy or alert: θ from ``provider(seed, condition)``
     (detector timelines) or, without one, scripted on / off."""
-    from .drowsiness import scripted
     from .scenarios import draw_scenario
 
-    s = cfg.sim
-    step_s = s.dt * s.decision_every
     sim = BatchedSimulator(cfg, len(seeds), seed=seeds[0] if sim_seed is None else sim_seed)
     for i, sd in enumerate(seeds):
-        if provider is not None:
-            theta = provider(sd, condition)
-        else:
-            theta = scripted(
-                "on" if condition == "drowsy" else "off",
-                sim.n_decisions,
-                np.random.default_rng(sd),
-                s.drowsiness,
-                step_s,
-            )
+        theta = _theta(cfg, sd, condition, provider, sim.n_decisions)
         sim.reset_slot(i, make_episode(draw_scenario(sd, cfg, kinds), cfg, theta), sense=False)
     sim.sense(np.arange(len(seeds)))
     return sim
+
+
+def start_groups(cfg: Settings, groups: list[tuple[list[int], str, list[str] | None]], provider=None):
+    """One simulator playing several ``start_batch`` calls at once: each group ``(seeds,
+    condition, kinds)`` on consecutive slots with the radar stream ``start_batch`` gives it, so
+    each slot plays exactly what it plays in its own batch (the dynamics and the radar work slot
+    by slot). Returns the simulator and each group's slots."""
+    from .scenarios import draw_scenario
+
+    sizes = [len(seeds) for seeds, _, _ in groups]
+    sim = BatchedSimulator(cfg, sum(sizes))
+    sim.rng = GroupedGenerator([np.random.default_rng([seeds[0], 31337]) for seeds, _, _ in groups], sizes)  # type: ignore[assignment]
+    slots, i = [], 0
+    for seeds, condition, kinds in groups:
+        slots.append(slice(i, i + len(seeds)))
+        for sd in seeds:
+            theta = _theta(cfg, sd, condition, provider, sim.n_decisions)
+            sim.reset_slot(i, make_episode(draw_scenario(sd, cfg, kinds), cfg, theta), sense=False)
+            i += 1
+    sim.sense(np.arange(sim.B))
+    return sim, slots

@@ -56,6 +56,7 @@ class EvaluateSettings(Section):
     hard_fraction_min: float
     batch: int
     n_jobs: int
+    rollout_slots: int
     phase_speed_tolerance_mps: float
     robustness: bool
     robustness_suites: list
