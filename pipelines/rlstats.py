@@ -34,7 +34,6 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from scipy.stats import trim_mean
 
 
 def _matrix(scores: np.ndarray) -> np.ndarray:
@@ -47,6 +46,8 @@ def _matrix(scores: np.ndarray) -> np.ndarray:
 def iqm(scores: np.ndarray) -> np.ndarray:
     """Interquartile mean over all runs and tasks (along the last two axes)."""
     a = np.asarray(scores, dtype=float)
+    from scipy.stats import trim_mean  # here: scipy.stats costs a second to import
+
     return trim_mean(a.reshape(*a.shape[:-2], -1), 0.25, axis=-1)
 
 

@@ -24,11 +24,36 @@ modern way), ``markdown``, ``figures``, ``studies`` (robustness and held-out fam
 ``stage`` (``drowsy evaluate`` itself).
 """
 
-from .runs import rollouts
-from .settings import STAGE, SUITES, check_policies, known_policies, suites_for, validate
-from .stage import evaluate
-from .studies import heldout_study, robustness
-from .tables import Tables, ablation, across_seeds, per_family, summarise, tables
+from importlib import import_module
+
+# where each public name lives: imported on first use (PEP 562), so that a config check, which
+# needs only ``settings``, does not load the statistics, pandas and the simulator
+_HOME = {
+    "rollouts": "runs",
+    "STAGE": "settings",
+    "SUITES": "settings",
+    "check_policies": "settings",
+    "known_policies": "settings",
+    "suites_for": "settings",
+    "validate": "settings",
+    "evaluate": "stage",
+    "heldout_study": "studies",
+    "robustness": "studies",
+    "Tables": "tables",
+    "ablation": "tables",
+    "across_seeds": "tables",
+    "per_family": "tables",
+    "summarise": "tables",
+}
+
+
+def __getattr__(name: str):
+    if name not in _HOME:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(import_module(f".{_HOME[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "STAGE",
@@ -45,6 +70,9 @@ __all__ = [
     "rollouts",
     "summarise",
     "suites_for",
-    "tables",
     "validate",
 ]
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)
