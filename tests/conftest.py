@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -64,32 +65,57 @@ def detect_cfg(**detect):
     return merge(cfg, {"detect": d}, "test")  # settings are immutable: a change is a new config
 
 
+def shared_dir(tmp_path_factory, name: str) -> Path:
+    """A directory every xdist worker of this run sees (the run's base temp, above the workers'
+    own), so that a session fixture is built once, not once per worker."""
+    base = tmp_path_factory.getbasetemp()
+    return (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / name
+
+
+@contextmanager
+def built_once(root: Path):
+    """Hold ``root``'s build lock; yields whether ``root`` still has to be built (the first
+    worker builds it, the others wait for it and reuse what it left)."""
+    from pipelines.locks import build_lock
+
+    root.mkdir(parents=True, exist_ok=True)
+    with build_lock(root / ".lock", f"fixture/{root.name}"):
+        done = root / ".complete"
+        yield not done.exists()
+        done.touch()
+
+
 @pytest.fixture(scope="session")
 def world(tmp_path_factory):
+    """A 6-subject cohort, extracted and swept over two configurations, in one artefact store
+    that every worker shares (built once per run; tests that damage an artefact copy it first)."""
     from pipelines.cache import ArtifactStore
     from pipelines.cnm import by_name
     from pipelines.extract import extract
     from pipelines.features import sweep
 
-    root = tmp_path_factory.mktemp("detect")
+    root = shared_dir(tmp_path_factory, "detect")
     cfg = detect_cfg()
-    synthesize(root / "cohort", cfg)
-    store = ArtifactStore(root / "art")
-    ext = extract(cfg, store, root / "cohort")
-    hrv_arts = sweep(cfg, store, ext, by_name(["C6400_N6_M72", "C10240_N2_M50"], cfg))
+    with built_once(root) as first:
+        if first:
+            synthesize(root / "cohort", cfg)
+        store = ArtifactStore(root / "art")  # the second worker's builds are cache hits
+        ext = extract(cfg, store, root / "cohort")
+        hrv_arts = sweep(cfg, store, ext, by_name(["C6400_N6_M72", "C10240_N2_M50"], cfg))
     return cfg, store, hrv_arts, root
 
 
 @pytest.fixture(scope="session")
-def trained(world):
+def trained(world, tmp_path_factory):
     from pipelines.detect.benchmark import benchmark
     from pipelines.detect.final import train_detector
 
     cfg, store, hrv_arts, _ = world
-    bench = benchmark(cfg, store, hrv_arts)
-    sel = bench.summary["selection"]
-    cfg_final = merge(cfg, {"detect": {"max_epochs": 40, "patience": 8}}, "test")
-    det = train_detector(cfg_final, store, hrv_arts[sel["cnm"]], sel)
+    with built_once(shared_dir(tmp_path_factory, "trained")):
+        bench = benchmark(cfg, store, hrv_arts)
+        sel = bench.summary["selection"]
+        cfg_final = merge(cfg, {"detect": {"max_epochs": 40, "patience": 8}}, "test")
+        det = train_detector(cfg_final, store, hrv_arts[sel["cnm"]], sel)
     return cfg_final, store, bench, det
 
 

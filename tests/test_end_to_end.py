@@ -20,13 +20,17 @@ def e2e(tmp_path_factory):
                         "dddb_dir": str(tmp_path / "no-dddb")}
     profile["synth"].update({"subjects": 4, "minutes": 30.0, "events_per_hour": [8.0, 10.0]})
     profile["cnm"] = {"configs": ["C6400_N6_M72", "C10240_N2_M50"]}
-    profile["detect"].update({"max_epochs": 4, "benchmark_models": ["rnn", "lstm", "gru", "cnn_lstm", "ae_lstm"]})
+    # every model in the benchmark; the nested LOSO (run twice: with and without the driver's
+    # baseline) on one configuration and model
+    profile["detect"].update({"max_epochs": 4, "benchmark_models": ["rnn", "lstm", "gru", "cnn_lstm", "ae_lstm"],
+                              "loso": {**profile["detect"]["loso"], "configs": ["C6400_N6_M72"], "models": ["rnn"]}})
     profile["agent"].update({"episodes": 12, "checkpoint_every": 6, "learning_starts": 500})
     # a rollout costs its steps, almost whatever its batch: 15-s episodes, the 30 Euro NCAP points
     # in one batch and the robustness sweeps on one suite keep every code path at half the cost
     profile["sim"] = {"episode_s": 15.0}
+    # (and the detector's timelines from windows overlapping by half, not by 0.9: a fifth of the inference)
     profile["evaluate"] = {"scenarios": 24, "batch": 30, "robustness_scenarios": 6, "delays_s": [0.0, 0.5],
-                           "robustness_suites": ["stress"]}
+                           "robustness_suites": ["stress"], "detector_overlap": 0.5}
     cfg = tmp_path / "e2e.yaml"
     cfg.write_text(yaml.safe_dump(profile))
     base = [sys.executable, "-m", "drowsycli.main", "--config", str(cfg), "--artifacts", str(tmp_path / "art")]
@@ -61,7 +65,7 @@ def test_quick_pipeline_end_to_end(e2e):
     for n, step in enumerate(steps):  # quiet: no library warning among our lines (loky's worker restarts)
         err = (tmp_path / f"step{n}.err").read_text()
         assert "A worker stopped" not in err, (step, err[-1500:])
-    for step in steps[:-1]:  # second pass: nothing recomputed
+    for step in steps[1:-1]:  # second pass: nothing recomputed (sweep-configs resolves extract)
         res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600)
         assert res.returncode == 0 and " built " not in res.stderr, (step, res.stderr[-1500:])
 

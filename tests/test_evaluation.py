@@ -258,11 +258,12 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     from pipelines.cache import ArtifactStore
     from pipelines.evaluate import evaluate
 
-    # batch 30: the 30 Euro NCAP points in one simulator batch per policy and condition (the
-    # cost of a rollout is its steps, almost whatever the batch)
+    # batch 30: the 30 Euro NCAP points in one simulator batch per policy and condition; 15-s
+    # episodes (a rollout costs its steps)
     cfg = load_config(None, {"evaluate": {"robustness": True, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
                                           "batch": 30, "hard_fraction_min": 0.0, "n_jobs": 2,
-                                          "euroncap": {"repeats": 1}}})
+                                          "euroncap": {"repeats": 1}},
+                             "sim": {"episode_s": 15.0}})
     runs = {}
     for algo, blind in (("dd-dqn", False), ("dd-dqn-blind", True)):
         for seed in (0, 1):

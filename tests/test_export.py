@@ -3,6 +3,7 @@ our PyTorch models' outputs on real inputs, written without a deprecation warnin
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import warnings
@@ -10,8 +11,8 @@ import warnings
 import numpy as np
 import pytest
 import torch
-
 from conftest import ROOT
+
 from pipelines.detect.cv import window_data
 from pipelines.detect.final import Detector
 from pipelines.errors import DrowsyError
@@ -35,7 +36,6 @@ def policy_dir(tmp_path_factory):
     """A dueling Q-network in the policy artefact's format (parity does not need it trained)."""
     from pipelines.agents.dqn import QNetwork
     from pipelines.config import load_config
-
     from pipelines.sim.core import history_of, observation_names
 
     cfg = load_config(None)
@@ -162,14 +162,13 @@ def test_export_bad_input(detector_inputs, tmp_path):
     assert res.returncode == 2 and "use --format pt2" in res.stdout + res.stderr and "Traceback" not in res.stderr
     res = run("export", "detector", str(tmp_path / "d2.pt2"), "--from", str(det_art.path))
     assert res.returncode == 0 and (tmp_path / "d2.pt2").is_file(), res.stdout + res.stderr
-    manifest = det_art.path / "manifest.json"
-    text = manifest.read_text()
-    try:  # an artefact from another release is refused with both versions named
-        m = json.loads(text)
-        m["versions"]["drowsy"] = "0.0.9"
-        manifest.write_text(json.dumps(m))
-        res = run("export", "detector", str(tmp_path / "d3.pt2"), "--from", str(det_art.path))
-        assert res.returncode == 2 and "written by drowsy 0.0.9" in res.stdout + res.stderr
-        assert not (tmp_path / "d3.pt2").exists()
-    finally:
-        manifest.write_text(text)
+    # an artefact from another release is refused with both versions named (on a copy: the
+    # detector is shared by every test of the run)
+    old = tmp_path / "old-release"
+    shutil.copytree(det_art.path, old)
+    m = json.loads((old / "manifest.json").read_text())
+    m["versions"]["drowsy"] = "0.0.9"
+    (old / "manifest.json").write_text(json.dumps(m))
+    res = run("export", "detector", str(tmp_path / "d3.pt2"), "--from", str(old))
+    assert res.returncode == 2 and "written by drowsy 0.0.9" in res.stdout + res.stderr
+    assert not (tmp_path / "d3.pt2").exists()
