@@ -35,7 +35,9 @@ def reads(tmp_path_factory):
             # the 30 Euro NCAP points
             "sim": {"episode_s": 15.0},
             "evaluate": {"scenarios": 4, "batch": 30, "robustness_scenarios": 2, "delays_s": [0.0, 0.5],
-                         "hard_fraction_min": 0.0},
+                         "hard_fraction_min": 0.0, "robustness_suites": ["stress"], "detector_overlap": 0.5},
+            # the ranking's forest and permutations, small: the same keys are read
+            "features": {"rf_trees": 10, "permutation_repeats": 1},
             "paths": {"results_dir": str(tmp_path_factory.mktemp("results"))}}
     log: set = set()
     cfg = TrackedConfig(merge(base, over, "test"), log)
