@@ -314,9 +314,10 @@ def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
     md = art.file("evaluation.md").read_text()
     assert "Suite `stress`" in md and "Does seeing θ help" in md and "/work" not in md
     assert "as Agarwal et al. (2021) ask" in md
-    serial = load_config(None, {"evaluate": dict(cfg["evaluate"], n_jobs=1)})
+    # one process, and simulator calls of at most 7 scenarios (so every group plays alone)
+    serial = load_config(None, {"evaluate": dict(cfg["evaluate"], n_jobs=1, rollout_slots=7), "sim": {"episode_s": 15.0}})
     again = evaluate(serial, ArtifactStore(tmp_path / "store"), ["dd-dqn", "dd-dqn-blind", "idm"], runs, 8, force=True)
-    assert again.key == art.key  # the process count is not part of the artefact ...
+    assert again.key == art.key  # the process count and the packing are not part of the artefact ...
     for name in ("evaluation.csv", "robustness.csv", "evaluation_aggregates.csv"):  # ... and does not change it
         assert again.file(name).read_bytes() == art.file(name).read_bytes()
 
