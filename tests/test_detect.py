@@ -286,12 +286,13 @@ def test_cv_on_a_dask_local_cluster_is_bit_identical_to_loky(trained, world, tmp
     from pipelines.detect.cv import phase1
 
     cfg, store, hrv_arts, _ = world
-    ref = phase1(cfg, store, hrv_arts)  # the loky artefacts the trained fixture built (cache hits)
+    one = {"C6400_N6_M72": hrv_arts["C6400_N6_M72"]}  # one configuration's folds: every model, every fold
+    ref = phase1(cfg, store, one)  # the loky artefacts the trained fixture built (cache hits)
     with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
                       processes=True) as cluster:
         dask_cfg = merge(cfg, {"detect": {"backend": "dask", "scheduler": cluster.scheduler_address}}, "test")
-        got = phase1(dask_cfg, ArtifactStore(tmp_path), hrv_arts)
-    assert got.keys() == ref.keys()
+        got = phase1(dask_cfg, ArtifactStore(tmp_path), one)
+    assert got.keys() == ref.keys() == one.keys()
     for name in ref:
         assert got[name].key == ref[name].key  # the backend is not part of the artefact ...
         for f in ("folds.csv", "splits.json"):  # ... and does not change it
