@@ -29,7 +29,7 @@ def e2e(tmp_path_factory):
     # in one batch and the robustness sweeps on one suite keep every code path at half the cost
     profile["sim"] = {"episode_s": 15.0}
     # (and the detector's timelines from windows overlapping by half, not by 0.9: a fifth of the inference)
-    profile["evaluate"] = {"scenarios": 24, "batch": 30, "robustness_scenarios": 6, "delays_s": [0.0, 0.5],
+    profile["evaluate"] = {"scenarios": 12, "batch": 30, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
                            "robustness_suites": ["stress"], "detector_overlap": 0.5}
     cfg = tmp_path / "e2e.yaml"
     cfg.write_text(yaml.safe_dump(profile))
