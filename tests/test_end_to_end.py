@@ -133,3 +133,60 @@ def test_report_in_a_real_browser(e2e, tmp_path):
     assert all(r.startswith(("data:", "file:")) for r in seen["resources"]), seen["resources"]
     assert not [r for r in seen["resources"] if r.startswith("file:")], "the report must not need files beside it"
     assert seen["errors"] == [], seen["errors"]
+
+
+def tour_commands() -> set[str]:
+    """The commands of the README's tour table (`drowsy cache list` / `cache verify [STAGE]` ->
+    "cache list", "cache verify"; `drowsy export detector|policy OUT` -> "export detector", ...)."""
+    import re
+
+    readme = (ROOT / "README.md").read_text()
+    tour = readme.split("## Tour of the commands")[1].split("\n## ")[0]
+    found = set()
+    rows = [re.split(r"(?<!\\)\|", line)[1] for line in tour.splitlines() if line.startswith("| `drowsy ")]
+    for row in rows:  # the first cell (a `\|` inside it is not a cell border)
+        for cmd in re.findall(r"`drowsy ([^`]+)`|/ `([^`]+)`", row):
+            words = (cmd[0] or cmd[1]).replace("\\|", "|").split()
+            words = words[1:] if words[0] == "drowsy" else words
+            head = words[0]
+            if len(words) > 1 and re.fullmatch(r"[a-z]+(\|[a-z]+)*", words[1]) and head in ("export", "config", "cache"):
+                found |= {f"{head} {w}" for w in words[1].split("|")}
+            else:
+                found.add(head)
+    return found
+
+
+@pytest.mark.slow
+def test_every_command_of_the_readme_tour_runs_on_the_quick_chain(e2e):
+    """Each command the README's tour lists runs (exit 0, no traceback) on the e2e chain's
+    quick-profile artefacts; the chain itself ran the stage commands. `download` needs the
+    network: tests/test_download.py runs it against a local server."""
+    tmp_path, base, _ = e2e
+    rec = sorted((tmp_path / "cohort").glob("*_1.edf"))[0]
+    policy = next(p.parent for p in sorted((tmp_path / "art" / "agent").glob("*/policy.pt")))
+    out = tmp_path / "tour"
+    runs = {
+        "synth": ["synth"],
+        "inspect": ["inspect", rec],
+        "train-detector": ["train-detector"],
+        "detect": ["detect", rec],
+        "monitor": ["monitor", rec, "--speed", "0", "--duration", "300", "--out", out / "monitor.csv"],
+        "export detector": ["export", "detector", out / "detector.pt2"],
+        "export policy": ["export", "policy", out / "policy.pt2", "--from", policy],
+        "config show": ["config", "show"],
+        "config init": ["config", "init", out / "mine.yaml"],
+        "simulate": ["simulate", "--policy", "idm", "--scenarios", "1", "--out", out / "simulate"],
+        "cache list": ["cache", "list"],
+        "cache verify": ["cache", "verify"],
+        "cache clear": ["cache", "clear", "features", "--yes"],  # last: the others read the cache
+    }
+    chain = {"extract", "sweep-configs", "features", "train-agent", "evaluate", "report"}
+    listed = tour_commands()
+    assert listed == set(runs) | chain | {"download"}, f"the tour and this test disagree: {sorted(listed)}"
+    out.mkdir()
+    for name, args in runs.items():
+        res = subprocess.run(base + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT, timeout=600)
+        assert res.returncode == 0 and "Traceback" not in res.stderr, (name, res.stdout[-1500:], res.stderr[-1500:])
+    for made in ("monitor.csv", "detector.pt2", "policy.pt2", "mine.yaml"):
+        assert (out / made).is_file(), made
+    assert list((out / "simulate").glob("*.png"))
