@@ -170,7 +170,8 @@ def test_every_command_of_the_readme_tour_runs_on_the_quick_chain(e2e):
         "inspect": ["inspect", rec],
         "train-detector": ["train-detector"],
         "detect": ["detect", rec],
-        "monitor": ["monitor", rec, "--speed", "0", "--duration", "300", "--out", out / "monitor.csv"],
+        # 600 s: past the calibration on the driver's own baseline, so θ is judged
+        "monitor": ["monitor", rec, "--speed", "0", "--duration", "600", "--out", out / "monitor.csv"],
         "export detector": ["export", "detector", out / "detector.pt2"],
         "export policy": ["export", "policy", out / "policy.pt2", "--from", policy],
         "config show": ["config", "show"],
