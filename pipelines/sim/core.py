@@ -368,27 +368,31 @@ def start_batch(
     sim_seed: int | None = None,
 ) -> BatchedSimulator:
     """A simulator playing scenarios ``seeds``, drowsy or alert: θ from ``provider(seed, condition)``
-    (detector timelines) or, without one, scripted on / off."""
-    from .scenarios import draw_scenario
-
-    sim = BatchedSimulator(cfg, len(seeds), seed=seeds[0] if sim_seed is None else sim_seed)
-    for i, sd in enumerate(seeds):
-        theta = _theta(cfg, sd, condition, provider, sim.n_decisions)
-        sim.reset_slot(i, make_episode(draw_scenario(sd, cfg, kinds), cfg, theta), sense=False)
-    sim.sense(np.arange(len(seeds)))
-    return sim
+    (detector timelines) or, without one, scripted on / off; the radar's stream from ``sim_seed``
+    (default: the first scenario's id)."""
+    return start_groups(cfg, [(seeds, condition, kinds)], provider, sim_seed)[0]
 
 
-def start_groups(cfg: Settings, groups: list[tuple[list[int], str, list[str] | None]], provider=None):
+def start_groups(
+    cfg: Settings,
+    groups: list[tuple[list[int], str, list[str] | None]],
+    provider=None,
+    sim_seed: int | None = None,
+) -> tuple[BatchedSimulator, list[slice]]:
     """One simulator playing several ``start_batch`` calls at once: each group ``(seeds,
     condition, kinds)`` on consecutive slots with the radar stream ``start_batch`` gives it, so
     each slot plays exactly what it plays in its own batch (the dynamics and the radar work slot
     by slot). Returns the simulator and each group's slots."""
     from .scenarios import draw_scenario
 
+    if sim_seed is not None and len(groups) != 1:
+        raise ValueError("sim_seed names the radar stream of a single group")
     sizes = [len(seeds) for seeds, _, _ in groups]
-    sim = BatchedSimulator(cfg, sum(sizes))
-    sim.rng = GroupedGenerator([np.random.default_rng([seeds[0], 31337]) for seeds, _, _ in groups], sizes)  # type: ignore[assignment]
+    first = groups[0][0][0] if sim_seed is None else sim_seed
+    sim = BatchedSimulator(cfg, sum(sizes), seed=first)
+    if len(groups) > 1:  # one group keeps the plain generator (training resets single slots)
+        streams = [np.random.default_rng([seeds[0], 31337]) for seeds, _, _ in groups]
+        sim.rng = GroupedGenerator(streams, sizes)  # type: ignore[assignment]
     slots, i = [], 0
     for seeds, condition, kinds in groups:
         slots.append(slice(i, i + len(seeds)))
