@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import os
 import functools
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -92,17 +93,24 @@ class released:  # noqa: N801  (used like a function: ``delayed(released(fit_fol
     the worker and warns. Measured on the default HRV sweep's first six configurations:
     +203 MiB resident without, +97 MiB with (mostly one-time caches). Picklable (for loky
     and Dask); elsewhere than glibc a no-op beyond ``gc.collect``.
+
+    Only in another process than the one that wrapped ``fn``: a job run in place (one job, or
+    ``n_jobs: 1``) is in the caller's own long-lived process, where loky restarts nothing and a
+    full collection of its large heap costs a quarter of a second per job (measured: 64 jobs of
+    a test's LOSO study, 16 of its 56 s).
     """
 
     def __init__(self, fn):
         self.fn = fn
+        self.caller = os.getpid()
         functools.update_wrapper(self, fn)
 
     def __call__(self, *args, **kwargs):
         try:
             return self.fn(*args, **kwargs)
         finally:
-            release_memory()
+            if os.getpid() != self.caller:
+                release_memory()
 
 
 def release_memory() -> None:

@@ -33,6 +33,18 @@ def test_released_returns_what_the_function_returns_and_pickles():
     assert job(7) == 49 and job.__name__ == "_square"
 
 
+def test_released_frees_memory_in_a_worker_not_in_the_process_that_wrapped_it(monkeypatch):
+    import pipelines.threads as threads
+
+    calls = []
+    monkeypatch.setattr(threads, "release_memory", lambda: calls.append(1))
+    job = released(_square)
+    assert job(3) == 9 and calls == []  # in place: the caller's own heap is left alone
+    moved = pickle.loads(pickle.dumps(job))
+    moved.caller = -1  # as in a loky or Dask worker: another process than the wrapper's
+    assert moved(4) == 16 and calls == [1]
+
+
 def test_a_workload_pool_has_its_imports_before_the_first_job():
     with worker_pool(2, ("json", "pipelines.stats")):
         seen = Parallel()(delayed(_has)("pipelines.stats") for _ in range(2))
