@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import ctypes
-import os
 import functools
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 
