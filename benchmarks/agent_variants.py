@@ -44,22 +44,28 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("policies", nargs="+", help="policy artefact directories (averaged: seeds of one recipe)")
     ap.add_argument("--scenarios", type=int, default=300)
+    ap.add_argument("--out", default=None, help="per-seed rows as CSV")
     args = ap.parse_args()
     rows = []
     for family, variants in VARIANTS.items():
-        for name, over in variants:
-            cfg = load_config(None, {"sim": {"scenario": {family: over}}})
+        for name, over in [("as configured (frozen ranges)", {})] + variants:
+            cfg = load_config(None, {"sim": {"scenario": {family: over}}} if over else None)
             ids = scenario_ids("tuning", cfg["seed"], args.scenarios)
             pols = {f"agent {Path(p).name}": greedy_from(p, cfg) for p in args.policies}
             pols.update({b: make_baseline(b, cfg) for b in ("idm", "idm-aware")})
             for pname, pol in pols.items():
                 for cond in ("drowsy", "alert"):
                     d = pd.DataFrame(run_episodes(cfg, pol, ids, cond, None, [family])[0])
-                    who = "DD-DQN (mean of seeds)" if pname.startswith("agent ") else pname
-                    rows.append({"family": family, "variant": name, "policy": who, "condition": cond,
-                                 "success": d.success_paper.mean()})
-    df = pd.DataFrame(rows).groupby(["family", "variant", "policy", "condition"], sort=False).success.mean()
-    table = (100 * df).round(1).unstack("condition")[["drowsy", "alert"]]
+                    who = "DD-DQN" if pname.startswith("agent ") else pname
+                    rows.append({"family": family, "variant": name, "policy": who, "run": pname,
+                                 "condition": cond, "n": len(d), "success": d.success_paper.mean(),
+                                 "collisions": int(d.collision.sum()) if "collision" in d else None})
+    df = pd.DataFrame(rows)
+    if args.out:
+        df.to_csv(args.out, index=False)
+    g = df.groupby(["family", "variant", "policy", "condition"], sort=False).success
+    table = (100 * g.mean()).round(1).unstack("condition")[["drowsy", "alert"]]
+    table["drowsy, worst seed"] = (100 * g.min()).round(1).unstack("condition")["drowsy"]
     pd.set_option("display.width", 200)
     print(table.to_string())
 
