@@ -59,7 +59,7 @@ def main() -> None:
                     who = "DD-DQN" if pname.startswith("agent ") else pname
                     rows.append({"family": family, "variant": name, "policy": who, "run": pname,
                                  "condition": cond, "n": len(d), "success": d.success_paper.mean(),
-                                 "collisions": int(d.collision.sum()) if "collision" in d else None})
+                                 "collisions": int(d.collision.sum())})
     df = pd.DataFrame(rows)
     if args.out:
         df.to_csv(args.out, index=False)
