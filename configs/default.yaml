@@ -453,6 +453,11 @@ agent:
   # The detector misses ~12 % of drowsy episodes; an agent that trusts θ = 0 then drives as if
   # alert under the drowsy delay (README, "Making the agent learn", the θ coverage table).
   theta_dropout: 0.0
+  # beyond the paper ({}: off): overrides of sim.scenario's ranges for the agents' own scenario
+  # streams only (training, demonstrations, policy selection), e.g. {low_friction_stop: {mu:
+  # [0.6, 0.22]}}. The evaluation keeps sim.scenario as it is: an agent trained on harder
+  # physics than it is scored on (README, "Making the agent learn", 9.).
+  training_scenario: {}
   smoothing: 10              # moving window of the reward curves (paper: current + 9 preceding)
 
 baselines:

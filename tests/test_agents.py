@@ -288,3 +288,45 @@ def test_the_manifest_says_where_training_time_went_and_the_artefact_does_not(tm
     assert {n: m["sha256"] for n, m in again.manifest["files"].items()} == {
         n: m["sha256"] for n, m in art.manifest["files"].items()
     }
+
+
+def test_training_scenario_is_what_the_agent_trains_and_selects_in_and_nothing_else(tmp_path):
+    """agent.training_scenario's ranges reach training, demonstrations and selection exactly as if
+    sim.scenario held them, while the config the evaluation reads keeps its own ranges."""
+    from pipelines.agents.settings import training_config
+    from pipelines.agents.stage import train_params
+
+    mix = {"kinds": ["low_friction_stop"], "weights": [1.0]}
+    snow = {"low_friction_stop": {"mu": [0.22], "speed_mps": [[9.0, 11.0]]}}
+    a = {"episodes": 4, "select_every": 2, "select_after": 2, "select_scenarios": 2}
+    plain = load_config(None, {"sim": {"scenario": mix}, "agent": small_cfg(**a).agent.to_dict()})
+    moved = load_config(None, {"sim": {"scenario": {**mix, **snow}}, "agent": plain.agent.to_dict()})
+    switched = load_config(
+        None, {"sim": {"scenario": mix}, "agent": {**plain.agent.to_dict(), "training_scenario": snow}}
+    )
+    assert switched.sim.scenario.low_friction_stop.mu == [0.6, 0.3]  # the evaluation's ranges stay
+    assert training_config(switched).sim.scenario.low_friction_stop.mu == [0.22]
+    assert training_config(plain) is plain
+    store = ArtifactStore(tmp_path)
+    logs = {}
+    for name, cfg in {"plain": plain, "moved": moved, "switched": switched}.items():
+        art = train_one(cfg, store, "dqn", 0)
+        logs[name] = ((art.path / "log.csv").read_text(), (art.path / "selection.csv").read_text())
+    assert logs["switched"] == logs["moved"]
+    assert logs["switched"][0] != logs["plain"][0]
+    keys = {store.key("agent", train_params(c, "dqn", 0, "scripted"), {}) for c in (plain, moved, switched)}
+    assert len(keys) == 3  # the switch is in the key (and not confused with the moved ranges)
+
+
+@pytest.mark.parametrize(
+    "override, named",
+    [
+        ({"cut_in": {"gap_fraction": [0.2, 1.2]}}, "agent.training_scenario.cut_in.gap_fraction"),
+        ({"cut_in": {"speed": [20.0, 30.0]}}, "agent.training_scenario.cut_in.speed"),
+        ({"kinds": ["cut_in"]}, "agent.training_scenario' must be ranges of sim.scenario"),
+        ({"cut_in": {"slower_mps": [9.0, 30.0]}}, "agent.training_scenario.cut_in.slower_mps"),
+    ],
+)
+def test_bad_training_scenario_is_refused_naming_its_key(override, named):
+    with pytest.raises(ConfigError, match=named.replace(".", r"\.")):
+        validate(load_config(None, {"agent": {"training_scenario": override}}), [])

@@ -3,7 +3,8 @@ argument fails in well under a second, before any stage runs)."""
 
 from __future__ import annotations
 
-from ..config import require, validates
+from ..config import merge, require, validates
+from ..errors import ConfigError
 from ..settings import Settings
 
 # (double, dueling, blind). dd-dqn-blind is the θ ablation: DD-DQN that always observes θ = 0.
@@ -14,6 +15,48 @@ ALGOS = {
     "dd-dqn": (True, True, False),
     "dd-dqn-blind": (True, True, True),
 }
+
+
+# sim.scenario keys that make the mix, not its ranges: agent.training_scenario may not change them
+# (the held-out-family study changes the mix, and says so by name)
+MIX_KEYS = ("kinds", "weights", "suites")
+
+
+def training_config(cfg: Settings) -> Settings:
+    """The config an agent trains in: ``sim.scenario`` with ``agent.training_scenario``'s ranges
+    merged in (training, demonstrations and policy selection draw from it; the evaluation
+    draws from ``sim.scenario`` itself). With no override, ``cfg`` itself."""
+    ts = cfg.agent.training_scenario
+    if not ts:
+        return cfg
+    return merge(cfg, {"sim": {"scenario": ts}}, "agent.training_scenario")
+
+
+def _check_training_scenario(cfg: Settings) -> None:
+    """``agent.training_scenario``: known range keys of ``sim.scenario`` with values its own checks
+    accept; an error names the key under ``agent.training_scenario``."""
+    from ..checks import _defaults, _within_domains
+    from ..config import DEFAULT_CONFIG
+    from ..settings import plain
+    from ..sim.scenarios import validate as scenarios
+
+    ts = cfg.agent.training_scenario
+    require(isinstance(ts, dict), "agent.training_scenario", "a mapping of sim.scenario keys ({}: off)", ts)
+    for k in ts:
+        require(
+            k not in MIX_KEYS,
+            "agent.training_scenario",
+            f"ranges of sim.scenario, not the mix ({', '.join(MIX_KEYS)})",
+            k,
+        )
+    if not ts:
+        return
+    try:
+        trained = training_config(cfg)
+        _within_domains(plain(trained), _defaults(str(DEFAULT_CONFIG)))
+        scenarios(trained)
+    except ConfigError as e:  # the same check, named where the user wrote the value
+        raise ConfigError(str(e).replace("'sim.scenario.", "'agent.training_scenario.")) from None
 
 
 @validates
@@ -65,6 +108,7 @@ def validate(cfg: Settings, algos: list[str]) -> None:
         "a probability in [0, 1]",
         td,
     )
+    _check_training_scenario(cfg)
     require(ag.select_by in ("success", "worst_family"), "agent.select_by", "success or worst_family", ag.select_by)
     demo = ag.demonstrations
     require(

@@ -32,7 +32,7 @@ from ..stages import cache_params
 from .dqn import DQNConfig, Learner, SeedState, batch_signature, config_dict, train
 from .policy import GreedyPolicy, torch_threads
 from .selection import Selection, final_seeds, selection_key, validation_record, validation_score  # noqa: F401
-from .settings import validate  # noqa: F401  (re-exported: the stage's checks)
+from .settings import training_config, validate  # noqa: F401  (validate re-exported: the stage's checks)
 
 STAGE = "agent"
 SIM_ARRAYS = [
@@ -210,7 +210,8 @@ def algo_seeds(cfg: Settings, algo: str) -> list[int]:
 
 
 def train_params(cfg: Settings, algo: str, seed: int, theta_key: str) -> dict:
-    """What a training run's artefact depends on (its cache key)."""
+    """What a training run's artefact depends on (its cache key): the config it trains in."""
+    cfg = training_config(cfg)
     return cache_params(
         cfg, STAGE, algo=algo, seed=seed, dqn=config_dict(DQNConfig.from_config(cfg, algo, seed)), drowsiness=theta_key
     )
@@ -265,6 +266,8 @@ def train_batch(
     family agents train in other scenario mixes). Runs already cached are not retrained.
     """
     progress = ensure(progress)
+    # each run trains (and is selected) in its training config: agent.training_scenario's ranges
+    members = [(training_config(cfg), algo, seed) for cfg, algo, seed in members]
     configs = [DQNConfig.from_config(cfg, algo, seed) for cfg, algo, seed in members]
     params = [train_params(cfg, algo, seed, theta_key) for cfg, algo, seed in members]
     entries: list[tuple[dict, dict[str, str]]] = [(p, {}) for p in params]

@@ -58,4 +58,5 @@ class AgentSettings(Section):
     select_final_scenarios: int
     drowsiness: str
     theta_dropout: float
+    training_scenario: dict
     smoothing: int
