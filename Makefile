@@ -44,8 +44,10 @@ paper: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check pipelines drowsycli
 	$(BIN)/ruff format --check pipelines drowsycli
-	$(BIN)/mypy
-	$(PYTEST)
+	@# mypy (one process, ~40 s cold) runs beside pytest and fills what its workers leave idle;
+	@# its report follows pytest's, and either failing fails the target
+	$(BIN)/mypy > $(VENV)/mypy.log 2>&1 & mypy=$$!; $(PYTEST); tests=$$?; wait $$mypy; types=$$?; \
+	  cat $(VENV)/mypy.log; test $$tests -eq 0 && test $$types -eq 0
 
 # The edit loop: every test not marked slow (the slow tier runs whole stages or the CLI chain);
 # `make test` (and CI) runs both tiers.

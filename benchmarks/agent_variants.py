@@ -35,6 +35,9 @@ VARIANTS = {
     ],
     "low_friction_stop": [
         ("icier (mu 0.5 / 0.25)", {"mu": [0.5, 0.25]}),
+        # beyond every training range tried (agent.training_scenario went down to 0.22); physically
+        # hard: idm-aware itself survives ~82 % alert
+        ("black ice (mu 0.5 / 0.18)", {"mu": [0.5, 0.18]}),
         ("shorter headway (1.4-1.7 s)", {"headway_s": [1.4, 1.7]}),
     ],
 }
@@ -45,14 +48,19 @@ def main() -> None:
     ap.add_argument("policies", nargs="+", help="policy artefact directories (averaged: seeds of one recipe)")
     ap.add_argument("--scenarios", type=int, default=300)
     ap.add_argument("--out", default=None, help="per-seed rows as CSV")
+    ap.add_argument("--only", nargs="+", metavar="VARIANT", help="score only these variants (names as printed)")
+    ap.add_argument("--no-baselines", action="store_true", help="score the policies only, not idm and idm-aware")
     args = ap.parse_args()
     rows = []
     for family, variants in VARIANTS.items():
         for name, over in [("as configured (frozen ranges)", {})] + variants:
+            if args.only and name not in args.only:
+                continue
             cfg = load_config(None, {"sim": {"scenario": {family: over}}} if over else None)
             ids = scenario_ids("tuning", cfg["seed"], args.scenarios)
             pols = {f"agent {Path(p).name}": greedy_from(p, cfg) for p in args.policies}
-            pols.update({b: make_baseline(b, cfg) for b in ("idm", "idm-aware")})
+            if not args.no_baselines:
+                pols.update({b: make_baseline(b, cfg) for b in ("idm", "idm-aware")})
             for pname, pol in pols.items():
                 for cond in ("drowsy", "alert"):
                     d = pd.DataFrame(run_episodes(cfg, pol, ids, cond, None, [family])[0])

@@ -59,7 +59,7 @@ class LongitudinalBrakingEnv(gym.Env):
     ``options={"scenario_seed": k}`` in ``reset`` replays scenario ``k``.
     """
 
-    metadata = {"render_modes": []}
+    metadata: dict[str, list[str]] = {"render_modes": []}
 
     def __init__(
         self,
