@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 
+from .config import OPEN_MAPPINGS
 from .settings import Settings
 
 # Sizes that must fit one machine (memory, disk, time): a value above its bound is refused with
@@ -70,7 +71,7 @@ def _no_stray_nulls(cfg: Settings, defaults: dict, prefix: str = "") -> None:
     for k, d in defaults.items():
         path = f"{prefix}{k}"
         v = dict.get(cfg, k) if isinstance(cfg, dict) else None
-        if isinstance(d, dict) and isinstance(v, dict) and d:
+        if isinstance(d, dict) and isinstance(v, dict) and d and path not in OPEN_MAPPINGS:
             _no_stray_nulls(v, d, f"{path}.")
         elif v is None and d is not None and path not in NULLABLE and not path.startswith("detect.models."):
             raise ConfigError(f"config key '{path}' must not be null (its default is {d!r})")
@@ -360,8 +361,12 @@ def _is_int(v) -> bool:
 
 
 def domain_of(path: str) -> str | None:
-    """The declared domain of a setting (``None``: none declared)."""
+    """The declared domain of a setting (``None``: none declared). A range under
+    ``agent.training_scenario`` has the domain of the ``sim.scenario`` range it replaces."""
     from fnmatch import fnmatchcase
+
+    if path.startswith("agent.training_scenario."):
+        path = "sim.scenario." + path[len("agent.training_scenario.") :]
 
     return next((d for pattern, d in DOMAINS if fnmatchcase(path, pattern)), None)
 
@@ -405,6 +410,8 @@ def _within_domains(raw: dict, defaults: dict, prefix: str = "") -> None:
         if not isinstance(raw, dict) or k not in raw:
             continue
         v = raw[k]
+        if path in OPEN_MAPPINGS:  # keys of the user's: their section's validator checks each value
+            continue
         if isinstance(d, dict):
             _within_domains(v, d, f"{path}.")
             continue

@@ -149,6 +149,12 @@ def _is_root(base: Any) -> bool:
     return isinstance(base, dict) and set(base) == set(Settings.__dataclass_fields__)
 
 
+# Mappings whose keys are the user's to choose (algorithm names, scenario families): values, which a
+# profile or an override replaces whole, as it does a list. Every other mapping is a section with
+# fixed keys, merged key by key (an unknown key is refused).
+OPEN_MAPPINGS = ("agent.algo_seeds", "agent.training_scenario")
+
+
 def _merge(base: dict, override: dict, source: str, prefix: str = "") -> dict:
     out = copy.deepcopy(base)
     for key, value in override.items():
@@ -157,7 +163,7 @@ def _merge(base: dict, override: dict, source: str, prefix: str = "") -> dict:
             known = ", ".join(sorted(map(str, base))) or "none"
             raise ConfigError(f"{source}: unknown config key '{path}' (known keys here: {known})")
         default = base[key]
-        if isinstance(default, dict) and default:
+        if isinstance(default, dict) and default and path not in OPEN_MAPPINGS:
             if not isinstance(value, dict):
                 raise ConfigError(f"{source}: config key '{path}' expects a mapping, got {_type_name(value)}")
             out[key] = _merge(default, value, source, prefix=f"{path}.")

@@ -84,3 +84,24 @@ def test_shipped_profiles_by_name_and_starter_profile(tmp_path):
     text = starter.read_text().replace("# seed: 0", "seed: 5", 1)
     starter.write_text(text)
     assert load_config(starter)["seed"] == 5
+
+
+def test_open_mappings_take_the_users_keys_and_are_replaced_whole(tmp_path):
+    """agent.algo_seeds and agent.training_scenario are keyed by the user (an algorithm, a family):
+    any known name is accepted and a profile's mapping replaces the default's, where a section
+    merges key by key and refuses an unknown key."""
+    from pipelines.checks import validate_config
+
+    cfg = load_config(None, {"agent": {"algo_seeds": {"dqn": [0, 1]}}})
+    assert cfg.agent.algo_seeds == {"dqn": [0, 1]}  # dd-dqn's five seeds are not merged back in
+    validate_config(cfg)
+    profile = tmp_path / "p.yaml"
+    profile.write_text("agent:\n  training_scenario: {cut_in: {gap_fraction: [0.2, 0.4]}}\n")
+    cfg = load_config(profile)
+    again = merge(cfg, {"agent": {"training_scenario": {"low_friction_stop": {"mu": [0.5]}}}}, "test")
+    assert again.agent.training_scenario == {"low_friction_stop": {"mu": [0.5]}}
+    assert merge(cfg, {"agent": {"training_scenario": {}}}, "test").agent.training_scenario == {}
+    with pytest.raises(ConfigError, match="agent.algo_seeds"):
+        validate_config(load_config(None, {"agent": {"algo_seeds": {"ppo": [0]}}}))
+    with pytest.raises(ConfigError, match="agent.demonstrations.expertise"):
+        load_config(None, {"agent": {"demonstrations": {"expertise": 1}}})

@@ -12,6 +12,8 @@ import keyword
 from pathlib import Path
 from typing import Any
 
+from ..config import OPEN_MAPPINGS
+
 HERE = Path(__file__).resolve().parent
 TARGET = HERE / "sections"
 
@@ -85,7 +87,7 @@ def render(defaults: dict) -> dict[str, str]:
         fields = []
         for key, value in mapping.items():
             sub = f"{path}.{key}" if path else key
-            if is_section(value):
+            if is_section(value) and sub not in OPEN_MAPPINGS:
                 fields.append(f"    {key}: {emit(sub, value, classes, module)}")
             else:
                 fields.append(f"    {key}: {type_of(sub, value)}")
