@@ -7,6 +7,7 @@ import torch
 
 from pipelines.agents.dqn import ALGOS, DQNConfig, Learner, QNetwork, ReplayBuffer, td_target, train
 from pipelines.agents.policy import GreedyPolicy, load_policy
+from pipelines.agents.settings import training_config
 from pipelines.agents.stage import Selection, restore, snapshot, train_one, validate
 from pipelines.cache import ArtifactStore
 from pipelines.config import load_config
@@ -140,7 +141,9 @@ def test_exported_policy_is_the_validation_best_snapshot(tmp_path):
     sel = pd.read_csv(art.file("selection.csv"))  # at the first step with >= 8, >= 10, ... finished episodes
     assert sel.episode.iloc[0] >= 8 and sel.episode.is_monotonic_increasing and len(sel) >= 3
     net, meta = load_policy(art)
-    again = validation_score(cfg, GreedyPolicy(net), validation_seeds(cfg, 6))
+    # selection plays the validation scenarios of the config the agent trains in
+    trained_in = training_config(cfg)
+    again = validation_score(trained_in, GreedyPolicy(net), validation_seeds(cfg, 6))
     order = (["val_worst_family"] if cfg["agent"]["select_by"] == "worst_family" else []) + ["val_success", "val_return"]
     best = sel.sort_values(order, ascending=False).iloc[0]
     assert meta["selected_episode"] == art.summary["selected_episode"] == int(best.episode)
@@ -189,7 +192,8 @@ def test_exported_policy_is_the_final_rounds_best(tmp_path):
     best = final.sort_values(order, ascending=False, kind="stable").iloc[0]
     net, meta = load_policy(art)
     assert meta["selected_episode"] == int(best.episode)
-    assert validation_score(cfg, GreedyPolicy(net), final_seeds(cfg)) == pytest.approx((best.val_success, best.val_return))
+    again = validation_score(training_config(cfg), GreedyPolicy(net), final_seeds(cfg))
+    assert again == pytest.approx((best.val_success, best.val_return))
 
 
 @pytest.mark.slow
@@ -298,7 +302,7 @@ def test_training_scenario_is_what_the_agent_trains_and_selects_in_and_nothing_e
 
     mix = {"kinds": ["low_friction_stop"], "weights": [1.0]}
     snow = {"low_friction_stop": {"mu": [0.22], "speed_mps": [[9.0, 11.0]]}}
-    a = {"episodes": 4, "select_every": 2, "select_after": 2, "select_scenarios": 2}
+    a = {"episodes": 4, "select_every": 2, "select_after": 2, "select_scenarios": 2, "training_scenario": {}}
     plain = load_config(None, {"sim": {"scenario": mix}, "agent": small_cfg(**a).agent.to_dict()})
     moved = load_config(None, {"sim": {"scenario": {**mix, **snow}}, "agent": plain.agent.to_dict()})
     switched = load_config(

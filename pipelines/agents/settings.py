@@ -54,7 +54,9 @@ def _check_training_scenario(cfg: Settings) -> None:
     try:
         trained = training_config(cfg)
         _within_domains(plain(trained), _defaults(str(DEFAULT_CONFIG)))
-        scenarios(trained)
+        # the ranges' own checks, run on the training config: a check of this key, not another
+        # validation of the sim section (which the load validates once)
+        scenarios.__wrapped__(trained)
     except ConfigError as e:  # the same check, named where the user wrote the value
         raise ConfigError(str(e).replace("'sim.scenario.", "'agent.training_scenario.")) from None
 
