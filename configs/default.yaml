@@ -456,7 +456,9 @@ agent:
   # beyond the paper ({}: off): overrides of sim.scenario's ranges for the agents' own scenario
   # streams only (training, demonstrations, policy selection), e.g. {low_friction_stop: {mu:
   # [0.6, 0.22]}}. The evaluation keeps sim.scenario as it is: an agent trained on harder
-  # physics than it is scored on (README, "Making the agent learn", 9.).
+  # physics than it is scored on. Harder stops in training helped with theta = truth and hurt
+  # with the detector's theta (5 seeds: drowsy collisions 60 vs 20 of 3000), so it is off
+  # (README, "Making the agent learn", 9.). A profile's mapping replaces this one whole.
   training_scenario: {}
   smoothing: 10              # moving window of the reward curves (paper: current + 9 preceding)
 
