@@ -266,10 +266,10 @@ def train_batch(
     family agents train in other scenario mixes). Runs already cached are not retrained.
     """
     progress = ensure(progress)
+    params = [train_params(cfg, algo, seed, theta_key) for cfg, algo, seed in members]  # in their training configs
     # each run trains (and is selected) in its training config: agent.training_scenario's ranges
     members = [(training_config(cfg), algo, seed) for cfg, algo, seed in members]
     configs = [DQNConfig.from_config(cfg, algo, seed) for cfg, algo, seed in members]
-    params = [train_params(cfg, algo, seed, theta_key) for cfg, algo, seed in members]
     entries: list[tuple[dict, dict[str, str]]] = [(p, {}) for p in params]
     if len({batch_signature(c) for c in configs}) > 1:
         raise DrowsyError("train_batch: the runs of one batch must share every agent setting but seed, double, blind")
