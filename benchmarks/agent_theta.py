@@ -26,9 +26,10 @@ from pipelines.config import load_config  # noqa: E402
 
 def provider_for(cfg, artifacts: str, part: str):
     from pipelines.cache import ArtifactStore
-    from pipelines.timelines import theta_provider, timelines_stage
+    from pipelines.pipeline import resolve
+    from pipelines.timelines import theta_provider
 
-    return theta_provider(cfg, timelines_stage(cfg, ArtifactStore(artifacts)), part)
+    return theta_provider(cfg, resolve("timelines", cfg, ArtifactStore(artifacts)), part)
 
 
 def score(cfg, policy, name: str, ids: list[int], provider) -> pd.DataFrame:

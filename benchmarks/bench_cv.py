@@ -34,7 +34,7 @@ from pipelines.cnm import by_name  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.detect.cv import fit_fold, plans, window_data  # noqa: E402
 from pipelines.features import sweep  # noqa: E402
-from pipelines.pipeline import extract_stage  # noqa: E402
+from pipelines.pipeline import resolve  # noqa: E402
 
 
 def main() -> None:
@@ -49,7 +49,7 @@ def main() -> None:
         return search_vs_grid(args)
     cfg = load_config(None, {"detect": {"folds": args.folds}})
     store = ArtifactStore(Path(tempfile.gettempdir()) / "drowsy-bench-artifacts")
-    hrv_art = sweep(cfg, store, extract_stage(cfg, store), by_name(["C6400_N6_M72"], cfg))["C6400_N6_M72"]
+    hrv_art = sweep(cfg, store, resolve("extract", cfg, store), by_name(["C6400_N6_M72"], cfg))["C6400_N6_M72"]
     X, y, groups, _, _ = window_data(hrv_art, cfg)
     plan = plans(y, groups, cfg)["paper"]
     hp = cfg["detect"]["models"]["rnn"]
@@ -92,7 +92,7 @@ def search_vs_grid(args) -> None:
     cfg = load_config(None, {"detect": {"folds": args.folds, "search": {"max_epochs": args.max_epochs,
                                                                         "space": space, "strategy": "halving"}}})
     store = ArtifactStore(Path(tempfile.gettempdir()) / "drowsy-bench-artifacts")
-    hrv_art = sweep(cfg, store, extract_stage(cfg, store), by_name(["C6400_N6_M72"], cfg))["C6400_N6_M72"]
+    hrv_art = sweep(cfg, store, resolve("extract", cfg, store), by_name(["C6400_N6_M72"], cfg))["C6400_N6_M72"]
     X, y, groups, rows, feats = window_data(hrv_art, cfg)
     plan = plans(y, groups, cfg)[cfg["detect"]["protocol"]]
     cols = [fold_columns(X, rows, feats, fo.train, cfg) for fo in plan.folds]

@@ -34,7 +34,7 @@ from pipelines.cnm import by_name, enumerate_configs  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.extract import load_windows  # noqa: E402
 from pipelines.hrv import hrv_batch, options_from_config  # noqa: E402
-from pipelines.pipeline import extract_stage  # noqa: E402
+from pipelines.pipeline import resolve  # noqa: E402
 
 
 def naive(ecg_windows, starts, length, fs):
@@ -63,7 +63,7 @@ def main() -> None:
     cfg = load_config(None)
     fs = cfg["data"]["sampling_rate"]
     store = ArtifactStore(Path(tempfile.gettempdir()) / "drowsy-bench-artifacts")
-    art = extract_stage(cfg, store)
+    art = resolve("extract", cfg, store)
     meta, ecg, peaks = load_windows(art)
     features, options = cfg["hrv"]["features"], options_from_config(cfg)
     print(f"{args.windows} windows of the default synthetic cohort, {len(features)} features, one core")

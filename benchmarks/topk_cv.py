@@ -22,7 +22,7 @@ from pipelines.cnm import by_name  # noqa: E402
 from pipelines.config import load_config, merge  # noqa: E402
 from pipelines.detect.cv import LABEL, phase1  # noqa: E402
 from pipelines.features import sweep  # noqa: E402
-from pipelines.pipeline import extract_stage  # noqa: E402
+from pipelines.pipeline import resolve  # noqa: E402
 
 
 def main() -> None:
@@ -33,7 +33,7 @@ def main() -> None:
     a = ap.parse_args()
     cfg = load_config(None)
     store = ArtifactStore(a.artifacts)
-    hrv = sweep(cfg, store, extract_stage(cfg, store), by_name([a.cnm], cfg))[a.cnm]
+    hrv = sweep(cfg, store, resolve("extract", cfg, store), by_name([a.cnm], cfg))[a.cnm]
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for k in (None, a.k):

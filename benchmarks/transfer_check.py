@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from pipelines.cache import ArtifactStore  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
-from pipelines.timelines import timelines_stage  # noqa: E402
+from pipelines.pipeline import resolve  # noqa: E402
 from pipelines.report import for_config  # noqa: E402
 from pipelines.synth import synthesize  # noqa: E402
 
@@ -50,7 +50,7 @@ def main() -> None:
     cohort = work / f"cohort-seed{args.cohort_seed}"
     synthesize(cohort, cfg)
     store = ArtifactStore(work / "store")
-    tl = timelines_stage(cfg, store, cohort)
+    tl = resolve("timelines", cfg, store, cohort)
     lo = store.load("loso", tl.manifest["inputs"]["detector"])
     other = figures(lo, tl)
     ref = None

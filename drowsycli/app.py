@@ -10,7 +10,7 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
+from typing import Any, Optional
 
 import typer
 
@@ -46,6 +46,7 @@ class State:
     results: Optional[Path] = None
     _cfg: Optional[Settings] = None
     _store: Optional[object] = None
+    _resolver: Optional[Any] = None
 
     def config(self, overrides: Optional[dict] = None) -> Settings:
         from pipelines.checks import validate_config
@@ -87,13 +88,22 @@ class State:
             self._store = ArtifactStore(self.artifacts)
         return self._store
 
+    def resolver(self, data_dir: Optional[Path] = None):
+        """One resolver per command (``pipelines.pipeline.Resolver``): what its announcement
+        resolved, the command's run reuses."""
+        from pipelines.pipeline import Resolver
+
+        if self._resolver is None or self._resolver.data_dir != data_dir:
+            self._resolver = Resolver(self.store(), data_dir, self.progress)
+        return self._resolver
+
     def detector(self, cfg: Settings, path: Optional[Path], command: str):
         """The detector at ``path``, else the current config's, announced and trained if missing."""
-        from pipelines.pipeline import detector_for, detector_stage
+        from pipelines.pipeline import detector_for
 
         if path is None:
-            build = lambda: detector_stage(cfg, self.store(), progress=self.progress)  # noqa: E731
-            self.announce(command, {"detector"}, build, cfg)
+            resolver = self.resolver()
+            self.announce(command, {"detector"}, lambda: resolver("detector", cfg), cfg)
         return detector_for(cfg, self.store(), path, progress=self.progress)
 
     def announce(self, command: str, targets: set, call: Callable, cfg: Settings) -> None:

@@ -186,11 +186,10 @@ def resolve_data_dir(
     data_dir: str | Path | None,
     progress: Progress | None = None,
     root: Path | None = None,
-    plan_only: bool = False,
+    store: ArtifactStore | None = None,
 ) -> Path:
     """--data-dir, else ``paths.data_dir``, else the DDDB if downloaded, else the synthetic cohort
-    (generated when missing; with ``plan_only``, ``MissingStage("synth")`` instead)."""
-    from .cache import MissingStage
+    (generated when missing; a ``store`` that is planning raises ``MissingStage("synth")`` instead)."""
     from .synth import existing_cohort, synthesize
 
     explicit = data_dir or cfg.paths.data_dir
@@ -202,8 +201,8 @@ def resolve_data_dir(
     if dddb.is_dir() and any(p for p in dddb.glob("*.edf")):
         return dddb
     synth = Path(cfg.paths.synth_dir)
-    if plan_only and existing_cohort(synth, cfg) is None:
-        raise MissingStage("synth", str(synth))
+    if store is not None and existing_cohort(synth, cfg) is None:
+        store.plan_check("synth", [synth])
     synthesize(synth, cfg, progress)
     return synth
 
@@ -250,7 +249,7 @@ def extract(
     """Run (or reuse) the extract stage and return its artefact."""
     W.validate(cfg)
     progress = ensure(progress)
-    data_path = resolve_data_dir(cfg, data_dir, progress, plan_only=store.plan_only)
+    data_path = resolve_data_dir(cfg, data_dir, progress, store=store)
     files = list_recordings(data_path)
     check_durations(files, cfg)
     inputs = input_hashes(files)

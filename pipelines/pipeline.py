@@ -12,7 +12,57 @@ from .cache import Artifact, ArtifactStore
 from .config import merge
 from .errors import ConfigError
 from .progress import Progress, ensure
+from .reads import stage_function
 from .settings import Settings
+
+
+class Resolver:
+    """Resolves declared stages for one command: walks ``pipelines/stages.py``'s graph from a
+    target; at each stage it runs the declared check (before anything upstream of it runs),
+    resolves its upstream in declared order with what it asks of each, then calls its build
+    function. A value
+    resolved once is reused for the rest of the command (the same stage, config and request);
+    ``force`` rebuilds the target alone, never its upstream."""
+
+    def __init__(self, store: ArtifactStore, data_dir=None, progress: Progress | None = None):
+        self.store, self.data_dir, self.progress = store, data_dir, progress
+        self._values: dict = {}
+        self._held: dict = {}  # objects whose id() is part of a memo key stay alive with it
+
+    def __call__(self, stage: str, cfg: Settings, *, force: bool = False, **request):
+        from .stages import STAGES, builder, function
+
+        memo = (stage, self._freeze(cfg), self._freeze(request))
+        if not force and memo in self._values:
+            return self._values[memo]
+        st = STAGES[stage]
+        if st.check:  # before anything upstream of it runs
+            function(st.check)(cfg, self.data_dir, **request)
+        got: dict = {}
+        for up in st.upstream_for(cfg, request):
+            got[up] = self(up, cfg, **(function(st.asks)(up, cfg, request, got) if st.asks else {}))
+        # the build is the stage's body: the settings it reads are checked against its declaration
+        value = stage_function(stage)(builder(stage))(
+            cfg, self.store, got, data_dir=self.data_dir, force=force, progress=self.progress, **request
+        )
+        self._values[memo] = value
+        return value
+
+    def plan(self, stage: str, cfg: Settings, **request):
+        """What resolving ``stage`` would build first: None when everything is cached (their
+        values are kept for the real run), else the ``MissingStage`` of the first artefact."""
+        _, missing = plan(self.store, lambda: self(stage, cfg, **request))
+        return missing
+
+    def _freeze(self, value):
+        if isinstance(value, (list, tuple)):
+            return tuple(self._freeze(v) for v in value)
+        if type(value) is dict:
+            return tuple(sorted((k, self._freeze(v)) for k, v in value.items()))
+        if isinstance(value, (str, int, float, bool, type(None))):
+            return value
+        self._held[id(value)] = value
+        return ("object", id(value))
 
 
 def resolve(
@@ -23,83 +73,96 @@ def resolve(
     *,
     force: bool = False,
     progress: Progress | None = None,
+    **request,
 ):
-    """Stage ``stage``'s artefact for ``cfg``: from the cache, or built with whatever upstream it
-    needs, by the build function its declaration names (``pipelines/stages.py``)."""
-    from .stages import builder
-
-    return builder(stage)(cfg, store, data_dir, force=force, progress=progress)
+    """Stage ``stage``'s value for ``cfg`` (and the request): from the cache, or built with
+    whatever upstream it needs (``Resolver``, one walk)."""
+    return Resolver(store, data_dir, progress)(stage, cfg, force=force, **request)
 
 
-def extract_stage(
-    cfg: Settings,
-    store: ArtifactStore,
-    data_dir: str | Path | None = None,
-    *,
-    force: bool = False,
-    progress: Progress | None = None,
-) -> Artifact:
+# -- the build functions the declarations name: (cfg, store, inputs, *, data_dir, force,
+# progress, **request), ``inputs`` the resolved upstream by stage name ----------------------
+
+
+def extract_stage(cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None):
     from .extract import extract
 
     return extract(cfg, store, data_dir, force=force, progress=progress)
 
 
 def hrv_stage(
-    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None, configs=None
 ) -> dict[str, Artifact]:
+    """HRV features of ``configs`` (names; every swept configuration by default)."""
+    from .cnm import by_name
     from .features import sweep
 
-    return sweep(cfg, store, extract_stage(cfg, store, data_dir, progress=progress), force=force, progress=progress)
+    chosen = by_name(list(configs), cfg) if configs is not None else None
+    return sweep(cfg, store, inputs["extract"], chosen, force=force, progress=progress)
+
+
+def features_asks(up: str, cfg: Settings, request: dict, got: dict) -> dict:
+    return {"configs": (request.get("cnm") or cfg.features.cnm,)}
 
 
 def features_stage(
-    cfg: Settings,
-    store: ArtifactStore,
-    cnm_name: str | None = None,
-    data_dir=None,
-    *,
-    force: bool = False,
-    progress: Progress | None = None,
+    cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None, cnm=None
 ) -> Artifact:
-    from .cnm import by_name
-    from .features import sweep
     from .ranking import rank
 
-    name = cnm_name or cfg.features.cnm
-    config = by_name([name], cfg)
-    ext = extract_stage(cfg, store, data_dir, progress=progress)
-    hrv_art = sweep(cfg, store, ext, config, progress=progress)[name]
-    return rank(cfg, store, hrv_art, force=force, progress=progress)
+    return rank(cfg, store, inputs["hrv"][cnm or cfg.features.cnm], force=force, progress=progress)
+
+
+def cv_stage(cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None):
+    """Phase 1: every configuration x benchmark model x protocol x fold, one artefact per configuration."""
+    from .detect.cv import phase1
+
+    return phase1(cfg, store, inputs["hrv"], force=force, progress=progress)
+
+
+def search_stage(cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None):
+    """Phase 2, the hyperparameter search (None when ``detect.search`` asks for none)."""
+    from .detect.search import phase2
+
+    if not (cfg.detect.search.top_k > 0 or cfg.detect.search.configs):
+        return None
+    return phase2(cfg, store, inputs["hrv"], inputs["cv"], force=force, progress=progress)
 
 
 def benchmark_stage(
-    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
-):
-    """HRV sweep -> phase 1 -> phase 2 -> selection; returns (hrv artefacts, benchmark artefact)."""
+    cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None
+) -> Artifact:
+    """The selection and its tables, from phase 1 and phase 2."""
     from .detect.benchmark import benchmark
 
-    check_cohort_for_outer(cfg, data_dir)
-
-    hrv_arts = hrv_stage(cfg, store, data_dir, progress=progress)
-    return hrv_arts, benchmark(cfg, store, hrv_arts, force=force, progress=progress)
+    return benchmark(cfg, store, inputs["cv"], inputs["search"], force=force, progress=progress)
 
 
-def benchmark_artifact(
-    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
-) -> Artifact:
-    """The benchmark stage's own artefact (``benchmark_stage`` without the HRV artefacts)."""
-    return benchmark_stage(cfg, store, data_dir, force=force, progress=progress)[1]
+def detector_asks(up: str, cfg: Settings, request: dict, got: dict) -> dict:
+    return {"configs": (got["benchmark"].summary["selection"]["cnm"],)} if up == "hrv" else {}
 
 
 def detector_stage(
-    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
+    cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None
 ) -> Artifact:
-    """The final detector of the selected (model, configuration), training upstream stages if needed."""
+    """The final detector of the selected (model, configuration)."""
     from .detect.final import train_detector
 
-    hrv_arts, bench = benchmark_stage(cfg, store, data_dir, progress=progress)
-    selection = bench.summary["selection"]
-    return train_detector(cfg, store, hrv_arts[selection["cnm"]], selection, force=force, progress=progress)
+    selection = inputs["benchmark"].summary["selection"]
+    return train_detector(cfg, store, inputs["hrv"][selection["cnm"]], selection, force=force, progress=progress)
+
+
+def loso_asks(up: str, cfg: Settings, request: dict, got: dict) -> dict:
+    return {"configs": tuple(cfg.detect.loso.configs)}
+
+
+def loso_stage(
+    cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None
+) -> Artifact:
+    """The nested leave-one-subject-out study over ``detect.loso``'s candidate configurations."""
+    from .detect.loso import nested_loso
+
+    return nested_loso(cfg, store, inputs["hrv"], force=force, progress=progress)
 
 
 def detector_for(cfg: Settings, store: ArtifactStore, path: str | Path | None = None, *, progress=None):
@@ -110,7 +173,12 @@ def detector_for(cfg: Settings, store: ArtifactStore, path: str | Path | None = 
 
     if path is not None:
         return Detector(store.load_path(path, "detector"))
-    return Detector(for_config(store, "detector", cfg)[0] or detector_stage(cfg, store, progress=progress))
+    return Detector(for_config(store, "detector", cfg)[0] or resolve("detector", cfg, store, progress=progress))
+
+
+def check_outer(cfg: Settings, data_dir=None, **request) -> None:
+    """The declared check of the stages that may run the nested LOSO study."""
+    check_cohort_for_outer(cfg, data_dir)
 
 
 def check_cohort_for_outer(cfg: Settings, data_dir=None) -> None:
@@ -133,20 +201,6 @@ def check_cohort_for_outer(cfg: Settings, data_dir=None) -> None:
             f"detect.outer loso needs at least 3 subjects; {source} has {n} (set detect.outer: holdout, "
             "or use more subjects)"
         )
-
-
-def loso_stage(
-    cfg: Settings, store: ArtifactStore, data_dir=None, *, force: bool = False, progress: Progress | None = None
-) -> Artifact:
-    """The nested leave-one-subject-out study over ``detect.loso``'s candidate configurations."""
-    from .cnm import by_name
-    from .detect.loso import nested_loso
-    from .features import sweep
-
-    check_cohort_for_outer(cfg, data_dir)
-    ext = extract_stage(cfg, store, data_dir, progress=progress)
-    arts = sweep(cfg, store, ext, by_name(cfg.detect.loso.configs, cfg), progress=progress)
-    return nested_loso(cfg, store, arts, force=force, progress=progress)
 
 
 def plan(store: ArtifactStore, call):
@@ -305,37 +359,49 @@ def heldout_config(cfg: Settings, family: str) -> Settings:
     )
 
 
+def agents_needs(cfg: Settings, request: dict) -> tuple[str, ...]:
+    """The timelines, when the agents train on the detector's θ (their keys include the timelines')."""
+    runs = request.get("algos") or request.get("extra")
+    return ("timelines",) if runs and cfg.agent.drowsiness == "detector" else ()
+
+
+def agents_check(cfg: Settings, data_dir=None, *, algos=(), extra=None, **request) -> None:
+    """The algorithms and their settings, and whether every run would fit in memory if none were
+    cached: before any work (the timelines upstream may take minutes)."""
+    from .agents.stage import algo_seeds, validate
+
+    validate(cfg, list(algos))
+    jobs = [(cfg, a, sd) for a in algos for sd in algo_seeds(cfg, a)] + list((extra or {}).values())
+    if jobs:
+        workers = min(cfg.agent.n_jobs or os.cpu_count() or 1, len(jobs))
+        check_replay_memory(cfg, seed_batches(jobs, workers, cfg.agent.seed_batch), workers)
+
+
 def agents_stage(
     cfg: Settings,
     store: ArtifactStore,
-    algos: list[str],
+    inputs: dict,
     *,
-    resume: bool = False,
-    force: bool = False,
     data_dir=None,
+    force: bool = False,
     progress: Progress | None = None,
+    algos=(),
     extra: dict | None = None,
-):
-    """Train every (algo, seed); with several algorithms, also the comparison figure. ``extra``:
+    resume: bool = False,
+) -> dict:
+    """Train every (algo, seed) of ``algos``: ``{(algo, seed): artefact}``. ``extra``:
     ``{tag: (cfg, algo, seed)}`` runs of other configs (the held-out-family agents), trained in
-    the same worker pool; their artefacts come back in ``runs[tag]``."""
-    from .agents.comparison import comparison
+    the same worker pool; their artefacts come back under their tag."""
     from .agents.stage import STAGE as STAGE_AGENT
-    from .agents.stage import algo_seeds, train_one, train_params, validate
+    from .agents.stage import algo_seeds, train_one, train_params
 
-    validate(cfg, algos)
     progress = ensure(progress)
+    extra = extra or {}
     jobs = [(cfg, algo, seed, (algo, seed)) for algo in algos for seed in algo_seeds(cfg, algo)]
-    jobs += [(c, algo, seed, tag) for tag, (c, algo, seed) in (extra or {}).items()]
-    workers = min(cfg.agent.n_jobs or os.cpu_count() or 1, len(jobs))
-    # before any work (the timelines below may take minutes): would every run fit if none were cached?
-    check_replay_memory(cfg, seed_batches([j[:3] for j in jobs], workers, cfg.agent.seed_batch), workers)
-    provider, key = timelines.drowsiness_source(cfg, store, cfg.agent.drowsiness, "train", data_dir, progress)
+    jobs += [(c, algo, seed, tag) for tag, (c, algo, seed) in extra.items()]
+    provider, key = timelines.theta_source(cfg, inputs.get("timelines"), "train")
     missing = [j for j in jobs if force or not store.has(STAGE_AGENT, train_params(j[0], j[1], j[2], key))]
-    if missing and store.plan_only:
-        from .cache import MissingStage
-
-        raise MissingStage(STAGE_AGENT, "", count=len(missing))
+    store.plan_check(STAGE_AGENT, missing)
     pooled: set = set()  # tags of the runs trained in batches here (announced as built, not as hits)
     if missing:
         workers = min(cfg.agent.n_jobs or os.cpu_count() or 1, len(missing))
@@ -383,57 +449,81 @@ def agents_stage(
             progress.message(f"agent: built {art.path}")
         return art
 
-    runs = {tag: run(c, algo, seed, tag) for c, algo, seed, tag in jobs[len(jobs) - len(extra or {}) :]}
-    todo = [(algo, seed) for algo in algos for seed in algo_seeds(cfg, algo)]
-    for algo, seed in todo:
-        runs[(algo, seed)] = run(cfg, algo, seed, (algo, seed))
-    main_runs = {k: v for k, v in runs.items() if k in set(todo)}
-    comp = comparison(cfg, store, main_runs, progress=progress) if len(algos) > 1 else None
-    return runs, comp
+    runs = {tag: run(c, algo, seed, tag) for c, algo, seed, tag in jobs[len(jobs) - len(extra) :]}
+    for c, algo, seed, tag in jobs[: len(jobs) - len(extra)]:
+        runs[tag] = run(c, algo, seed, tag)
+    return runs
+
+
+def comparison_asks(up: str, cfg: Settings, request: dict, got: dict) -> dict:
+    return request  # the runs it compares are the runs asked for
+
+
+def comparison_stage(
+    cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None, **request
+) -> Artifact:
+    """The training comparison figure over the main runs (not the held-out-family agents)."""
+    from .agents.comparison import comparison
+
+    runs = {tag: art for tag, art in inputs["agent"].items() if not isinstance(tag, str)}
+    return comparison(cfg, store, runs, progress=progress)
+
+
+def evaluate_needs(cfg: Settings, request: dict) -> tuple[str, ...]:
+    """The agents its policies name, and the timelines when θ comes from the detector."""
+    from .agents.settings import ALGOS
+
+    agents = ("agent",) if any(p in ALGOS for p in request.get("policies", ())) else ()
+    return agents + (("timelines",) if cfg.evaluate.drowsiness == "detector" else ())
+
+
+def evaluate_asks(up: str, cfg: Settings, request: dict, got: dict) -> dict:
+    from .agents.settings import ALGOS
+
+    algos = tuple(p for p in request["policies"] if p in ALGOS)
+    return {"algos": algos, "extra": heldout_runs(cfg, list(algos))} if up == "agent" else {}
+
+
+def evaluate_check(cfg: Settings, data_dir=None, *, policies=(), n_scenarios=0, suite=None) -> None:
+    """The suite, the scenario count and the policies, before the agents train."""
+    from .evaluate import check_policies, validate
+
+    validate(cfg, suite or cfg.evaluate.suite, n_scenarios)
+    check_policies(cfg, list(policies))
 
 
 def evaluate_stage(
     cfg: Settings,
     store: ArtifactStore,
-    policies: list[str],
-    n_scenarios: int,
+    inputs: dict,
     *,
     data_dir=None,
-    suite: str | None = None,
     force: bool = False,
     progress: Progress | None = None,
+    policies=(),
+    n_scenarios: int = 0,
+    suite: str | None = None,
 ) -> Artifact:
-    """Check everything, train (or reuse) the agents the policies need, then the paired evaluation."""
-    from .agents.settings import ALGOS
-    from .agents.settings import validate as validate_agents
-    from .evaluate import check_policies, evaluate, validate
+    """The paired evaluation of ``policies`` on ``n_scenarios`` per suite."""
+    from .evaluate import evaluate
 
-    suite = suite or cfg.evaluate.suite
-    validate(cfg, suite, n_scenarios)
-    check_policies(cfg, policies)
-    algos = [p for p in policies if p in ALGOS]
-    validate_agents(cfg, algos)
-    extra = heldout_runs(cfg, algos)
-    runs, _ = (
-        agents_stage(cfg, store, algos, data_dir=data_dir, progress=progress, extra=extra) if algos else ({}, None)
-    )
     agent_runs: dict = {}
     heldout = {}
-    for tag, art in runs.items():
+    for tag, art in inputs.get("agent", {}).items():
         if isinstance(tag, str):
             heldout[tag.split(":", 1)[1]] = art
         else:
             agent_runs.setdefault(tag[0], {})[tag[1]] = art
-    provider, key = timelines.drowsiness_source(cfg, store, cfg.evaluate.drowsiness, "evaluate", data_dir, progress)
+    provider, key = timelines.theta_source(cfg, inputs.get("timelines"), "evaluate")
     return evaluate(
         cfg,
         store,
-        policies,
+        list(policies),
         agent_runs,
         n_scenarios,
         provider,
         key,
-        suite=suite,
+        suite=suite or cfg.evaluate.suite,
         force=force,
         progress=progress,
         heldout_runs=heldout,

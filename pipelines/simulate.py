@@ -45,9 +45,10 @@ def simulate(
     progress = ensure(progress)
     provider = None
     if drowsy == "detector":
-        from .timelines import theta_provider, timelines_stage
+        from .pipeline import resolve
+        from .timelines import theta_provider
 
-        provider = theta_provider(cfg, timelines_stage(cfg, store, progress=progress), "train")
+        provider = theta_provider(cfg, resolve("timelines", cfg, store, progress=progress), "train")
     s = cfg.sim
     step_s = s.dt * s.decision_every
     seeds = scenario_ids("simulate", cfg.seed, n)

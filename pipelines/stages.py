@@ -25,14 +25,20 @@ PACKAGE = Path(__file__).resolve().parent
 
 @dataclass(frozen=True)
 class Stage:
-    """One declared stage. ``upstream`` lists every stage it may need; ``needs(cfg)``, when given,
-    narrows that to what these settings need (the timelines read the LOSO study's detectors or the
-    final detector, by ``detect.outer``). ``owners`` are the commands for which building it is the
-    work asked for (anything else they build is announced as upstream); ``command`` is the one to
-    name when it is missing. ``tables`` and ``figures`` make its report section (under ``title``),
-    and with ``exports`` the files each command copies to the results directory. ``build`` is
-    ``"module:function"`` under ``pipelines``: the function that resolves it from a config, a store
-    and its upstream, ``(cfg, store, data_dir=None, *, force=False, progress=None)``."""
+    """One declared stage. ``upstream`` lists every stage it may need, in the order they are
+    resolved; ``needs(cfg, request)``, when given, narrows that to what these settings and this
+    request need (the timelines read the LOSO study's detectors or the final detector, by
+    ``detect.outer``). ``asks(upstream, cfg, request, got)`` says what it asks of one upstream stage
+    (keyword arguments of that stage's request), given what it has resolved so far (the detector
+    asks the HRV stage for the configuration the benchmark selected). ``check(cfg, data_dir,
+    request)`` refuses a bad request before anything upstream runs. ``owners`` are the commands for
+    which building it is the work asked for (anything else they build is announced as upstream);
+    ``command`` is the one to name when it is missing. ``tables`` and ``figures`` make its report
+    section (under ``title``), and with ``exports`` the files each command copies to the results
+    directory. ``build`` is ``"module:function"`` under ``pipelines`` (or the function): it makes
+    the stage's value from the config, the store and its resolved upstream,
+    ``(cfg, store, inputs, *, data_dir, force, progress, **request)``; ``pipeline.Resolver`` walks
+    the graph and calls it."""
 
     name: str
     title: str
@@ -48,13 +54,16 @@ class Stage:
     libraries: tuple[str, ...] = field(default=("numpy", "scipy", "pandas"))
     owners: tuple[str, ...] = ()
     build: str | Callable = ""
-    needs: Callable[[Settings], tuple[str, ...]] | None = None
+    needs: str | Callable | None = None
+    asks: str | Callable | None = None
+    check: str | Callable | None = None
 
-    def upstream_for(self, cfg: Settings | None) -> tuple[str, ...]:
-        """The stages these settings make it read (all of ``upstream`` without settings)."""
+    def upstream_for(self, cfg: Settings | None, request: dict | None = None) -> tuple[str, ...]:
+        """The stages these settings (and this request) make it read (all of ``upstream``
+        without settings)."""
         if cfg is None or self.needs is None:
             return self.upstream
-        return self.needs(cfg)
+        return function(self.needs)(cfg, request or {})
 
     @property
     def results(self) -> tuple[str, ...]:
@@ -62,7 +71,7 @@ class Stage:
         return self.tables + self.figures + self.exports
 
 
-def _timelines_needs(cfg: Settings) -> tuple[str, ...]:
+def _timelines_needs(cfg: Settings, request: dict) -> tuple[str, ...]:
     return ("loso",) if cfg.detect.outer == "loso" else ("detector",)
 
 
@@ -133,6 +142,7 @@ STAGES: dict[str, Stage] = {
             "drowsy features",
             reads=("seed", "features"),
             upstream=("hrv",),
+            asks="pipeline:features_asks",
             ignores=("features.cnm",),
             modules=("ranking.py",),
             tables=("ranking.md",),
@@ -158,18 +168,20 @@ STAGES: dict[str, Stage] = {
             in_report=False,
             libraries=LEARN,
             owners=("sweep-configs",),
+            build="pipeline:cv_stage",
         ),
         Stage(
             "search",
             "Hyperparameter search",
             "drowsy sweep-configs",
             reads=BASELINE + ("seed", "detect", "features"),
-            upstream=("cv",),
+            upstream=("hrv", "cv"),
             ignores=("features.cnm", "detect.tie_break", "detect.tune_threshold") + DETECT_RUN + DETECT_OTHER,
             modules=DETECT,
             in_report=False,
             libraries=LEARN,
             owners=("sweep-configs",),
+            build="pipeline:search_stage",
         ),
         Stage(
             "benchmark",
@@ -182,7 +194,8 @@ STAGES: dict[str, Stage] = {
             tables=("cv_table.md", "best_configurations.md"),
             exports=("cv_table.csv", "selection.json"),
             owners=("sweep-configs",),
-            build="pipeline:benchmark_artifact",
+            build="pipeline:benchmark_stage",
+            check="pipeline:check_outer",
         ),
         Stage(
             "loso",
@@ -207,13 +220,15 @@ STAGES: dict[str, Stage] = {
             libraries=LEARN,
             owners=("sweep-configs", "train-detector"),
             build="pipeline:loso_stage",
+            asks="pipeline:loso_asks",
+            check="pipeline:check_outer",
         ),
         Stage(
             "detector",
             "Selected detector (hold-out set, calibrated)",
             "drowsy train-detector",
             reads=("seed", "detect", "data", "extract.window_s", "extract.baseline_s", "hrv", "features"),
-            upstream=("hrv", "benchmark"),
+            upstream=("benchmark", "hrv"),  # the benchmark first: it says which configuration's HRV
             ignores=("features.cnm", "detect.search", "detect.loso", "detect.outer", "detect.personal") + DETECT_RUN,
             modules=(
                 "detect/final.py",
@@ -229,6 +244,7 @@ STAGES: dict[str, Stage] = {
             libraries=LEARN,
             owners=("sweep-configs", "train-detector"),
             build="pipeline:detector_stage",
+            asks="pipeline:detector_asks",
         ),
         Stage(
             "timelines",
@@ -264,6 +280,7 @@ STAGES: dict[str, Stage] = {
             owners=("train-agent",),
             build="timelines:timelines_stage",
             needs=_timelines_needs,
+            check="pipeline:check_outer",
         ),
         # seed: the validation scenarios of policy selection; the phase tolerance: selection's rollouts
         Stage(
@@ -298,6 +315,9 @@ STAGES: dict[str, Stage] = {
             in_report=False,
             libraries=("numpy", "torch", "numba"),
             owners=("train-agent",),
+            build="pipeline:agents_stage",
+            needs="pipeline:agents_needs",
+            check="pipeline:agents_check",
         ),
         Stage(
             "agent-comparison",
@@ -309,6 +329,8 @@ STAGES: dict[str, Stage] = {
             figures=("training_comparison.png",),
             exports=("training_curves.csv",),
             owners=("train-agent",),
+            build="pipeline:comparison_stage",
+            asks="pipeline:comparison_asks",
         ),
         Stage(
             "evaluate",
@@ -372,6 +394,10 @@ STAGES: dict[str, Stage] = {
             ),
             libraries=("numpy", "scipy", "pandas", "torch", "numba"),
             owners=("evaluate",),
+            build="pipeline:evaluate_stage",
+            needs="pipeline:evaluate_needs",
+            asks="pipeline:evaluate_asks",
+            check="pipeline:evaluate_check",
         ),
     ]
 }
@@ -387,17 +413,22 @@ def results_of(*stages: str) -> list[str]:
     return [f for name in stages for f in STAGES[name].results]
 
 
-def builder(stage: str) -> Callable:
-    """The function that resolves ``stage`` (its declared ``build``), imported on first use."""
+def function(spec: str | Callable) -> Callable:
+    """A declared function: ``"module:function"`` under ``pipelines``, imported on first use."""
     import importlib
 
+    if callable(spec):
+        return spec
+    module, _, name = spec.partition(":")
+    return getattr(importlib.import_module(f"pipelines.{module}"), name)
+
+
+def builder(stage: str) -> Callable:
+    """The function that builds ``stage``'s value from its resolved upstream (its ``build``)."""
     build = STAGES[stage].build
-    if callable(build):
-        return build
-    module, _, function = build.partition(":")
-    if not function:
+    if not build:
         raise ValueError(f"stage {stage!r} declares no build function")
-    return getattr(importlib.import_module(f"pipelines.{module}"), function)
+    return function(build)
 
 
 def mermaid(cfg: Settings | None = None) -> str:

@@ -22,28 +22,32 @@ from .stages import STAGES, cache_params
 
 @stage_function("timelines")
 def timelines_stage(
-    cfg: Settings, store: ArtifactStore, data_dir=None, *, progress: Progress | None = None
+    cfg: Settings,
+    store: ArtifactStore,
+    inputs: dict,
+    *,
+    data_dir=None,
+    force: bool = False,
+    progress: Progress | None = None,
 ) -> Artifact:
     """Drowsiness timelines θ(t) that the agents see, every one out of sample: under
     ``detect.outer: loso`` each subject's recordings through the outer-fold detector that never
-    saw that subject (all subjects); under ``holdout``, the final detector over the recordings of
-    its hold-out subjects."""
+    saw that subject (``inputs["loso"]``, all subjects); under ``holdout``, the final detector
+    (``inputs["detector"]``) over the recordings of its hold-out subjects."""
     import pandas as pd
 
-    from . import pipeline
     from .data import list_recordings
     from .detect.final import Detector
     from .extract import resolve_data_dir
 
-    pipeline.check_cohort_for_outer(cfg, data_dir)
     (source_stage,) = STAGES["timelines"].upstream_for(cfg)  # the LOSO study's detectors, or the final one
-    det_art = pipeline.resolve(source_stage, cfg, store, data_dir, progress=progress)
+    det_art = inputs[source_stage]
     if source_stage == "loso":
         stems = None  # every recording
     else:
         held = pd.read_csv(det_art.file("holdout_predictions.csv"))
         stems = sorted({"_".join(w.split("_")[:2]) for w in held.window_id})
-    data_path = resolve_data_dir(cfg, data_dir, progress, plan_only=store.plan_only)
+    data_path = resolve_data_dir(cfg, data_dir, progress, store=store)
     files = [p for p in list_recordings(data_path) if stems is None or p.stem in stems]
     overlap = cfg.evaluate.detector_overlap
 
@@ -75,7 +79,7 @@ def timelines_stage(
         return {"recordings": rows, "overlap": overlap, "detectors": cfg.detect.outer, "alarm": alarms}
 
     return store.publish(
-        "timelines", cache_params(cfg, "timelines"), {"detector": det_art.key}, build, progress=progress
+        "timelines", cache_params(cfg, "timelines"), {"detector": det_art.key}, build, force=force, progress=progress
     )
 
 
@@ -157,11 +161,21 @@ class ThetaProvider:
         return detected, np.full(self.n, 1 if cond == "drowsy" else 0, dtype=np.int8)
 
 
+def theta_source(cfg: Settings, tls: Artifact | None, part: str):
+    """(provider, cache-key string) of ``part`` of the detector's timelines, or scripted θ
+    (``(None, "scripted")``) without them."""
+    if tls is None:
+        return None, "scripted"
+    return theta_provider(cfg, tls, part), f"detector:{tls.key}:{part}"
+
+
 def drowsiness_source(
     cfg: Settings, store: ArtifactStore, setting: str, part: str, data_dir=None, progress: Progress | None = None
 ):
-    """(provider, cache-key string): detector timelines (``part`` of them) or scripted (None)."""
+    """(provider, cache-key string): detector timelines (``part`` of them, resolved with their
+    upstream) or scripted (None)."""
+    from . import pipeline
+
     if setting != "detector":
         return None, "scripted"
-    tls = timelines_stage(cfg, store, data_dir, progress=progress)
-    return theta_provider(cfg, tls, part), f"detector:{tls.key}:{part}"
+    return theta_source(cfg, pipeline.resolve("timelines", cfg, store, data_dir, progress=progress), part)

@@ -107,12 +107,16 @@ def world(tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def trained(world, tmp_path_factory):
-    from pipelines.detect.benchmark import benchmark
+    from pipelines import pipeline
     from pipelines.detect.final import train_detector
 
     cfg, store, hrv_arts, _ = world
     with built_once(shared_dir(tmp_path_factory, "trained")):
-        bench = benchmark(cfg, store, hrv_arts)
+        # the benchmark's build functions over these two configurations (phase 1, the search, the selection)
+        inputs = {"hrv": hrv_arts}
+        inputs["cv"] = pipeline.cv_stage(cfg, store, inputs)
+        inputs["search"] = pipeline.search_stage(cfg, store, inputs)
+        bench = pipeline.benchmark_stage(cfg, store, inputs)
         sel = bench.summary["selection"]
         cfg_final = merge(cfg, {"detect": {"max_epochs": 40, "patience": 8}}, "test")
         det = train_detector(cfg_final, store, hrv_arts[sel["cnm"]], sel)

@@ -12,14 +12,13 @@ from pipelines import pipeline, stages
 from pipelines.cache import ArtifactStore
 from pipelines.config import merge
 from pipelines.report import build_report
-from pipelines.reads import stage_function
 from pipelines.stages import STAGES, Stage, cache_params
 
 
-@stage_function("toy")
-def _toy_build(cfg, store, data_dir=None, *, force=False, progress=None):
-    """A toy stage: the number of windows per recording of the extract stage, as a table."""
-    ext = pipeline.resolve("extract", cfg, store, data_dir, progress=progress)
+def _toy_build(cfg, store, inputs, *, data_dir=None, force=False, progress=None):
+    """A toy stage: the number of windows of the extract stage, as a table. Its upstream comes
+    resolved (``inputs``): it names no other stage's function."""
+    ext = inputs["extract"]
     per = json.loads((ext.path / "summary.json").read_text())["windows"]
 
     def build(tmp):
@@ -94,9 +93,10 @@ def test_upstream_follows_the_settings():
 
 
 def test_every_declared_build_function_exists_and_every_report_file_is_declared():
-    for name, st in STAGES.items():
-        if st.build:
-            assert callable(stages.builder(name)), name
+    for name, st in STAGES.items():  # every stage is built by the resolver, through its declaration
+        assert callable(stages.builder(name)), name
+        for spec in (st.needs, st.asks, st.check):
+            assert spec is None or callable(stages.function(spec)), (name, spec)
     # the README's picture is the declarations' (regenerate with `python -m pipelines.stages`)
     from conftest import ROOT
 
@@ -130,3 +130,53 @@ def test_each_section_is_validated_once_per_process():
     for _ in range(2):
         with pytest.raises(ConfigError, match="evaluate.batch"):
             validate_evaluation(bad, "all", 50)
+
+
+def test_the_resolver_checks_first_resolves_once_and_forces_only_the_target(with_toy, tiny_extracted, monkeypatch):
+    """One walk per command: a declared check refuses a bad request before anything upstream
+    runs; a value resolved once is reused by the rest of the command (the announcement's plan
+    included); ``force`` rebuilds the target and not its upstream."""
+    import dataclasses
+
+    from pipelines.errors import ConfigError
+
+    ext, store, cfg, cohort = tiny_extracted
+    built: list[str] = []
+
+    def counted(name, build):
+        def run(*a, **kw):
+            built.append(name)
+            return build(*a, **kw)
+
+        return run
+
+    def refuse_odd(cfg, data_dir=None, **request):
+        if request.get("odd"):
+            raise ConfigError("toy: odd requests are refused")
+
+    monkeypatch.setitem(
+        STAGES, "extract", dataclasses.replace(STAGES["extract"], build=counted("extract", stages.builder("extract")))
+    )
+    monkeypatch.setitem(
+        STAGES,
+        "toy",
+        dataclasses.replace(
+            TOY, build=counted("toy", lambda *a, odd=False, **kw: _toy_build(*a, **kw)), check=refuse_odd
+        ),
+    )
+
+    import shutil
+
+    shutil.rmtree(store.root / "toy", ignore_errors=True)  # another test of this file may have built it
+    resolver = pipeline.Resolver(ArtifactStore(store.root), cohort)
+    with pytest.raises(ConfigError, match="odd requests"):
+        resolver("toy", cfg, odd=True)
+    assert built == []  # refused before the extract stage was even looked up
+
+    # the plan calls the build functions with the store refusing to build: the toy's refused
+    assert resolver.plan("toy", cfg).stage == "toy" and built == ["extract", "toy"]
+    first = resolver("toy", cfg)  # the extract value the plan resolved is kept
+    assert resolver("toy", cfg) is first and built == ["extract", "toy", "toy"]
+    forced = resolver("toy", cfg, force=True)
+    assert built == ["extract", "toy", "toy", "toy"] and forced.key == first.key
+    assert resolver.plan("toy", cfg) is None  # everything cached now

@@ -18,7 +18,7 @@ from pipelines.stages import STAGES, cache_params, covered, fingerprint
 def reads(tmp_path_factory):
     """Run every stage once (quick settings) on a config that records each key read."""
     from pipelines.config import merge
-    from pipelines.pipeline import agents_stage, detector_stage, evaluate_stage, features_stage
+    from pipelines.pipeline import resolve
     from pipelines.synth import synthesize
 
     base = tiny_config(subjects=5, minutes=30.0, events_per_hour=[8.0, 10.0])
@@ -53,10 +53,10 @@ def reads(tmp_path_factory):
     cache.file_sha256 = counting
     try:
         # four entry points, each resolving the whole chain above it, as the CLI's commands do
-        features_stage(cfg, store, "C6400_N6_M72", data_dir=cohort)
-        detector_stage(cfg, store, data_dir=cohort)
-        agents_stage(cfg, store, ["dd-dqn", "dqn"], data_dir=cohort)
-        evaluate_stage(cfg, store, ["dd-dqn", "idm"], 4, data_dir=cohort)
+        resolve("features", cfg, store, cohort, cnm="C6400_N6_M72")
+        resolve("detector", cfg, store, cohort)
+        resolve("agent-comparison", cfg, store, cohort, algos=("dd-dqn", "dqn"))
+        resolve("evaluate", cfg, store, cohort, policies=("dd-dqn", "idm"), n_scenarios=4)
     finally:
         cache.file_sha256 = real
     READS["hashed"] = hashed

@@ -57,18 +57,17 @@ def train_agent(
             )
         )
     from pipelines.agents.settings import validate
-    from pipelines.pipeline import agents_stage, export_results, heldout_runs
+    from pipelines.pipeline import export_results, heldout_runs
 
     validate(cfg, algos)  # before torch and the upstream stages
     # with every algorithm, also the held-out-family agents evaluate's robustness study needs
     # (batched with the runs of their shape instead of trained alone later)
-    extra = heldout_runs(cfg, algos) if algo == "all" else {}
-
-    def run_training():
-        return agents_stage(cfg, st.store(), algos, resume=resume, force=force, progress=st.progress, extra=extra)
-
-    st.announce("train-agent", {"agent", "agent-comparison"}, run_training, cfg)
-    runs, comp = run_training()
+    request = {"algos": tuple(algos), "extra": heldout_runs(cfg, algos) if algo == "all" else {}, "resume": resume}
+    resolve = st.resolver()
+    target = "agent-comparison" if len(algos) > 1 else "agent"
+    st.announce("train-agent", {"agent", "agent-comparison"}, lambda: resolve(target, cfg, **request), cfg)
+    runs = resolve("agent", cfg, force=force, **request)
+    comp = resolve("agent-comparison", cfg, **request) if len(algos) > 1 else None
     out.print(
         "training episodes, by summary.json's names: final_return_mean10 / _min10 (the last 10 episodes' "
         "returns), collisions_last100"

@@ -35,7 +35,6 @@ def sweep_configs(
     """CNM configurations -> HRV features for every capsule -> five models cross-validated -> final detector."""
     from pipelines.cnm import by_name
     from pipelines.features import sweep_table
-    from pipelines.pipeline import detector_stage, hrv_stage
 
     st: State = ctx.obj
     over: dict = {
@@ -74,36 +73,35 @@ def sweep_configs(
 
         check_cohort_for_outer(cfg, data_dir)  # before the sweep, not after it
     own = owned_by("sweep-configs")
-    chain = lambda: _detection_chain(cfg, st, data_dir, hrv_only)  # noqa: E731
+    resolve = st.resolver(data_dir)
+    chain = lambda: _detection_chain(cfg, resolve, hrv_only)  # noqa: E731
     st.announce("sweep-configs", {"hrv"} if hrv_only else own, chain, cfg)
-    arts = hrv_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
+    arts = resolve("hrv", cfg, force=force)
     n_caps = sum(a.summary["shape"][0] * a.summary["shape"][1] for a in arts.values())
     out.print(f"hrv: {len(arts)} configuration(s), {n_caps:,} capsules -> {st.store().root / 'hrv'}")
     if hrv_only:
         return
-    _report_detector(cfg, st, detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress), tb_dir)
-    _report_loso(cfg, st, data_dir, force)
+    _report_detector(cfg, st, resolve("detector", cfg, force=force), tb_dir)
+    _report_loso(cfg, resolve, force)
 
 
-def _detection_chain(cfg: Settings, st: State, data_dir, hrv_only: bool = False) -> None:
+def _detection_chain(cfg: Settings, resolve, hrv_only: bool = False) -> None:
     """What sweep-configs / train-detector resolve (for the announcement)."""
-    from pipelines.pipeline import detector_stage, hrv_stage, loso_stage
-
     if hrv_only:
-        hrv_stage(cfg, st.store(), data_dir, progress=st.progress)
+        resolve("hrv", cfg)
         return
-    detector_stage(cfg, st.store(), data_dir, progress=st.progress)
+    resolve("detector", cfg)
     if cfg.detect.outer == "loso":
-        loso_stage(cfg, st.store(), data_dir, progress=st.progress)
+        resolve("loso", cfg)
 
 
-def _report_loso(cfg: Settings, st: State, data_dir, force: bool) -> None:
+def _report_loso(cfg: Settings, resolve, force: bool) -> None:
     """The nested leave-one-subject-out study (``detect.outer: loso``): run or reuse, one line."""
     if cfg.detect.outer != "loso":
         return
-    from pipelines.pipeline import export_results, loso_stage
+    from pipelines.pipeline import export_results
 
-    lo = loso_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
+    lo = resolve("loso", cfg, force=force)
     s = lo.summary
     results = export_results(cfg, [lo], results_of("loso"))
 
@@ -153,15 +151,13 @@ def train_detector(
     ),
 ) -> None:
     """Train the selected (model, configuration) on all non-test windows and save the detector."""
-    from pipelines.pipeline import detector_stage
-
     st: State = ctx.obj
     cfg = st.config()
     tb_dir = tensorboard_dir(tensorboard, st.config()["paths"]["tensorboard_dir"])
-    st.announce("train-detector", owned_by("train-detector"), lambda: _detection_chain(cfg, st, data_dir), cfg)
-    det = detector_stage(cfg, st.store(), data_dir, force=force, progress=st.progress)
-    _report_detector(cfg, st, det, tb_dir)
-    _report_loso(cfg, st, data_dir, force)
+    resolve = st.resolver(data_dir)
+    st.announce("train-detector", owned_by("train-detector"), lambda: _detection_chain(cfg, resolve), cfg)
+    _report_detector(cfg, st, resolve("detector", cfg, force=force), tb_dir)
+    _report_loso(cfg, resolve, force)
 
 
 @app.command()
@@ -174,15 +170,12 @@ def features(
     force: bool = typer.Option(False, metavar=FLAG, help="Recompute even on a cache hit."),
 ) -> None:
     """Rank HRV features (RFE, mutual information, random forest, permutation) with subject-grouped CV."""
-    from pipelines.pipeline import features_stage
-
     st: State = ctx.obj
     cnm = given(cnm, "--cnm", "a CNM configuration name (see sweep-configs --list)")
     cfg = st.config({"features": {"top_k": top_k}} if top_k is not None else None)
-    st.announce(
-        "features", {"features"}, lambda: features_stage(cfg, st.store(), cnm, data_dir, progress=st.progress), cfg
-    )
-    art = features_stage(cfg, st.store(), cnm, data_dir, force=force, progress=st.progress)
+    resolve = st.resolver(data_dir)
+    st.announce("features", {"features"}, lambda: resolve("features", cfg, cnm=cnm), cfg)
+    art = resolve("features", cfg, cnm=cnm, force=force)
     s = art.summary
     from pipelines.pipeline import export_results
 

@@ -51,13 +51,12 @@ def evaluate(
 
     validate_evaluation(cfg, suite or cfg.evaluate.suite, n)  # before torch and the upstream stages
     check_policies(cfg, names)
-    from pipelines.pipeline import evaluate_stage, export_results
+    from pipelines.pipeline import export_results
 
-    def run_evaluation():
-        return evaluate_stage(cfg, st.store(), names, n, suite=suite, force=force, progress=st.progress)
-
-    st.announce("evaluate", {"evaluate"}, run_evaluation, cfg)
-    art = run_evaluation()
+    request = {"policies": tuple(names), "n_scenarios": n, "suite": suite}
+    resolve = st.resolver()
+    st.announce("evaluate", {"evaluate"}, lambda: resolve("evaluate", cfg, **request), cfg)
+    art = resolve("evaluate", cfg, force=force, **request)
     results = export_results(cfg, [art], results_of("evaluate"))
     for row in art.summary["table"]:
         out.print(

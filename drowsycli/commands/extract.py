@@ -23,8 +23,6 @@ def extract(
     force: bool = typer.Option(False, metavar=FLAG, help="Recompute even on a cache hit."),
 ) -> None:
     """R-peaks, 2-minute drowsy-event windows (DEW) and balanced normal windows (NSRW)."""
-    from pipelines.extract import extract as run_extract
-
     st: State = ctx.obj
     over: dict = {}
     if ecg_channel:
@@ -32,7 +30,7 @@ def extract(
     if n_jobs is not None:
         over["extract"] = {"n_jobs": n_jobs}
     cfg = st.config(over)
-    art = run_extract(cfg, st.store(), data_dir, force=force, progress=st.progress)
+    art = st.resolver(data_dir)("extract", cfg, force=force)
     s = art.summary
     line = f"extract: {s['windows']} windows ({s['dew']} DEW / {s['nsrw']} NSRW) from {s['recordings']} recordings"
     if s["rejected"]:

@@ -21,9 +21,8 @@ from ..progress import Progress, ensure
 from ..reads import stage_function
 from ..settings import Settings, plain
 from ..stages import cache_params
-from .cv import LABEL, model_hparams, phase1
+from .cv import LABEL, model_hparams
 from .protocol import PROTOCOLS
-from .search import phase2
 from .settings import MODELS, validate  # noqa: F401  (validate re-exported: the stage's checks)
 
 
@@ -153,18 +152,16 @@ def best_configurations_markdown(search_art: Artifact | None, selection: dict) -
 def benchmark(
     cfg: Settings,
     store: ArtifactStore,
-    hrv_arts: dict[str, Artifact],
+    cv_arts: dict[str, Artifact],
+    search_art: Artifact | None,
     *,
     force: bool = False,
     progress: Progress | None = None,
 ) -> Artifact:
-    """Phase 1, phase 2 and the selection; publishes the tables (stage ``benchmark``)."""
+    """The selection from phase 1 (``cv_arts``) and phase 2 (``search_art``, or None without a
+    search); publishes the tables (stage ``benchmark``)."""
     validate(cfg)
     progress = ensure(progress)
-    cv_arts = phase1(cfg, store, hrv_arts, force=force, progress=progress)
-    search_art = None
-    if cfg.detect.search.top_k > 0 or cfg.detect.search.configs:
-        search_art = phase2(cfg, store, hrv_arts, cv_arts, force=force, progress=progress)
     inputs = {f"cv:{n}": a.key for n, a in cv_arts.items()}
     if search_art is not None:
         inputs["search"] = search_art.key
