@@ -3,7 +3,7 @@
 **Seeds trained together** (the default): S = 1, 3 and 5 DD-DQN seeds trained for the same
 episodes as ``drowsy train-agent`` trains them: runs that share a network batched into one
 ``Learner`` (stacked networks, one backward pass and one fused Adam step for all), the
-batches spread over the cores (``pipeline.seed_batches``: S = 5 on 2 cores is a batch of 3
+batches spread over the cores (``agent_runs.seed_batches``: S = 5 on 2 cores is a batch of 3
 and a batch of 2, one process and one torch thread each). Beside them, S = 5 trained as
 independent single-seed runs on the same cores (how the stage trained before). Prints wall
 time, seeds per hour and the ratio to S = 1; each seed's result is the same either way
@@ -75,7 +75,7 @@ def batch_wall(cfg, seeds: list[int], episodes: int, threads: int = 1) -> tuple[
 def seeds_study(cfg, episodes: int, workers: int, repeat: int) -> None:
     from joblib import Parallel, delayed
 
-    from pipelines.pipeline import seed_batches
+    from pipelines.agent_runs import seed_batches
     from pipelines.threads import released, worker_pool
 
     stack = contextlib.ExitStack()

@@ -25,20 +25,18 @@ PACKAGE = Path(__file__).resolve().parent
 
 @dataclass(frozen=True)
 class Stage:
-    """One declared stage. ``upstream`` lists every stage it may need, in the order they are
-    resolved; ``needs(cfg, request)``, when given, narrows that to what these settings and this
-    request need (the timelines read the LOSO study's detectors or the final detector, by
-    ``detect.outer``). ``asks(upstream, cfg, request, got)`` says what it asks of one upstream stage
-    (keyword arguments of that stage's request), given what it has resolved so far (the detector
-    asks the HRV stage for the configuration the benchmark selected). ``check(cfg, data_dir,
-    request)`` refuses a bad request before anything upstream runs. ``owners`` are the commands for
-    which building it is the work asked for (anything else they build is announced as upstream);
-    ``command`` is the one to name when it is missing. ``tables`` and ``figures`` make its report
-    section (under ``title``), and with ``exports`` the files each command copies to the results
-    directory. ``build`` is ``"module:function"`` under ``pipelines`` (or the function): it makes
-    the stage's value from the config, the store and its resolved upstream,
-    ``(cfg, store, inputs, *, data_dir, force, progress, **request)``; ``pipeline.Resolver`` walks
-    the graph and calls it."""
+    """One declared stage. ``upstream``: every stage it may need, in resolution order;
+    ``needs(cfg, request)`` narrows it to what these settings and request need (the timelines read
+    the LOSO study's detectors or the final detector, by ``detect.outer``); ``asks(upstream, cfg,
+    request, got)``: the request it makes of one upstream stage, given those resolved so far (the
+    detector asks the HRV stage for the configuration the benchmark selected); ``check(cfg,
+    data_dir, **request)`` refuses a bad request before anything upstream runs. ``owners``: the
+    commands that build it as their own work (others announce it as upstream); ``command``: the
+    one to name when it is missing. ``tables`` and ``figures`` make its report section (under
+    ``title``); with ``exports``, the files commands copy to the results directory. ``build``
+    (``"module:function"`` under ``pipelines``, or the function) makes its value,
+    ``(cfg, store, inputs, *, data_dir, force, progress, **request)``, ``inputs`` its resolved
+    upstream by name; ``pipeline.Resolver`` walks the graph and calls it."""
 
     name: str
     title: str
@@ -108,6 +106,23 @@ DETECT_RUN = (
 )
 DETECT_OTHER = ("detect.calibration", "detect.loso", "detect.outer", "detect.personal")
 LEARN = ("numpy", "scikit-learn", "torch")
+# the learner and the policies it exports (what the agents train with and the evaluation loads)
+AGENTS = tuple(f"agents/{m}.py" for m in ("dqn", "networks", "replay", "policy", "settings"))
+EVALUATE = tuple(
+    f"evaluate/{m}.py"
+    for m in (
+        "__init__",
+        "settings",
+        "runs",
+        "tables",
+        "aggregates",
+        "euroncap",
+        "markdown",
+        "figures",
+        "studies",
+        "stage",
+    )
+)
 BASELINE = ("data.sampling_rate", "extract.baseline_s", "hrv.baseline_step_s")  # detect.baseline's reference
 STAGES: dict[str, Stage] = {
     s.name: s
@@ -299,25 +314,13 @@ STAGES: dict[str, Stage] = {
                 "agent.smoothing",
                 "agent.drowsiness",
             ),
-            modules=(
-                "agents/dqn.py",
-                "agents/networks.py",
-                "agents/replay.py",
-                "agents/selection.py",
-                "agents/stage.py",
-                "agents/policy.py",
-                "agents/settings.py",
-                "rollout.py",
-                "seeds.py",
-                "threads.py",
-            )
-            + SIM,
+            modules=AGENTS + ("agents/selection.py", "agents/stage.py", "rollout.py", "seeds.py", "threads.py") + SIM,
             in_report=False,
             libraries=("numpy", "torch", "numba"),
             owners=("train-agent",),
-            build="pipeline:agents_stage",
-            needs="pipeline:agents_needs",
-            check="pipeline:agents_check",
+            build="agent_runs:agents_stage",
+            needs="agent_runs:agents_needs",
+            check="agent_runs:agents_check",
         ),
         Stage(
             "agent-comparison",
@@ -329,8 +332,8 @@ STAGES: dict[str, Stage] = {
             figures=("training_comparison.png",),
             exports=("training_curves.csv",),
             owners=("train-agent",),
-            build="pipeline:comparison_stage",
-            asks="pipeline:comparison_asks",
+            build="agent_runs:comparison_stage",
+            asks="agent_runs:comparison_asks",
         ),
         Stage(
             "evaluate",
@@ -346,29 +349,7 @@ STAGES: dict[str, Stage] = {
                 "evaluate.n_jobs",
                 "evaluate.rollout_slots",
             ),
-            modules=(
-                "evaluate/__init__.py",
-                "evaluate/settings.py",
-                "evaluate/runs.py",
-                "evaluate/tables.py",
-                "evaluate/aggregates.py",
-                "evaluate/euroncap.py",
-                "rlstats.py",
-                "evaluate/markdown.py",
-                "evaluate/figures.py",
-                "evaluate/studies.py",
-                "evaluate/stage.py",
-                "rollout.py",
-                "seeds.py",
-                "stats.py",
-                "threads.py",
-                "agents/policy.py",
-                "agents/dqn.py",
-                "agents/networks.py",
-                "agents/replay.py",
-                "agents/settings.py",
-            )
-            + SIM,
+            modules=EVALUATE + AGENTS + ("rlstats.py", "rollout.py", "seeds.py", "stats.py", "threads.py") + SIM,
             tables=("evaluation.md",),
             figures=(
                 "vehicle_dynamics.png",
@@ -394,10 +375,10 @@ STAGES: dict[str, Stage] = {
             ),
             libraries=("numpy", "scipy", "pandas", "torch", "numba"),
             owners=("evaluate",),
-            build="pipeline:evaluate_stage",
-            needs="pipeline:evaluate_needs",
-            asks="pipeline:evaluate_asks",
-            check="pipeline:evaluate_check",
+            build="agent_runs:evaluate_stage",
+            needs="agent_runs:evaluate_needs",
+            asks="agent_runs:evaluate_asks",
+            check="agent_runs:evaluate_check",
         ),
     ]
 }
@@ -455,10 +436,7 @@ def cache_params(cfg: Settings, stage: str, **args) -> dict:
     """A stage's key parameters: the resolved values of every declared config path (minus the
     ignored ones) and the call's own arguments."""
     st = STAGES[stage]
-    values = {}
-    for path in st.reads:
-        values[path] = _strip(_get(cfg, path), path, st.ignores)
-    return {"config": values, "args": args}
+    return {"config": {path: _strip(_get(cfg, path), path, st.ignores) for path in st.reads}, "args": args}
 
 
 def _strip(value: Any, path: str, ignores: tuple[str, ...]) -> Any:
@@ -481,33 +459,31 @@ def fingerprint(stage: str) -> str:
     return h.hexdigest()[:16]
 
 
+def _versions(names, absent: str) -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {}
+    for name in names:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = absent
+    return out
+
+
 def library_versions() -> dict[str, str]:
     """The interpreter's, the package's and the main libraries' versions (every manifest's)."""
     import platform
-    from importlib import metadata
 
     from . import __version__
 
-    out = {"python": platform.python_version(), "drowsy": __version__}
-    for name in ("numpy", "torch", "neurokit2", "scikit-learn"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
+    main = _versions(("numpy", "torch", "neurokit2", "scikit-learn"), "not installed")
+    return {"python": platform.python_version(), "drowsy": __version__, **main}
 
 
 @functools.cache
 def libraries(stage: str) -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {}
-    for name in STAGES[stage].libraries:
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = "absent"
-    return out
+    return _versions(STAGES[stage].libraries, "absent")
 
 
 def covered(stage: str, path: str) -> bool:

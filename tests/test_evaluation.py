@@ -370,7 +370,7 @@ def test_a_held_out_family_is_never_drawn_in_training_or_selection_and_is_report
     from pipelines.agents.dqn import QNetwork
     from pipelines.cache import ArtifactStore
     from pipelines.evaluate import evaluate
-    from pipelines.pipeline import heldout_config
+    from pipelines.agent_runs import heldout_config
     from pipelines.agents.selection import final_seeds
     from pipelines.rollout import validation_seeds
     from pipelines.seeds import scenario_ids

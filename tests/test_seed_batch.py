@@ -16,7 +16,7 @@ from pipelines.agents.networks import StackedLinear, StackedQNetwork
 from pipelines.agents.stage import train_batch, train_one
 from pipelines.cache import ArtifactStore
 from pipelines.config import load_config
-from pipelines.pipeline import seed_batches
+from pipelines.agent_runs import seed_batches
 from pipelines.sim.env import VectorLongitudinalEnv
 
 SMALL = {"num_envs": 4, "learning_starts": 200, "batch_size": 32, "buffer_size": 20000, "target_sync": 50,

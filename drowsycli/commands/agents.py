@@ -56,8 +56,9 @@ def train_agent(
                 ),
             )
         )
+    from pipelines.agent_runs import heldout_runs
     from pipelines.agents.settings import validate
-    from pipelines.pipeline import export_results, heldout_runs
+    from pipelines.pipeline import export_results
 
     validate(cfg, algos)  # before torch and the upstream stages
     # with every algorithm, also the held-out-family agents evaluate's robustness study needs
