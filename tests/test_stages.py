@@ -163,6 +163,7 @@ def test_every_module_that_computes_is_some_stage_s_code():
         "download.py", "report.py", "simulate.py", "export.py",  # commands that publish no cached artefact
         "tensorboard.py",  # writes views of artefacts, publishes none
         "pipeline.py", "reads.py",  # which stages are built and which keys they read, not what they compute
+        "agent_runs.py",  # which runs are trained in which batch (the same artefacts either way: tested)
         "inputs.py", "stream.py", "lsl.py",  # arguments; the live monitor's session and LSL (no cached artefact)
         "locks.py",  # the store's build locks and leftovers (how it publishes, not what)
         "settings/__init__.py", "settings/section.py", "settings/generate.py",  # the settings' machinery

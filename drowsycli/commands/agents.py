@@ -34,7 +34,7 @@ def train_agent(
 ) -> None:
     """Train DQN, Double-DQN, Dueling-DQN and/or DD-DQN on the simulator."""
     st: State = ctx.obj
-    tb_dir = tensorboard_dir(tensorboard, st.config()["paths"]["tensorboard_dir"])
+    tb_dir = tensorboard_dir(tensorboard, st.config().paths.tensorboard_dir)
     over: dict = {"agent": {}}
     if episodes is not None:
         over["agent"]["episodes"] = episodes

@@ -55,7 +55,7 @@ def sweep_configs(
         over["cnm"] = {"configs": None}
     cfg = st.config(over)
     tb_dir = tensorboard_dir(
-        tensorboard, st.config()["paths"]["tensorboard_dir"]
+        tensorboard, st.config().paths.tensorboard_dir
     )  # the extra is checked before the sweep
     if configs:
         by_name(cfg.cnm.configs or [], cfg)  # unknown names fail before any work
@@ -153,7 +153,7 @@ def train_detector(
     """Train the selected (model, configuration) on all non-test windows and save the detector."""
     st: State = ctx.obj
     cfg = st.config()
-    tb_dir = tensorboard_dir(tensorboard, st.config()["paths"]["tensorboard_dir"])
+    tb_dir = tensorboard_dir(tensorboard, st.config().paths.tensorboard_dir)
     resolve = st.resolver(data_dir)
     st.announce("train-detector", owned_by("train-detector"), lambda: _detection_chain(cfg, resolve), cfg)
     _report_detector(cfg, st, resolve("detector", cfg, force=force), tb_dir)
