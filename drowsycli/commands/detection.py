@@ -54,9 +54,7 @@ def sweep_configs(
     if all_configs:
         over["cnm"] = {"configs": None}
     cfg = st.config(over)
-    tb_dir = tensorboard_dir(
-        tensorboard, st.config().paths.tensorboard_dir
-    )  # the extra is checked before the sweep
+    tb_dir = tensorboard_dir(tensorboard, st.config().paths.tensorboard_dir)  # the extra is checked before the sweep
     if configs:
         by_name(cfg.cnm.configs or [], cfg)  # unknown names fail before any work
     if list_only:
