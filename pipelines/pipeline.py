@@ -1,5 +1,6 @@
-"""Stage chaining: each function runs (or reuses from the cache) the stages upstream
-of it, so ``drowsy <stage>`` always works on a fresh artefact root."""
+"""Stage chaining: ``Resolver`` walks the declared graph (``stages.py``) from the stage a
+command asks for, so ``drowsy <stage>`` always works on a fresh artefact root; below it, the
+build functions of the ECG and detection stages, each over its resolved upstream."""
 
 from __future__ import annotations
 
@@ -17,9 +18,8 @@ class Resolver:
     """Resolves declared stages for one command: walks ``pipelines/stages.py``'s graph from a
     target; at each stage it runs the declared check (before anything upstream of it runs),
     resolves its upstream in declared order with what it asks of each, then calls its build
-    function. A value
-    resolved once is reused for the rest of the command (the same stage, config and request);
-    ``force`` rebuilds the target alone, never its upstream."""
+    function. A value resolved once is reused for the rest of the command (the same stage,
+    config and request); ``force`` rebuilds the target alone, never its upstream."""
 
     def __init__(self, store: ArtifactStore, data_dir=None, progress: Progress | None = None):
         self.store, self.data_dir, self.progress = store, data_dir, progress
