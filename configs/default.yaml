@@ -206,7 +206,9 @@ detect:
     features: [HRV_MeanNN, HRV_SDNN, HRV_RMSSD, HRV_TP, HRV_LF, HRV_HF, HRV_LFHF, HRV_pNN50]   # Fujiwara's eight
     variance: 0.9            # share of the baseline's variance the principal components keep
     alpha: 0.05              # control limits: the 1 - alpha quantile of the baseline capsules' own T2 and Q
-    limit_factor: 1.0        # alarm when the mean combined index exceeds 2 x this
+    limit_factor: 1.0        # alarm when the mean combined index exceeds 2 x this (false_alarms_per_hour: null)
+    false_alarms_per_hour: 2.0   # or: each window's alarm line set for this rate on its own reference (windows
+                             # placed every hrv.baseline_step_s there; the issue's goal, not tuned); null: limit_factor
   device: auto               # auto: CUDA when present, else CPU
   n_jobs: 0                  # 0: all cores (one torch thread per worker)
   backend: loky              # loky | dask: where the CV, the search and the LOSO fits run (same results)

@@ -268,6 +268,7 @@ DOMAINS: tuple[tuple[str, str], ...] = (
     ("detect.personal.variance", "open_unit"),
     ("detect.personal.alpha", "open_unit"),
     ("detect.personal.limit_factor", "positive"),
+    ("detect.personal.false_alarms_per_hour", "positive"),
     ("detect.connect_timeout_s", "positive"),
     ("detect.models.*.dropout", "unit"),
     ("detect.models.*.l2", "nonneg"),

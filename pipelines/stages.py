@@ -177,9 +177,9 @@ STAGES: dict[str, Stage] = {
             ignores=(
                 ("features.cnm", "detect.search", "detect.protocol", "detect.tie_break", "detect.tune_threshold")
                 + DETECT_RUN
-                + DETECT_OTHER
+                + ("detect.calibration", "detect.loso", "detect.outer")  # detect.personal: its CV rows
             ),
-            modules=DETECT,
+            modules=DETECT + ("detect/personal.py",),
             in_report=False,
             libraries=LEARN,
             owners=("sweep-configs",),

@@ -127,6 +127,8 @@ def test_bad_baseline_settings_are_refused_when_the_config_loads(tmp_path):
         ({"detect": {"baseline": {"history_s": -1.0}}}, "detect.baseline.history_s"),
         ({"hrv": {"baseline_step_s": 0.0}}, "hrv.baseline_step_s"),
         ({"detect": {"personal": {"cnm": "C5120_N9_M75"}}}, "detect.personal.cnm"),
+        ({"detect": {"personal": {"false_alarms_per_hour": -1.0}}}, "detect.personal.false_alarms_per_hour"),
+        ({"detect": {"personal": {"false_alarms_per_hour": 180.0}}}, "detect.personal.false_alarms_per_hour"),
     ]:
         with pytest.raises(ConfigError, match=needle.replace(".", r"\.")):
             validate_config(load_config(None, over))
@@ -163,8 +165,8 @@ def test_the_personal_detector_alarms_on_a_shift_and_rarely_on_the_alert_baselin
     model = personal.fit(alert[:200], variance=0.9, alpha=0.05)
     fresh = alert[200:].reshape(100, 2, 4)  # unseen alert windows of 2 capsules
     shifted = fresh + np.array([3.0, -3.0, 0.0, 0.0])  # the drowsy shift
-    p_alert = personal.probability(personal.score(model, fresh), 1.0)
-    p_drowsy = personal.probability(personal.score(model, shifted), 1.0)
+    p_alert = personal.probability(personal.score(model, fresh), 2.0)  # the line at 2 x limit_factor 1
+    p_drowsy = personal.probability(personal.score(model, shifted), 2.0)
     assert (p_alert >= 0.5).mean() <= 0.15
     assert (p_drowsy >= 0.5).mean() >= 0.9
     from sklearn.metrics import roc_auc_score
@@ -172,3 +174,26 @@ def test_the_personal_detector_alarms_on_a_shift_and_rarely_on_the_alert_baselin
     assert roc_auc_score(np.r_[np.zeros(100), np.ones(100)], np.r_[p_alert, p_drowsy]) > 0.95
     with pytest.raises(ValueError, match="too few"):
         personal.fit(alert[:2], variance=0.9, alpha=0.05)
+
+
+def test_the_alarm_line_for_a_false_alarm_rate_gives_that_rate_on_alert_driving_like_the_reference():
+    """Windows of three capsules (grid offsets 0, 2, 4), scored every 10 s: at 7.2 false alarms
+    an hour a fresh alert window crosses the line with probability 7.2 x 10 / 3600 = 0.02; a
+    reference too short to resolve the rate gives its highest window; no rate, 2 x limit_factor."""
+    rng = np.random.default_rng(11)
+    mix = rng.normal(size=(4, 4))
+    offsets = np.array([0, 2, 4])
+    ref = rng.normal(size=(3000, 4)) @ mix + 50.0  # a long alert reference
+    model = personal.fit(ref, variance=0.9, alpha=0.05)
+    kw = {"step_s": 10.0, "limit_factor": 1.0}
+    line = personal.alarm_line(model, ref, offsets, rate=7.2, **kw)
+    fresh = rng.normal(size=(40000, 4)) @ mix + 50.0
+    at = np.arange(fresh.shape[0] - 4)[:, None] + offsets[None, :]
+    crossed = (personal.score(model, fresh[at]) > line).mean()
+    assert 0.012 <= crossed <= 0.03, crossed
+    stricter = personal.alarm_line(model, ref, offsets, rate=1.8, **kw)  # one in 200: a higher line
+    assert stricter > line
+    short = ref[:40]  # 36 window positions < 1 / 0.02
+    scores = personal.score(model, short[np.arange(36)[:, None] + offsets[None, :]])
+    assert personal.alarm_line(model, short, offsets, rate=7.2, **kw) == pytest.approx(scores.max())
+    assert personal.alarm_line(model, ref, offsets, rate=None, **kw) == 2.0

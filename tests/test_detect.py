@@ -86,6 +86,43 @@ def test_benchmark_tables_and_selection(trained):
         assert not train_subjects & set(windows.loc[fold["test"], "subject"])
 
 
+def test_the_label_free_personal_detector_sits_in_the_cv_tables_on_the_same_folds_and_is_never_selected(
+    trained, world
+):
+    """Its fold results are its results on each fold's test windows (nothing is fitted): computed
+    here from its window probabilities and the artefact's own splits; its columns reach the CV
+    table; the selection only ever names a network."""
+    from pipelines import pipeline
+    from pipelines.detect.cv import window_data
+    from pipelines.detect.personal import window_probabilities
+    from pipelines.detect.protocol import metrics
+
+    cfg, store, bench, _ = trained
+    _, _, hrv_arts, _ = world
+    cv = pipeline.cv_stage(cfg, store, {"hrv": hrv_arts})  # the trained fixture's artefacts (cache hits)
+    for name, art in cv.items():
+        _, y, _, rows, _ = window_data(hrv_arts[name], cfg)
+        prob = pd.Series(window_probabilities(hrv_arts[name], rows, cfg)[1], index=rows.window_id)
+        label = pd.Series(y, index=rows.window_id)
+        folds = pd.read_csv(art.file("folds.csv"))
+        splits = json.loads(art.file("splits.json").read_text())
+        for p in PROTOCOLS:
+            mine = folds[(folds.model == "personal") & (folds.protocol == p)].sort_values("fold")
+            assert len(mine) == len(splits[p]["folds"]) and (mine.epochs == 0).all()
+            for fold, row in zip(splits[p]["folds"], mine.itertuples()):
+                want = metrics(label[fold["test"]].to_numpy(), prob[fold["test"]].to_numpy(), 0.5)
+                assert row.f1 == pytest.approx(want["f1"], abs=1e-6)
+                assert row.roc_auc == pytest.approx(want["roc_auc"], abs=1e-6)
+            assert art.summary["personal"][p]["f1_mean"] == pytest.approx(mine.f1.mean(), abs=1e-6)
+            assert not any(k.startswith("personal/") for k in art.summary["results"])
+    table = pd.read_csv(bench.file("cv_table.csv"))
+    for _, r in table.iterrows():
+        got = cv[r.cnm].summary["personal"][r.protocol]["f1_mean"] - r.RNN_f1
+        assert r["Personal-SPC_d_f1"] == pytest.approx(got, abs=1e-5)
+    assert "Personal-SPC" in bench.file("cv_table.md").read_text()
+    assert json.loads(bench.file("selection.json").read_text())["model"] in cfg.detect.benchmark_models
+
+
 def test_detector_round_trips_through_its_artifact(trained):
     cfg, store, _, det_art = trained
     det = Detector(det_art)

@@ -29,8 +29,10 @@ def e2e(tmp_path_factory):
     # in one batch and the robustness sweeps on one suite keep every code path at half the cost
     profile["sim"] = {"episode_s": 15.0}
     # (and the detector's timelines from windows overlapping by half, not by 0.9: a fifth of the inference)
-    profile["evaluate"] = {"scenarios": 12, "batch": 30, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
-                           "robustness_suites": ["stress"], "detector_overlap": 0.5}
+    # (updated, not replaced: the quick profile's other evaluation settings, the Euro NCAP points
+    # once each among them, hold here too)
+    profile["evaluate"].update({"scenarios": 12, "batch": 30, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
+                                "robustness_suites": ["stress"], "detector_overlap": 0.5})
     cfg = tmp_path / "e2e.yaml"
     cfg.write_text(yaml.safe_dump(profile))
     base = [sys.executable, "-m", "drowsycli.main", "--config", str(cfg), "--artifacts", str(tmp_path / "art")]

@@ -99,6 +99,10 @@ def cv_table(cv_arts: dict[str, Artifact], models: list[str]) -> pd.DataFrame:
                     continue
                 row[f"{LABEL[m]}_d_accuracy"] = res[f"{m}/{p}"]["accuracy_mean"] - base["accuracy_mean"]
                 row[f"{LABEL[m]}_d_f1"] = res[f"{m}/{p}"]["f1_mean"] - base["f1_mean"]
+            personal = art.summary.get("personal", {}).get(p)
+            if personal is not None:  # the label-free personal detector, same windows and folds
+                row["Personal-SPC_d_accuracy"] = personal["accuracy_mean"] - base["accuracy_mean"]
+                row["Personal-SPC_d_f1"] = personal["f1_mean"] - base["f1_mean"]
             rows.append(row)
     table = pd.DataFrame(rows)
     return table.sort_values(["protocol", "RNN_accuracy"], ascending=[True, False]).reset_index(drop=True)
@@ -111,6 +115,12 @@ def cv_markdown(table: pd.DataFrame) -> str:
         "RNN: mean over folds; other models: difference from the RNN (positive = better).",
         "",
     ]
+    if any(c.startswith("Personal-SPC") for c in table.columns):
+        out[-1:] = [
+            "Personal-SPC: the label-free personal detector (detect/personal.py): nothing is trained, so a fold's "
+            "result is its result on that fold's test windows.",
+            "",
+        ]
     for p in PROTOCOLS:
         sub = table[table.protocol == p].drop(columns="protocol")
         title = {

@@ -180,6 +180,13 @@ def summarise_fits(y: np.ndarray, plan: Plan, fits: list[dict], threshold: float
     return out
 
 
+def personal_fits(y: np.ndarray, plan: Plan, prob: np.ndarray) -> list[dict]:
+    """The label-free personal detector's "fits" of a plan: nothing is trained, so each fold is
+    its probabilities ``prob`` on the fold's test windows (its alarm line at P 0.5)."""
+    held = prob[plan.holdout]
+    return [{"test": metrics(y[fo.test], prob[fo.test], 0.5), "holdout_prob": held, "epochs": 0} for fo in plan.folds]
+
+
 def model_hparams(cfg: Settings, model: str, phase1: bool) -> dict:
     hp = dict(cfg.detect.models[model])
     if phase1 and cfg.detect.phase1_batch_size is not None:
@@ -248,11 +255,26 @@ def phase1(
             for task, res in zip(tasks, gen):
                 results[task] = res
                 advance(1)
+        # the label-free personal detector on the same windows and folds: nothing to fit, so a
+        # fold's result is its result on the fold's test windows (detect/personal.py)
+        personal = None
+        if cfg.detect.personal.enabled:
+            from .personal import window_probabilities
 
-        def build(tmp: Path, name=name, y=y, pl=pl, results=results, feats=feats, rows=rows) -> dict:
-            fold_rows, summary = [], {}
-            for m in models:
+            personal = window_probabilities(hrv_arts[name], rows, cfg)[1]
+
+        def build(tmp: Path, name=name, y=y, pl=pl, results=results, feats=feats, rows=rows, personal=personal) -> dict:
+            fold_rows, summary, label_free = [], {}, {}
+            for m in models + (["personal"] if personal is not None else []):
                 for p in PROTOCOLS:
+                    if m == "personal":
+                        fits = personal_fits(y, pl[p], personal)
+                        fold_rows += [
+                            {"cnm": name, "model": m, "protocol": p, "fold": f, "epochs": 0, **r["test"]}
+                            for f, r in enumerate(fits)
+                        ]
+                        label_free[p] = summarise_fits(y, pl[p], fits, 0.5)
+                        continue
                     fits = [results[(m, p, f)] for f in range(len(pl[p].folds))]
                     for f, r in enumerate(fits):
                         fold_rows.append(
@@ -279,12 +301,15 @@ def phase1(
                 )
                 + "\n"
             )
-            return {
+            out = {
                 "cnm": name,
                 "n_windows": int(len(y)),
                 "features": feats,
                 "results": {k: {m: round(v, 6) for m, v in s.items()} for k, s in summary.items()},
             }
+            if label_free:  # apart from `results`: it is never a candidate for the final detector
+                out["personal"] = {p: {m: round(v, 6) for m, v in s.items()} for p, s in label_free.items()}
+            return out
 
         done[name] = store.publish(
             "cv", params, {"hrv": hrv_arts[name].key}, build, force=force, progress=progress, started=t_start

@@ -129,7 +129,9 @@ def nested_loso(
             per_p.to_csv(tmp / "loso_personal.csv", index=False)
             pred_p.to_csv(tmp / "loso_personal_predictions.csv", index=False)
             summary["personal"] = _headline(_summarise(per_p, pred_p, cfg, lo))
-            studies.append(("personal SPC (label-free, no training)", summary["personal"]))
+            r = cfg.detect.personal.false_alarms_per_hour
+            line = f"line {2 * cfg.detect.personal.limit_factor:g}" if r is None else f"line for {r:g} false alarms/h"
+            studies.append((f"personal SPC (label-free, no training; {line} on its reference)", summary["personal"]))
         (tmp / "loso.md").write_text(loso_markdown(per_main(tmp), summary, studies))
         plot_subjects(per_main(tmp), summary, tmp / "loso_subjects.png")
         return summary
@@ -276,42 +278,10 @@ def per_main(tmp: Path) -> pd.DataFrame:
 
 def _personal(hrv_arts: dict[str, Artifact], rows: pd.DataFrame, y: np.ndarray, cfg: Settings):
     """The label-free personal detector (``personal.py``) on the LOSO windows: one control model
-    per recording from its own baseline capsules; per-driver table and window predictions."""
-    from ..features import load_features, load_reference
+    per window from its own recording's reference capsules; per-driver table and window predictions."""
     from . import personal
 
-    p = cfg.detect.personal
-    art = hrv_arts[p.cnm]
-    X, names, wrows = load_features(art)
-    cols = [names.index(f) for f in p.features]
-    pos = {w: i for i, w in enumerate(wrows.window_id)}
-    X = X[[pos[w] for w in rows.window_id]][:, :, cols]
-    from ..baseline import reference_mask, settings
-
-    grids = load_reference(art)
-    C = int(json.loads(art.file("features.json").read_text())["C"])
-    fs = float(cfg.data.sampling_rate)
-    # the control model of each window: the same reference capsules the networks' baseline uses
-    # (detect.baseline.reference: the calibration period, or the drive before the window)
-    base = settings(cfg)
-    end = int(round(base["baseline_s"] * fs))
-    history = None if base["history_s"] is None else int(round(base["history_s"] * fs))
-    scores = np.full(len(rows), np.nan)
-    windows = zip(rows.subject.astype(str), rows.trial.to_numpy(dtype=int), rows.start_s.to_numpy(dtype=float))
-    for i, (subject, trial, start_s) in enumerate(windows):
-        starts, G = grids[(subject, int(trial))]
-        mask = reference_mask(
-            starts,
-            capsule=C,
-            start=int(round(start_s * fs)),
-            baseline_end=end,
-            reference=base["reference"],
-            history=history,
-        )
-        model = personal.fit(G[mask][:, cols], variance=p.variance, alpha=p.alpha)
-        scores[i] = personal.score(model, X[[i]])[0]
-    prob = personal.probability(scores, p.limit_factor)
-    prob = np.where(np.isfinite(prob), prob, 0.0)  # no capsule with beats: no alarm
+    scores, prob = personal.window_probabilities(hrv_arts[cfg.detect.personal.cnm], rows, cfg)
     pred = pd.DataFrame(
         {
             "window_id": rows.window_id.to_numpy(),

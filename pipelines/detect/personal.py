@@ -12,9 +12,15 @@ no label is read):
 3. each statistic divided by its control limit, the ``1 - alpha`` quantile of the baseline
    capsules' own values, and the two added (a combined index, Yue & Qin 2001): under the alert
    baseline it is about 2 at the limits;
-4. a window's score is the mean combined index of its capsules; the alarm is a score above
-   ``2 * limit_factor``. P(drowsy) reported for the tables is ``score / (score + 2 limit_factor)``
-   (0.5 at the alarm line), a monotone map, so its ROC-AUC is the score's.
+4. a window's score is the mean combined index of its capsules; the alarm is a score above the
+   window's alarm line. With ``false_alarms_per_hour`` null the line is ``2 * limit_factor``;
+   with a rate r it is set for that false-alarm rate on the reference itself: windows of the
+   same shape are placed at every reference grid position (one every ``hrv.baseline_step_s``,
+   the rate a live monitor would score at) and scored against the model, and the line is the
+   ``1 - r * step / 3600`` quantile of their scores, so alert driving like the reference
+   crosses it about r times an hour. A reference too short to resolve that rate (fewer than
+   ``3600 / (r * step)`` positions) gives its highest score: no crossing in the reference.
+   P(drowsy) reported for the tables is ``score / (score + line)``, 0.5 at the line.
 
 Because it needs no label, its leave-one-subject-out result is simply its result on every
 driver; it runs on the same windows as the networks' nested LOSO (``loso.py``).
@@ -34,8 +40,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
 from ..baseline import level, relative
+from ..cache import Artifact
 from ..config import require, validates
 from ..settings import Settings
 
@@ -48,6 +56,14 @@ def validate(cfg: Settings) -> None:
     require(0 < p.alpha < 0.5, "detect.personal.alpha", "in (0, 0.5)", p.alpha)
     require(0 < p.limit_factor < float("inf"), "detect.personal.limit_factor", "a positive number", p.limit_factor)
     require(len(p.features) >= 2, "detect.personal.features", "at least 2 HRV features", p.features)
+    r, step = p.false_alarms_per_hour, cfg.hrv.baseline_step_s
+    if r is not None:  # the line's quantile 1 - r * step / 3600 must lie above the median
+        require(
+            0 < r < 1800 / step,
+            "detect.personal.false_alarms_per_hour",
+            f"null or a rate in (0, {1800 / step:g}) per hour (below one every 2 x hrv.baseline_step_s)",
+            r,
+        )
 
 
 @dataclass(frozen=True)
@@ -108,7 +124,87 @@ def score(model: Model, X: np.ndarray) -> np.ndarray:
         return np.nanmean(combined, axis=1)
 
 
-def probability(scores: np.ndarray, limit_factor: float) -> np.ndarray:
-    """The monotone map of the module docstring: 0.5 at the alarm line."""
-    line = 2.0 * limit_factor
+def probability(scores: np.ndarray, line) -> np.ndarray:
+    """The map of the module docstring: 0.5 at the alarm ``line`` (one, or one per score)."""
     return np.where(np.isfinite(scores), scores / (scores + line), np.nan)
+
+
+def alarm_line(
+    model: Model, reference: np.ndarray, offsets: np.ndarray, *, rate: float | None, step_s: float, limit_factor: float
+) -> float:
+    """The alarm line of the module docstring, step 4: ``2 * limit_factor`` (``rate`` None), or the
+    quantile of windows shaped by ``offsets`` (grid steps of each capsule from the window's
+    start) placed at every position of the contiguous ``reference`` grid capsules (``K x F``)
+    that sets ``rate`` false alarms per hour at one scored position every ``step`` seconds."""
+    if rate is None:
+        return 2.0 * limit_factor
+    per_capsule = score(model, reference[:, None, :])  # each capsule's combined index
+    span = int(offsets.max())
+    if per_capsule.size <= span:
+        return float("nan")
+    at = np.arange(per_capsule.size - span)[:, None] + offsets[None, :]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ref = np.nanmean(per_capsule[at], axis=1)
+    ref = ref[np.isfinite(ref)]
+    if ref.size == 0:
+        return float("nan")
+    q = rate * step_s / 3600.0
+    if ref.size < 1.0 / q:  # too short to resolve the rate: no crossing in the reference
+        return float(ref.max())
+    return float(np.quantile(ref, 1.0 - q))
+
+
+def window_scores(art: Artifact, rows: pd.DataFrame, cfg: Settings) -> tuple[np.ndarray, np.ndarray]:
+    """(score, alarm line) of every window of ``rows`` (``window_id``, ``subject``, ``trial``, ``start_s``)
+    from the HRV artefact ``art``: each window against a control model of its own recording's
+    reference capsules, the same ones the networks' baseline uses (``detect.baseline.reference``:
+    the calibration period, or the drive before the window). No label is read."""
+    import json
+
+    from ..baseline import reference_mask, settings
+    from ..features import load_features, load_reference
+
+    p = cfg.detect.personal
+    X, names, wrows = load_features(art)
+    cols = [names.index(f) for f in p.features]
+    pos = {w: i for i, w in enumerate(wrows.window_id)}
+    X = X[[pos[w] for w in rows.window_id]][:, :, cols]
+    grids = load_reference(art)
+    info = json.loads(art.file("features.json").read_text())
+    C = int(info["C"])
+    fs = float(cfg.data.sampling_rate)
+    base = settings(cfg)
+    end = int(round(base["baseline_s"] * fs))
+    history = None if base["history_s"] is None else int(round(base["history_s"] * fs))
+    step = float(cfg.hrv.baseline_step_s)
+    # a window's capsules in reference grid steps from its start (the nearest grid capsule each)
+    offsets = np.round(np.asarray(info["capsule_starts"], dtype=float) / (step * fs)).astype(int)
+    scores, lines = np.full(len(rows), np.nan), np.full(len(rows), np.nan)
+    windows = zip(rows.subject.astype(str), rows.trial.to_numpy(dtype=int), rows.start_s.to_numpy(dtype=float))
+    for i, (subject, trial, start_s) in enumerate(windows):
+        starts, G = grids[(subject, int(trial))]
+        mask = reference_mask(
+            starts,
+            capsule=C,
+            start=int(round(start_s * fs)),
+            baseline_end=end,
+            reference=base["reference"],
+            history=history,
+        )
+        model = fit(G[mask][:, cols], variance=p.variance, alpha=p.alpha)
+        scores[i] = score(model, X[[i]])[0]
+        lines[i] = alarm_line(
+            model, G[mask][:, cols], offsets, rate=p.false_alarms_per_hour, step_s=step, limit_factor=p.limit_factor
+        )
+    return scores, lines
+
+
+def window_probabilities(art: Artifact, rows: pd.DataFrame, cfg: Settings) -> tuple[np.ndarray, np.ndarray]:
+    """(scores, P(drowsy)) of ``rows``' windows; a window with no usable capsule (or no
+    reference to set its line) scores NaN and is given P 0 (no alarm)."""
+    scores, lines = window_scores(art, rows, cfg)
+    prob = probability(scores, lines)
+    return scores, np.where(np.isfinite(prob), prob, 0.0)

@@ -37,6 +37,7 @@ class DetectPersonalSettings(Section):
     variance: float
     alpha: float
     limit_factor: float
+    false_alarms_per_hour: float
 
 
 @dataclass(frozen=True)
