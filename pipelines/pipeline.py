@@ -135,14 +135,12 @@ def benchmark_stage(
     return benchmark(cfg, store, inputs["cv"], inputs["search"], force=force, progress=progress)
 
 
-def detector_asks(up: str, cfg: Settings, request: dict, got: dict) -> dict:
-    return {"configs": (got["benchmark"].summary["selection"]["cnm"],)} if up == "hrv" else {}
-
-
 def detector_stage(
     cfg: Settings, store: ArtifactStore, inputs: dict, *, data_dir=None, force=False, progress=None
 ) -> Artifact:
-    """The final detector of the selected (model, configuration)."""
+    """The final detector of the selected (model, configuration). Its HRV upstream is every swept
+    configuration's, as the benchmark's is (the selection is always one of them), so the
+    resolver hands over the HRV it already resolved for the benchmark."""
     from .detect.final import train_detector
 
     selection = inputs["benchmark"].summary["selection"]

@@ -29,7 +29,7 @@ class Stage:
     ``needs(cfg, request)`` narrows it to what these settings and request need (the timelines read
     the LOSO study's detectors or the final detector, by ``detect.outer``); ``asks(upstream, cfg,
     request, got)``: the request it makes of one upstream stage, given those resolved so far (the
-    detector asks the HRV stage for the configuration the benchmark selected); ``check(cfg,
+    features stage asks the HRV stage for its one configuration); ``check(cfg,
     data_dir, **request)`` refuses a bad request before anything upstream runs. ``owners``: the
     commands that build it as their own work (others announce it as upstream); ``command``: the
     one to name when it is missing. ``tables`` and ``figures`` make its report section (under
@@ -243,7 +243,7 @@ STAGES: dict[str, Stage] = {
             "Selected detector (hold-out set, calibrated)",
             "drowsy train-detector",
             reads=("seed", "detect", "data", "extract.window_s", "extract.baseline_s", "hrv", "features"),
-            upstream=("benchmark", "hrv"),  # the benchmark first: it says which configuration's HRV
+            upstream=("benchmark", "hrv"),  # every swept configuration's HRV: the benchmark's, reused
             ignores=("features.cnm", "detect.search", "detect.loso", "detect.outer", "detect.personal") + DETECT_RUN,
             modules=(
                 "detect/final.py",
@@ -259,7 +259,6 @@ STAGES: dict[str, Stage] = {
             libraries=LEARN,
             owners=("sweep-configs", "train-detector"),
             build="pipeline:detector_stage",
-            asks="pipeline:detector_asks",
         ),
         Stage(
             "timelines",
