@@ -33,6 +33,12 @@ def summary_block(store: ArtifactStore, cfg: Settings) -> list[str]:
         raw = s.get("without_baseline")
         if raw:
             line += f"; without the baseline (the paper's raw features) pooled ROC-AUC {raw['pooled_roc_auc']:.3f}"
+        own = s.get("personal")
+        if own:
+            line += (
+                f"; the label-free personal SPC pooled ROC-AUC {own['pooled_roc_auc']:.3f}, accuracy "
+                f"{own['pooled_accuracy']:.3f}"
+            )
         lines.append(line + ".")
     tl = for_config(store, "timelines", cfg)[0]
     if tl is not None and "alarm" in tl.summary:

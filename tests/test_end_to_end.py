@@ -60,6 +60,7 @@ def test_quick_pipeline_end_to_end(e2e):
     assert "Smoke-test profile" in report  # quick.yaml says smoke: true
     summary = report.split("## Summary")[1].split("\n## ")[0]
     assert "Detection on unseen drivers" in summary and "dd-dqn" in summary and "idm" in summary
+    assert "label-free personal SPC pooled ROC-AUC" in summary and "Personal-SPC" in (results / "cv_table.md").read_text()
     assert "across training seeds" in summary and "Euro NCAP car-to-car rear" in summary
     assert "Held-out family" in report and "Nested leave-one-subject-out" in report
     html = (results / "report.html").read_text()
