@@ -265,22 +265,21 @@ def phase1(
 
         def build(tmp: Path, name=name, y=y, pl=pl, results=results, feats=feats, rows=rows, personal=personal) -> dict:
             fold_rows, summary, label_free = [], {}, {}
-            for m in models + (["personal"] if personal is not None else []):
+            for m in models:
                 for p in PROTOCOLS:
-                    if m == "personal":
-                        fits = personal_fits(y, pl[p], personal)
-                        fold_rows += [
-                            {"cnm": name, "model": m, "protocol": p, "fold": f, "epochs": 0, **r["test"]}
-                            for f, r in enumerate(fits)
-                        ]
-                        label_free[p] = summarise_fits(y, pl[p], fits, 0.5)
-                        continue
                     fits = [results[(m, p, f)] for f in range(len(pl[p].folds))]
                     for f, r in enumerate(fits):
                         fold_rows.append(
                             {"cnm": name, "model": m, "protocol": p, "fold": f, "epochs": r["epochs"], **r["test"]}
                         )
                     summary[f"{m}/{p}"] = summarise_fits(y, pl[p], fits, settings["threshold"])
+            for p in PROTOCOLS if personal is not None else ():
+                fits = personal_fits(y, pl[p], personal)
+                fold_rows += [
+                    {"cnm": name, "model": "personal", "protocol": p, "fold": f, "epochs": 0, **r["test"]}
+                    for f, r in enumerate(fits)
+                ]
+                label_free[p] = summarise_fits(y, pl[p], fits, 0.5)
             pd.DataFrame(fold_rows).round(6).to_csv(tmp / "folds.csv", index=False)
             (tmp / "splits.json").write_text(
                 json.dumps(

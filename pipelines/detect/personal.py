@@ -138,16 +138,11 @@ def alarm_line(
     that sets ``rate`` false alarms per hour at one scored position every ``step`` seconds."""
     if rate is None:
         return 2.0 * limit_factor
-    per_capsule = score(model, reference[:, None, :])  # each capsule's combined index
     span = int(offsets.max())
-    if per_capsule.size <= span:
+    if reference.shape[0] <= span:
         return float("nan")
-    at = np.arange(per_capsule.size - span)[:, None] + offsets[None, :]
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        ref = np.nanmean(per_capsule[at], axis=1)
+    at = np.arange(reference.shape[0] - span)[:, None] + offsets[None, :]
+    ref = score(model, reference[at])  # one window at every position
     ref = ref[np.isfinite(ref)]
     if ref.size == 0:
         return float("nan")
