@@ -2,6 +2,8 @@
 synth -> extract -> sweep-configs -> features -> train-agent --algo all -> evaluate ->
 report, then a second pass that must be all cache hits."""
 
+import json
+import os
 import subprocess
 import sys
 
@@ -9,6 +11,11 @@ import pytest
 import yaml
 
 from conftest import ROOT
+
+
+def recording(tmp_path):
+    """The environment of a recorded command: its reads go to ``tmp_path / "reads"``."""
+    return {**os.environ, "DROWSY_READS_DIR": str(tmp_path / "reads")}
 
 
 @pytest.fixture(scope="module")
@@ -35,10 +42,13 @@ def e2e(tmp_path_factory):
                                 "robustness_suites": ["stress"], "detector_overlap": 0.5})
     cfg = tmp_path / "e2e.yaml"
     cfg.write_text(yaml.safe_dump(profile))
-    base = [sys.executable, "-m", "drowsycli.main", "--config", str(cfg), "--artifacts", str(tmp_path / "art")]
+    # every command through tests/recorded_cli.py: the CLI as users run it, recording what each
+    # stage reads (the cache-key checks at the end of this file read those records)
+    base = [sys.executable, str(ROOT / "tests" / "recorded_cli.py"), "--config", str(cfg),
+            "--artifacts", str(tmp_path / "art")]
     steps = [["extract"], ["sweep-configs"], ["features"], ["train-agent", "--algo", "all"], ["evaluate"], ["report"]]
     for n, step in enumerate(steps):
-        res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600)
+        res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600, env=recording(tmp_path))
         assert res.returncode == 0, (step, res.stdout[-2000:], res.stderr[-2000:])
         (tmp_path / f"step{n}.err").write_text(res.stderr)
     return tmp_path, base, steps
@@ -69,7 +79,8 @@ def test_quick_pipeline_end_to_end(e2e):
         err = (tmp_path / f"step{n}.err").read_text()
         assert "A worker stopped" not in err, (step, err[-1500:])
     for step in steps[1:-1]:  # second pass: nothing recomputed (sweep-configs resolves extract)
-        res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600)
+        res = subprocess.run(base + step, capture_output=True, text=True, cwd=ROOT, timeout=600,
+                             env=recording(tmp_path))
         assert res.returncode == 0 and " built " not in res.stderr, (step, res.stderr[-1500:])
 
 
@@ -189,8 +200,111 @@ def test_every_command_of_the_readme_tour_runs_on_the_quick_chain(e2e):
     assert listed == set(runs) | chain | {"download"}, f"the tour and this test disagree: {sorted(listed)}"
     out.mkdir()
     for name, args in runs.items():
-        res = subprocess.run(base + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT, timeout=600)
+        res = subprocess.run(base + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT, timeout=600,
+                             env=recording(tmp_path))
         assert res.returncode == 0 and "Traceback" not in res.stderr, (name, res.stdout[-1500:], res.stderr[-1500:])
     for made in ("monitor.csv", "detector.pt2", "policy.pt2", "mine.yaml"):
         assert (out / made).is_file(), made
     assert list((out / "simulate").glob("*.png"))
+
+
+# ------------------------------------------------- the evaluation's tables, from its own episodes
+@pytest.mark.slow
+def test_the_evaluation_tables_agree_with_its_episodes(e2e):
+    """Every table the evaluate stage writes is recomputed here from its per-episode rows: the
+    suites and their sizes, families, seeds, the paired ablation, the robustness studies and the
+    across-seeds estimators (runs = training seeds, tasks = (family, condition) cells)."""
+    import pandas as pd
+
+    tmp_path, _, _ = e2e
+    results = tmp_path / "results"
+    cfg = yaml.safe_load((tmp_path / "e2e.yaml").read_text())
+    n, seeds = cfg["evaluate"]["scenarios"], cfg["agent"]["algo_seeds"]
+    df = pd.read_csv(results / "evaluation.csv")
+    assert set(df.suite) == {"paper", "stress", "euroncap"}
+    for (suite, policy, condition), g in df.groupby(["suite", "policy", "condition"]):
+        runs = 1 if policy in ("idm", "idm-aware", "rule") else len(seeds.get(policy, cfg["agent"]["seeds"]))
+        per_run = 30 if suite == "euroncap" else n  # the 30 Euro NCAP test points once each
+        assert len(g) == per_run * runs, (suite, policy, condition, len(g))
+    fam = pd.read_csv(results / "evaluation_families.csv")
+    stress_idm = df[(df.suite == "stress") & (df.policy == "idm") & (df.condition == "drowsy")]
+    for kind, g in stress_idm.groupby("kind"):
+        row = fam[(fam.suite == "stress") & (fam.kind == kind) & (fam.policy == "idm") & (fam.condition == "drowsy")]
+        assert row.success_paper.iloc[0] == pytest.approx(g.success_paper.mean(), abs=1e-4)
+    table = pd.read_csv(results / "evaluation_seeds.csv")
+    r = table[(table.suite == "paper") & (table.policy == "dd-dqn") & (table.condition == "alert")].iloc[0]
+    per = df[(df.suite == "paper") & (df.policy == "dd-dqn") & (df.condition == "alert")].groupby(
+        "agent_seed").success_paper.mean()
+    assert r.seeds == len(seeds["dd-dqn"]) == 2 and r.success_paper_mean == pytest.approx(per.mean(), abs=1e-4)
+    # the ablation pairs DD-DQN with its blind twin on every (scenario, seed) both played, drowsy
+    abl = pd.read_csv(results / "evaluation_ablation.csv")
+    assert {"dd-dqn-blind", "idm"} <= set(abl.reference)
+    both = [s for s in seeds["dd-dqn"] if s in seeds["dd-dqn-blind"]]
+    blind_all = abl[(abl.reference == "dd-dqn-blind") & (abl.family == "all")]
+    assert blind_all.pairs.iloc[0] == len(both) * n
+    drowsy = df[(df.suite == "stress") & (df.condition == "drowsy") & df.agent_seed.isin(both)]
+    mine = drowsy[drowsy.policy == "dd-dqn"].set_index(["scenario_id", "agent_seed"]).success_paper
+    twin = drowsy[drowsy.policy == "dd-dqn-blind"].set_index(["scenario_id", "agent_seed"]).success_paper
+    assert blind_all.agent_only_success.iloc[0] == int(((mine == 1) & (twin.loc[mine.index] == 0)).sum())
+    rob = pd.read_csv(results / "robustness.csv")
+    assert set(rob.study) == {"delay_s", "impairment_from", "road_mu"} and set(rob.value.astype(str)) >= {"0.0", "0.5"}
+    agg = pd.read_csv(results / "evaluation_aggregates.csv")
+    cell = df[(df.suite == "stress") & (df.policy == "dd-dqn")].groupby(["kind", "condition", "agent_seed"])
+    per_task = cell.success_paper.mean().groupby(["kind", "condition"]).mean()
+    got = agg[(agg.suite == "stress") & (agg.policy == "dd-dqn") & (agg.metric == "success_paper")]
+    got = got.set_index("estimator")
+    assert got.runs.iloc[0] == 2 and got.tasks.iloc[0] == len(per_task)
+    assert got.value["mean"] == pytest.approx(per_task.mean()) and got.low["mean"] <= got.value["mean"]
+    assert got.value["optimality_gap"] == pytest.approx(1 - per_task.mean())
+    assert (agg[agg.policy == "idm"].low == agg[agg.policy == "idm"].high).all()  # one run: no width
+    imp = pd.read_csv(results / "evaluation_improvement.csv")
+    assert {"dd-dqn-blind", "idm"} <= set(imp.other) and set(imp.policy) == {"dd-dqn"}
+    assert imp.probability_of_improvement.between(0, 1).all() and (imp.low <= imp.high).all()
+    assert (results / "performance_profile.png").stat().st_size > 0
+    md = (results / "evaluation.md").read_text()
+    assert "Suite `stress`" in md and "Does seeing θ help" in md and str(tmp_path) not in md
+    assert "as Agarwal et al. (2021) ask" in md
+
+
+# ------------------------------------------ cache keys: what the chain's stages read (test_stages)
+def recorded(e2e) -> list[dict]:
+    """Every recorded command of the chain (and of the tests after it): argv, reads, files hashed."""
+    return [json.loads(p.read_text()) for p in sorted((e2e[0] / "reads").glob("*.json"))]
+
+
+@pytest.mark.slow
+def test_one_resolver_per_process_hashes_every_file_once(e2e):
+    """Every stage re-resolves its upstream chain; the store's resolver answers repeats without
+    re-hashing recordings or re-verifying artefacts, in every command of the chain."""
+    runs = recorded(e2e)
+    assert len(runs) >= 6
+    recordings = max(len([p for p in r["hashed"] if p.endswith(".edf")]) for r in runs)
+    assert recordings >= 8  # 4 subjects x 2 trials
+    repeated = {" ".join(r["argv"][4:]): {p: k for p, k in r["hashed"].items() if k > 1} for r in runs}
+    assert not {c: p for c, p in repeated.items() if p}, f"hashed more than once in one process: {repeated}"
+
+
+@pytest.mark.slow
+def test_every_key_a_stage_reads_is_in_its_cache_key(e2e):
+    from pipelines.stages import covered
+
+    reads = {tuple(x) for r in recorded(e2e) for x in r["reads"]}
+    stages = {s for s, _ in reads}
+    assert stages >= {"extract", "hrv", "features", "cv", "search", "benchmark", "detector", "loso", "timelines",
+                      "agent", "evaluate"}
+    missing = sorted(f"{s}: {p}" for s, p in reads if not covered(s, p))
+    assert not missing, "read but not declared in pipelines/stages.py: " + ", ".join(missing)
+
+
+@pytest.mark.slow
+def test_the_coverage_check_catches_an_under_declared_stage(e2e, monkeypatch):
+    import dataclasses
+
+    import pipelines.stages as st
+    from pipelines.stages import STAGES, covered
+
+    evaluate_reads = {p for r in recorded(e2e) for s, p in r["reads"] if s == "evaluate"}
+    assert any(p.startswith("evaluate.robustness") for p in evaluate_reads)
+    shrunk = dataclasses.replace(STAGES["evaluate"], reads=("seed", "sim", "baselines"))
+    monkeypatch.setitem(st.STAGES, "evaluate", shrunk)
+    assert [p for p in evaluate_reads if not covered("evaluate", p)]  # the test above would now fail

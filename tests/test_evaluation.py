@@ -250,75 +250,37 @@ def test_bad_evaluation_arguments_fail_before_any_work(tmp_path, args, needle):
 
 
 @pytest.mark.slow
-def test_evaluate_reports_suites_families_seeds_and_the_ablation(tmp_path):
-    """A tiny evaluation from saved policies: every table is there and the numbers agree."""
+def test_the_process_count_and_the_packing_do_not_change_an_evaluation(tmp_path):
+    """Two processes and simulator calls of up to 4000 scenarios, against one process and calls
+    of at most 7 (so every group plays alone): the same key and the same bytes. The tables
+    themselves are checked against their episodes on the end-to-end chain
+    (``tests/test_end_to_end.py``)."""
     import torch
 
     from pipelines.agents.dqn import QNetwork
     from pipelines.cache import ArtifactStore
     from pipelines.evaluate import evaluate
 
-    # batch 30: the 30 Euro NCAP points in one simulator batch per policy and condition; 15-s
-    # episodes (a rollout costs its steps)
-    cfg = load_config(None, {"evaluate": {"robustness": True, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
-                                          "batch": 30, "hard_fraction_min": 0.0, "n_jobs": 2,
-                                          "euroncap": {"repeats": 1}},
-                             "sim": {"episode_s": 15.0}})
+    cfg = load_config(None, {"evaluate": {"robustness": True, "robustness_scenarios": 2, "delays_s": [0.5],
+                                          "robustness_suites": ["stress"], "batch": 30, "hard_fraction_min": 0.0,
+                                          "n_jobs": 2}, "sim": {"episode_s": 10.0}})
     runs = {}
-    for algo, blind in (("dd-dqn", False), ("dd-dqn-blind", True)):
-        for seed in (0, 1):
-            d = tmp_path / f"{algo}-{seed}"
-            d.mkdir()
-            torch.manual_seed(seed)
-            names = observation_names(history_of(cfg))  # the columns this config observes
-            net = QNetwork(len(names), 6, [8], [8], dueling=True)
-            torch.save(net.state_dict(), d / "policy.pt")
-            (d / "policy.json").write_text(__import__("json").dumps(
-                {"algo": algo, "n_obs": len(names), "observation": names, "n_actions": 6, "shared_layers": [8],
-                 "stream_layers": [8], "dueling": True, "blind": blind}))
-            runs.setdefault(algo, {})[seed] = dataclasses.make_dataclass("A", ["path", "key"])(d, f"k{seed}")
-    art = evaluate(cfg, ArtifactStore(tmp_path / "store"), ["dd-dqn", "dd-dqn-blind", "idm"], runs, 8)
-    import pandas as pd
-
-    df = pd.read_csv(art.file("evaluation.csv"))
-    # all suites: 8 scenarios each of paper and stress, the 30 Euro NCAP test points once
-    assert set(df.suite) == {"paper", "stress", "euroncap"} and len(df) == 2 * (8 + 8 + 30) * (2 + 2 + 1)
-    fam = pd.read_csv(art.file("evaluation_families.csv"))
-    stress_idm = df[(df.suite == "stress") & (df.policy == "idm") & (df.condition == "drowsy")]
-    for kind, g in stress_idm.groupby("kind"):
-        row = fam[(fam.suite == "stress") & (fam.kind == kind) & (fam.policy == "idm") & (fam.condition == "drowsy")]
-        assert row.success_paper.iloc[0] == pytest.approx(g.success_paper.mean(), abs=1e-4)
-    seeds = pd.read_csv(art.file("evaluation_seeds.csv"))
-    r = seeds[(seeds.suite == "paper") & (seeds.policy == "dd-dqn") & (seeds.condition == "alert")].iloc[0]
-    per = df[(df.suite == "paper") & (df.policy == "dd-dqn") & (df.condition == "alert")].groupby(
-        "agent_seed").success_paper.mean()
-    assert r.seeds == 2 and r.success_paper_mean == pytest.approx(per.mean(), abs=1e-4)
-    abl = pd.read_csv(art.file("evaluation_ablation.csv"))
-    assert set(abl.reference) == {"dd-dqn-blind", "idm"} and (abl[abl.family == "all"].pairs == [16, 8]).all()
-    rob = pd.read_csv(art.file("robustness.csv"))
-    assert set(rob.study) == {"delay_s", "impairment_from", "road_mu"} and set(rob.value.astype(str)) >= {"0.0", "0.5"}
-    # across seeds the modern way: runs = training seeds, tasks = (family, condition) cells
-    agg = pd.read_csv(art.file("evaluation_aggregates.csv"))
-    cell = df[(df.suite == "stress") & (df.policy == "dd-dqn")].groupby(["kind", "condition", "agent_seed"])
-    per_task = cell.success_paper.mean().groupby(["kind", "condition"]).mean()
-    got = agg[(agg.suite == "stress") & (agg.policy == "dd-dqn") & (agg.metric == "success_paper")]
-    got = got.set_index("estimator")
-    assert got.runs.iloc[0] == 2 and got.tasks.iloc[0] == len(per_task)
-    assert got.value["mean"] == pytest.approx(per_task.mean()) and got.low["mean"] <= got.value["mean"]
-    assert got.value["optimality_gap"] == pytest.approx(1 - per_task.mean())
-    assert (agg[agg.policy == "idm"].low == agg[agg.policy == "idm"].high).all()  # one run: no width
-    imp = pd.read_csv(art.file("evaluation_improvement.csv"))
-    assert set(imp.other) == {"dd-dqn-blind", "idm"} and set(imp.policy) == {"dd-dqn"}
-    assert imp.probability_of_improvement.between(0, 1).all() and (imp.low <= imp.high).all()
-    assert art.file("performance_profile.png").stat().st_size > 0
-    md = art.file("evaluation.md").read_text()
-    assert "Suite `stress`" in md and "Does seeing θ help" in md and "/work" not in md
-    assert "as Agarwal et al. (2021) ask" in md
-    # one process, and simulator calls of at most 7 scenarios (so every group plays alone)
-    serial = load_config(None, {"evaluate": dict(cfg["evaluate"], n_jobs=1, rollout_slots=7), "sim": {"episode_s": 15.0}})
-    again = evaluate(serial, ArtifactStore(tmp_path / "store"), ["dd-dqn", "dd-dqn-blind", "idm"], runs, 8, force=True)
+    for seed in (0, 1):
+        d = tmp_path / f"dd-dqn-{seed}"
+        d.mkdir()
+        torch.manual_seed(seed)
+        names = observation_names(history_of(cfg))  # the columns this config observes
+        net = QNetwork(len(names), 6, [8], [8], dueling=True)
+        torch.save(net.state_dict(), d / "policy.pt")
+        (d / "policy.json").write_text(__import__("json").dumps(
+            {"algo": "dd-dqn", "n_obs": len(names), "observation": names, "n_actions": 6, "shared_layers": [8],
+             "stream_layers": [8], "dueling": True, "blind": False}))
+        runs.setdefault("dd-dqn", {})[seed] = dataclasses.make_dataclass("A", ["path", "key"])(d, f"k{seed}")
+    art = evaluate(cfg, ArtifactStore(tmp_path / "store"), ["dd-dqn", "idm"], runs, 6, suite="stress")
+    serial = load_config(None, {"evaluate": dict(cfg["evaluate"], n_jobs=1, rollout_slots=7), "sim": {"episode_s": 10.0}})
+    again = evaluate(serial, ArtifactStore(tmp_path / "store"), ["dd-dqn", "idm"], runs, 6, suite="stress", force=True)
     assert again.key == art.key  # the process count and the packing are not part of the artefact ...
-    for name in ("evaluation.csv", "robustness.csv", "evaluation_aggregates.csv"):  # ... and does not change it
+    for name in ("evaluation.csv", "robustness.csv", "evaluation_aggregates.csv"):  # ... and do not change it
         assert again.file(name).read_bytes() == art.file(name).read_bytes()
 
 
