@@ -68,7 +68,14 @@ def score(cfg: dict, policy, name: str, seed, n: int, provider=None) -> list[dic
 
 
 def run_variant(
-    name: str, overrides: dict, seeds: list[int], episodes: int, n: int, artifacts: str, drowsiness: str = "scripted"
+    name: str,
+    overrides: dict,
+    seeds: list[int],
+    episodes: int,
+    n: int,
+    artifacts: str,
+    drowsiness: str = "scripted",
+    timelines: str | None = None,
 ) -> list[dict]:
     """Train ``seeds`` of DD-DQN under ``overrides`` and score them. ``drowsiness``: scripted (θ =
     truth) or detector (θ from the detector's timelines of the training half of the drivers, in
@@ -81,7 +88,12 @@ def run_variant(
     base = {"agent": {"episodes": episodes, "drowsiness": drowsiness, "n_jobs": 1}}
     cfg = load_config(None, merge(base, overrides))
     store = ArtifactStore(artifacts)
-    provider, theta_key = drowsiness_source(cfg, store, drowsiness, "train")
+    if timelines and drowsiness == "detector":  # a timelines artefact named by its directory
+        from pipelines.timelines import theta_source
+
+        provider, theta_key = theta_source(cfg, store.load_path(timelines, "timelines"), "train")
+    else:
+        provider, theta_key = drowsiness_source(cfg, store, drowsiness, "train")
     t0 = time.perf_counter()
     arts = train_batch([(cfg, "dd-dqn", s) for s in seeds], store, theta_provider=provider, theta_key=theta_key)
     wall = time.perf_counter() - t0
@@ -123,6 +135,8 @@ def main() -> None:
     ap.add_argument("--baselines", action="store_true", help="also score idm and idm-aware")
     ap.add_argument("--drowsiness", default="scripted", choices=["scripted", "detector"],
                     help="θ in training and scoring: truth, or the detector's (training half of the drivers)")
+    ap.add_argument("--timelines", default=None, metavar="DIR",
+                    help="with --drowsiness detector: the timelines artefact θ comes from (default: resolved in --artifacts)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--artifacts", default="artifacts")
     ap.add_argument("--out", default=None)
@@ -133,7 +147,9 @@ def main() -> None:
         return
     variants = [parse_variant(v) for v in args.variant]
     jobs = [
-        delayed(run_variant)(name, ov, args.seeds, args.episodes, args.scenarios, args.artifacts, args.drowsiness)
+        delayed(run_variant)(
+            name, ov, args.seeds, args.episodes, args.scenarios, args.artifacts, args.drowsiness, args.timelines
+        )
         for name, ov in variants
     ]
     rows = [r for part in Parallel(n_jobs=args.jobs)(jobs) for r in part]

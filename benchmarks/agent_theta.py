@@ -24,12 +24,39 @@ from overrides import parse_sets  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 
 
-def provider_for(cfg, artifacts: str, part: str):
+def provider_for(cfg, artifacts: str, part: str, timelines: str | None = None):
     from pipelines.cache import ArtifactStore
     from pipelines.pipeline import resolve
     from pipelines.timelines import theta_provider
 
-    return theta_provider(cfg, resolve("timelines", cfg, ArtifactStore(artifacts)), part)
+    store = ArtifactStore(artifacts)
+    tls = store.load_path(timelines, "timelines") if timelines else resolve("timelines", cfg, store)
+    return theta_provider(cfg, tls, part)
+
+
+class AssumeDrowsy:
+    """A policy that sees θ = 1 whatever the detector says: how a rule that always budgets for
+    the drowsy delay fares, drowsy (the detector's misses cannot reach it) and alert (what the
+    caution costs)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def __copy__(self):  # the runner binds a copy per simulator: the inner rule's binding with it
+        import copy
+
+        return AssumeDrowsy(copy.copy(self.inner))
+
+    def bind(self, sim):
+        self.inner.bind(sim)
+        return self
+
+    def __call__(self, obs):
+        from pipelines.sim.core import OBS_SCALE, THETA
+
+        o = np.array(np.atleast_2d(obs), dtype=np.float32, copy=True)
+        o[:, THETA] = 1.0 / OBS_SCALE[THETA]
+        return self.inner(o)
 
 
 def score(cfg, policy, name: str, ids: list[int], provider) -> pd.DataFrame:
@@ -54,6 +81,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", action="append", default=[], metavar="NAME=DIR", help="a policy artefact (repeat)")
     ap.add_argument("--baselines", action="store_true", help="also score idm and idm-aware")
+    ap.add_argument("--assume-drowsy", action="store_true",
+                    help="also score idm-aware seeing θ = 1 throughout (idm-aware-assume-drowsy)")
+    ap.add_argument("--timelines", default=None, metavar="DIR",
+                    help="a timelines artefact to take θ from (default: resolved in --artifacts)")
     ap.add_argument("--scenarios", type=int, default=1000)
     ap.add_argument("--part", default="train", choices=["train"], help="the drivers' half θ comes from")
     ap.add_argument("--artifacts", default="artifacts")
@@ -61,7 +92,7 @@ def main() -> None:
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     cfg = load_config(None, parse_sets(args.set))
-    provider = provider_for(cfg, args.artifacts, args.part)
+    provider = provider_for(cfg, args.artifacts, args.part, args.timelines)
     ids = scenario_ids("tuning", cfg.seed, args.scenarios)
     frames = []
     for spec in args.policy:
@@ -72,6 +103,11 @@ def main() -> None:
 
         for b in ("idm", "idm-aware"):
             frames.append(score(cfg, make_baseline(b, cfg), b, ids, provider))
+    if args.assume_drowsy:
+        from pipelines.sim.controllers import make_baseline
+
+        policy = AssumeDrowsy(make_baseline("idm-aware", cfg))
+        frames.append(score(cfg, policy, "idm-aware-assume-drowsy", ids, provider))
     df = pd.concat(frames, ignore_index=True)
     df["theta"] = np.where(df.condition == "drowsy", df.drowsy_detected_fraction.map(caught), "alert")
     if args.out:
@@ -98,11 +134,16 @@ def report(df: pd.DataFrame) -> str:
     by_theta = drowsy.pivot_table(index="policy", columns="theta", values="collisions", aggfunc="sum", sort=False)
     by_kind = drowsy.pivot_table(index="policy", columns="kind", values="collisions", aggfunc="sum", sort=False)
     succ = df.pivot_table(index="policy", columns="condition", values="success_paper", aggfunc="mean", sort=False)
+    ours = df.pivot_table(index="policy", columns=["condition", "kind"], values="success_ours", aggfunc="mean",
+                          sort=False)
+    jerk = df.pivot_table(index="policy", columns="condition", values="rms_jerk", aggfunc="mean", sort=False)
     return "\n".join([
         f"drowsy episodes per θ coverage: {n.to_dict()}",
         "\ndrowsy collisions by θ coverage:", by_theta.to_string(),
         "\ndrowsy collisions by family:", by_kind.to_string(),
         "\nsuccess (paper definition, %):", (100 * succ).round(2).to_string(),
+        "\nsuccess (ours: no collision and kept up, %) by family:", (100 * ours).round(2).to_string(),
+        "\nRMS jerk (m/s3):", jerk.round(3).to_string(),
     ])
 
 

@@ -420,7 +420,7 @@ agent:
   # ahead by `margin` where the expert went. The expert guides training only: no rule acts
   # when the agent drives (README, "Making the agent learn").
   demonstrations:
-    expert: idm-aware        # idm | idm-aware | rule
+    expert: idm-aware        # idm | idm-aware | rule | idm-cautious (idm-aware seeing θ = 1 throughout)
     episodes: 500
     pretrain_updates: 2000
     batch_fraction: 0.5

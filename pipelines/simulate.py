@@ -11,13 +11,13 @@ from .errors import DrowsyError
 from .progress import Progress, ensure
 from .seeds import scenario_ids
 from .settings import Settings
-from .sim.controllers import bind, make_baseline
+from .sim.controllers import BASELINES, bind, make_baseline
 from .sim.core import start_batch
 from .sim.scenarios import draw_scenario
 
 
 def make_policy(name: str, cfg: Settings, store: ArtifactStore | None = None):
-    if name in ("idm", "idm-aware", "rule", "constant", "random"):
+    if name in (*BASELINES, "constant", "random"):
         return make_baseline(name, cfg)
     if Path(name).is_dir():
         from .agents.policy import greedy_from
@@ -26,7 +26,7 @@ def make_policy(name: str, cfg: Settings, store: ArtifactStore | None = None):
             store.load_path(Path(name), "agent")
         return greedy_from(Path(name), cfg)
     raise DrowsyError(
-        f"--policy {name!r}: expected idm, idm-aware, rule, constant, random or a policy artefact directory"
+        f"--policy {name!r}: expected {', '.join(BASELINES)}, constant, random or a policy artefact directory"
     )
 
 

@@ -86,6 +86,21 @@ def test_idm_aware_survives_every_drowsy_stress_scenario_of_the_ranges(kind, u):
     assert not crashed[0], sc
 
 
+def test_idm_cautious_is_idm_aware_seeing_theta_one_and_never_reads_theta():
+    """On observations that say alert (θ = 0), idm-cautious acts as idm-aware does when told the
+    driver is drowsy; what θ says never changes its action."""
+    from pipelines.sim.core import OBS_SCALE, THETA
+
+    rng = np.random.default_rng(0)
+    obs = np.column_stack([rng.uniform(0, 1, 400), rng.integers(0, 6, 400) / OBS_SCALE[1], rng.uniform(0.02, 1, 400),
+                           rng.uniform(-0.4, 0.4, 400), np.zeros(400)]).astype(np.float32)
+    told = obs.copy()
+    told[:, THETA] = 1.0 / OBS_SCALE[THETA]
+    cautious, aware = make_baseline("idm-cautious", CFG), make_baseline("idm-aware", CFG)
+    assert (cautious(obs) == aware(told)).all() and (cautious(obs) == cautious(told)).all()
+    assert (aware(obs) != aware(told)).any()  # θ matters to idm-aware on these states
+
+
 def test_new_lead_appears_at_its_fraction_of_the_gap_and_speed():
     ideal = load_config(None, {"sim": {"radar": {"mode": "ideal"}}})
     for sc in (stress("cut_in", 25.0, 2.0, 3.0, 0.4, slower=10.0), stress("highway_stop", 30.0, 2.0, 3.0, 1.1)):

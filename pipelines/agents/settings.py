@@ -113,12 +113,9 @@ def validate(cfg: Settings, algos: list[str]) -> None:
     _check_training_scenario(cfg)
     require(ag.select_by in ("success", "worst_family"), "agent.select_by", "success or worst_family", ag.select_by)
     demo = ag.demonstrations
-    require(
-        demo.expert in ("idm", "idm-aware", "rule"),
-        "agent.demonstrations.expert",
-        "idm, idm-aware or rule",
-        demo.expert,
-    )
+    from ..sim.controllers import BASELINES
+
+    require(demo.expert in BASELINES, "agent.demonstrations.expert", " or ".join(BASELINES), demo.expert)
     for key in ("episodes", "pretrain_updates"):
         v = demo[key]
         require(

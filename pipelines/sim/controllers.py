@@ -20,16 +20,17 @@ from ..settings import Settings
 from .core import COAST, FULL_THROTTLE, N_ACTIONS, OBS_SCALE
 
 BRAKE_LEVELS = np.array([1.0, 0.7, 0.4, 0.2])
-BASELINES = ["idm", "idm-aware", "rule"]
+BASELINES = ["idm", "idm-aware", "rule", "idm-cautious"]
 
 
 class IDMController:
-    def __init__(self, cfg: Settings, *, aware: bool = False, slow_factor: float = 1.0):
+    def __init__(self, cfg: Settings, *, aware: bool = False, slow_factor: float = 1.0, always: bool = False):
         b = cfg.baselines
         self.T, self.s0, self.a, self.b = b.headway_s, b.min_gap_m, b.max_accel, b.comfortable_decel
         self.extra_T = cfg.sim.drowsiness.delay_s + b.aware_margin_s if aware else 0.0
         self.extra_s0 = b.aware_min_gap_m if aware else 0.0
-        self.aware, self.slow_factor = aware, slow_factor
+        # always: budget for the drowsy delay whatever θ says (a detector's miss cannot reach it)
+        self.aware, self.slow_factor, self.always = aware, slow_factor, always
         self.v0 = np.array([cfg.sim.scenario.speed_limit_mps])
         self.mu_g = np.array([cfg.sim.road.mu * cfg.sim.road.gravity])
         self.range = cfg.sim.radar.range_m
@@ -42,7 +43,7 @@ class IDMController:
     def accel(self, obs: np.ndarray) -> np.ndarray:
         o = np.atleast_2d(obs)[:, : len(OBS_SCALE)] * OBS_SCALE  # the paper's five columns
         v, gap, dv, theta = o[:, 0], o[:, 2], -o[:, 3], o[:, 4]
-        drowsy = theta > 0.5
+        drowsy = (theta > 0.5) | self.always
         T = self.T + self.extra_T * drowsy
         s0 = self.s0 + self.extra_s0 * drowsy
         v0 = np.broadcast_to(self.v0, v.shape) * np.where(drowsy, self.slow_factor, 1.0)
@@ -75,11 +76,16 @@ class RandomPolicy:
 
 
 def make_baseline(name: str, cfg: Settings):
-    """The rule-based policy ``name`` (``idm``, ``idm-aware``, ``rule``, ``constant``, ``random``)."""
+    """The rule-based policy ``name`` (``idm``, ``idm-aware``, ``rule``, ``idm-cautious``,
+    ``constant``, ``random``). ``idm-cautious`` is ``idm-aware`` seeing θ = 1 throughout: it
+    never relies on the detector, and shows what budgeting for the delay always costs an alert
+    driver."""
     if name == "idm":
         return IDMController(cfg)
     if name == "idm-aware":
         return IDMController(cfg, aware=True)
+    if name == "idm-cautious":
+        return IDMController(cfg, aware=True, always=True)
     if name == "rule":
         return IDMController(cfg, aware=True, slow_factor=cfg.baselines.rule_speed_factor)
     if name == "constant":
