@@ -36,9 +36,58 @@ def sine_ecg(fs, seconds):
     return np.sin(2 * np.pi * 1.2 * t)
 
 
-def drowsy(*args, env_artifacts=None, cwd=None):
-    cmd = [sys.executable, "-m", "drowsycli.main", *map(str, args)]
-    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd or ROOT, timeout=300)
+def drowsy(*args, cwd=None, process=False):
+    """``drowsy ARGS`` as a user types it: its exit code, stdout and stderr (a CompletedProcess).
+
+    By default the CLI's own entry point (``drowsycli.main.run``) runs in this process, with
+    ``sys.argv``, the working directory, stdin (empty, no terminal) and both streams as a fresh
+    process would have them, and Python's default warning filters printing to its stderr (so a
+    library's warning still breaks a one-line error). That saves the ~2 s a new interpreter
+    spends importing torch and NeuroKit2 per command. ``process=True`` runs a real subprocess:
+    for what only a process shows (import-time output, signals, stdin as a pipe);
+    ``tests/test_end_to_end.py`` runs every command of the chain and of the tour that way."""
+    if process:
+        cmd = [sys.executable, "-m", "drowsycli.main", *map(str, args)]
+        return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd or ROOT, timeout=300)
+    return run_in_process([str(a) for a in args], cwd or ROOT)
+
+
+def run_in_process(args: list[str], cwd) -> subprocess.CompletedProcess:
+    import contextlib
+    import io
+    import os
+    import traceback
+    import warnings
+
+    from drowsycli.main import run
+
+    out, err = io.StringIO(), io.StringIO()
+    code = 0
+    here, argv, stdin = os.getcwd(), sys.argv, sys.stdin
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        err.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+    try:
+        os.chdir(cwd)
+        sys.argv, sys.stdin = ["drowsy", *args], io.StringIO("")
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
+            warnings.resetwarnings()  # a fresh interpreter's filters, not pytest's
+            for action, category in (("ignore", DeprecationWarning), ("ignore", PendingDeprecationWarning),
+                                     ("ignore", ImportWarning), ("ignore", ResourceWarning)):
+                warnings.simplefilter(action, category)
+            warnings.showwarning = show
+            try:
+                run()
+            except SystemExit as exc:
+                code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+            except BaseException:  # what the interpreter does with an uncaught exception
+                traceback.print_exc(file=err)
+                code = 1
+    finally:
+        os.chdir(here)
+        sys.argv, sys.stdin = argv, stdin
+    return subprocess.CompletedProcess(["drowsy", *args], code, out.getvalue(), err.getvalue())
 
 
 def assert_clean_failure(res, *needles):

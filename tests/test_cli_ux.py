@@ -9,14 +9,15 @@ import time
 
 import pytest
 
+import helpers
 from conftest import ROOT
 from pipelines.cache import ArtifactStore
 from pipelines.progress import SilentProgress
 
 
-def drowsy(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "-m", "drowsycli.main", *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=300)
+def drowsy(*args, cwd=ROOT, process=False):
+    """The CLI in this process (``helpers.drowsy``), or a real one with ``process=True``."""
+    return helpers.drowsy(*args, cwd=cwd, process=process)
 
 
 def one_line_error(res, needle):
@@ -131,10 +132,11 @@ def test_cache_list_shows_checkpoints_and_clear_keeps_a_live_runs(tmp_path):
         (ck / "checkpoint.pt").write_bytes(b"0" * 2048)
     other = ArtifactStore(tmp_path / "art")
     with other.lock("agent", "deadbeef00000002"):  # a training run in progress holds its build lock
-        res = drowsy("--artifacts", str(tmp_path / "art"), "cache", "list")
+        # (in another process, as a run in progress would be)
+        res = drowsy("--artifacts", str(tmp_path / "art"), "cache", "list", process=True)
         assert res.returncode == 0 and "2 checkpoint(s) of training runs" in res.stdout
         assert "agent/deadbeef00000002 (live)" in res.stdout and "1 of a run in progress" in res.stdout
-        res = drowsy("--artifacts", str(tmp_path / "art"), "cache", "clear", "agent", "--yes")
+        res = drowsy("--artifacts", str(tmp_path / "art"), "cache", "clear", "agent", "--yes", process=True)
         assert res.returncode == 0, res.stdout + res.stderr
     left = sorted(p.name for p in (tmp_path / "art" / "agent" / ".checkpoints").iterdir())
     assert left == ["deadbeef00000002"]  # the dead run's checkpoint went, the live one stayed

@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT
-from helpers import monitor_setup
+from helpers import drowsy, monitor_setup
 from pipelines.config import merge
 from pipelines import monitor as M
 from pipelines import stream as S
@@ -172,8 +172,8 @@ def test_monitor_cli_rejects_bad_arguments_before_work(tmp_path):
         (["monitor", "-", "--rate", "0"], "--rate 0"),
         (["monitor", str(tmp_path / "none.edf")], "recording not found"),
     ]:
-        res = cli(["--artifacts", str(tmp_path / "art"), *args])
-        assert res.returncode == 2 and needle in (res.stdout + res.stderr).decode(), args
+        res = drowsy("--artifacts", str(tmp_path / "art"), *args)  # in this process (helpers.drowsy)
+        assert res.returncode == 2 and needle in res.stdout + res.stderr, args
     assert not (tmp_path / "art").exists()
 
 
