@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from conftest import ROOT
+from helpers import drowsy
 
 
 def recording(tmp_path):
@@ -173,7 +174,8 @@ def tour_commands() -> set[str]:
 @pytest.mark.slow
 def test_every_command_of_the_readme_tour_runs_on_the_quick_chain(e2e):
     """Each command the README's tour lists runs (exit 0, no traceback) on the e2e chain's
-    quick-profile artefacts; the chain itself ran the stage commands. `download` needs the
+    quick-profile artefacts, through the CLI's entry point in this process; the chain itself
+    ran the stage commands, each as a process. `download` needs the
     network: tests/test_download.py runs it against a local server."""
     tmp_path, base, _ = e2e
     rec = sorted((tmp_path / "cohort").glob("*_1.edf"))[0]
@@ -200,8 +202,8 @@ def test_every_command_of_the_readme_tour_runs_on_the_quick_chain(e2e):
     assert listed == set(runs) | chain | {"download"}, f"the tour and this test disagree: {sorted(listed)}"
     out.mkdir()
     for name, args in runs.items():
-        res = subprocess.run(base + [str(a) for a in args], capture_output=True, text=True, cwd=ROOT, timeout=600,
-                             env=recording(tmp_path))
+        # in this process (helpers.drowsy): the chain above ran every stage command as a process
+        res = drowsy(*base[2:], *args)
         assert res.returncode == 0 and "Traceback" not in res.stderr, (name, res.stdout[-1500:], res.stderr[-1500:])
     for made in ("monitor.csv", "detector.pt2", "policy.pt2", "mine.yaml"):
         assert (out / made).is_file(), made
