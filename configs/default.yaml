@@ -488,7 +488,9 @@ alarm:                       # the detector as an alarm (pipelines/alarm.py), on
 
 evaluate:
   scenarios: 1000
-  policies: [dd-dqn, dd-dqn-blind, dqn, double, dueling, idm, idm-aware, rule]
+  # idm-cautious: idm-aware seeing θ = 1 throughout (never trusts the detector's θ = 0; what
+  # budgeting for the delay always costs an alert driver; README, "Making the agent learn" 12.)
+  policies: [dd-dqn, dd-dqn-blind, dqn, double, dueling, idm, idm-aware, rule, idm-cautious]
   suite: all                 # paper | stress | all (both, reported side by side)
   drowsiness: detector       # detector (DEW / NSRW timelines of the final detector) | scripted (θ = truth)
   detector_overlap: 0.9      # M' of the sliding inference that produces the timelines

@@ -41,6 +41,13 @@ def e2e(tmp_path_factory):
     # once each among them, hold here too)
     profile["evaluate"].update({"scenarios": 12, "batch": 30, "robustness_scenarios": 4, "delays_s": [0.0, 0.5],
                                 "robustness_suites": ["stress"], "detector_overlap": 0.5})
+    # one process per stage but training: on 2 cores beside another test worker, loky's worker
+    # start-up (torch and NeuroKit2 imported again per worker) cost more than it bought: the
+    # chain took 125 s of wall and 177 s of CPU with every stage on all cores, 109 s and 108 s
+    # with all on one (idle 2-core machine, 2026-12-22). Training keeps its two workers (37 s
+    # against 47 s), and with them the check below that no loky worker is restarted.
+    for section in ("extract", "sweep", "detect", "evaluate"):
+        profile.setdefault(section, {})["n_jobs"] = 1
     cfg = tmp_path / "e2e.yaml"
     cfg.write_text(yaml.safe_dump(profile))
     # every command through tests/recorded_cli.py: the CLI as users run it, recording what each
@@ -218,6 +225,8 @@ def test_the_evaluation_tables_agree_with_its_episodes(e2e):
     across-seeds estimators (runs = training seeds, tasks = (family, condition) cells)."""
     import pandas as pd
 
+    from pipelines.sim.controllers import BASELINES
+
     tmp_path, _, _ = e2e
     results = tmp_path / "results"
     cfg = yaml.safe_load((tmp_path / "e2e.yaml").read_text())
@@ -225,7 +234,7 @@ def test_the_evaluation_tables_agree_with_its_episodes(e2e):
     df = pd.read_csv(results / "evaluation.csv")
     assert set(df.suite) == {"paper", "stress", "euroncap"}
     for (suite, policy, condition), g in df.groupby(["suite", "policy", "condition"]):
-        runs = 1 if policy in ("idm", "idm-aware", "rule") else len(seeds.get(policy, cfg["agent"]["seeds"]))
+        runs = 1 if policy in BASELINES else len(seeds.get(policy, cfg["agent"]["seeds"]))
         per_run = 30 if suite == "euroncap" else n  # the 30 Euro NCAP test points once each
         assert len(g) == per_run * runs, (suite, policy, condition, len(g))
     fam = pd.read_csv(results / "evaluation_families.csv")
