@@ -2,16 +2,12 @@
 our PyTorch models' outputs on real inputs, written without a deprecation warning of our own."""
 
 import json
-import os
 import shutil
-import subprocess
-import sys
 import warnings
 
 import numpy as np
 import pytest
 import torch
-from conftest import ROOT
 
 from pipelines.detect.cv import window_data
 from pipelines.detect.final import Detector
@@ -153,9 +149,7 @@ def test_export_bad_input(detector_inputs, tmp_path):
     side.write_text(json.dumps({**json.loads(side.read_text()), "format_version": 99}))
     with pytest.raises(DrowsyError, match="export format version 99"):
         read_description(path)
-    env = {**os.environ}
-    run = lambda *a: subprocess.run([sys.executable, "-m", "drowsycli.main", *a], capture_output=True,  # noqa: E731
-                                    text=True, cwd=ROOT, env=env, timeout=120)
+    from helpers import drowsy as run  # the CLI's entry point, in this process
     res = run("export", "policy", str(tmp_path / "p.pt2"))
     assert res.returncode == 2 and "name the agent artefact with --from" in res.stdout + res.stderr
     res = run("export", "detector", str(tmp_path / "d2.pt"), "--format", "torchscript", "--from", str(det_art.path))
