@@ -370,6 +370,11 @@ sim:
     required_decel: 1.0
     required_decel_from: 0.3
     smooth_only_when_safe: true    # the smooth-braking bonus only while required_decel is 0
+    # beyond the paper (0: off): comfort, per step w x (jerk / jerk_scale_mps3)^2, the jerk of
+    # the decision steps' accelerations as the evaluation's RMS jerk measures it (Zhu et al.
+    # 2020, TR-C 117: 102662). The paper's pressure_change sees only the brake pedal.
+    jerk: 0.0
+    jerk_scale_mps3: 10.0
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:

@@ -49,6 +49,32 @@ def test_required_deceleration_term_by_hand():
     assert step_from(off, v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_10)[0]["required_decel"] == 0.0
 
 
+def test_jerk_term_is_the_squared_jerk_of_the_decision_steps_accelerations():
+    cfg = cfg_with(jerk=0.5, jerk_scale_mps3=10.0)
+    sim = BatchedSimulator(cfg, 1)
+    theta = np.zeros(sim.n_decisions, dtype=np.int8)
+    sim.reset_slot(0, Episode(draw_scenario(0, cfg), np.full(sim.n_sim + 1, 20.0), theta, theta))
+    length = cfg["sim"]["vehicle"]["length_m"]
+    sim.ego_x[0], sim.ego_v[0], sim.lead_x[0] = 0.0, 20.0, 60.0 + length
+    speeds, paid = [20.0], []
+    for action in (COAST, THROTTLE, THROTTLE, BRAKE_10, COAST):
+        _, _, _, _, info = sim.step(np.array([action]))
+        speeds.append(float(info["ego_speed"][0]))
+        paid.append(float(info["reward_terms"]["jerk"][0]))
+    # by hand, as the evaluation measures it: accelerations of the decision steps, their differences
+    step_s = cfg["sim"]["dt"] * cfg["sim"]["decision_every"]
+    acc = np.diff(speeds) / step_s
+    jerk = np.diff(acc) / step_s
+    assert paid[0] == 0.0  # no previous acceleration on an episode's first step
+    assert paid[1:] == pytest.approx(list(-0.5 * (jerk / 10.0) ** 2), rel=1e-9)
+    assert min(paid[1:]) < -0.01  # throttle and the brake pedal both move it
+    # throttle on and off is not a brake-pressure change: the paper's beta term does not see it
+    _, _, _, _, info = sim.step(np.array([THROTTLE]))
+    assert info["reward_terms"]["pressure_change"][0] == 0.0 and info["reward_terms"]["jerk"][0] < 0.0
+    # weight 0 (the default, and the paper's reward) switches it off
+    assert step_from(cfg_with(jerk=0.0), v=20.0, gap=60.0, lead_v=20.0, action=THROTTLE)[0]["jerk"] == 0.0
+
+
 def test_smooth_bonus_only_where_braking_gently_is_safe():
     dangerous = dict(v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_02, prev_brake=0.2)
     harmless = dict(v=20.0, gap=60.0, lead_v=19.0, action=BRAKE_02, prev_brake=0.2)
@@ -229,6 +255,9 @@ def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only
         ({"sim": {"observation": {"history": -1}}}, "sim.observation.history"),
         ({"sim": {"observation": {"history": 2.5}}}, "sim.observation.history"),
         ({"sim": {"reward": {"required_decel": -1.0}}}, "sim.reward.required_decel"),
+        ({"sim": {"reward": {"jerk": -0.1}}}, "sim.reward.jerk"),
+        ({"sim": {"reward": {"jerk_scale_mps3": 0.0}}}, "sim.reward.jerk_scale_mps3"),
+        ({"sim": {"reward": {"jerk_scale_mps3": float("inf")}}}, "sim.reward.jerk_scale_mps3"),
         ({"sim": {"reward": {"required_decel_from": 1.5}}}, "sim.reward.required_decel_from"),
         ({"sim": {"reward": {"required_decel_from": float("nan")}}}, "sim.reward.required_decel_from"),
         ({"sim": {"reward": {"smooth_only_when_safe": "yes"}}}, "sim.reward.smooth_only_when_safe"),

@@ -49,6 +49,8 @@ class RW(IntEnum):
     required_decel_from = 17
     smooth_only_when_safe = 18
     catch_up_moving_only = 19
+    jerk = 20
+    jerk_scale_mps3 = 21
 
 
 # the six actions of the paper: (throttle, brake pressure)
@@ -72,6 +74,7 @@ class TERM(IntEnum):
     catch_up = 7
     completion = 8
     required_decel = 9
+    jerk = 10
 
 
 REWARD_TERMS = [t.name for t in TERM]  # per-term rewards, as ``info['reward_terms']`` names them
@@ -101,6 +104,7 @@ def _advance(
     lead_x,
     prev_brake_cmd,
     prev_excess,
+    prev_acc,
     length,
     mu_g_slot,
     cut_step,
@@ -131,6 +135,7 @@ def _advance(
         thr_cmd, brk_cmd = ACTIONS[ex, 0], ACTIONS[ex, 1]
         hit = False
         mu_g = mu_g_slot[b]
+        v_start = ego_v[b]
         for j in range(k):
             thr[b] += (thr_cmd - thr[b]) * a_thr
             brk[b] += (brk_cmd - brk[b]) * a_brk
@@ -197,6 +202,16 @@ def _advance(
         terms[TERM.catch_up, b] = rw[RW.catch_up] * (prev_excess[b] - excess) * moving
         terms[TERM.completion, b] = rw[RW.completion_bonus] * trunc
         terms[TERM.required_decel, b] = -rw[RW.required_decel] * min(danger, 2.0)
+        # beyond the paper (0 disables it): comfort, the squared jerk of this decision step over
+        # the previous one's, in units of jerk_scale_mps3 (Zhu et al. 2020's comfort feature; the
+        # evaluation's RMS jerk is the same difference of decision-step accelerations). The
+        # paper's pressure_change sees only the brake, so throttle <-> coast toggles cost nothing.
+        step_s = k * dt
+        acc = (v - v_start) / step_s
+        if prev_acc[b] == prev_acc[b]:  # NaN on an episode's first step: no previous acceleration
+            jerk = (acc - prev_acc[b]) / step_s / rw[RW.jerk_scale_mps3]
+            terms[TERM.jerk, b] = -rw[RW.jerk] * jerk * jerk
+        prev_acc[b] = acc
         prev_brake_cmd[b] = brk_cmd
         prev_excess[b] = excess
         collided[b], truncated[b], gap[b], lead_v[b], d_min[b], d_max[b] = hit, trunc, g, lv, lo, hi

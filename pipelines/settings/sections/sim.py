@@ -166,6 +166,8 @@ class SimRewardSettings(Section):
     required_decel: float
     required_decel_from: float
     smooth_only_when_safe: bool
+    jerk: float
+    jerk_scale_mps3: float
 
 
 @dataclass(frozen=True)
