@@ -36,11 +36,11 @@ def sine_ecg(fs, seconds):
     return np.sin(2 * np.pi * 1.2 * t)
 
 
-def drowsy(*args, cwd=None, process=False):
+def drowsy(*args, cwd=None, process=False, stdin: bytes = b""):
     """``drowsy ARGS`` as a user types it: its exit code, stdout and stderr (a CompletedProcess).
 
     By default the CLI's own entry point (``drowsycli.main.run``) runs in this process, with
-    ``sys.argv``, the working directory, stdin (empty, no terminal) and both streams as a fresh
+    ``sys.argv``, the working directory, stdin (``stdin``'s bytes, no terminal) and both streams as a fresh
     process would have them, and Python's default warning filters printing to its stderr (so a
     library's warning still breaks a one-line error). That saves the ~2 s a new interpreter
     spends importing torch and NeuroKit2 per command. ``process=True`` runs a real subprocess:
@@ -48,11 +48,12 @@ def drowsy(*args, cwd=None, process=False):
     ``tests/test_end_to_end.py`` runs every command of the chain and of the tour that way."""
     if process:
         cmd = [sys.executable, "-m", "drowsycli.main", *map(str, args)]
-        return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd or ROOT, timeout=300)
-    return run_in_process([str(a) for a in args], cwd or ROOT)
+        res = subprocess.run(cmd, capture_output=True, input=stdin, cwd=cwd or ROOT, timeout=300)
+        return subprocess.CompletedProcess(cmd, res.returncode, res.stdout.decode(), res.stderr.decode())
+    return run_in_process([str(a) for a in args], cwd or ROOT, stdin)
 
 
-def run_in_process(args: list[str], cwd) -> subprocess.CompletedProcess:
+def run_in_process(args: list[str], cwd, stdin: bytes = b"") -> subprocess.CompletedProcess:
     import contextlib
     import io
     import os
@@ -63,14 +64,14 @@ def run_in_process(args: list[str], cwd) -> subprocess.CompletedProcess:
 
     out, err = io.StringIO(), io.StringIO()
     code = 0
-    here, argv, stdin = os.getcwd(), sys.argv, sys.stdin
+    here, argv, saved_stdin = os.getcwd(), sys.argv, sys.stdin
 
     def show(message, category, filename, lineno, file=None, line=None):
         err.write(warnings.formatwarning(message, category, filename, lineno, line))
 
     try:
         os.chdir(cwd)
-        sys.argv, sys.stdin = ["drowsy", *args], io.StringIO("")
+        sys.argv, sys.stdin = ["drowsy", *args], io.TextIOWrapper(io.BytesIO(stdin))
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err), warnings.catch_warnings():
             warnings.resetwarnings()  # a fresh interpreter's filters, not pytest's
             for action, category in (("ignore", DeprecationWarning), ("ignore", PendingDeprecationWarning),
@@ -86,7 +87,7 @@ def run_in_process(args: list[str], cwd) -> subprocess.CompletedProcess:
                 code = 1
     finally:
         os.chdir(here)
-        sys.argv, sys.stdin = argv, stdin
+        sys.argv, sys.stdin = argv, saved_stdin
     return subprocess.CompletedProcess(["drowsy", *args], code, out.getvalue(), err.getvalue())
 
 

@@ -3,7 +3,6 @@ from fractions import Fraction
 import numpy as np
 import pytest
 
-from conftest import ROOT
 from pipelines.cnm import CNM, by_name, enumerate_configs
 from pipelines.config import load_config
 from pipelines.errors import ConfigError
@@ -65,11 +64,9 @@ def test_unknown_name_lists_nearest():
 
 
 def test_list_prints_table_without_computing(tmp_path):
-    import subprocess
-    import sys
+    from helpers import drowsy
 
-    res = subprocess.run([sys.executable, "-m", "drowsycli.main", "--artifacts", str(tmp_path / "art"),
-                          "sweep-configs", "--list", "--all"], capture_output=True, text=True, cwd=ROOT)
+    res = drowsy("--artifacts", tmp_path / "art", "sweep-configs", "--list", "--all")  # in this process
     assert res.returncode == 0, res.stderr
     assert "C6400_N6_M72" in res.stdout and "66 configuration(s)" in res.stdout
     assert "step" in res.stdout and not (tmp_path / "art").exists()

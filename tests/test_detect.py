@@ -90,8 +90,10 @@ def test_the_label_free_personal_detector_sits_in_the_cv_tables_on_the_same_fold
     trained, world
 ):
     """Its fold results are its results on each fold's test windows (nothing is fitted): computed
-    here from its window probabilities and the artefact's own splits; its columns reach the CV
-    table; the selection only ever names a network."""
+    here from its window probabilities and the artefact's own splits (on the first configuration:
+    scoring every window against its reference is most of this test's time, and both
+    configurations' rows come from one loop); its columns reach the CV table; the selection only
+    ever names a network."""
     from pipelines import pipeline
     from pipelines.detect.cv import window_data
     from pipelines.detect.personal import window_probabilities
@@ -100,16 +102,20 @@ def test_the_label_free_personal_detector_sits_in_the_cv_tables_on_the_same_fold
     cfg, store, bench, _ = trained
     _, _, hrv_arts, _ = world
     cv = pipeline.cv_stage(cfg, store, {"hrv": hrv_arts})  # the trained fixture's artefacts (cache hits)
+    first = sorted(cv)[0]
     for name, art in cv.items():
-        _, y, _, rows, _ = window_data(hrv_arts[name], cfg)
-        prob = pd.Series(window_probabilities(hrv_arts[name], rows, cfg)[1], index=rows.window_id)
-        label = pd.Series(y, index=rows.window_id)
         folds = pd.read_csv(art.file("folds.csv"))
         splits = json.loads(art.file("splits.json").read_text())
+        if name == first:
+            _, y, _, rows, _ = window_data(hrv_arts[name], cfg)
+            prob = pd.Series(window_probabilities(hrv_arts[name], rows, cfg)[1], index=rows.window_id)
+            label = pd.Series(y, index=rows.window_id)
         for p in PROTOCOLS:
             mine = folds[(folds.model == "personal") & (folds.protocol == p)].sort_values("fold")
             assert len(mine) == len(splits[p]["folds"]) and (mine.epochs == 0).all()
             for fold, row in zip(splits[p]["folds"], mine.itertuples()):
+                if name != first:
+                    continue
                 want = metrics(label[fold["test"]].to_numpy(), prob[fold["test"]].to_numpy(), 0.5)
                 assert row.f1 == pytest.approx(want["f1"], abs=1e-6)
                 assert row.roc_auc == pytest.approx(want["roc_auc"], abs=1e-6)

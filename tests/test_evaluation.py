@@ -4,6 +4,7 @@ detector's θ, the blind ablation, disjoint seed streams, and the statistics of 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -311,29 +312,46 @@ BAD_ARGS = [
 ]
 
 
-@pytest.mark.parametrize("args", BAD_ARGS, ids=lambda a: " ".join(a))
-def test_bad_arguments_are_refused_before_the_heavy_libraries_load(tmp_path, args):
+def test_bad_arguments_are_refused_before_the_heavy_libraries_load(tmp_path):
     """The checks that run before any work are import-light: a bad argument is answered without
-    loading torch or scipy.signal (seconds of import alone) and leaves nothing behind.
+    loading torch or scipy.signal (seconds of import alone) and leaves nothing behind. Every
+    command runs in one fresh interpreter, one after the other, each judged by what that
+    interpreter has imported once it returns: a refusal that imports a heavy library is named,
+    and the ones after it are not blamed (they would see it already loaded).
     (The wall-clock figure lives in benchmarks/bad_args.py.)"""
+    import json
     import subprocess
     import sys
 
     probe = (
-        "import sys\n"
+        "import contextlib, io, json, sys\n"
         "from drowsycli.main import app\n"
-        "try:\n"
-        f"    app({['--artifacts', str(tmp_path / 'art')] + args!r})\n"
-        "except SystemExit as e:\n"
-        "    code = e.code\n"
-        "print('RESULT', code, 'torch' in sys.modules, 'scipy.signal' in sys.modules)\n"
+        "for art, args in json.loads(sys.argv[1]):\n"
+        "    err = io.StringIO()\n"
+        "    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(err):\n"
+        "        try:\n"
+        "            app(['--artifacts', art] + args)\n"
+        "            code = 0\n"
+        "        except SystemExit as e:\n"
+        "            code = e.code\n"
+        "    heavy = [m for m in ('torch', 'scipy.signal') if m in sys.modules]\n"
+        "    print('RESULT', json.dumps({'args': args, 'code': code, 'heavy': heavy, 'out': err.getvalue()}))\n"
+        "    if heavy:\n"
+        "        break\n"
     )
-    res = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=tmp_path, timeout=120)
-    line = [x for x in res.stdout.splitlines() if x.startswith("RESULT")][-1].split()
-    assert line[1] == "2", res.stdout + res.stderr
-    assert line[2:] == ["False", "False"], f"heavy imports before the check: torch, scipy.signal = {line[2:]}"
-    assert "error:" in res.stderr + res.stdout and "Traceback" not in res.stderr
-    assert not (tmp_path / "art").exists() and not (tmp_path / "results").exists()
+    runs = [(str(tmp_path / f"art{i}"), args) for i, args in enumerate(BAD_ARGS)]
+    res = subprocess.run([sys.executable, "-c", probe, json.dumps(runs)], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=300)
+    results = [json.loads(x[len("RESULT "):]) for x in res.stdout.splitlines() if x.startswith("RESULT ")]
+    assert results, res.stdout + res.stderr
+    for got in results:
+        assert got["heavy"] == [], f"heavy imports before the check of {got['args']}: {got['heavy']}"
+        assert got["code"] == 2, got
+        assert "error:" in got["out"] and "Traceback" not in got["out"], got
+    assert [got["args"] for got in results] == BAD_ARGS, res.stderr[-2000:]
+    for art, _ in runs:
+        assert not Path(art).exists()
+    assert not (tmp_path / "results").exists()
 
 
 def test_a_held_out_family_is_never_drawn_in_training_or_selection_and_is_reported(tmp_path):

@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 
 from conftest import ROOT
-from helpers import monitor_setup
+from helpers import drowsy, monitor_setup
 from pipelines import monitor as M
 from pipelines import stream as S
 from pipelines.data import read_edf
@@ -186,10 +186,6 @@ def test_lsl_queries_and_missing_streams_fail_with_one_line(tmp_path):
     irregular = pylsl.StreamOutlet(pylsl.StreamInfo(f"irr-{uuid.uuid4().hex[:6]}", "ECG", 1, 0.0, "float32"))
     with pytest.raises(DataError, match="nominal rate 0 Hz; an ECG stream needs a regular rate"):
         resolve_ecg(f"name={irregular.get_info().name()}", 3.0, 10, None)
-    env = {**os.environ}
-    run = lambda *a: subprocess.run([sys.executable, "-m", "drowsycli.main", "--artifacts",  # noqa: E731
-                                     str(tmp_path / "art"), *a], capture_output=True, text=True, cwd=ROOT, env=env,
-                                    timeout=120)
     for args, needle in [
         (["monitor"], "exactly one of them"),
         (["monitor", "-", "--lsl", "name=x"], "exactly one of them"),
@@ -197,7 +193,7 @@ def test_lsl_queries_and_missing_streams_fail_with_one_line(tmp_path):
         (["monitor", "--lsl", "x", "--rate", "128"], "an LSL stream declares its own rate"),
         (["monitor", "--lsl", "x", "--duration", "0"], "--duration 0"),
     ]:
-        res = run(*args)
+        res = drowsy("--artifacts", tmp_path / "art", *args)  # in this process (helpers.drowsy)
         assert res.returncode == 2 and needle in res.stdout + res.stderr and "Traceback" not in res.stderr, args
     assert not (tmp_path / "art").exists()
 

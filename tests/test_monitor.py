@@ -155,14 +155,15 @@ def test_stdin_float32_stream_gives_the_offline_timeline_and_a_valid_csv(setup, 
     assert live.quality.tolist() == [u.quality for u in ref] and "calibrating" in set(live.quality)
     assert (live.latency_ms > 0).all()
     # text input ending mid-sample / with junk: one line, non-zero exit, the CSV keeps its header
+    # (these two in this process, helpers.drowsy: how the bytes arrive is not what they check)
     junk = b"".join(f"{v:.5f}\n".encode() for v in x[:5000]) + b"lead off\n"
-    res = cli(["monitor", "-", "--detector", str(det_art.path), "--out", str(csv)], stdin=junk)
-    err = (res.stdout + res.stderr).decode()
+    res = drowsy("monitor", "-", "--detector", det_art.path, "--out", csv, stdin=junk)
+    err = res.stdout + res.stderr
     assert res.returncode == 2 and "standard input line 5001: 'lead off' is not a number" in err
     assert "Traceback" not in err and csv.read_text().splitlines()[0] == ",".join(S.CSV_COLUMNS)
-    res = cli(["monitor", "-", "--format", "f32", "--detector", str(det_art.path)],
-              stdin=x[:1000].astype("<f4").tobytes() + b"\x00\x01")
-    assert res.returncode == 2 and b"ended mid-sample (2 of 4 bytes" in res.stdout + res.stderr
+    res = drowsy("monitor", "-", "--format", "f32", "--detector", det_art.path,
+                 stdin=x[:1000].astype("<f4").tobytes() + b"\x00\x01")
+    assert res.returncode == 2 and "ended mid-sample (2 of 4 bytes" in res.stdout + res.stderr
 
 
 def test_monitor_cli_rejects_bad_arguments_before_work(tmp_path):
@@ -216,8 +217,8 @@ def test_without_a_terminal_a_stall_is_said_and_garbage_samples_warn_nothing(set
     out = banner.decode() + proc.communicate(input=b"", timeout=120)[0].decode()
     assert "monitor: no samples for 2 s: stream stalled" in out, out[-2000:]
     assert proc.returncode == 2 and "no complete window" in out
-    res = cli(["monitor", "-", "--format", "f32", "--detector", str(det_art.path)],
-              stdin=np.random.default_rng(0).bytes(4 * 128 * 300))
-    err = (res.stdout + res.stderr).decode()
+    res = drowsy("monitor", "-", "--format", "f32", "--detector", det_art.path,  # in this process, its warning filters
+                 stdin=np.random.default_rng(0).bytes(4 * 128 * 300))
+    err = res.stdout + res.stderr
     assert "RuntimeWarning" not in err and "Traceback" not in err, err[-2000:]
     assert res.returncode == 2 and "no window with a usable signal" in err
