@@ -13,6 +13,7 @@ from .config import merge
 from .errors import ConfigError
 from .progress import Progress, ensure
 from .settings import Settings
+from .threads import cores
 
 
 def _train_quietly(members, store, resume, force, provider, key) -> list[str]:
@@ -121,7 +122,7 @@ def agents_check(cfg: Settings, data_dir=None, *, algos=(), extra=None, **reques
     validate(cfg, list(algos))
     jobs = [(cfg, a, sd) for a in algos for sd in algo_seeds(cfg, a)] + list((extra or {}).values())
     if jobs:
-        workers = min(cfg.agent.n_jobs or os.cpu_count() or 1, len(jobs))
+        workers = min(cfg.agent.n_jobs or cores(), len(jobs))
         check_replay_memory(cfg, seed_batches(jobs, workers, cfg.agent.seed_batch), workers)
 
 
@@ -152,7 +153,7 @@ def agents_stage(
     store.plan_check(STAGE_AGENT, missing)
     pooled: set = set()  # tags of the runs trained in batches here (announced as built, not as hits)
     if missing:
-        workers = min(cfg.agent.n_jobs or os.cpu_count() or 1, len(missing))
+        workers = min(cfg.agent.n_jobs or cores(), len(missing))
         batches = seed_batches([(c, a, s) for c, a, s, _ in missing], workers, cfg.agent.seed_batch)
         members = [[(c, a, s) for c, a, s in b] for b in batches]
         sizes = ", ".join(str(len(b)) for b in batches)

@@ -22,7 +22,6 @@ Artefact files (``artifacts/extract/<key>/``):
 
 from __future__ import annotations
 
-import os
 import warnings
 import zlib
 from collections import Counter
@@ -40,7 +39,7 @@ from .progress import Progress, ensure
 from .reads import stage_function
 from .settings import Settings
 from .stages import cache_params
-from .threads import released, worker_pool
+from .threads import cores, released, worker_pool
 
 STAGE = "extract"
 
@@ -255,7 +254,7 @@ def extract(
     inputs = input_hashes(files)
 
     def build(tmp: Path) -> dict:
-        n_jobs = cfg.extract.n_jobs or os.cpu_count() or 1
+        n_jobs = cfg.extract.n_jobs or cores()
         results = []
         with progress.task(f"extract: {len(files)} recordings", total=len(files)) as advance:
             n = min(n_jobs, len(files))

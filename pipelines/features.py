@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import time
 from pathlib import Path
 
@@ -38,7 +37,7 @@ from .progress import Progress, ensure
 from .reads import stage_function
 from .settings import Settings
 from .stages import cache_params
-from .threads import released, worker_pool
+from .threads import cores, released, worker_pool
 
 STAGE = "hrv"
 
@@ -95,7 +94,7 @@ def execution(cfg: Settings, section: str = "sweep"):
     """joblib's backend as ``cfg.<section>`` configures it (``sweep``: the HRV sweep; ``detect``:
     the CV, the search and the LOSO loop); for Dask, connect (or start a local cluster) first."""
     s = getattr(cfg, section)  # the sweep or the detect section: both have n_jobs, backend, scheduler
-    n_jobs = s.n_jobs or os.cpu_count() or 1
+    n_jobs = s.n_jobs or cores()
     if s.backend == "loky":
         with worker_pool(n_jobs, WORKER_MODULES[section]):
             yield n_jobs

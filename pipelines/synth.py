@@ -51,7 +51,7 @@ from .errors import DataError
 from .progress import Progress, ensure
 from .settings import Settings, plain
 from .settings.sections import SynthSettings
-from .threads import released, worker_pool
+from .threads import cores, released, worker_pool
 
 COHORT_FILE = "cohort.json"
 EEG_LABELS = ["EEG Fp1", "EEG Fp2", "EEG C3", "EEG C4"]
@@ -438,7 +438,7 @@ def synthesize(dest: str | Path, cfg: Settings, progress: Progress | None = None
     tmp = dest.parent / f".tmp-{dest.name}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
     try:
-        n_jobs = min(s.n_jobs if s.n_jobs > 0 else os.cpu_count() or 1, len(jobs))
+        n_jobs = min(s.n_jobs if s.n_jobs > 0 else cores(), len(jobs))
         truths = []
         with progress.task("synth: generating trials", total=len(jobs)) as advance:
             with worker_pool(n_jobs, ("scipy.signal", "pipelines.synth")):

@@ -1,4 +1,5 @@
-"""Thread counts set for a block and restored after it (no process-wide side effects)."""
+"""Thread counts set for a block and restored after it (no process-wide side effects), and the
+core count that ``n_jobs: 0`` ("all cores") means."""
 
 from __future__ import annotations
 
@@ -7,6 +8,15 @@ import functools
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
+
+
+def cores() -> int:
+    """The cores this process may use, what every ``n_jobs: 0`` means: joblib's count, which
+    respects CPU affinity, a container's CPU quota and ``LOKY_MAX_CPU_COUNT`` (``os.cpu_count``
+    sees the host's cores: 64 on a 64-core host whose container may use 2)."""
+    from joblib import cpu_count
+
+    return max(1, int(cpu_count()))
 
 
 @contextmanager

@@ -17,13 +17,23 @@ from pipelines.synth import synthesize  # noqa: E402
 
 # keep BLAS from oversubscribing the 2 CI cores when joblib workers start
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# ... and every ``n_jobs: 0`` ("all cores", ``threads.cores``) means one process here: `make test`
+# already runs a test worker per core, and beside the other one, starting loky's workers (each
+# importing NeuroKit2 or torch again) cost more than it bought (the trained detector fixture:
+# 58 s of wall and 64 s of CPU on two workers, 28 s and 24 s in one process, same artefacts).
+# A test of a parallel path names its worker count (the sweep's, phase 1's, extract's,
+# training's and the evaluation's invariance tests, the end-to-end chain's training).
+os.environ.setdefault("LOKY_MAX_CPU_COUNT", "1")
 
 
 def tiny_config(**synth) -> dict:
-    """The quick profile with a smaller cohort (fast to generate and extract)."""
+    """The quick profile with a smaller cohort (fast to generate and extract), in one process:
+    beside the other test worker, starting loky's workers (each importing NeuroKit2 and torch
+    again) cost more than they bought. The parallel paths are checked where a test rebuilds an
+    artefact anyway (extract's forced rebuild, phase 1 beside Dask, the sweep's worker counts)."""
     base = {"subjects": 3, "trials": 1, "minutes": 30.0, "events_per_hour": [8.0, 10.0]}
     base.update(synth)
-    return load_config(ROOT / "configs" / "quick.yaml", {"synth": base, "extract": {"n_jobs": 2}})
+    return load_config(ROOT / "configs" / "quick.yaml", {"synth": base, "extract": {"n_jobs": 1}})
 
 
 @pytest.fixture(scope="session")
@@ -60,7 +70,7 @@ def cohort_copy(tiny_cohort, tmp_path) -> tuple[Path, dict]:
 # A trained detector on a 6-subject cohort, shared by the detection, monitor and export tests.
 def detect_cfg(**detect):
     cfg = tiny_config(subjects=6, minutes=40.0, events_per_hour=[8.0, 10.0])
-    d = {"folds": 3, "max_epochs": 3, "patience": 2, "n_jobs": 2, "search": {"top_k": 0}}
+    d = {"folds": 3, "max_epochs": 3, "patience": 2, "n_jobs": 1, "search": {"top_k": 0}}
     d.update(detect)
     return merge(cfg, {"detect": d}, "test")  # settings are immutable: a change is a new config
 

@@ -321,25 +321,29 @@ def test_select_takes_a_tuned_candidate_that_beats_phase_one():
 
 
 @pytest.mark.slow
-def test_cv_on_a_dask_local_cluster_is_bit_identical_to_loky(trained, world, tmp_path):
-    """Phase 1 on Dask (a LocalCluster, as a user's cluster would be) gives the very files loky
-    gave: every fit seeds its own streams and runs on one torch / BLAS thread."""
+def test_cv_on_loky_workers_and_on_a_dask_local_cluster_is_bit_identical_to_one_process(trained, world, tmp_path):
+    """Phase 1 on two loky workers, and on Dask (a LocalCluster, as a user's cluster would be),
+    gives the very files the fixture's run in one process gave: every fit seeds its own streams
+    and runs on one torch / BLAS thread."""
     from dask.distributed import LocalCluster
 
     from pipelines.detect.cv import phase1
 
     cfg, store, hrv_arts, _ = world
+    assert cfg.detect.n_jobs == 1
     one = {"C6400_N6_M72": hrv_arts["C6400_N6_M72"]}  # one configuration's folds: every model, every fold
-    ref = phase1(cfg, store, one)  # the loky artefacts the trained fixture built (cache hits)
+    ref = phase1(cfg, store, one)  # the artefacts the trained fixture built in one process (cache hits)
+    loky = phase1(merge(cfg, {"detect": {"n_jobs": 2}}, "test"), ArtifactStore(tmp_path / "loky"), one)
     with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
                       processes=True) as cluster:
         dask_cfg = merge(cfg, {"detect": {"backend": "dask", "scheduler": cluster.scheduler_address}}, "test")
-        got = phase1(dask_cfg, ArtifactStore(tmp_path), one)
-    assert got.keys() == ref.keys() == one.keys()
-    for name in ref:
-        assert got[name].key == ref[name].key  # the backend is not part of the artefact ...
-        for f in ("folds.csv", "splits.json"):  # ... and does not change it
-            assert got[name].file(f).read_bytes() == ref[name].file(f).read_bytes(), (name, f)
+        got = phase1(dask_cfg, ArtifactStore(tmp_path / "dask"), one)
+    for other in (loky, got):
+        assert other.keys() == ref.keys() == one.keys()
+        for name in ref:
+            assert other[name].key == ref[name].key  # the backend and worker count are not part of the artefact ...
+            for f in ("folds.csv", "splits.json"):  # ... and do not change it
+                assert other[name].file(f).read_bytes() == ref[name].file(f).read_bytes(), (name, f)
 
 
 def test_unknown_search_strategy_and_unreachable_cv_scheduler(world, tmp_path):

@@ -48,6 +48,7 @@ def e2e(tmp_path_factory):
     # against 47 s), and with them the check below that no loky worker is restarted.
     for section in ("extract", "sweep", "detect", "evaluate"):
         profile.setdefault(section, {})["n_jobs"] = 1
+    profile["agent"]["n_jobs"] = 2  # (named: the tests' "all cores" is one, tests/conftest.py)
     cfg = tmp_path / "e2e.yaml"
     cfg.write_text(yaml.safe_dump(profile))
     # every command through tests/recorded_cli.py: the CLI as users run it, recording what each

@@ -96,11 +96,15 @@ def test_rpeak_detection_scores_against_ground_truth(extracted):
 
 
 def test_rerun_hits_cache_and_force_is_byte_identical(extracted):
+    """... and the forced rebuild runs on two worker processes: the worker count is not part of
+    the key and does not change a byte (the fixture extracted in this process)."""
     art, store, cfg, dest = extracted
     again = extract(cfg, store, dest)
     assert again.cached and again.path == art.path
     before = {k: v["sha256"] for k, v in art.manifest["files"].items()}
-    forced = extract(cfg, store, dest, force=True)
+    assert cfg.extract.n_jobs == 1
+    forced = extract(merge(cfg, {"extract": {"n_jobs": 2}}, "test"), store, dest, force=True)
+    assert forced.key == art.key
     after = {k: v["sha256"] for k, v in forced.manifest["files"].items()}
     assert before == after
 

@@ -178,8 +178,9 @@ def test_runs_are_batched_by_network_shape_and_spread_over_the_workers():
 def test_the_batch_stage_publishes_the_artefacts_each_run_makes_alone(tmp_path):
     # a few demonstrations (the default's 500 expert episodes and 2000 pre-training updates, three
     # times over, were most of this test's five minutes): the path is the same, only shorter
+    # two workers: DD-DQN and Dueling share a network shape, so each is a batch of its own, one per worker
     cfg = load_config(None, {"agent": dict(SMALL, episodes=8, select_after=4, select_every=2, select_scenarios=2,
-                                           checkpoint_every=4,
+                                           checkpoint_every=4, n_jobs=2,
                                            demonstrations={"episodes": 6, "pretrain_updates": 40})})
     together = train_batch([(cfg, "dd-dqn", 0), (cfg, "dueling", 1)], ArtifactStore(tmp_path / "a"))
     alone = [train_one(cfg, ArtifactStore(tmp_path / "b"), "dd-dqn", 0),

@@ -21,7 +21,7 @@ def base(tiny_extracted, tmp_path_factory):
     ext, _, cfg, _ = tiny_extracted
     root = tmp_path_factory.mktemp("sweep")
     configs = by_name(NAMES, cfg)
-    ref = sweep(cfg, ArtifactStore(root / "loky"), ext, configs)
+    ref = sweep(with_sweep(cfg, n_jobs=2), ArtifactStore(root / "loky"), ext, configs)  # two loky workers
     return cfg, ext, configs, ref, root
 
 

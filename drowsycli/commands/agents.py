@@ -100,7 +100,9 @@ def train_agent(
 def simulate(
     ctx: typer.Context,
     policy: str = typer.Option(
-        "idm", "--policy", help="idm | idm-aware | idm-cautious | rule | constant | random | a policy artefact directory."
+        "idm",
+        "--policy",
+        help="idm | idm-aware | idm-cautious | rule | constant | random | a policy artefact directory.",
     ),
     scenarios: int = typer.Option(4, "--scenarios", help="How many scenarios."),
     drowsy: str = typer.Option("on", "--drowsy", help="on | off | detector."),

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 
 from ..rollout import Group, run_groups
 from ..settings import Settings
-from ..threads import released, worker_pool
+from ..threads import cores, released, worker_pool
 
 
 def _rollout(cfg, provider, groups, sim_override=None):
@@ -43,11 +43,9 @@ def rollouts(cfg: Settings, provider, groups: Sequence[tuple[Group, dict | None]
     traces)`` in the groups' order. Groups are packed into simulator calls of at most
     ``evaluate.rollout_slots`` scenarios (``pack``), run on ``evaluate.n_jobs`` processes (0: all
     cores); the results depend on neither (tested)."""
-    import os
-
     from joblib import Parallel, delayed
 
-    workers = cfg.evaluate.n_jobs or os.cpu_count() or 1
+    workers = cfg.evaluate.n_jobs or cores()
     packs = pack(groups, cfg.evaluate.rollout_slots, workers)
     jobs = [([groups[i][0] for i in p], groups[p[0]][1]) for p in packs]
     n_jobs = min(workers, max(len(jobs), 1))
