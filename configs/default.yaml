@@ -375,6 +375,7 @@ sim:
     # 2020, TR-C 117: 102662). The paper's pressure_change sees only the brake pedal.
     jerk: 0.0
     jerk_scale_mps3: 10.0
+    jerk_only_when_safe: true     # not while required_decel sees danger (emergency braking is not discomfort)
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:

@@ -75,6 +75,25 @@ def test_jerk_term_is_the_squared_jerk_of_the_decision_steps_accelerations():
     assert step_from(cfg_with(jerk=0.0), v=20.0, gap=60.0, lead_v=20.0, action=THROTTLE)[0]["jerk"] == 0.0
 
 
+def test_jerk_is_not_charged_for_braking_that_danger_calls_for_when_gated():
+    """After a cut-in (25 m/s closing on 13 m/s, 20 m apart) full braking is what the danger
+    term asks for: gated (the default), the jerk of starting it is free; ungated it is charged."""
+
+    def onset(cfg):
+        sim = BatchedSimulator(cfg, 1)
+        theta = np.zeros(sim.n_decisions, dtype=np.int8)
+        sim.reset_slot(0, Episode(draw_scenario(0, cfg), np.full(sim.n_sim + 1, 13.0), theta, theta))
+        sim.ego_x[0], sim.ego_v[0], sim.lead_x[0] = 0.0, 25.0, 20.0 + cfg["sim"]["vehicle"]["length_m"]
+        sim.step(np.array([COAST]))
+        _, _, _, _, info = sim.step(np.array([BRAKE_10]))
+        return info["reward_terms"]
+
+    gated = onset(cfg_with(jerk=0.5, jerk_only_when_safe=True))
+    assert gated["required_decel"][0] < 0.0  # the danger is there
+    assert gated["jerk"][0] == 0.0
+    assert onset(cfg_with(jerk=0.5, jerk_only_when_safe=False))["jerk"][0] < -0.01
+
+
 def test_smooth_bonus_only_where_braking_gently_is_safe():
     dangerous = dict(v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_02, prev_brake=0.2)
     harmless = dict(v=20.0, gap=60.0, lead_v=19.0, action=BRAKE_02, prev_brake=0.2)
@@ -257,6 +276,7 @@ def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only
         ({"sim": {"reward": {"required_decel": -1.0}}}, "sim.reward.required_decel"),
         ({"sim": {"reward": {"jerk": -0.1}}}, "sim.reward.jerk"),
         ({"sim": {"reward": {"jerk_scale_mps3": 0.0}}}, "sim.reward.jerk_scale_mps3"),
+        ({"sim": {"reward": {"jerk_only_when_safe": 1}}}, "sim.reward.jerk_only_when_safe"),
         ({"sim": {"reward": {"jerk_scale_mps3": float("inf")}}}, "sim.reward.jerk_scale_mps3"),
         ({"sim": {"reward": {"required_decel_from": 1.5}}}, "sim.reward.required_decel_from"),
         ({"sim": {"reward": {"required_decel_from": float("nan")}}}, "sim.reward.required_decel_from"),

@@ -111,7 +111,7 @@ def validate(cfg: Settings) -> None:
     require(js > 0 and math.isfinite(js), "sim.reward.jerk_scale_mps3", "a positive number of m/s^3", js)
     frm = s.reward.required_decel_from
     require(0 <= frm <= 1, "sim.reward.required_decel_from", "a fraction of the road's mu g in [0, 1]", frm)
-    for key in ("smooth_only_when_safe", "catch_up_moving_only"):
+    for key in ("smooth_only_when_safe", "catch_up_moving_only", "jerk_only_when_safe"):
         require(isinstance(s.reward[key], bool), f"sim.reward.{key}", "true or false", s.reward[key])
     h = s.observation.history
     require(

@@ -51,6 +51,7 @@ class RW(IntEnum):
     catch_up_moving_only = 19
     jerk = 20
     jerk_scale_mps3 = 21
+    jerk_only_when_safe = 22
 
 
 # the six actions of the paper: (throttle, brake pressure)
@@ -208,7 +209,11 @@ def _advance(
         # paper's pressure_change sees only the brake, so throttle <-> coast toggles cost nothing.
         step_s = k * dt
         acc = (v - v_start) / step_s
-        if prev_acc[b] == prev_acc[b]:  # NaN on an episode's first step: no previous acceleration
+        # jerk_only_when_safe: not while required_decel sees danger (the braking a cut-in calls
+        # for is not discomfort to train away: ungated, weight 2 taught the agent to brake too
+        # little, README "Making the agent learn" 14.)
+        calm = rw[RW.jerk_only_when_safe] == 0 or danger == 0
+        if prev_acc[b] == prev_acc[b] and calm:  # NaN on an episode's first step: no previous acceleration
             jerk = (acc - prev_acc[b]) / step_s / rw[RW.jerk_scale_mps3]
             terms[TERM.jerk, b] = -rw[RW.jerk] * jerk * jerk
         prev_acc[b] = acc

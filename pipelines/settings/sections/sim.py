@@ -168,6 +168,7 @@ class SimRewardSettings(Section):
     smooth_only_when_safe: bool
     jerk: float
     jerk_scale_mps3: float
+    jerk_only_when_safe: bool
 
 
 @dataclass(frozen=True)
