@@ -94,6 +94,24 @@ def test_jerk_is_not_charged_for_braking_that_danger_calls_for_when_gated():
     assert onset(cfg_with(jerk=0.5, jerk_only_when_safe=False))["jerk"][0] < -0.01
 
 
+def test_throttle_change_is_the_papers_beta_for_the_throttle():
+    """Each switch between full throttle and coast (or a brake) costs the weight once; holding
+    either costs nothing; the brake's own pressure_change is unchanged; weight 0 is the paper."""
+    cfg = cfg_with(throttle_change=1.5)
+    sim = BatchedSimulator(cfg, 1)
+    theta = np.zeros(sim.n_decisions, dtype=np.int8)
+    sim.reset_slot(0, Episode(draw_scenario(0, cfg), np.full(sim.n_sim + 1, 20.0), theta, theta))
+    sim.ego_x[0], sim.ego_v[0], sim.lead_x[0] = 0.0, 20.0, 60.0 + cfg["sim"]["vehicle"]["length_m"]
+    paid, brake = [], []
+    for action in (COAST, THROTTLE, THROTTLE, COAST, BRAKE_02, THROTTLE):
+        _, _, _, _, info = sim.step(np.array([action]))
+        paid.append(float(info["reward_terms"]["throttle_change"][0]))
+        brake.append(float(info["reward_terms"]["pressure_change"][0]))
+    assert paid == [0.0, -1.5, 0.0, -1.5, 0.0, -1.5]
+    assert brake == [0.0, 0.0, 0.0, 0.0, -0.2, -0.2]  # beta x |delta p| (beta 1), the paper's term
+    assert step_from(cfg_with(), v=20.0, gap=60.0, lead_v=20.0, action=THROTTLE)[0]["throttle_change"] == 0.0
+
+
 def test_smooth_bonus_only_where_braking_gently_is_safe():
     dangerous = dict(v=25.0, gap=20.0, lead_v=13.0, action=BRAKE_02, prev_brake=0.2)
     harmless = dict(v=20.0, gap=60.0, lead_v=19.0, action=BRAKE_02, prev_brake=0.2)
@@ -277,6 +295,7 @@ def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only
         ({"sim": {"reward": {"jerk": -0.1}}}, "sim.reward.jerk"),
         ({"sim": {"reward": {"jerk_scale_mps3": 0.0}}}, "sim.reward.jerk_scale_mps3"),
         ({"sim": {"reward": {"jerk_only_when_safe": 1}}}, "sim.reward.jerk_only_when_safe"),
+        ({"sim": {"reward": {"throttle_change": -1.0}}}, "sim.reward.throttle_change"),
         ({"sim": {"reward": {"jerk_scale_mps3": float("inf")}}}, "sim.reward.jerk_scale_mps3"),
         ({"sim": {"reward": {"required_decel_from": 1.5}}}, "sim.reward.required_decel_from"),
         ({"sim": {"reward": {"required_decel_from": float("nan")}}}, "sim.reward.required_decel_from"),

@@ -105,7 +105,16 @@ def validate(cfg: Settings) -> None:
     require(s.radar.mode in ("noisy", "ideal"), "sim.radar.mode", "noisy or ideal", s.radar.mode)
     for key in ("catch_up", "drowsy_headway_s"):
         require(s.reward[key] >= 0, f"sim.reward.{key}", "non-negative", s.reward[key])
-    for key in ("collision", "pressure_change", "unsafe_distance", "idle_penalty", "lagging", "required_decel", "jerk"):
+    for key in (
+        "collision",
+        "pressure_change",
+        "unsafe_distance",
+        "idle_penalty",
+        "lagging",
+        "required_decel",
+        "jerk",
+        "throttle_change",
+    ):
         require(s.reward[key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)", s.reward[key])
     js = s.reward.jerk_scale_mps3
     require(js > 0 and math.isfinite(js), "sim.reward.jerk_scale_mps3", "a positive number of m/s^3", js)
@@ -169,6 +178,7 @@ class BatchedSimulator:
         self.ego_x, self.ego_v, self.lead_x, self.thr, self.brk = z.copy(), z.copy(), z.copy(), z.copy(), z.copy()
         self.prev_brake_cmd, self.lead_start, self.prev_excess = z.copy(), z.copy(), z.copy()
         self.prev_acc = np.full(batch, np.nan)  # the last decision step's acceleration (the jerk term)
+        self.prev_throttle_cmd = z.copy()  # the last executed throttle command (the throttle_change term)
         # per scenario: tyre-road friction (mu g), IDM's desired speed, the cut-in step and fraction
         self.mu_g = np.full(batch, self._vehicle[VEH.mu_g])
         self.speed_limit = np.full(batch, s.scenario.speed_limit_mps)
@@ -195,6 +205,7 @@ class BatchedSimulator:
         self.lead_start[i] = self.lead_x[i]
         self.prev_brake_cmd[i] = 0.0
         self.prev_acc[i] = np.nan
+        self.prev_throttle_cmd[i] = 0.0
         theta = episode.theta_true if self.cfg.sim.drowsiness.impairment_from == "true" else episode.theta_detected
         self.prev_excess[i] = self._excess(sc.initial_gap_m, sc.ego_speed_mps, bool(theta[0]))
         self.mu_g[i] = sc.mu * self.cfg.sim.road.gravity
@@ -269,6 +280,7 @@ class BatchedSimulator:
             self.prev_brake_cmd,
             self.prev_excess,
             self.prev_acc,
+            self.prev_throttle_cmd,
             self.cfg.sim.vehicle.length_m,
             self.mu_g,
             self.cut_step,

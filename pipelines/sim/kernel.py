@@ -52,6 +52,7 @@ class RW(IntEnum):
     jerk = 20
     jerk_scale_mps3 = 21
     jerk_only_when_safe = 22
+    throttle_change = 23
 
 
 # the six actions of the paper: (throttle, brake pressure)
@@ -76,6 +77,7 @@ class TERM(IntEnum):
     completion = 8
     required_decel = 9
     jerk = 10
+    throttle_change = 11
 
 
 REWARD_TERMS = [t.name for t in TERM]  # per-term rewards, as ``info['reward_terms']`` names them
@@ -106,6 +108,7 @@ def _advance(
     prev_brake_cmd,
     prev_excess,
     prev_acc,
+    prev_throttle_cmd,
     length,
     mu_g_slot,
     cut_step,
@@ -217,6 +220,11 @@ def _advance(
             jerk = (acc - prev_acc[b]) / step_s / rw[RW.jerk_scale_mps3]
             terms[TERM.jerk, b] = -rw[RW.jerk] * jerk * jerk
         prev_acc[b] = acc
+        # beyond the paper (0 disables it): the paper's beta for the other pedal, per unit of
+        # throttle change (the six actions know only full throttle and coast, so holding a speed
+        # is a toggle between them; each toggle is what the evaluation's calm-driving jerk sees)
+        terms[TERM.throttle_change, b] = -rw[RW.throttle_change] * abs(thr_cmd - prev_throttle_cmd[b])
+        prev_throttle_cmd[b] = thr_cmd
         prev_brake_cmd[b] = brk_cmd
         prev_excess[b] = excess
         collided[b], truncated[b], gap[b], lead_v[b], d_min[b], d_max[b] = hit, trunc, g, lv, lo, hi
