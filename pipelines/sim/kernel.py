@@ -222,7 +222,8 @@ def _advance(
         prev_acc[b] = acc
         # beyond the paper (0 disables it): the paper's beta for the other pedal, per unit of
         # throttle change (the six actions know only full throttle and coast, so holding a speed
-        # is a toggle between them; each toggle is what the evaluation's calm-driving jerk sees)
+        # is a toggle between them). At 1.0 it did not lower the evaluation's RMS jerk (README,
+        # "Making the agent learn" 14.), so it stays off.
         terms[TERM.throttle_change, b] = -rw[RW.throttle_change] * abs(thr_cmd - prev_throttle_cmd[b])
         prev_throttle_cmd[b] = thr_cmd
         prev_brake_cmd[b] = brk_cmd
