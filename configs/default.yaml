@@ -376,6 +376,7 @@ sim:
     jerk: 0.0
     jerk_scale_mps3: 10.0
     jerk_only_when_safe: true     # not while required_decel sees danger (emergency braking is not discomfort)
+    jerk_gate_hold_s: 0.0    # the gate stays shut this long after the last danger step (0: it opens at once)
     throttle_change: 0.0     # beyond the paper (0: off): the paper's beta for the throttle, per unit |delta throttle|
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 

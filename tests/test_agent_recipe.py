@@ -94,6 +94,38 @@ def test_jerk_is_not_charged_for_braking_that_danger_calls_for_when_gated():
     assert onset(cfg_with(jerk=0.5, jerk_only_when_safe=False))["jerk"][0] < -0.01
 
 
+def test_jerk_gate_hold_keeps_the_gate_shut_after_the_danger_clears():
+    """A cut-in braked out and released: with jerk_gate_hold_s 0 the term is charged from the
+    first step without danger; with a 0.5 s hold (10 decision steps at 20 Hz) not before the
+    11th step after the last danger step, and then exactly as ungated (the same trajectory)."""
+
+    def episode(**gate):
+        cfg = cfg_with(jerk=0.5, **gate)
+        sim = BatchedSimulator(cfg, 1)
+        theta = np.zeros(sim.n_decisions, dtype=np.int8)
+        sim.reset_slot(0, Episode(draw_scenario(0, cfg), np.full(sim.n_sim + 1, 13.0), theta, theta))
+        sim.ego_x[0], sim.ego_v[0], sim.lead_x[0] = 0.0, 25.0, 20.0 + cfg["sim"]["vehicle"]["length_m"]
+        danger, jerk = [], []
+        for action in [COAST] + [BRAKE_10] * 12 + [COAST] * 20:  # the closing resumes after ~23 coasting steps
+            _, _, _, _, info = sim.step(np.array([action]))
+            danger.append(info["reward_terms"]["required_decel"][0] < 0)
+            jerk.append(float(info["reward_terms"]["jerk"][0]))
+        return np.array(danger), np.array(jerk)
+
+    danger, ungated = episode(jerk_only_when_safe=False)
+    last = int(np.flatnonzero(danger)[-1])
+    assert danger[:2].all() and not danger[last + 1 :].any()  # braking hard clears the danger
+    _, at_once = episode(jerk_gate_hold_s=0.0)
+    _, held = episode(jerk_gate_hold_s=0.5)
+    steps = np.arange(len(danger))
+    calm_at_once = ~danger
+    calm_held = steps > last + 10
+    assert (at_once[~calm_at_once] == 0).all() and at_once[calm_at_once] == pytest.approx(ungated[calm_at_once])
+    assert (held[~calm_held] == 0).all() and held[calm_held] == pytest.approx(ungated[calm_held])
+    # the hold spares charges that the gate alone lets through (the ramp and the release)
+    assert at_once[~calm_held & calm_at_once].sum() < -0.01
+
+
 def test_throttle_change_is_the_papers_beta_for_the_throttle():
     """Each switch between full throttle and coast (or a brake) costs the weight once; holding
     either costs nothing; the brake's own pressure_change is unchanged; weight 0 is the paper."""
@@ -296,6 +328,8 @@ def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only
         ({"sim": {"reward": {"jerk_scale_mps3": 0.0}}}, "sim.reward.jerk_scale_mps3"),
         ({"sim": {"reward": {"jerk_only_when_safe": 1}}}, "sim.reward.jerk_only_when_safe"),
         ({"sim": {"reward": {"throttle_change": -1.0}}}, "sim.reward.throttle_change"),
+        ({"sim": {"reward": {"jerk_gate_hold_s": -0.5}}}, "sim.reward.jerk_gate_hold_s"),
+        ({"sim": {"reward": {"jerk_gate_hold_s": float("inf")}}}, "sim.reward.jerk_gate_hold_s"),
         ({"sim": {"reward": {"jerk_scale_mps3": float("inf")}}}, "sim.reward.jerk_scale_mps3"),
         ({"sim": {"reward": {"required_decel_from": 1.5}}}, "sim.reward.required_decel_from"),
         ({"sim": {"reward": {"required_decel_from": float("nan")}}}, "sim.reward.required_decel_from"),

@@ -117,6 +117,13 @@ def validate(cfg: Settings) -> None:
     ):
         require(s.reward[key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)", s.reward[key])
     js = s.reward.jerk_scale_mps3
+    hold = s.reward.jerk_gate_hold_s
+    require(
+        isinstance(hold, (int, float)) and not isinstance(hold, bool) and 0 <= hold < math.inf,
+        "sim.reward.jerk_gate_hold_s",
+        "a non-negative number of seconds",
+        hold,
+    )
     require(js > 0 and math.isfinite(js), "sim.reward.jerk_scale_mps3", "a positive number of m/s^3", js)
     frm = s.reward.required_decel_from
     require(0 <= frm <= 1, "sim.reward.required_decel_from", "a fraction of the road's mu g in [0, 1]", frm)
@@ -179,6 +186,7 @@ class BatchedSimulator:
         self.prev_brake_cmd, self.lead_start, self.prev_excess = z.copy(), z.copy(), z.copy()
         self.prev_acc = np.full(batch, np.nan)  # the last decision step's acceleration (the jerk term)
         self.prev_throttle_cmd = z.copy()  # the last executed throttle command (the throttle_change term)
+        self.since_danger = np.full(batch, np.inf)  # decision steps since the danger term last saw danger (jerk gate)
         # per scenario: tyre-road friction (mu g), IDM's desired speed, the cut-in step and fraction
         self.mu_g = np.full(batch, self._vehicle[VEH.mu_g])
         self.speed_limit = np.full(batch, s.scenario.speed_limit_mps)
@@ -206,6 +214,7 @@ class BatchedSimulator:
         self.prev_brake_cmd[i] = 0.0
         self.prev_acc[i] = np.nan
         self.prev_throttle_cmd[i] = 0.0
+        self.since_danger[i] = np.inf
         theta = episode.theta_true if self.cfg.sim.drowsiness.impairment_from == "true" else episode.theta_detected
         self.prev_excess[i] = self._excess(sc.initial_gap_m, sc.ego_speed_mps, bool(theta[0]))
         self.mu_g[i] = sc.mu * self.cfg.sim.road.gravity
@@ -281,6 +290,7 @@ class BatchedSimulator:
             self.prev_excess,
             self.prev_acc,
             self.prev_throttle_cmd,
+            self.since_danger,
             self.cfg.sim.vehicle.length_m,
             self.mu_g,
             self.cut_step,

@@ -53,6 +53,7 @@ class RW(IntEnum):
     jerk_scale_mps3 = 21
     jerk_only_when_safe = 22
     throttle_change = 23
+    jerk_gate_hold_s = 24
 
 
 # the six actions of the paper: (throttle, brake pressure)
@@ -109,6 +110,7 @@ def _advance(
     prev_excess,
     prev_acc,
     prev_throttle_cmd,
+    since_danger,
     length,
     mu_g_slot,
     cut_step,
@@ -215,7 +217,13 @@ def _advance(
         # jerk_only_when_safe: not while required_decel sees danger (the braking a cut-in calls
         # for is not discomfort to train away: ungated, weight 2 taught the agent to brake too
         # little, README "Making the agent learn" 14.)
-        calm = rw[RW.jerk_only_when_safe] == 0 or danger == 0
+        # jerk_gate_hold_s keeps the gate shut that long after the last danger step: the danger
+        # clears within a step or two of braking hard, and the rest of the emergency (the ramp,
+        # the release, coming to rest) would otherwise be charged as calm driving (README 15.)
+        # (counted in decision steps: the hold covers the whole steps that fit in it)
+        since_danger[b] = 0.0 if danger > 0 else since_danger[b] + 1.0
+        hold_steps = np.floor(rw[RW.jerk_gate_hold_s] / step_s + 1e-6)
+        calm = rw[RW.jerk_only_when_safe] == 0 or since_danger[b] > hold_steps
         if prev_acc[b] == prev_acc[b] and calm:  # NaN on an episode's first step: no previous acceleration
             jerk = (acc - prev_acc[b]) / step_s / rw[RW.jerk_scale_mps3]
             terms[TERM.jerk, b] = -rw[RW.jerk] * jerk * jerk

@@ -169,6 +169,7 @@ class SimRewardSettings(Section):
     jerk: float
     jerk_scale_mps3: float
     jerk_only_when_safe: bool
+    jerk_gate_hold_s: float
     throttle_change: float
 
 
