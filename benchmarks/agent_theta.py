@@ -59,6 +59,24 @@ class AssumeDrowsy:
         return self.inner(o)
 
 
+class Reactive(AssumeDrowsy):
+    """A policy that sees θ = 1 while the observation's ``reaction_lag`` is on (the pedals lagged
+    the chosen action within ``sim.observation.reaction_cue_s``), θ as it is otherwise: whether
+    the drowsy delay, seen in the vehicle, recovers the detector's misses."""
+
+    def __copy__(self):
+        import copy
+
+        return Reactive(copy.copy(self.inner))
+
+    def __call__(self, obs):
+        from pipelines.sim.core import OBS_SCALE, THETA
+
+        o = np.array(np.atleast_2d(obs), dtype=np.float32, copy=True)
+        o[:, THETA] = np.maximum(o[:, THETA], o[:, -1] / OBS_SCALE[THETA])
+        return self.inner(o)
+
+
 def score(cfg, policy, name: str, ids: list[int], provider) -> pd.DataFrame:
     from pipelines.rollout import run_episodes
     from pipelines.sim.scenarios import suite_kinds
@@ -83,6 +101,9 @@ def main() -> None:
     ap.add_argument("--baselines", action="store_true", help="also score idm and idm-aware")
     ap.add_argument("--assume-drowsy", action="store_true",
                     help="also score idm-aware seeing θ = 1 throughout (idm-aware-assume-drowsy)")
+    ap.add_argument("--reactive", action="store_true",
+                    help="also score idm-aware seeing θ = 1 while reaction_lag is on (idm-reactive; needs "
+                         "--set sim.observation.reaction_cue_s=S)")
     ap.add_argument("--timelines", default=None, metavar="DIR",
                     help="a timelines artefact to take θ from (default: resolved in --artifacts)")
     ap.add_argument("--scenarios", type=int, default=1000)
@@ -108,6 +129,13 @@ def main() -> None:
 
         policy = AssumeDrowsy(make_baseline("idm-aware", cfg))
         frames.append(score(cfg, policy, "idm-aware-assume-drowsy", ids, provider))
+    if args.reactive:
+        from pipelines.sim.controllers import make_baseline
+        from pipelines.sim.core import REACTION, observation_of
+
+        if observation_of(cfg)[-1] != REACTION:
+            sys.exit("--reactive: the observation has no reaction_lag column; set sim.observation.reaction_cue_s > 0")
+        frames.append(score(cfg, Reactive(make_baseline("idm-aware", cfg)), "idm-reactive", ids, provider))
     df = pd.concat(frames, ignore_index=True)
     df["theta"] = np.where(df.condition == "drowsy", df.drowsy_detected_fraction.map(caught), "alert")
     if args.out:

@@ -333,6 +333,9 @@ sim:
     # command (throttle - brake) of the last H chosen actions: under the drowsy delay the actions
     # still to be executed, without which the state is not Markov (README, "Making the agent learn")
     history: 10
+    # > 0 appends reaction_lag: 1 while, within the last this many seconds, the pedals the driver
+    # applied differed from the action the agent chose (the drowsy delay seen in the vehicle); 0: off
+    reaction_cue_s: 0.0
   drowsiness:
     delay_s: 0.5             # reaction delay while drowsy (paper: the shortest drowsy reaction time)
     impairment_from: "true"      # true: the delay follows the driver's real state (default) | detected: the detector (paper)

@@ -217,7 +217,7 @@ def export_detector(detector, fmt: str, out: str | Path) -> Path:
 def export_policy(art_or_dir, fmt: str, out: str | Path) -> Path:
     """Export a policy artefact's greedy policy."""
     from .agents.policy import load_policy
-    from .sim.core import ACTION_NAMES, N_BASE_OBS, THETA, observation_scale
+    from .sim.core import ACTION_NAMES, APPLIED_NAMES, N_BASE_OBS, REACTION, THETA, observation_scale
 
     check_format(fmt)
     net, meta = load_policy(art_or_dir)
@@ -225,9 +225,14 @@ def export_policy(art_or_dir, fmt: str, out: str | Path) -> Path:
     scale = observation_scale(names)
     module = PolicyModule(net, scale, bool(meta.get("blind", False)), THETA)
     units = ["m/s", "action index", "m", "m/s", "0 alert / 1 drowsy"]
-    units += ["fraction (0-1)"] * min(2, len(names) - N_BASE_OBS) + ["throttle - brake (-1..1)"] * (
-        len(names) - N_BASE_OBS - 2
-    )
+    units += [
+        "fraction (0-1)"
+        if n in APPLIED_NAMES
+        else "1: the pedals lagged the chosen action lately / 0"
+        if n == REACTION
+        else "throttle - brake (-1..1)"
+        for n in names[N_BASE_OBS:]
+    ]
     description = {
         "kind": "drowsy policy",
         "format_version": EXPORT_FORMAT_VERSION,

@@ -9,7 +9,7 @@ import torch
 
 from pipelines.config import load_config
 from pipelines.errors import DrowsyError
-from pipelines.sim.core import ACTIONS, ACTION_NAMES, BatchedSimulator, Episode, observation_names
+from pipelines.sim.core import ACTIONS, ACTION_NAMES, BatchedSimulator, Episode, observation_names, observation_of
 from pipelines.sim.scenarios import draw_scenario
 
 BRAKE_02, BRAKE_10, COAST, THROTTLE = (ACTION_NAMES.index(n) for n in ("brake 0.2", "brake 1.0", "coast", "full throttle"))
@@ -188,6 +188,37 @@ def test_observation_history_is_the_pending_actions_and_the_applied_actuators():
     assert executed[10:] == chosen[:-10]
 
 
+def test_reaction_cue_is_the_pedals_lagging_the_choice():
+    """reaction_lag is 1 on the steps where the executed action (the pedals the driver applied)
+    is not the one chosen that step, and for reaction_cue_s after the last such step; an alert
+    driver's pedals never lag, so it stays 0; 0 s (the default) adds no column."""
+    cue_s = 1.0  # 20 decision steps at 20 Hz
+    cfg = load_config(None, {"sim": {"observation": {"reaction_cue_s": cue_s}}})
+    names = observation_names(cfg["sim"]["observation"]["history"], True)
+    assert names[-1] == "reaction_lag" and len(names) == len(observation_names(10)) + 1
+
+    def play(drowsy):
+        sim = BatchedSimulator(cfg, 1)
+        theta = np.full(sim.n_decisions, int(drowsy), dtype=np.int8)
+        sim.reset_slot(0, Episode(draw_scenario(3, cfg), np.full(sim.n_sim + 1, 20.0), theta, theta))
+        cue, lagged = [], []
+        # a change of choice at step 0 (coast -> throttle) and at step 40 (throttle -> coast)
+        for a in [THROTTLE] * 40 + [COAST] * 60:
+            obs, _, _, _, info = sim.step(np.array([a]))
+            cue.append(obs[0, -1])
+            lagged.append(info["executed_action"][0] != info["chosen_action"][0])
+        return np.array(cue), np.array(lagged)
+
+    cue, lagged = play(drowsy=True)
+    steps = np.flatnonzero(lagged)
+    assert list(steps) == list(range(0, 10)) + list(range(40, 50))  # the 0.5 s delay after each change
+    by_hand = np.array([any(0 <= t - s < 20 for s in steps) for t in range(100)], dtype=float)
+    assert np.array_equal(cue, by_hand) and cue[68] == 1.0 and cue[69] == 0.0  # 49 + 19
+    alert_cue, alert_lagged = play(drowsy=False)
+    assert not alert_lagged.any() and not alert_cue.any()
+    assert "reaction_lag" not in observation_of(load_config(None))
+
+
 def test_a_policy_is_refused_by_an_environment_with_other_columns(tmp_path):
     from pipelines.agents.policy import load_policy
     from pipelines.agents.stage import train_one
@@ -200,6 +231,10 @@ def test_a_policy_is_refused_by_an_environment_with_other_columns(tmp_path):
     assert meta["observation"] == observation_names(4) and meta["n_obs"] == 11
     with pytest.raises(DrowsyError, match="observations of size 11"):
         load_policy(art, load_config("configs/quick.yaml"))
+    # the same width, other columns: the reaction cue in place of the oldest command is refused too
+    other = load_config("configs/quick.yaml", {"sim": {"observation": {"history": 3, "reaction_cue_s": 2.0}}})
+    with pytest.raises(DrowsyError, match="reaction_cue_s: 2"):
+        load_policy(art, other)
 
 
 def test_large_margin_loss_is_dqfds():
@@ -329,6 +364,8 @@ def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only
         ({"sim": {"reward": {"jerk_only_when_safe": 1}}}, "sim.reward.jerk_only_when_safe"),
         ({"sim": {"reward": {"throttle_change": -1.0}}}, "sim.reward.throttle_change"),
         ({"sim": {"reward": {"jerk_gate_hold_s": -0.5}}}, "sim.reward.jerk_gate_hold_s"),
+        ({"sim": {"observation": {"reaction_cue_s": -1.0}}}, "sim.observation.reaction_cue_s"),
+        ({"sim": {"observation": {"reaction_cue_s": True}}}, "sim.observation.reaction_cue_s"),
         ({"sim": {"reward": {"jerk_gate_hold_s": float("inf")}}}, "sim.reward.jerk_gate_hold_s"),
         ({"sim": {"reward": {"jerk_scale_mps3": float("inf")}}}, "sim.reward.jerk_scale_mps3"),
         ({"sim": {"reward": {"required_decel_from": 1.5}}}, "sim.reward.required_decel_from"),

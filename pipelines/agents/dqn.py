@@ -79,7 +79,7 @@ class DQNConfig:
 
     @classmethod
     def from_config(cls, cfg: Settings, algo: str, seed: int) -> DQNConfig:
-        from ..sim.core import history_of, observation_names
+        from ..sim.core import observation_of
 
         a = cfg.agent
         double, dueling, blind = ALGOS[algo]
@@ -90,7 +90,7 @@ class DQNConfig:
             dueling=dueling,
             blind=blind,
             seed=seed,
-            n_obs=len(observation_names(history_of(cfg))),
+            n_obs=len(observation_of(cfg)),
             **demo,
             **{k: a[k] for k in keys},
         )

@@ -39,7 +39,7 @@ class GreedyPolicy:
 def load_policy(art_or_dir, cfg: Settings | None = None) -> tuple[torch.nn.Module, dict]:
     """The exported policy (online Q-network) and its description; checks the spaces (against
     the observation ``cfg`` makes, when given: a policy trained on other columns is refused)."""
-    from ..sim.core import history_of, observation_names
+    from ..sim.core import observation_names, observation_of
 
     path = Path(getattr(art_or_dir, "path", art_or_dir))
     meta_file, weights = path / "policy.json", path / "policy.pt"
@@ -47,13 +47,14 @@ def load_policy(art_or_dir, cfg: Settings | None = None) -> tuple[torch.nn.Modul
         raise DrowsyError(f"{path}: not a policy artefact (needs policy.json and policy.pt)")
     meta = json.loads(meta_file.read_text())
     names = meta.setdefault("observation", observation_names(0))  # artefacts before the column list
-    want = observation_names(history_of(cfg)) if cfg is not None else names
+    want = observation_of(cfg) if cfg is not None else names
     if meta.get("n_obs") != len(want) or names != want or meta.get("n_actions") != N_ACTIONS:
+        o = cfg.sim.observation if cfg is not None else None
         raise DrowsyError(
             f"{path}: checkpoint is for observations of size {meta.get('n_obs')} and "
             f"{meta.get('n_actions')} actions; the environment has "
-            f"{len(want)} and {N_ACTIONS} (sim.observation.history: {len(want) - 5 - 2 if len(want) > 5 else 0}; "
-            "retrain the policy for this observation)"
+            f"{len(want)} and {N_ACTIONS} (sim.observation.history: {o.history if o else 0}, "
+            f"reaction_cue_s: {o.reaction_cue_s if o else 0:g}; retrain the policy for this observation)"
         )
     net = QNetwork(meta["n_obs"], meta["n_actions"], meta["shared_layers"], meta["stream_layers"], meta["dueling"])
     try:

@@ -27,7 +27,7 @@ from ..progress import Progress, ensure
 from ..reads import stage_function
 from ..rollout import validation_seeds
 from ..settings import Settings
-from ..sim.core import history_of, observation_names
+from ..sim.core import observation_of
 from ..stages import cache_params
 from .dqn import DQNConfig, Learner, SeedState, batch_signature, config_dict, train
 from .policy import GreedyPolicy, torch_threads
@@ -394,7 +394,7 @@ def _write_run(tmp: Path, cfg: Settings, algo: str, seed: int, c: DQNConfig, sta
                 "shared_layers": c.shared_layers,
                 "stream_layers": c.stream_layers,
                 "n_obs": c.n_obs,
-                "observation": observation_names(history_of(cfg)),
+                "observation": observation_of(cfg),
                 "n_actions": 6,
                 "seed": seed,
                 "episodes": c.episodes,

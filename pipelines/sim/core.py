@@ -46,14 +46,24 @@ N_BASE_OBS = len(OBS_NAMES)  # the paper's observation; `sim.observation.history
 APPLIED_NAMES = ["throttle_applied", "brake_applied"]
 
 
-def observation_names(history: int) -> list[str]:
+REACTION = "reaction_lag"  # the observation's last column under sim.observation.reaction_cue_s
+
+
+def observation_names(history: int, reaction: bool = False) -> list[str]:
     """The observation's columns: the paper's five, then (``history`` > 0) the actuators' applied
     throttle and brake and the command (throttle - brake pressure) of each of the last ``history``
     chosen actions, newest first. Under the drowsy delay those choices are the actions still to
-    be executed: the state of a delayed MDP includes them (Katsikopoulos & Engelbrecht 2003)."""
-    if history <= 0:
-        return list(OBS_NAMES)
-    return OBS_NAMES + APPLIED_NAMES + [f"command_{j}_ago" for j in range(1, history + 1)]
+    be executed: the state of a delayed MDP includes them (Katsikopoulos & Engelbrecht 2003).
+    ``reaction`` appends ``reaction_lag`` (``sim.observation.reaction_cue_s``)."""
+    names = list(OBS_NAMES)
+    if history > 0:
+        names += APPLIED_NAMES + [f"command_{j}_ago" for j in range(1, history + 1)]
+    return names + [REACTION] * bool(reaction)
+
+
+def observation_of(cfg: Settings) -> list[str]:
+    """The columns ``cfg``'s simulator observes."""
+    return observation_names(history_of(cfg), cfg.sim.observation.reaction_cue_s > 0)
 
 
 def observation_scale(names: list[str]) -> np.ndarray:
@@ -136,6 +146,13 @@ def validate(cfg: Settings) -> None:
         "an integer in [0, 100] (chosen actions appended to the observation; 0: the paper's)",
         h,
     )
+    rc = s.observation.reaction_cue_s
+    require(
+        isinstance(rc, (int, float)) and not isinstance(rc, bool) and 0 <= rc < math.inf,
+        "sim.observation.reaction_cue_s",
+        "a non-negative number of seconds (0: no reaction_lag column, the paper's observation)",
+        rc,
+    )
 
 
 @dataclass
@@ -178,7 +195,11 @@ class BatchedSimulator:
         self._vehicle = np.array([vehicle[f.name] for f in VEH], dtype=float)
         self._reward = np.array([float(rw[f.name]) for f in RW], dtype=float)
         self.h = history_of(cfg)
-        self.obs_names = observation_names(self.h)
+        self.obs_names = observation_of(cfg)
+        # reaction_lag: the decision steps the cue lasts after the pedals last lagged the choice
+        rc = s.observation.reaction_cue_s
+        self.reaction_steps = max(1, int(round(rc / self.step_s))) if rc > 0 else 0
+        self.lag_age = np.full(batch, np.inf)  # decision steps since the executed action last differed
         self.obs_scale = observation_scale(self.obs_names)
         z = np.zeros(batch)
         self.t = np.zeros(batch, dtype=np.int64)
@@ -215,6 +236,7 @@ class BatchedSimulator:
         self.prev_acc[i] = np.nan
         self.prev_throttle_cmd[i] = 0.0
         self.since_danger[i] = np.inf
+        self.lag_age[i] = np.inf
         theta = episode.theta_true if self.cfg.sim.drowsiness.impairment_from == "true" else episode.theta_detected
         self.prev_excess[i] = self._excess(sc.initial_gap_m, sc.ego_speed_mps, bool(theta[0]))
         self.mu_g[i] = sc.mu * self.cfg.sim.road.gravity
@@ -258,6 +280,8 @@ class BatchedSimulator:
             obs = np.concatenate(
                 [obs, self.thr[:, None], self.brk[:, None], ACTIONS[past, 0] - ACTIONS[past, 1]], axis=1
             )
+        if self.reaction_steps:
+            obs = np.concatenate([obs, (self.lag_age < self.reaction_steps).astype(float)[:, None]], axis=1)
         return (obs / self.obs_scale).astype(np.float32)
 
     # ------------------------------------------------------------------ step
@@ -302,6 +326,9 @@ class BatchedSimulator:
         thr_cmd, brk_cmd = ACTIONS[executed, 0], ACTIONS[executed, 1]
         phase = PHASES[np.where(thr_cmd > 0, 0, np.where(brk_cmd > 0, 1, 2))]
         self.prev_action = chosen
+        # the reaction cue: the pedals the driver applied are not what the agent chose this step
+        # (under the drowsy delay, for the 0.5 s after each change of choice)
+        self.lag_age = np.where(executed != chosen, 0.0, self.lag_age + 1.0)
         self.sense(np.arange(self.B))
         info = {
             "reward_terms": terms,

@@ -18,7 +18,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from ..config import load_config, merge
 from ..seeds import scenario_id
 from ..settings import Settings
-from .core import N_BASE_OBS, OBS_SCALE, THETA, BatchedSimulator, history_of, make_episode, observation_names
+from .core import N_BASE_OBS, OBS_NAMES, OBS_SCALE, THETA, BatchedSimulator, make_episode, observation_of
 from .scenarios import draw_scenario
 
 ThetaProvider = Callable[[int], "tuple[np.ndarray, np.ndarray]"]
@@ -45,7 +45,7 @@ def observation_space(cfg: Settings | None = None) -> spaces.Box:
     """The observation's box under ``cfg`` (default: the paper's five columns); the appended
     columns (``sim.observation.history``) are applied actuator levels in [0, 1] and commands in
     [-1, 1]."""
-    extra = len(observation_names(history_of(cfg) if cfg else 0)) - N_BASE_OBS
+    extra = len(observation_of(cfg) if cfg else OBS_NAMES) - N_BASE_OBS
     low = np.concatenate([OBS_LOW, np.full(extra, -1.0)])
     high = np.concatenate([OBS_HIGH, np.ones(extra)])
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)

@@ -127,6 +127,7 @@ class SimObservationSettings(Section):
     """``sim.observation`` (configs/default.yaml)."""
 
     history: int
+    reaction_cue_s: float
 
 
 @dataclass(frozen=True)
