@@ -76,6 +76,7 @@ def run_variant(
     artifacts: str,
     drowsiness: str = "scripted",
     timelines: str | None = None,
+    algo: str = "dd-dqn",
 ) -> list[dict]:
     """Train ``seeds`` of DD-DQN under ``overrides`` and score them. ``drowsiness``: scripted (θ =
     truth) or detector (θ from the detector's timelines of the training half of the drivers, in
@@ -95,7 +96,7 @@ def run_variant(
     else:
         provider, theta_key = drowsiness_source(cfg, store, drowsiness, "train")
     t0 = time.perf_counter()
-    arts = train_batch([(cfg, "dd-dqn", s) for s in seeds], store, theta_provider=provider, theta_key=theta_key)
+    arts = train_batch([(cfg, algo, s) for s in seeds], store, theta_provider=provider, theta_key=theta_key)
     wall = time.perf_counter() - t0
     rows = []
     for s, art in zip(seeds, arts):
@@ -137,6 +138,8 @@ def main() -> None:
                     help="θ in training and scoring: truth, or the detector's (training half of the drivers)")
     ap.add_argument("--timelines", default=None, metavar="DIR",
                     help="with --drowsiness detector: the timelines artefact θ comes from (default: resolved in --artifacts)")
+    ap.add_argument("--algo", default="dd-dqn", choices=["dd-dqn", "dd-dqn-blind"],
+                    help="the learner (dd-dqn-blind: its θ ablation, for the θ-helps comparison)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--artifacts", default="artifacts")
     ap.add_argument("--out", default=None)
@@ -148,7 +151,7 @@ def main() -> None:
     variants = [parse_variant(v) for v in args.variant]
     jobs = [
         delayed(run_variant)(
-            name, ov, args.seeds, args.episodes, args.scenarios, args.artifacts, args.drowsiness, args.timelines
+            name, ov, args.seeds, args.episodes, args.scenarios, args.artifacts, args.drowsiness, args.timelines, args.algo
         )
         for name, ov in variants
     ]
