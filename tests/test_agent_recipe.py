@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from pipelines.config import load_config
+from pipelines.config import load_config, merge
 from pipelines.errors import DrowsyError
 from pipelines.sim.core import ACTIONS, ACTION_NAMES, BatchedSimulator, Episode, observation_names, observation_of
 from pipelines.sim.scenarios import draw_scenario
@@ -217,6 +217,30 @@ def test_reaction_cue_is_the_pedals_lagging_the_choice():
     alert_cue, alert_lagged = play(drowsy=False)
     assert not alert_lagged.any() and not alert_cue.any()
     assert "reaction_lag" not in observation_of(load_config(None))
+
+
+def test_idm_reactive_is_idm_aware_that_also_reads_the_reaction_cue():
+    from pipelines.sim.controllers import make_baseline
+
+    with pytest.raises(DrowsyError, match="sim.observation.reaction_cue_s"):
+        make_baseline("idm-reactive", load_config(None))
+    cfg = load_config(None, {"sim": {"observation": {"reaction_cue_s": 5.0}}})
+    names = observation_of(cfg)
+    rng = np.random.default_rng(2)
+    obs = np.zeros((400, len(names)), dtype=np.float32)
+    obs[:, 0], obs[:, 2], obs[:, 3] = rng.uniform(0.3, 1, 400), rng.uniform(0.05, 0.6, 400), rng.uniform(-0.3, 0.1, 400)
+    cue = rng.integers(0, 2, 400).astype(bool)
+    obs[:, -1] = cue
+    aware, reactive = make_baseline("idm-aware", cfg), make_baseline("idm-reactive", cfg)
+    drowsy_view = obs.copy()
+    drowsy_view[:, 4] = 1.0
+    want = np.where(cue, aware(drowsy_view), aware(obs))  # θ = 0 everywhere: only the cue differs
+    assert np.array_equal(reactive(obs), want) and not np.array_equal(aware(obs), want)
+    from pipelines.agents.settings import validate as validate_agent
+
+    with pytest.raises(DrowsyError, match="agent.demonstrations.expert"):  # an expert the observation cannot feed
+        validate_agent(load_config(None, {"agent": {"demonstrations": {"expert": "idm-reactive"}}}), ["dd-dqn"])
+    validate_agent(merge(cfg, {"agent": {"demonstrations": {"expert": "idm-reactive"}}}, "test"), ["dd-dqn"])
 
 
 def test_a_policy_is_refused_by_an_environment_with_other_columns(tmp_path):

@@ -102,7 +102,8 @@ def simulate(
     policy: str = typer.Option(
         "idm",
         "--policy",
-        help="idm | idm-aware | idm-cautious | rule | constant | random | a policy artefact directory.",
+        help="idm | idm-aware | idm-cautious | idm-reactive (needs sim.observation.reaction_cue_s) | rule | "
+        "constant | random | a policy artefact directory.",
     ),
     scenarios: int = typer.Option(4, "--scenarios", help="How many scenarios."),
     drowsy: str = typer.Option("on", "--drowsy", help="on | off | detector."),

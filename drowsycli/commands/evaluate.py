@@ -21,8 +21,8 @@ def evaluate(
     policies: Optional[str] = typer.Option(
         None,
         "--policies",
-        help="Comma-separated: dd-dqn,dd-dqn-blind,dqn,double,dueling,idm,idm-aware,idm-cautious,rule "
-        "(default: evaluate.policies).",
+        help="Comma-separated: dd-dqn,dd-dqn-blind,dqn,double,dueling,idm,idm-aware,idm-cautious,rule, "
+        "idm-reactive (needs sim.observation.reaction_cue_s) (default: evaluate.policies).",
     ),
     robustness: Optional[bool] = typer.Option(
         None, "--robustness/--no-robustness", help="Run the robustness studies (default: evaluate.robustness)."

@@ -116,6 +116,14 @@ def validate(cfg: Settings, algos: list[str]) -> None:
     from ..sim.controllers import BASELINES
 
     require(demo.expert in BASELINES, "agent.demonstrations.expert", " or ".join(BASELINES), demo.expert)
+    if demo.expert == "idm-reactive":
+        cue = cfg.sim.observation.reaction_cue_s
+        require(
+            isinstance(cue, (int, float)) and cue > 0,
+            "agent.demonstrations.expert",
+            "an expert the observation can feed (idm-reactive needs sim.observation.reaction_cue_s > 0)",
+            demo.expert,
+        )
     for key in ("episodes", "pretrain_updates"):
         v = demo[key]
         require(

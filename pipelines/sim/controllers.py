@@ -20,17 +20,20 @@ from ..settings import Settings
 from .core import COAST, FULL_THROTTLE, N_ACTIONS, OBS_SCALE
 
 BRAKE_LEVELS = np.array([1.0, 0.7, 0.4, 0.2])
-BASELINES = ["idm", "idm-aware", "rule", "idm-cautious"]
+BASELINES = ["idm", "idm-aware", "rule", "idm-cautious", "idm-reactive"]
 
 
 class IDMController:
-    def __init__(self, cfg: Settings, *, aware: bool = False, slow_factor: float = 1.0, always: bool = False):
+    def __init__(
+        self, cfg: Settings, *, aware: bool = False, slow_factor: float = 1.0, always: bool = False, reactive=False
+    ):
         b = cfg.baselines
         self.T, self.s0, self.a, self.b = b.headway_s, b.min_gap_m, b.max_accel, b.comfortable_decel
         self.extra_T = cfg.sim.drowsiness.delay_s + b.aware_margin_s if aware else 0.0
         self.extra_s0 = b.aware_min_gap_m if aware else 0.0
-        # always: budget for the drowsy delay whatever θ says (a detector's miss cannot reach it)
-        self.aware, self.slow_factor, self.always = aware, slow_factor, always
+        # always: budget for the drowsy delay whatever θ says (a detector's miss cannot reach it);
+        # reactive: also while the observation's reaction_lag (its last column) is on
+        self.aware, self.slow_factor, self.always, self.reactive = aware, slow_factor, always, reactive
         self.v0 = np.array([cfg.sim.scenario.speed_limit_mps])
         self.mu_g = np.array([cfg.sim.road.mu * cfg.sim.road.gravity])
         self.range = cfg.sim.radar.range_m
@@ -41,9 +44,12 @@ class IDMController:
         return self
 
     def accel(self, obs: np.ndarray) -> np.ndarray:
-        o = np.atleast_2d(obs)[:, : len(OBS_SCALE)] * OBS_SCALE  # the paper's five columns
+        full = np.atleast_2d(obs)
+        o = full[:, : len(OBS_SCALE)] * OBS_SCALE  # the paper's five columns
         v, gap, dv, theta = o[:, 0], o[:, 2], -o[:, 3], o[:, 4]
         drowsy = (theta > 0.5) | self.always
+        if self.reactive:
+            drowsy = drowsy | (full[:, -1] > 0.5)
         T = self.T + self.extra_T * drowsy
         s0 = self.s0 + self.extra_s0 * drowsy
         v0 = np.broadcast_to(self.v0, v.shape) * np.where(drowsy, self.slow_factor, 1.0)
@@ -79,13 +85,22 @@ def make_baseline(name: str, cfg: Settings):
     """The rule-based policy ``name`` (``idm``, ``idm-aware``, ``rule``, ``idm-cautious``,
     ``constant``, ``random``). ``idm-cautious`` is ``idm-aware`` seeing θ = 1 throughout: it
     never relies on the detector, and shows what budgeting for the delay always costs an alert
-    driver."""
+    driver. ``idm-reactive`` is ``idm-aware`` that also treats the driver as drowsy while the
+    observation's ``reaction_lag`` is on (``sim.observation.reaction_cue_s``)."""
     if name == "idm":
         return IDMController(cfg)
     if name == "idm-aware":
         return IDMController(cfg, aware=True)
     if name == "idm-cautious":
         return IDMController(cfg, aware=True, always=True)
+    if name == "idm-reactive":
+        from .core import REACTION, observation_of
+
+        if observation_of(cfg)[-1] != REACTION:
+            raise DrowsyError(
+                "idm-reactive reads the observation's reaction_lag column: set sim.observation.reaction_cue_s > 0"
+            )
+        return IDMController(cfg, aware=True, reactive=True)
     if name == "rule":
         return IDMController(cfg, aware=True, slow_factor=cfg.baselines.rule_speed_factor)
     if name == "constant":
