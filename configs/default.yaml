@@ -366,6 +366,7 @@ sim:
     # 0.5 s longer). Without it the reward pays a drowsy agent for holding the alert gap, which the
     # stress suite shows is not survivable. Chosen on tuning scenarios (README, "Choosing the agent").
     drowsy_headway_s: 0.5
+    drowsy_band_always: false     # true: the reward's band is the drowsy one whatever the driver's state
     # beyond the paper (0: off): per step, the deceleration still needed to stop the closing in
     # the gap left (v_rel^2 / 2d, as a fraction of mu g) above required_decel_from, capped at 2.
     # The paper's terms pay nearly alike for braking at once and braking too late after a

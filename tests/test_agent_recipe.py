@@ -126,6 +126,37 @@ def test_jerk_gate_hold_keeps_the_gate_shut_after_the_danger_clears():
     assert at_once[~calm_held & calm_at_once].sum() < -0.01
 
 
+@pytest.mark.parametrize("drowsy", [False, True])
+def test_drowsy_band_always_is_the_drowsy_band_for_every_driver(drowsy):
+    """The cautious band two ways: the two-second rule at 2.5 s, or the default 2.0 + 0.5 s with
+    drowsy_band_always. Every reward term agrees step by step (random actions, alert or drowsy
+    driver); the reported d_min stays the paper's 2.0 s in the second. Without the switch an
+    alert driver's band is 2.0 s, and the terms differ."""
+
+    def play(**reward):
+        cfg = cfg_with(**reward)
+        sim = BatchedSimulator(cfg, 1)
+        theta = np.full(sim.n_decisions, int(drowsy), dtype=np.int8)
+        sim.reset_slot(0, Episode(draw_scenario(5, cfg), np.full(sim.n_sim + 1, 22.0), theta, theta))
+        # 2.25 s behind a lead at 22 m/s: inside the alert band, short of the drowsy one
+        sim.ego_x[0], sim.ego_v[0], sim.lead_x[0] = 0.0, 22.0, 49.5 + cfg["sim"]["vehicle"]["length_m"]
+        rng = np.random.default_rng(4)
+        terms, d_min = [], []
+        for _ in range(60):
+            _, _, _, _, info = sim.step(np.array([int(rng.integers(3, 6))]))
+            terms.append([float(x[0]) for x in info["reward_terms"].values()])
+            d_min.append((float(info["d_min"][0]), float(info["ego_speed"][0])))
+        return np.array(terms), np.array(d_min)
+
+    wide, d_wide = play(headway_s=2.5, drowsy_headway_s=0.0)
+    always, d_always = play(headway_s=2.0, drowsy_headway_s=0.5, drowsy_band_always=True)
+    assert np.array_equal(wide, always) and np.abs(wide).sum() > 0
+    floor = cfg_with()["sim"]["reward"]["d_min_floor_m"]
+    assert d_always[:, 0] == pytest.approx(np.maximum(floor, 2.0 * d_always[:, 1]))  # the paper's d_min, reported
+    if not drowsy:
+        assert not np.array_equal(play(headway_s=2.0, drowsy_headway_s=0.5)[0], always)
+
+
 def test_throttle_change_is_the_papers_beta_for_the_throttle():
     """Each switch between full throttle and coast (or a brake) costs the weight once; holding
     either costs nothing; the brake's own pressure_change is unchanged; weight 0 is the paper."""
@@ -389,6 +420,7 @@ def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only
         ({"sim": {"reward": {"throttle_change": -1.0}}}, "sim.reward.throttle_change"),
         ({"sim": {"reward": {"jerk_gate_hold_s": -0.5}}}, "sim.reward.jerk_gate_hold_s"),
         ({"sim": {"observation": {"reaction_cue_s": -1.0}}}, "sim.observation.reaction_cue_s"),
+        ({"sim": {"reward": {"drowsy_band_always": "no"}}}, "sim.reward.drowsy_band_always"),
         ({"sim": {"observation": {"reaction_cue_s": True}}}, "sim.observation.reaction_cue_s"),
         ({"sim": {"reward": {"jerk_gate_hold_s": float("inf")}}}, "sim.reward.jerk_gate_hold_s"),
         ({"sim": {"reward": {"jerk_scale_mps3": float("inf")}}}, "sim.reward.jerk_scale_mps3"),

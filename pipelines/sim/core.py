@@ -137,7 +137,7 @@ def validate(cfg: Settings) -> None:
     require(js > 0 and math.isfinite(js), "sim.reward.jerk_scale_mps3", "a positive number of m/s^3", js)
     frm = s.reward.required_decel_from
     require(0 <= frm <= 1, "sim.reward.required_decel_from", "a fraction of the road's mu g in [0, 1]", frm)
-    for key in ("smooth_only_when_safe", "catch_up_moving_only", "jerk_only_when_safe"):
+    for key in ("smooth_only_when_safe", "catch_up_moving_only", "jerk_only_when_safe", "drowsy_band_always"):
         require(isinstance(s.reward[key], bool), f"sim.reward.{key}", "true or false", s.reward[key])
     h = s.observation.history
     require(
@@ -253,7 +253,7 @@ class BatchedSimulator:
     def _excess(self, gap, v, impaired: bool = False):
         """How far the gap lies beyond the reward's d_max (0 inside or below the band)."""
         rw = self.cfg.sim.reward
-        headway = rw.headway_s + rw.drowsy_headway_s * impaired
+        headway = rw.headway_s + rw.drowsy_headway_s * (impaired or rw.drowsy_band_always)
         return np.maximum(gap - (np.maximum(rw.d_min_floor_m, headway * v) + rw.buffer_m), 0.0)
 
     def gap(self) -> np.ndarray:

@@ -54,6 +54,7 @@ class RW(IntEnum):
     jerk_only_when_safe = 22
     throttle_change = 23
     jerk_gate_hold_s = 24
+    drowsy_band_always = 25
 
 
 # the six actions of the paper: (throttle, brake pressure)
@@ -174,7 +175,10 @@ def _advance(
         hi = lo + rw[RW.buffer_m]
         # the reward's band: while the executed actions are delayed, the two-second rule grows by
         # drowsy_headway_s (0: the paper's band); the reaction time it budgets for is longer
-        lo_r = max(rw[RW.d_min_floor_m], (rw[RW.headway_s] + rw[RW.drowsy_headway_s] * impaired[b]) * v)
+        # drowsy_band_always: the drowsy band whatever the driver's state (an agent taught to budget
+        # for a delay that a detector's miss would hide; README "Making the agent learn" 13. and 15.)
+        band = 1.0 if rw[RW.drowsy_band_always] != 0 or impaired[b] else 0.0
+        lo_r = max(rw[RW.d_min_floor_m], (rw[RW.headway_s] + rw[RW.drowsy_headway_s] * band) * v)
         hi_r = lo_r + rw[RW.buffer_m]
         excess = max(g - hi_r, 0.0)
         dp = abs(brk_cmd - prev_brake_cmd[b])

@@ -164,6 +164,7 @@ class SimRewardSettings(Section):
     catch_up: float
     catch_up_moving_only: bool
     drowsy_headway_s: float
+    drowsy_band_always: bool
     required_decel: float
     required_decel_from: float
     smooth_only_when_safe: bool
