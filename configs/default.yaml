@@ -366,7 +366,11 @@ sim:
     # 0.5 s longer). Without it the reward pays a drowsy agent for holding the alert gap, which the
     # stress suite shows is not survivable. Chosen on tuning scenarios (README, "Choosing the agent").
     drowsy_headway_s: 0.5
-    drowsy_band_always: false     # true: the reward's band is the drowsy one whatever the driver's state
+    # true: the drowsy band whatever the driver's state. The detector misses ~12 % of drowsy
+    # episodes, and an agent paid for the alert gap while θ = 0 meets the delay there; taught to
+    # budget for it always (with the idm-cautious expert and the comfort term below) it failed 7
+    # drowsy episodes of 1800 against 16, smoother than idm-aware (README, "Making the agent learn" 15.)
+    drowsy_band_always: true
     # beyond the paper (0: off): per step, the deceleration still needed to stop the closing in
     # the gap left (v_rel^2 / 2d, as a fraction of mu g) above required_decel_from, capped at 2.
     # The paper's terms pay nearly alike for braking at once and braking too late after a
@@ -377,7 +381,7 @@ sim:
     # beyond the paper (0: off): comfort, per step w x (jerk / jerk_scale_mps3)^2, the jerk of
     # the decision steps' accelerations as the evaluation's RMS jerk measures it (Zhu et al.
     # 2020, TR-C 117: 102662). The paper's pressure_change sees only the brake pedal.
-    jerk: 0.0
+    jerk: 0.5                # chosen on tuning scenarios with the detector's θ (README 14. and 15.)
     jerk_scale_mps3: 10.0
     jerk_only_when_safe: true     # not while required_decel sees danger (emergency braking is not discomfort)
     jerk_gate_hold_s: 0.0    # the gate stays shut this long after the last danger step (0: it opens at once)
@@ -432,7 +436,7 @@ agent:
   # ahead by `margin` where the expert went. The expert guides training only: no rule acts
   # when the agent drives (README, "Making the agent learn").
   demonstrations:
-    expert: idm-aware        # idm | idm-aware | rule | idm-cautious (idm-aware seeing θ = 1 throughout)
+    expert: idm-cautious     # idm | idm-aware | rule | idm-cautious (idm-aware seeing θ = 1 throughout) | idm-reactive
     episodes: 500
     pretrain_updates: 2000
     batch_fraction: 0.5

@@ -6,8 +6,10 @@ sim:
     lagging: 0.0             # the paper's reward exactly (no keep-up terms, no drowsy band,
     catch_up: 0.0            # no danger term, the smooth-braking bonus wherever it applies)
     drowsy_headway_s: 0.0
+    drowsy_band_always: false
     required_decel: 0.0
     smooth_only_when_safe: false
+    jerk: 0.0                # no comfort term: the paper's beta on the brake pedal only
   observation:
     history: 0               # the paper's five observation columns
 synth:
