@@ -293,6 +293,7 @@ DOMAINS: tuple[tuple[str, str], ...] = (
     ("sim.scenario.*", "positive_pair"),
     ("sim.decision_every", "positive_int"),
     ("sim.observation.history", "count"),
+    ("sim.observation.reaction_cue_s", "nonneg"),
     ("sim.drowsiness.delay_s", "nonneg"),
     ("sim.drowsiness.*", "unit"),
     ("sim.reward.*", "nonneg"),
