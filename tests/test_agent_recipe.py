@@ -148,13 +148,13 @@ def test_drowsy_band_always_is_the_drowsy_band_for_every_driver(drowsy):
             d_min.append((float(info["d_min"][0]), float(info["ego_speed"][0])))
         return np.array(terms), np.array(d_min)
 
-    wide, d_wide = play(headway_s=2.5, drowsy_headway_s=0.0)
+    wide, d_wide = play(headway_s=2.5, drowsy_headway_s=0.0, drowsy_band_always=False)
     always, d_always = play(headway_s=2.0, drowsy_headway_s=0.5, drowsy_band_always=True)
     assert np.array_equal(wide, always) and np.abs(wide).sum() > 0
     floor = cfg_with()["sim"]["reward"]["d_min_floor_m"]
     assert d_always[:, 0] == pytest.approx(np.maximum(floor, 2.0 * d_always[:, 1]))  # the paper's d_min, reported
     if not drowsy:
-        assert not np.array_equal(play(headway_s=2.0, drowsy_headway_s=0.5)[0], always)
+        assert not np.array_equal(play(headway_s=2.0, drowsy_headway_s=0.5, drowsy_band_always=False)[0], always)
 
 
 def test_throttle_change_is_the_papers_beta_for_the_throttle():

@@ -15,17 +15,19 @@ from pipelines.config import load_config
 from pipelines.sim.core import ACTION_NAMES, BatchedSimulator, Episode
 from pipelines.sim.scenarios import draw_scenario
 
-CFG = load_config(None)
+# the band's two widths by hand: the default gives every driver the drowsy band
+# (drowsy_band_always), so these states pin it to the driver's state (the switch: below)
+CFG = load_config(None, {"sim": {"reward": {"drowsy_band_always": False}}})
 RW = CFG["sim"]["reward"]
 BRAKE_07, BRAKE_10, COAST, THROTTLE = (ACTION_NAMES.index(n) for n in ("brake 0.7", "brake 1.0", "coast", "full throttle"))
 
 
-def step_from(v, gap, lead_v, action, prev_brake=0.0, prev_excess=0.0, drowsy=False, t=0):
-    sim = BatchedSimulator(CFG, 1)
+def step_from(v, gap, lead_v, action, prev_brake=0.0, prev_excess=0.0, drowsy=False, t=0, cfg=CFG):
+    sim = BatchedSimulator(cfg, 1)
     n = sim.n_decisions
     theta = np.full(n, int(drowsy), dtype=np.int8)
-    sim.reset_slot(0, Episode(draw_scenario(0, CFG), np.full(sim.n_sim + 1, float(lead_v)), theta, theta))
-    length = CFG["sim"]["vehicle"]["length_m"]
+    sim.reset_slot(0, Episode(draw_scenario(0, cfg), np.full(sim.n_sim + 1, float(lead_v)), theta, theta))
+    length = cfg["sim"]["vehicle"]["length_m"]
     sim.ego_x[0], sim.ego_v[0], sim.lead_x[0] = 0.0, v, gap + length
     sim.prev_brake_cmd[0], sim.prev_excess[0], sim.t[0] = prev_brake, prev_excess, t
     sim.history[0] = action  # no decision queued from before: the delay replays this one
@@ -60,6 +62,11 @@ def test_inside_the_band_pays_and_the_drowsy_band_moves_it():
     drowsy, g, v, _, _ = step_from(v=20.0, gap=45.0, lead_v=20.0, action=COAST, drowsy=True)
     assert g < band(v, drowsy=True)[0]
     assert drowsy["unsafe_distance"] == -2.0 and drowsy["safe_distance"] == 0.0
+    # the default (drowsy_band_always): an alert driver gets the drowsy band too
+    default = load_config(None)
+    assert default["sim"]["reward"]["drowsy_band_always"] is True
+    alert, *_ = step_from(v=20.0, gap=45.0, lead_v=20.0, action=COAST, cfg=default)
+    assert alert["unsafe_distance"] == -2.0 and alert["safe_distance"] == 0.0
 
 
 def test_smooth_braking_while_closing():

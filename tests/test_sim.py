@@ -232,7 +232,7 @@ def test_catch_up_pays_the_metres_of_excess_gap_closed_and_zero_disables_it(drow
     for _ in range(200):
         _, _, term, trunc, info = env.step(rng.integers(0, 6, 16))
         # the reward's band: the paper's d_max, widened by drowsy_headway_s x v while actions are delayed
-        delayed = info["theta_true"].astype(bool)
+        delayed = info["theta_true"].astype(bool) | rw["drowsy_band_always"]
         d_max = np.maximum(rw["d_min_floor_m"], (rw["headway_s"] + drowsy_headway * delayed) * info["ego_speed"])
         excess = np.maximum(info["gap"] - (d_max + rw["buffer_m"]), 0.0)
         assert np.allclose(info["d_max"], np.maximum(rw["d_min_floor_m"], rw["headway_s"] * info["ego_speed"])
