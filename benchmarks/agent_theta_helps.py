@@ -25,7 +25,7 @@ def main() -> None:
     from agent_theta import provider_for
 
     from pipelines.agents.policy import greedy_from
-    from pipelines.rollout import run_episodes
+    from pipelines.rollout import Group, run_groups
     from pipelines.seeds import scenario_ids
     from pipelines.sim.scenarios import suite_kinds
     from pipelines.stats import mcnemar
@@ -42,15 +42,20 @@ def main() -> None:
     cfg = load_config(None, parse_sets(args.set))
     provider = provider_for(cfg, args.artifacts, "train", args.timelines) if args.timelines else None
     ids = scenario_ids("tuning", cfg.seed, args.scenarios)
+    cells = [
+        (seed, arm, path, cond)
+        for seed, _, dirs in (spec.partition("=") for spec in args.pair)
+        for arm, path in zip(("dd-dqn", "blind"), dirs.split(","))
+        for cond in ("drowsy", "alert")
+    ]
+    kinds = suite_kinds(cfg, "stress")
+    # every (seed, arm, condition) in one simulator: each group's rows are those it gets alone
+    played = run_groups(cfg, [Group(greedy_from(path, cfg), ids, cond, kinds) for _, _, path, cond in cells], provider)
     rows = []
-    for spec in args.pair:
-        seed, _, dirs = spec.partition("=")
-        for arm, path in zip(("dd-dqn", "blind"), dirs.split(",")):
-            for cond in ("drowsy", "alert"):
-                eps, _ = run_episodes(cfg, greedy_from(path, cfg), ids, cond, provider, suite_kinds(cfg, "stress"))
-                for e in eps:
-                    rows.append({"seed": seed, "arm": arm, "condition": cond, "scenario": e["scenario_id"], "kind": e["kind"],
-                                 "success": bool(e["success_paper"]), "rms_jerk": e["rms_jerk"]})
+    for (seed, arm, _, cond), (eps, _) in zip(cells, played):
+        for e in eps:
+            rows.append({"seed": seed, "arm": arm, "condition": cond, "scenario": e["scenario_id"], "kind": e["kind"],
+                         "success": bool(e["success_paper"]), "rms_jerk": e["rms_jerk"]})
     df = pd.DataFrame(rows)
     wide = df.pivot_table(index=["condition", "kind", "seed", "scenario"], columns="arm", values="success").astype(bool)
     theta = "truth" if provider is None else "detector"

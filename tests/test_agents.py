@@ -88,6 +88,27 @@ def test_torch_threads_restores_the_callers_count():
     assert torch.get_num_threads() == before
 
 
+def test_every_per_slot_array_of_the_simulator_is_checkpointed():
+    """A state array the checkpoint forgets makes a resumed run drift (the jerk term's previous
+    acceleration once did): every array with one row per slot that a step changes is saved."""
+    from pipelines.agents.stage import SIM_ARRAYS
+    from pipelines.sim.core import BatchedSimulator
+
+    cfg = load_config(None, {"sim": {"observation": {"reaction_cue_s": 2.0}}})
+    env = VectorLongitudinalEnv(3, cfg, seed=1)
+    env.reset(seed=1)
+    changed: set = set()
+    before = {k: np.array(v, copy=True) for k, v in vars(env.sim).items() if isinstance(v, np.ndarray)}
+    for a in np.random.default_rng(0).integers(0, 6, 40):  # past the 0.5 s delay's queue
+        env.step(np.full(3, a))
+        changed |= {
+            k for k, v in vars(env.sim).items()
+            if isinstance(v, np.ndarray) and v.shape[:1] == (3,) and not np.array_equal(v, before[k], equal_nan=True)
+        }
+    assert isinstance(env.sim, BatchedSimulator) and {"prev_acc", "since_danger", "lag_age"} <= set(SIM_ARRAYS)
+    assert changed - set(SIM_ARRAYS) == set()
+
+
 def test_resume_equals_uninterrupted(tmp_path):
     """A batch of two seeds killed at a checkpoint and resumed into fresh objects (built with
     other seeds) ends where the uninterrupted batch ends: logs, selections and weights."""
@@ -198,8 +219,10 @@ def test_exported_policy_is_the_final_rounds_best(tmp_path):
 
 @pytest.mark.slow
 def test_quick_dd_dqn_learns(tmp_path):
+    # the learner on the default reward less its comfort term: an exploring agent's jerk charges
+    # (hundreds per episode) drown a 96-episode curve; the recipe with it: README 14.-15.
     cfg = load_config(None, {"agent": {"num_envs": 16, "learning_starts": 2000, "guided_episodes": 20,
-                                       "epsilon_decay_episodes": 40}})
+                                       "epsilon_decay_episodes": 40}, "sim": {"reward": {"jerk": 0.0}}})
     c = DQNConfig.from_config(cfg, "dd-dqn", 0)
     torch.manual_seed(0)
     (state,) = train(Learner([c]), [VectorLongitudinalEnv(c.num_envs, cfg, seed=0)], episodes=96)

@@ -90,20 +90,20 @@ def envs_for(cfg, configs):
 
 def test_a_seed_trained_in_a_batch_of_five_is_the_seed_trained_alone():
     """Five runs sharing a network shape (DD-DQN x 3, Dueling (no Double target), the blind
-    ablation) train as one computation for 20 episodes (> 1600 updates each); each one's log
+    ablation) train as one computation for 23 episodes (> 1600 updates each); each one's log
     (returns, losses, collisions, every episode) and final weights equal the run trained alone,
     bit for bit, and so do its greedy actions on a fixed state set."""
     cfg = load_config(None, {"agent": SMALL})
     runs = [("dd-dqn", 0), ("dd-dqn", 1), ("dueling", 2), ("dd-dqn-blind", 3), ("dd-dqn", 4)]
     configs = [DQNConfig.from_config(cfg, algo, seed) for algo, seed in runs]
     batch = Learner(configs)
-    together = train(batch, envs_for(cfg, configs), episodes=20)
+    together = train(batch, envs_for(cfg, configs), episodes=23)
     n_obs = configs[0].n_obs
     states = torch.from_numpy(np.random.default_rng(0).uniform(0, 1, (1000, n_obs)).astype(np.float32))
     strip = lambda log: [{k: v for k, v in r.items() if k != "steps_per_s"} for r in log]
     for s in (0, 2, 3):  # first, the non-Double one, the blind one (each ~8 s alone)
         alone = Learner([configs[s]])
-        (own,) = train(alone, envs_for(cfg, configs[s : s + 1]), episodes=20)
+        (own,) = train(alone, envs_for(cfg, configs[s : s + 1]), episodes=23)
         assert alone.updates > 1600
         assert strip(together[s].log) == strip(own.log), runs[s]
         for k, v in own.final_weights.items():

@@ -56,6 +56,10 @@ SIM_ARRAYS = [
     "speed_limit",
     "cut_step",
     "cut_frac",
+    "prev_acc",
+    "prev_throttle_cmd",
+    "since_danger",
+    "lag_age",
 ]
 
 
