@@ -1,0 +1,53 @@
+"""The evaluate stage's own function on DD-DQN runs named by their directories (the evaluation
+stream, the stress suite): for a study whose runs were trained by more than one script, e.g.
+seeds 0-2 by ``benchmarks/agent_ablation.py`` and 3-4 by ``train-agent``, which ``drowsy
+evaluate`` cannot gather under one key. Nothing here chooses anything; it only reports.
+
+    .venv/bin/python benchmarks/evaluate_runs.py --run 0=DIR --run 1=DIR ... \\
+        --drowsiness detector --timelines DIR [--scenarios 1000] [--artifacts DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from pipelines.config import load_config  # noqa: E402
+
+
+def main() -> None:
+    from pipelines.agent_runs import evaluate_stage
+    from pipelines.cache import ArtifactStore
+    from pipelines.progress import SilentProgress
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", action="append", required=True, metavar="SEED=DIR", help="a DD-DQN run (repeat)")
+    ap.add_argument("--drowsiness", choices=["detector", "scripted"], default="detector")
+    ap.add_argument("--timelines", default=None, metavar="DIR", help="the timelines artefact (detector θ)")
+    ap.add_argument("--scenarios", type=int, default=1000)
+    ap.add_argument("--policies", default="dd-dqn,idm-aware,idm-cautious")
+    ap.add_argument("--artifacts", default="artifacts", help="where the evaluation artefact is published")
+    args = ap.parse_args()
+    if args.drowsiness == "detector" and not args.timelines:
+        sys.exit("--drowsiness detector needs --timelines DIR")
+    cfg = load_config(None, {"evaluate": {"robustness": False, "drowsiness": args.drowsiness}})
+    store = ArtifactStore(args.artifacts)
+    runs = {}
+    for spec in args.run:
+        seed, _, path = spec.partition("=")
+        runs[("dd-dqn", int(seed))] = ArtifactStore(Path(path).parent.parent).load_path(path, "agent")
+    inputs: dict = {"agent": runs}
+    if args.drowsiness == "detector":
+        inputs["timelines"] = store.load_path(args.timelines, "timelines")
+    t = time.perf_counter()
+    art = evaluate_stage(cfg, store, inputs, policies=args.policies.split(","), n_scenarios=args.scenarios,
+                         suite="stress", progress=SilentProgress())
+    print(f"{args.drowsiness}: {time.perf_counter() - t:.0f} s, {art.path}")
+
+
+if __name__ == "__main__":
+    main()
