@@ -1,5 +1,5 @@
 """The evaluate stage's own function on DD-DQN runs named by their directories (the evaluation
-stream, the stress suite): for a study whose runs were trained by more than one script, e.g.
+stream, the stress or the paper suite): for a study whose runs were trained by more than one script, e.g.
 seeds 0-2 by ``benchmarks/agent_ablation.py`` and 3-4 by ``train-agent``, which ``drowsy
 evaluate`` cannot gather under one key. Nothing here chooses anything; it only reports.
 
@@ -26,10 +26,12 @@ def main() -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", action="append", required=True, metavar="SEED=DIR", help="a DD-DQN run (repeat)")
+    ap.add_argument("--blind", action="append", default=[], metavar="SEED=DIR", help="a dd-dqn-blind run (repeat)")
+    ap.add_argument("--suite", default="stress", choices=["stress", "paper"])
     ap.add_argument("--drowsiness", choices=["detector", "scripted"], default="detector")
     ap.add_argument("--timelines", default=None, metavar="DIR", help="the timelines artefact (detector θ)")
     ap.add_argument("--scenarios", type=int, default=1000)
-    ap.add_argument("--policies", default="dd-dqn,idm-aware,idm-cautious")
+    ap.add_argument("--policies", default=None, help="default: dd-dqn[,dd-dqn-blind],idm-aware,idm-cautious")
     ap.add_argument("--artifacts", default="artifacts", help="where the evaluation artefact is published")
     args = ap.parse_args()
     if args.drowsiness == "detector" and not args.timelines:
@@ -37,15 +39,17 @@ def main() -> None:
     cfg = load_config(None, {"evaluate": {"robustness": False, "drowsiness": args.drowsiness}})
     store = ArtifactStore(args.artifacts)
     runs = {}
-    for spec in args.run:
-        seed, _, path = spec.partition("=")
-        runs[("dd-dqn", int(seed))] = ArtifactStore(Path(path).parent.parent).load_path(path, "agent")
+    for algo, specs in (("dd-dqn", args.run), ("dd-dqn-blind", args.blind)):
+        for spec in specs:
+            seed, _, path = spec.partition("=")
+            runs[(algo, int(seed))] = ArtifactStore(Path(path).parent.parent).load_path(path, "agent")
+    policies = args.policies or ",".join(["dd-dqn"] + ["dd-dqn-blind"] * bool(args.blind) + ["idm-aware", "idm-cautious"])
     inputs: dict = {"agent": runs}
     if args.drowsiness == "detector":
         inputs["timelines"] = store.load_path(args.timelines, "timelines")
     t = time.perf_counter()
-    art = evaluate_stage(cfg, store, inputs, policies=args.policies.split(","), n_scenarios=args.scenarios,
-                         suite="stress", progress=SilentProgress())
+    art = evaluate_stage(cfg, store, inputs, policies=policies.split(","), n_scenarios=args.scenarios,
+                         suite=args.suite, progress=SilentProgress())
     print(f"{args.drowsiness}: {time.perf_counter() - t:.0f} s, {art.path}")
 
 

@@ -127,13 +127,7 @@ def validate(cfg: Settings) -> None:
     ):
         require(s.reward[key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)", s.reward[key])
     js = s.reward.jerk_scale_mps3
-    hold = s.reward.jerk_gate_hold_s
-    require(
-        isinstance(hold, (int, float)) and not isinstance(hold, bool) and 0 <= hold < math.inf,
-        "sim.reward.jerk_gate_hold_s",
-        "a non-negative number of seconds",
-        hold,
-    )
+    _seconds(s.reward.jerk_gate_hold_s, "sim.reward.jerk_gate_hold_s", "")
     require(js > 0 and math.isfinite(js), "sim.reward.jerk_scale_mps3", "a positive number of m/s^3", js)
     frm = s.reward.required_decel_from
     require(0 <= frm <= 1, "sim.reward.required_decel_from", "a fraction of the road's mu g in [0, 1]", frm)
@@ -146,13 +140,13 @@ def validate(cfg: Settings) -> None:
         "an integer in [0, 100] (chosen actions appended to the observation; 0: the paper's)",
         h,
     )
-    rc = s.observation.reaction_cue_s
-    require(
-        isinstance(rc, (int, float)) and not isinstance(rc, bool) and 0 <= rc < math.inf,
-        "sim.observation.reaction_cue_s",
-        "a non-negative number of seconds (0: no reaction_lag column, the paper's observation)",
-        rc,
-    )
+    _seconds(s.observation.reaction_cue_s, "sim.observation.reaction_cue_s", " (0: no reaction_lag column)")
+
+
+def _seconds(value, key: str, note: str) -> None:
+    """A duration setting: a finite, non-negative number (not a boolean)."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and 0 <= value < math.inf
+    require(ok, key, "a non-negative number of seconds" + note, value)
 
 
 @dataclass
