@@ -133,6 +133,9 @@ def _advance(
     truncated = np.zeros(B, np.bool_)
     gap, lead_v, d_min, d_max = np.empty(B), np.empty(B), np.empty(B), np.empty(B)
     terms = np.zeros((N_TERMS, B))
+    step_s = k * dt  # one decision step
+    # jerk_gate_hold_s in decision steps: the hold covers the whole steps that fit in it
+    hold_steps = np.floor(rw[RW.jerk_gate_hold_s] / step_s + 1e-6)
     for b in range(B):
         for j in range(history.shape[1] - 1, 0, -1):  # FIFO of decisions: column j holds the choice j steps ago
             history[b, j] = history[b, j - 1]
@@ -216,7 +219,6 @@ def _advance(
         # the previous one's, in units of jerk_scale_mps3 (Zhu et al. 2020's comfort feature; the
         # evaluation's RMS jerk is the same difference of decision-step accelerations). The
         # paper's pressure_change sees only the brake, so throttle <-> coast toggles cost nothing.
-        step_s = k * dt
         acc = (v - v_start) / step_s
         # jerk_only_when_safe: not while required_decel sees danger (the braking a cut-in calls
         # for is not discomfort to train away: ungated, weight 2 taught the agent to brake too
@@ -224,9 +226,7 @@ def _advance(
         # jerk_gate_hold_s keeps the gate shut that long after the last danger step: the danger
         # clears within a step or two of braking hard, and the rest of the emergency (the ramp,
         # the release, coming to rest) would otherwise be charged as calm driving (README 15.)
-        # (counted in decision steps: the hold covers the whole steps that fit in it)
         since_danger[b] = 0.0 if danger > 0 else since_danger[b] + 1.0
-        hold_steps = np.floor(rw[RW.jerk_gate_hold_s] / step_s + 1e-6)
         calm = rw[RW.jerk_only_when_safe] == 0 or since_danger[b] > hold_steps
         if prev_acc[b] == prev_acc[b] and calm:  # NaN on an episode's first step: no previous acceleration
             jerk = (acc - prev_acc[b]) / step_s / rw[RW.jerk_scale_mps3]
