@@ -4,7 +4,11 @@ seeds 0-2 by ``benchmarks/agent_ablation.py`` and 3-4 by ``train-agent``, which 
 evaluate`` cannot gather under one key. Nothing here chooses anything; it only reports.
 
     .venv/bin/python benchmarks/evaluate_runs.py --run 0=DIR --run 1=DIR ... \\
-        --drowsiness detector --timelines DIR [--scenarios 1000] [--artifacts DIR]
+        --drowsiness detector --timelines DIR [--scenarios 1000] [--artifacts DIR] \\
+        [--heldout FAMILY=DIR --heldout-scenarios 300 --heldout-out CSV]
+
+``--heldout``: also the evaluate stage's held-out-family study (``studies.heldout_study``) for
+the lowest-seeded ``--run`` against a run of the same seed trained without that family.
 """
 
 from __future__ import annotations
@@ -33,17 +37,24 @@ def main() -> None:
     ap.add_argument("--scenarios", type=int, default=1000)
     ap.add_argument("--policies", default=None, help="default: dd-dqn[,dd-dqn-blind],idm-aware,idm-cautious")
     ap.add_argument("--artifacts", default="artifacts", help="where the evaluation artefact is published")
+    ap.add_argument("--heldout", action="append", default=[], metavar="FAMILY=DIR",
+                    help="a DD-DQN run trained without FAMILY (the lowest --run seed's twin; repeat)")
+    ap.add_argument("--heldout-scenarios", type=int, default=None,
+                    help="evaluation scenarios per family and condition (default: evaluate.robustness_scenarios)")
+    ap.add_argument("--heldout-out", default=None, metavar="CSV", help="the held-out study's rows")
     args = ap.parse_args()
     if args.drowsiness == "detector" and not args.timelines:
         sys.exit("--drowsiness detector needs --timelines DIR")
-    cfg = load_config(None, {"evaluate": {"robustness": False, "drowsiness": args.drowsiness}})
+    over = {"evaluate": {"robustness": False, "drowsiness": args.drowsiness}}
+    cfg = load_config(None, over)
     store = ArtifactStore(args.artifacts)
     runs = {}
     for algo, specs in (("dd-dqn", args.run), ("dd-dqn-blind", args.blind)):
         for spec in specs:
             seed, _, path = spec.partition("=")
             runs[(algo, int(seed))] = ArtifactStore(Path(path).parent.parent).load_path(path, "agent")
-    policies = args.policies or ",".join(["dd-dqn"] + ["dd-dqn-blind"] * bool(args.blind) + ["idm-aware", "idm-cautious"])
+    default = ["dd-dqn"] + ["dd-dqn-blind"] * bool(args.blind) + ["idm-aware", "idm-cautious"]
+    policies = args.policies or ",".join(default)
     inputs: dict = {"agent": runs}
     if args.drowsiness == "detector":
         inputs["timelines"] = store.load_path(args.timelines, "timelines")
@@ -51,6 +62,26 @@ def main() -> None:
     art = evaluate_stage(cfg, store, inputs, policies=policies.split(","), n_scenarios=args.scenarios,
                          suite=args.suite, progress=SilentProgress())
     print(f"{args.drowsiness}: {time.perf_counter() - t:.0f} s, {art.path}")
+    if args.heldout:
+        from pipelines import timelines
+        from pipelines.agents.policy import greedy_from
+        from pipelines.evaluate.studies import heldout_study
+
+        if args.heldout_scenarios is not None:
+            over["evaluate"]["robustness_scenarios"] = args.heldout_scenarios
+            cfg = load_config(None, over)
+        provider, _ = timelines.theta_source(cfg, inputs.get("timelines"), "evaluate")
+        held = {}
+        for spec in args.heldout:
+            fam, _, path = spec.partition("=")
+            held[fam] = greedy_from(ArtifactStore(Path(path).parent.parent).load_path(path, "agent"), cfg)
+        first = runs[("dd-dqn", min(s for a, s in runs if a == "dd-dqn"))]
+        t = time.perf_counter()
+        rows = heldout_study(cfg, greedy_from(first, cfg), held, provider, SilentProgress())
+        print(rows.to_string(index=False))
+        print(f"held-out study: {time.perf_counter() - t:.0f} s")
+        if args.heldout_out:
+            rows.to_csv(args.heldout_out, index=False)
 
 
 if __name__ == "__main__":

@@ -381,7 +381,7 @@ sim:
     # beyond the paper (0: off): comfort, per step w x (jerk / jerk_scale_mps3)^2, the jerk of
     # the decision steps' accelerations as the evaluation's RMS jerk measures it (Zhu et al.
     # 2020, TR-C 117: 102662). The paper's pressure_change sees only the brake pedal.
-    jerk: 0.5                # chosen on tuning scenarios with the detector's θ (README 14. and 15.)
+    jerk: 0.25               # chosen on tuning scenarios with the detector's θ (README 14., 15. and 16.)
     jerk_scale_mps3: 10.0
     jerk_only_when_safe: true     # not while required_decel sees danger (emergency braking is not discomfort)
     jerk_gate_hold_s: 0.0    # the gate stays shut this long after the last danger step (0: it opens at once)
