@@ -25,7 +25,13 @@ BASELINES = ["idm", "idm-aware", "rule", "idm-cautious", "idm-reactive"]
 
 class IDMController:
     def __init__(
-        self, cfg: Settings, *, aware: bool = False, slow_factor: float = 1.0, always: bool = False, reactive: bool = False
+        self,
+        cfg: Settings,
+        *,
+        aware: bool = False,
+        slow_factor: float = 1.0,
+        always: bool = False,
+        reactive: bool = False,
     ):
         b = cfg.baselines
         self.T, self.s0, self.a, self.b = b.headway_s, b.min_gap_m, b.max_accel, b.comfortable_decel
