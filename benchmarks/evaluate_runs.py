@@ -3,7 +3,7 @@ stream, the stress or the paper suite): for a study whose runs were trained by m
 seeds 0-2 by ``benchmarks/agent_ablation.py`` and 3-4 by ``train-agent``, which ``drowsy
 evaluate`` cannot gather under one key. Nothing here chooses anything; it only reports.
 
-    .venv/bin/python benchmarks/evaluate_runs.py --run 0=DIR --run 1=DIR ... \\
+    .venv/bin/python benchmarks/evaluate_runs.py --run 0=DIR --run 1=DIR ... [--algo-run dqn:0=DIR ...] \\
         --drowsiness detector --timelines DIR [--scenarios 1000] [--artifacts DIR] \\
         [--heldout FAMILY=DIR --heldout-scenarios 300 --heldout-out CSV]
 
@@ -31,6 +31,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", action="append", required=True, metavar="SEED=DIR", help="a DD-DQN run (repeat)")
     ap.add_argument("--blind", action="append", default=[], metavar="SEED=DIR", help="a dd-dqn-blind run (repeat)")
+    ap.add_argument("--algo-run", action="append", default=[], metavar="ALGO:SEED=DIR",
+                    help="a run of another algorithm (dqn, double, dueling; repeat)")
     ap.add_argument("--suite", default="stress", choices=["stress", "paper"])
     ap.add_argument("--drowsiness", choices=["detector", "scripted"], default="detector")
     ap.add_argument("--timelines", default=None, metavar="DIR", help="the timelines artefact (detector θ)")
@@ -53,7 +55,14 @@ def main() -> None:
         for spec in specs:
             seed, _, path = spec.partition("=")
             runs[(algo, int(seed))] = ArtifactStore(Path(path).parent.parent).load_path(path, "agent")
-    default = ["dd-dqn"] + ["dd-dqn-blind"] * bool(args.blind) + ["idm-aware", "idm-cautious"]
+    for spec in args.algo_run:
+        who, _, path = spec.partition("=")
+        algo, _, seed = who.partition(":")
+        if algo not in ("dqn", "double", "dueling") or not seed.isdigit():
+            sys.exit(f"--algo-run: expected ALGO:SEED=DIR with ALGO dqn, double or dueling, got {spec!r}")
+        runs[(algo, int(seed))] = ArtifactStore(Path(path).parent.parent).load_path(path, "agent")
+    others = sorted({a for a, _ in runs if a not in ("dd-dqn", "dd-dqn-blind")})
+    default = ["dd-dqn"] + ["dd-dqn-blind"] * bool(args.blind) + others + ["idm-aware", "idm-cautious"]
     policies = args.policies or ",".join(default)
     inputs: dict = {"agent": runs}
     if args.drowsiness == "detector":
