@@ -23,6 +23,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from pipelines.config import load_config  # noqa: E402
 
 
+def load_run(path: str):
+    """An agent artefact from its directory (``ARTIFACTS/agent/KEY``), verified."""
+    from pipelines.cache import ArtifactStore
+    from pipelines.errors import CacheError
+
+    try:
+        return ArtifactStore(Path(path).parent.parent).load_path(path, "agent")
+    except CacheError as exc:
+        sys.exit(str(exc))
+
+
 def main() -> None:
     from pipelines.agent_runs import evaluate_stage
     from pipelines.cache import ArtifactStore
@@ -50,17 +61,19 @@ def main() -> None:
     over = {"evaluate": {"robustness": False, "drowsiness": args.drowsiness}}
     cfg = load_config(None, over)
     store = ArtifactStore(args.artifacts)
-    runs = {}
-    for algo, specs in (("dd-dqn", args.run), ("dd-dqn-blind", args.blind)):
-        for spec in specs:
-            seed, _, path = spec.partition("=")
-            runs[(algo, int(seed))] = ArtifactStore(Path(path).parent.parent).load_path(path, "agent")
+    # every argument checked and every run loaded before any work
+    named = [("dd-dqn", spec) for spec in args.run] + [("dd-dqn-blind", spec) for spec in args.blind]
     for spec in args.algo_run:
         who, _, path = spec.partition("=")
         algo, _, seed = who.partition(":")
         if algo not in ("dqn", "double", "dueling") or not seed.isdigit():
             sys.exit(f"--algo-run: expected ALGO:SEED=DIR with ALGO dqn, double or dueling, got {spec!r}")
-        runs[(algo, int(seed))] = ArtifactStore(Path(path).parent.parent).load_path(path, "agent")
+        named.append((algo, f"{seed}={path}"))
+    runs = {}
+    for algo, spec in named:
+        seed, _, path = spec.partition("=")
+        runs[(algo, int(seed))] = load_run(path)
+    held_runs = {fam: load_run(path) for fam, _, path in (spec.partition("=") for spec in args.heldout)}
     others = sorted({a for a, _ in runs if a not in ("dd-dqn", "dd-dqn-blind")})
     default = ["dd-dqn"] + ["dd-dqn-blind"] * bool(args.blind) + others + ["idm-aware", "idm-cautious"]
     policies = args.policies or ",".join(default)
@@ -80,10 +93,7 @@ def main() -> None:
             over["evaluate"]["robustness_scenarios"] = args.heldout_scenarios
             cfg = load_config(None, over)
         provider, _ = timelines.theta_source(cfg, inputs.get("timelines"), "evaluate")
-        held = {}
-        for spec in args.heldout:
-            fam, _, path = spec.partition("=")
-            held[fam] = greedy_from(ArtifactStore(Path(path).parent.parent).load_path(path, "agent"), cfg)
+        held = {fam: greedy_from(art, cfg) for fam, art in held_runs.items()}
         first = runs[("dd-dqn", min(s for a, s in runs if a == "dd-dqn"))]
         t = time.perf_counter()
         rows = heldout_study(cfg, greedy_from(first, cfg), held, provider, SilentProgress())
