@@ -471,6 +471,11 @@ agent:
   # The detector misses ~12 % of drowsy episodes; an agent that trusts θ = 0 then drives as if
   # alert under the drowsy delay (README, "Making the agent learn", the θ coverage table).
   theta_dropout: 0.0
+  # beyond the paper (0: off): the share of training episodes in which the agent observes θ = 1
+  # throughout whatever the detector said (drawn per scenario, never the dropout's episodes), as
+  # in a false alarm on an alert driver: the driver's state, the delay and the reward are the
+  # episode's own.
+  theta_false_alarm: 0.0
   # beyond the paper ({}: off): overrides of sim.scenario's ranges for the agents' own scenario
   # streams only (training, demonstrations, policy selection), e.g. {low_friction_stop: {mu:
   # [0.6, 0.22]}}. The evaluation keeps sim.scenario as it is: an agent trained on harder

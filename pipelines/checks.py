@@ -311,6 +311,7 @@ DOMAINS: tuple[tuple[str, str], ...] = (
     ("agent.epsilon_*", "unit"),
     ("agent.guided_prob", "unit"),
     ("agent.theta_dropout", "unit"),
+    ("agent.theta_false_alarm", "unit"),
     ("agent.demonstrations.batch_fraction", "unit"),
     ("agent.demonstrations.margin", "nonneg"),
     ("agent.demonstrations.weight", "nonneg"),

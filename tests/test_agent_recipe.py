@@ -408,6 +408,44 @@ def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only
     assert run(1.0)[0].max() == 0.0
 
 
+
+def test_theta_false_alarm_shows_theta_one_in_that_share_of_episodes_only_and_never_in_the_dropouts():
+    """The false-alarm share sets the θ column of whole training episodes to 1, drawn from the
+    scenario id like the dropout and disjoint from it; the driver's state, the delay and the
+    reward are the episode's own (only the observation changes)."""
+    from pipelines.sim.core import THETA
+    from pipelines.sim.env import VectorLongitudinalEnv
+
+    cfg = load_config(None, {"sim": {"radar": {"mode": "ideal"}, "drowsiness": {"scripted": "off"}}})
+
+    def run(dropout, alarm):
+        env = VectorLongitudinalEnv(8, cfg, seed=3, theta_dropout=dropout, theta_false_alarm=alarm)
+        seen, said, true, hidden, alarmed, rewards = [], [], [], [], [], []
+        obs, _ = env.reset()
+        for _ in range(3000):  # ~ five episodes per slot
+            hidden.append(env.hidden.copy())
+            alarmed.append(env.alarmed.copy())
+            seen.append(obs[:, THETA].copy())
+            det, tru = env.sim.theta()
+            said.append(det.astype(float))
+            true.append(tru.astype(float))
+            obs, r, _, _, _ = env.step(np.full(8, COAST))
+            rewards.append(r)
+        return [np.array(x) for x in (seen, said, true, hidden, alarmed, rewards)]
+
+    seen0, said0, true0, _, alarmed0, rewards0 = run(0.0, 0.0)
+    assert not alarmed0.any() and said0.max() == 0.0 and np.array_equal(seen0, said0)  # scripted off: θ = 0
+    seen, said, true, hidden, alarmed, rewards = run(0.0, 0.5)
+    assert np.array_equal(said, said0) and np.array_equal(true, true0)  # the episodes are unchanged ...
+    assert np.array_equal(rewards, rewards0)  # ... and so is what they pay
+    assert np.all(seen[alarmed] == 1.0) and np.all(seen[~alarmed] == 0.0)
+    assert 0.25 < alarmed.mean() < 0.75
+    assert np.array_equal(run(0.0, 0.5)[4], alarmed)  # drawn from the scenario: the same episodes again
+    _, _, _, hidden2, alarmed2, _ = run(0.3, 0.3)
+    assert not (hidden2 & alarmed2).any() and hidden2.any() and alarmed2.any()
+    assert 0.4 < (hidden2 | alarmed2).mean() < 0.8
+    assert run(0.0, 1.0)[0].min() == 1.0
+
 @pytest.mark.parametrize(
     "override, key",
     [
@@ -437,6 +475,9 @@ def test_theta_dropout_hides_theta_from_the_agent_in_that_share_of_episodes_only
         ({"agent": {"select_final": -1}}, "agent.select_final"),
         ({"agent": {"select_final": 2, "select_final_scenarios": 0}}, "agent.select_final_scenarios"),
         ({"agent": {"theta_dropout": float("nan")}}, "agent.theta_dropout"),
+        ({"agent": {"theta_false_alarm": -0.1}}, "agent.theta_false_alarm"),
+        ({"agent": {"theta_false_alarm": "often"}}, "agent.theta_false_alarm"),
+        ({"agent": {"theta_dropout": 0.6, "theta_false_alarm": 0.5}}, "agent.theta_false_alarm"),
     ],
 )
 def test_each_new_setting_is_checked_with_its_key(override, key):

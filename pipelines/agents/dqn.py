@@ -66,6 +66,7 @@ class DQNConfig:
     stream_layers: list = field(default_factory=lambda: list(_D["stream_layers"]))
     grad_clip: float = _D["grad_clip"]
     theta_dropout: float = _D["theta_dropout"]
+    theta_false_alarm: float = _D["theta_false_alarm"]
     # demonstrations (DQfD): the `agent.demonstrations` section, flattened
     demo_expert: str = _D["demonstrations"]["expert"]
     demo_episodes: int = _D["demonstrations"]["episodes"]

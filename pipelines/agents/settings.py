@@ -110,6 +110,19 @@ def validate(cfg: Settings, algos: list[str]) -> None:
         "a probability in [0, 1]",
         td,
     )
+    fa = ag.theta_false_alarm
+    require(
+        isinstance(fa, (int, float)) and not isinstance(fa, bool) and 0 <= fa <= 1,
+        "agent.theta_false_alarm",
+        "a probability in [0, 1]",
+        fa,
+    )
+    require(
+        td + fa <= 1,
+        "agent.theta_false_alarm",
+        f"at most 1 - agent.theta_dropout ({1 - td:g}): the two shares of episodes do not overlap",
+        fa,
+    )
     _check_training_scenario(cfg)
     require(ag.select_by in ("success", "worst_family"), "agent.select_by", "success or worst_family", ag.select_by)
     demo = ag.demonstrations

@@ -183,7 +183,13 @@ def make_env(cfg: Settings, c: DQNConfig, theta_provider=None):
     from ..sim.env import VectorLongitudinalEnv
 
     return VectorLongitudinalEnv(
-        c.num_envs, cfg, theta_provider=theta_provider, seed=c.seed, blind=c.blind, theta_dropout=c.theta_dropout
+        c.num_envs,
+        cfg,
+        theta_provider=theta_provider,
+        seed=c.seed,
+        blind=c.blind,
+        theta_dropout=c.theta_dropout,
+        theta_false_alarm=c.theta_false_alarm,
     )
 
 

@@ -116,6 +116,7 @@ class VectorLongitudinalEnv(VectorEnv):
         blind: bool = False,
         stream: str = "train",
         theta_dropout: float = 0.0,
+        theta_false_alarm: float = 0.0,
     ):
         self.cfg = _config(config)
         self.stream = stream  # which scenario stream of pipelines/seeds.py the slots draw from
@@ -124,7 +125,12 @@ class VectorLongitudinalEnv(VectorEnv):
         # training only (agent.theta_dropout): the share of episodes whose θ the agent never sees,
         # as when the detector misses a drowsy driver; drawn from the scenario id
         self.theta_dropout = float(theta_dropout)
+        # training only (agent.theta_false_alarm): the share of episodes in which the agent observes
+        # θ = 1 throughout, as when the detector raises a false alarm on an alert driver; the same
+        # per-scenario draw as the dropout's, so the two shares never overlap
+        self.theta_false_alarm = float(theta_false_alarm)
         self.hidden = np.zeros(num_envs, dtype=bool)
+        self.alarmed = np.zeros(num_envs, dtype=bool)
         self.sim = BatchedSimulator(self.cfg, num_envs, seed)
         self.theta_provider = theta_provider
         self.kinds = scenario_kinds
@@ -142,8 +148,9 @@ class VectorLongitudinalEnv(VectorEnv):
         sc_seed = scenario_id(self.stream, self.stream_seed, self._next_seed)
         self._next_seed += 1
         self.slot_seed[i] = sc_seed
-        hide = self.theta_dropout > 0 and np.random.default_rng([sc_seed, 8191]).uniform() < self.theta_dropout
-        self.hidden[i] = hide
+        u = np.random.default_rng([sc_seed, 8191]).uniform()
+        self.hidden[i] = u < self.theta_dropout
+        self.alarmed[i] = self.theta_dropout <= u < self.theta_dropout + self.theta_false_alarm
         theta = self.theta_provider(sc_seed) if self.theta_provider else None
         self.sim.reset_slot(i, make_episode(draw_scenario(sc_seed, self.cfg, self.kinds), self.cfg, theta), sense=False)
         self.returns[i], self.lengths[i] = 0.0, 0
@@ -160,8 +167,11 @@ class VectorLongitudinalEnv(VectorEnv):
     def _mask(self, obs: np.ndarray) -> np.ndarray:
         if self.blind:
             obs[:, THETA] = 0.0
-        elif self.hidden.any():
+            return obs
+        if self.hidden.any():
             obs[self.hidden, THETA] = 0.0
+        if self.alarmed.any():
+            obs[self.alarmed, THETA] = 1.0 / self.sim.obs_scale[THETA]
         return obs
 
     def step(self, actions):

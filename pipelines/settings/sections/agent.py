@@ -58,5 +58,6 @@ class AgentSettings(Section):
     select_final_scenarios: int
     drowsiness: str
     theta_dropout: float
+    theta_false_alarm: float
     training_scenario: dict
     smoothing: int
