@@ -308,6 +308,7 @@ DOMAINS: tuple[tuple[str, str], ...] = (
     ("sim.vehicle.*", "nonneg"),
     ("sim.*", "positive"),
     ("agent.gamma", "unit"),
+    ("agent.advantage_learning", "unit"),
     ("agent.epsilon_*", "unit"),
     ("agent.guided_prob", "unit"),
     ("agent.theta_dropout", "unit"),

@@ -446,6 +446,27 @@ def test_theta_false_alarm_shows_theta_one_in_that_share_of_episodes_only_and_ne
     assert 0.4 < (hidden2 | alarmed2).mean() < 0.8
     assert run(0.0, 1.0)[0].min() == 1.0
 
+
+def test_advantage_learning_lowers_the_target_of_every_action_but_the_greedy_one_by_alpha_times_its_gap():
+    """Worked by hand on a target network with known Q-values: the TD target of the greedy action
+    is unchanged, every other action's drops by α (max_b Q(s, b) - Q(s, a)); stacked seeds alike."""
+    from pipelines.agents.dqn import advantage_gap
+
+    q = torch.tensor([[1.0, 3.0, -2.0, 0.5, 3.0, 2.5]])  # one state; actions 1 and 4 tie at the max
+
+    class Fixed(torch.nn.Module):
+        def forward(self, obs):
+            return q.expand(*obs.shape[:-1], 6)
+
+    obs = torch.zeros(6, 5)
+    act = torch.arange(6)
+    gap = advantage_gap(obs, act, Fixed(), 0.5)
+    assert torch.allclose(gap, torch.tensor([1.0, 0.0, 2.5, 1.25, 0.0, 0.25]))
+    stacked = advantage_gap(torch.zeros(2, 6, 5), torch.stack([act, act.flip(0)]), Fixed(), 0.9)
+    assert torch.allclose(stacked[0], 0.9 * torch.tensor([2.0, 0.0, 5.0, 2.5, 0.0, 0.5]))
+    assert torch.allclose(stacked[1], stacked[0].flip(0))
+    assert torch.equal(advantage_gap(obs, act, Fixed(), 0.0), torch.zeros(6))
+
 @pytest.mark.parametrize(
     "override, key",
     [
@@ -476,6 +497,8 @@ def test_theta_false_alarm_shows_theta_one_in_that_share_of_episodes_only_and_ne
         ({"agent": {"select_final": 2, "select_final_scenarios": 0}}, "agent.select_final_scenarios"),
         ({"agent": {"theta_dropout": float("nan")}}, "agent.theta_dropout"),
         ({"agent": {"theta_false_alarm": -0.1}}, "agent.theta_false_alarm"),
+        ({"agent": {"advantage_learning": 1.0}}, "agent.advantage_learning"),
+        ({"agent": {"advantage_learning": -0.5}}, "agent.advantage_learning"),
         ({"agent": {"theta_false_alarm": "often"}}, "agent.theta_false_alarm"),
         ({"agent": {"theta_dropout": 0.6, "theta_false_alarm": 0.5}}, "agent.theta_false_alarm"),
     ],

@@ -17,6 +17,12 @@ transitions. On those the loss adds the large-margin term
 every other by ``margin`` where the expert went; the TD term decides everywhere else. No rule
 acts when the trained agent drives.
 
+Advantage learning (Bellemare et al. 2016, "Increasing the action gap"; off unless
+``agent.advantage_learning`` = α > 0): the target becomes ``y - α (max_b Q_target(s, b) -
+Q_target(s, a))``, so an action that is not the best in ``s`` is pushed further below it, and a
+value function whose actions lie within noise of each other (README, "Making the agent learn"
+17.) gets a gap that a greedy policy can read.
+
 Every hyperparameter lives in ``DQNConfig`` (filled from the ``agent`` section).
 """
 
@@ -49,6 +55,7 @@ class DQNConfig:
     episodes: int = _D["episodes"]
     num_envs: int = _D["num_envs"]
     gamma: float = _D["gamma"]
+    advantage_learning: float = _D["advantage_learning"]
     lr: float = _D["lr"]
     batch_size: int = _D["batch_size"]
     buffer_size: int = _D["buffer_size"]
@@ -114,6 +121,14 @@ def td_target(reward, done, next_obs, online: nn.Module, target: nn.Module, gamm
             else:
                 best = best_double
         return reward + gamma * (1.0 - done) * best
+
+
+def advantage_gap(obs, act, target: nn.Module, alpha: float):
+    """Advantage learning's correction ``α (max_b Q_target(s, b) - Q_target(s, a))``, subtracted
+    from the TD target (0 for the greedy action); ``(B,)`` or stacked ``(S, B)``."""
+    with torch.no_grad():
+        q = target(obs)
+        return alpha * (q.max(dim=-1).values - q.gather(-1, act.unsqueeze(-1)).squeeze(-1))
 
 
 # the settings that must agree for seeds to train as one computation (everything but these)
@@ -248,6 +263,8 @@ class Learner:
         batch = [self._sample(s, demo_only) for s in range(self.S)]
         obs, act, rew, nxt, done = (torch.from_numpy(np.stack(x)).to(self.device) for x in zip(*batch))
         y = td_target(rew, done, nxt, self.online, self.target, c.gamma, self.double)
+        if c.advantage_learning:
+            y = y - advantage_gap(obs, act, self.target, c.advantage_learning)
         q_all = self.online(obs)
         q = q_all.gather(-1, act.unsqueeze(-1)).squeeze(-1)
         fn = nn.functional.mse_loss if c.loss == "mse" else nn.functional.smooth_l1_loss

@@ -89,6 +89,13 @@ def validate(cfg: Settings, algos: list[str]) -> None:
     require(ag.num_envs >= 1, "agent.num_envs", "at least 1", ag.num_envs)
     require(0 <= ag.gamma <= 1, "agent.gamma", "in [0, 1]", ag.gamma)
     require(ag.loss in ("mse", "huber"), "agent.loss", "mse or huber", ag.loss)
+    al = ag.advantage_learning
+    require(
+        isinstance(al, (int, float)) and not isinstance(al, bool) and 0 <= al < 1,
+        "agent.advantage_learning",
+        "a number in [0, 1) (0: off)",
+        al,
+    )
     require(ag.buffer_size >= ag.batch_size, "agent.buffer_size", "at least the batch size", ag.buffer_size)
     require(ag.drowsiness in ("scripted", "detector"), "agent.drowsiness", "scripted or detector", ag.drowsiness)
     require(
