@@ -110,20 +110,10 @@ def validate(cfg: Settings, algos: list[str]) -> None:
         "at least 1 when agent.select_final is set",
         ag.select_final_scenarios,
     )
-    td = ag.theta_dropout
-    require(
-        isinstance(td, (int, float)) and not isinstance(td, bool) and 0 <= td <= 1,
-        "agent.theta_dropout",
-        "a probability in [0, 1]",
-        td,
-    )
-    fa = ag.theta_false_alarm
-    require(
-        isinstance(fa, (int, float)) and not isinstance(fa, bool) and 0 <= fa <= 1,
-        "agent.theta_false_alarm",
-        "a probability in [0, 1]",
-        fa,
-    )
+    td, fa = ag.theta_dropout, ag.theta_false_alarm
+    for key, share in (("theta_dropout", td), ("theta_false_alarm", fa)):
+        ok = isinstance(share, (int, float)) and not isinstance(share, bool) and 0 <= share <= 1
+        require(ok, f"agent.{key}", "a probability in [0, 1]", share)
     require(
         td + fa <= 1,
         "agent.theta_false_alarm",
