@@ -467,6 +467,23 @@ def test_advantage_learning_lowers_the_target_of_every_action_but_the_greedy_one
     assert torch.allclose(stacked[1], stacked[0].flip(0))
     assert torch.equal(advantage_gap(obs, act, Fixed(), 0.0), torch.zeros(6))
 
+
+def test_a_resumed_run_keeps_the_theta_masks_of_the_episodes_in_flight():
+    """A checkpoint restores the environment from its slots' scenario ids; the θ dropout and
+    false-alarm masks of the episodes still running are derived from them, as when they began."""
+    from pipelines.agents.stage import _env_state, _set_env_state
+    from pipelines.sim.env import VectorLongitudinalEnv
+
+    cfg = load_config(None, {"sim": {"radar": {"mode": "ideal"}}})
+    env = VectorLongitudinalEnv(16, cfg, seed=5, theta_dropout=0.4, theta_false_alarm=0.4)
+    env.reset()
+    for _ in range(700):  # past the first episodes: the slots hold later scenarios
+        env.step(np.full(16, COAST))
+    assert env.hidden.any() and env.alarmed.any() and env._next_seed > 16
+    resumed = VectorLongitudinalEnv(16, cfg, seed=5, theta_dropout=0.4, theta_false_alarm=0.4)
+    _set_env_state(resumed, _env_state(env))
+    assert np.array_equal(resumed.hidden, env.hidden) and np.array_equal(resumed.alarmed, env.alarmed)
+
 @pytest.mark.parametrize(
     "override, key",
     [

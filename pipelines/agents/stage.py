@@ -93,6 +93,7 @@ def _set_env_state(env, e: dict) -> None:
     env.slot_seed, env.returns, env.lengths = (
         e[k].numpy().copy() for k in ("env_slot_seed", "env_returns", "env_lengths")
     )
+    env.draw_theta_masks(np.arange(env.num_envs))  # θ dropout / false alarm of the episodes in flight
 
 
 def _state_out(st: SeedState) -> dict:

@@ -148,12 +148,20 @@ class VectorLongitudinalEnv(VectorEnv):
         sc_seed = scenario_id(self.stream, self.stream_seed, self._next_seed)
         self._next_seed += 1
         self.slot_seed[i] = sc_seed
-        u = np.random.default_rng([sc_seed, 8191]).uniform()
-        self.hidden[i] = u < self.theta_dropout
-        self.alarmed[i] = self.theta_dropout <= u < self.theta_dropout + self.theta_false_alarm
+        self.draw_theta_masks(np.array([i]))
         theta = self.theta_provider(sc_seed) if self.theta_provider else None
         self.sim.reset_slot(i, make_episode(draw_scenario(sc_seed, self.cfg, self.kinds), self.cfg, theta), sense=False)
         self.returns[i], self.lengths[i] = 0.0, 0
+
+    def draw_theta_masks(self, slots: np.ndarray) -> None:
+        """``hidden`` / ``alarmed`` of ``slots`` from their scenario ids: a function of the
+        scenario, so a resumed run re-derives them from ``slot_seed`` (no state of their own)."""
+        if not (self.theta_dropout or self.theta_false_alarm):
+            return
+        for i in slots:
+            u = np.random.default_rng([int(self.slot_seed[i]), 8191]).uniform()
+            self.hidden[i] = u < self.theta_dropout
+            self.alarmed[i] = self.theta_dropout <= u < self.theta_dropout + self.theta_false_alarm
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if seed is not None:
