@@ -72,6 +72,8 @@ def main() -> None:
     runs = {}
     for algo, spec in named:
         seed, _, path = spec.partition("=")
+        if not seed.isdigit() or not path:
+            sys.exit(f"--run / --blind / --algo-run: expected SEED=DIR with SEED a non-negative integer, got {spec!r}")
         runs[(algo, int(seed))] = load_run(path)
     held_runs = {fam: load_run(path) for fam, _, path in (spec.partition("=") for spec in args.heldout)}
     others = sorted({a for a, _ in runs if a not in ("dd-dqn", "dd-dqn-blind")})
