@@ -468,6 +468,79 @@ def test_advantage_learning_lowers_the_target_of_every_action_but_the_greedy_one
     assert torch.equal(advantage_gap(obs, act, Fixed(), 0.0), torch.zeros(6))
 
 
+def test_n_step_returns_sum_a_slots_own_rewards_and_stop_at_its_episode_end_worked_by_hand():
+    """Two slots per vector step, so a slot's next transition lies two rows on. Slot 0 terminates
+    at its third step, slot 1 is truncated at its second and starts again; n = 3, γ = 0.5."""
+    from pipelines.agents.replay import ReplayBuffer
+
+    buf = ReplayBuffer(100, 1)
+    term, trunc = [[0, 0], [0, 0], [1, 0], [0, 0]], [[0, 0], [0, 1], [0, 0], [0, 0]]
+    for t in range(4):  # obs: 10 t + slot; reward: slot 0 pays 1, 2, 4, 8; slot 1 pays 100 t
+        obs = np.array([[10.0 * t], [10.0 * t + 1]], np.float32)
+        done, end = np.array(term[t], np.float32), np.array(term[t]) | np.array(trunc[t])
+        buf.add(obs, np.array([t, t]), np.array([2.0**t, 100.0 * t]), obs + 5, done, end.astype(bool))
+
+    class Rows:  # a generator that draws the rows asked for
+        def __init__(self, rows):
+            self.rows = np.array(rows)
+
+        def integers(self, lo, hi, n):
+            assert (lo, hi, n) == (0, 8, len(self.rows))
+            return self.rows
+
+    obs, act, reward, nxt, done, discount = buf.sample(6, Rows([0, 2, 4, 6, 1, 5]), n_step=3, gamma=0.5)
+    # slot 0 from step 0: 1 + 0.5 * 2 + 0.25 * 4, ended (terminated) at step 2: no bootstrap
+    # slot 0 from step 1: 2 + 0.5 * 4; from step 2: 4 alone; step 3 (a new episode, the newest row): 8
+    assert np.allclose(reward, [3.0, 4.0, 4.0, 8.0, 0.0 + 0.5 * 100, 200 + 0.5 * 300])
+    assert np.allclose(done, [1, 1, 1, 0, 0, 0])
+    assert np.allclose(discount, [0.125, 0.25, 0.5, 0.5, 0.25, 0.25])
+    # the bootstrap state: the last included step's next observation (slot 1's truncated final one)
+    assert np.allclose(nxt[:, 0], [25, 25, 25, 35, 16, 36])
+    assert np.array_equal(act, [0, 1, 2, 3, 0, 2]) and np.allclose(obs[:, 0], [0, 10, 20, 30, 1, 21])
+    one = buf.sample(6, Rows([0, 2, 4, 6, 1, 5]))  # n = 1: the stored transitions, unchanged
+    assert len(one) == 5 and np.allclose(one[2], [1, 2, 4, 8, 0, 200])
+    assert np.allclose(one[3][:, 0], [5, 15, 25, 35, 6, 26])
+    restored = ReplayBuffer(100, 1)
+    restored.load_state_dict(buf.state_dict())  # a checkpoint resumes the same returns
+    again = restored.sample(6, Rows([0, 2, 4, 6, 1, 5]), n_step=3, gamma=0.5)
+    assert all(np.array_equal(a, b) for a, b in zip(again, (obs, act, reward, nxt, done, discount)))
+
+
+def test_n_step_returns_follow_the_ring_when_the_buffer_has_wrapped():
+    """Full and wrapped: the oldest row is at ``pos``; a return never runs past the newest row."""
+    from pipelines.agents.replay import ReplayBuffer
+
+    buf = ReplayBuffer(6, 1)  # three vector steps of two slots; five steps written
+    for t in range(5):
+        obs = np.array([[t], [t]], np.float32)
+        buf.add(obs, np.array([0, 0]), np.array([1.0, 1.0]), obs + 1, np.zeros(2, np.float32))
+
+    class Rows:
+        def integers(self, lo, hi, n):
+            return np.array([4, 0, 2])  # steps 2 (oldest), 3 and 4 (newest)
+
+    _, _, reward, nxt, _, discount = buf.sample(3, Rows(), n_step=4, gamma=1.0)
+    assert np.allclose(reward, [3, 2, 1]) and np.allclose(discount, 1.0) and np.allclose(nxt[:, 0], 5)
+
+
+def test_n_step_training_learns_with_the_per_transition_discount():
+    """A short run with n = 3 trains, and its targets differ from the one-step run's."""
+    from pipelines.agents.dqn import DQNConfig, Learner
+
+    def first_losses(n_step):
+        small = {"shared_layers": [8], "stream_layers": [8]}
+        c = DQNConfig(n_step=n_step, learning_starts=1, batch_size=32, buffer_size=1000, **small)
+        lr = Learner([c])
+        rng = np.random.default_rng(0)
+        for _ in range(20):
+            o = rng.normal(size=(4, 5)).astype(np.float32)
+            lr.buffers[0].add(o, rng.integers(0, 6, 4), rng.normal(size=4), o, np.zeros(4, np.float32))
+        return lr.update()
+
+    one, three = first_losses(1), first_losses(3)
+    assert np.isfinite(three).all() and not np.allclose(one, three)
+
+
 def test_a_resumed_run_keeps_the_theta_masks_of_the_episodes_in_flight():
     """A checkpoint restores the environment from its slots' scenario ids; the θ dropout and
     false-alarm masks of the episodes still running are derived from them, as when they began."""
@@ -515,6 +588,8 @@ def test_a_resumed_run_keeps_the_theta_masks_of_the_episodes_in_flight():
         ({"agent": {"theta_dropout": float("nan")}}, "agent.theta_dropout"),
         ({"agent": {"theta_false_alarm": -0.1}}, "agent.theta_false_alarm"),
         ({"agent": {"advantage_learning": 1.0}}, "agent.advantage_learning"),
+        ({"agent": {"n_step": 0}}, "agent.n_step"),
+        ({"agent": {"n_step": 500}}, "agent.n_step"),
         ({"agent": {"advantage_learning": -0.5}}, "agent.advantage_learning"),
         ({"agent": {"theta_false_alarm": "often"}}, "agent.theta_false_alarm"),
         ({"agent": {"theta_dropout": 0.6, "theta_false_alarm": 0.5}}, "agent.theta_false_alarm"),

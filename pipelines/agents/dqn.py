@@ -17,6 +17,11 @@ transitions. On those the loss adds the large-margin term
 every other by ``margin`` where the expert went; the TD term decides everywhere else. No rule
 acts when the trained agent drives.
 
+n-step returns (Sutton 1988; Rainbow's n = 3, Hessel et al. 2018; off unless ``agent.n_step`` >
+1): the target sums up to n rewards of the transition's own slot, discounted, and bootstraps
+``γ^n max Q_target`` from the n-th next state, so a crash reaches the state n steps before it
+in one update instead of n. The returns are uncorrected for exploration (as in Rainbow).
+
 Advantage learning (Bellemare et al. 2016, "Increasing the action gap"; off unless
 ``agent.advantage_learning`` = α > 0): the target becomes ``y - α (max_b Q_target(s, b) -
 Q_target(s, a))``, so an action that is not the best in ``s`` is pushed further below it, and a
@@ -55,6 +60,7 @@ class DQNConfig:
     episodes: int = _D["episodes"]
     num_envs: int = _D["num_envs"]
     gamma: float = _D["gamma"]
+    n_step: int = _D["n_step"]
     advantage_learning: float = _D["advantage_learning"]
     lr: float = _D["lr"]
     batch_size: int = _D["batch_size"]
@@ -104,11 +110,12 @@ class DQNConfig:
         )
 
 
-def td_target(reward, done, next_obs, online: nn.Module, target: nn.Module, gamma: float, double):
+def td_target(reward, done, next_obs, online: nn.Module, target: nn.Module, gamma, double):
     """``r + γ (1 - done) Q_target(s', a')`` with ``a'`` from the online net (double) or the target net.
 
     Works on one seed's batch (``(B, A)`` Q-values) and on stacked seeds (``(S, B, A)``);
-    ``double`` may then be a ``(S,)`` boolean tensor, one switch per seed.
+    ``double`` may then be a ``(S,)`` boolean tensor, one switch per seed. ``gamma`` is a number,
+    or with n-step returns a tensor shaped like ``reward``: each transition's ``γ^m``.
     """
     with torch.no_grad():
         q_next = target(next_obs)
@@ -144,7 +151,7 @@ def batch_signature(c: DQNConfig) -> str:
 def replay_bytes(c: DQNConfig, max_steps: int | None = None) -> int:
     """The replay memory one run fills at most (its arrays are allocated lazily, as filled),
     demonstrations included; ``max_steps``: decisions in one episode."""
-    per = 4 * (2 * c.n_obs) + 8 + 4 + 4  # obs, next_obs (float32), action (int64), reward, done
+    per = 4 * (2 * c.n_obs) + 8 + 4 + 4 + 1  # obs, next_obs (float32), action (int64), reward, done, end
     # every finished episode's transitions, and the episodes still running in the other slots
     cap = c.buffer_size if max_steps is None else min(c.buffer_size, (c.episodes + c.num_envs) * max_steps)
     if c.demo_episodes and max_steps is not None:
@@ -248,21 +255,23 @@ class Learner:
 
     def _sample(self, s: int, demo_only: bool):
         """Seed ``s``'s batch: its own transitions, then (with demonstrations) the expert's last."""
-        c, rng = self.c, self.rngs[s]
+        c, rng, steps = self.c, self.rngs[s], {"n_step": self.c.n_step, "gamma": self.c.gamma}
         if not self.demos:
-            return self.buffers[s].sample(c.batch_size, rng)
+            return self.buffers[s].sample(c.batch_size, rng, **steps)
         n_demo = c.batch_size if demo_only else int(round(c.batch_size * c.demo_batch_fraction))
-        parts = [self.demos[s].sample(n_demo, rng)]
+        parts = [self.demos[s].sample(n_demo, rng, **steps)]
         if n_demo < c.batch_size:
-            parts.insert(0, self.buffers[s].sample(c.batch_size - n_demo, rng))
+            parts.insert(0, self.buffers[s].sample(c.batch_size - n_demo, rng, **steps))
         return tuple(np.concatenate(x) for x in zip(*parts))
 
     def update(self, demo_only: bool = False) -> np.ndarray:
         """One gradient step for every seed; returns the seeds' losses ``(S,)``."""
         c = self.c
         batch = [self._sample(s, demo_only) for s in range(self.S)]
-        obs, act, rew, nxt, done = (torch.from_numpy(np.stack(x)).to(self.device) for x in zip(*batch))
-        y = td_target(rew, done, nxt, self.online, self.target, c.gamma, self.double)
+        obs, act, rew, nxt, done, *discount = (torch.from_numpy(np.stack(x)).to(self.device) for x in zip(*batch))
+        # n-step returns: each transition's own γ^m (m steps, fewer where its episode ended)
+        gamma = discount[0] if discount else c.gamma
+        y = td_target(rew, done, nxt, self.online, self.target, gamma, self.double)
         if c.advantage_learning:
             y = y - advantage_gap(obs, act, self.target, c.advantage_learning)
         q_all = self.online(obs)
@@ -387,7 +396,7 @@ def _train(learner, envs, episodes, states, on_episode, checkpoint, checkpoint_e
             real_next = next_obs.copy()
             if done.any():
                 real_next[done] = info["final_obs"]
-            buf.add(st.obs, actions[s], reward, real_next, term.astype(np.float32))
+            buf.add(st.obs, actions[s], reward, real_next, term.astype(np.float32), done)
             st.below += (info["gap"] < info["d_min"]) * env.sim.step_s
             st.steps += env.num_envs
             st.obs, stepped[s] = next_obs, (info, done)

@@ -89,6 +89,12 @@ def validate(cfg: Settings, algos: list[str]) -> None:
     require(ag.num_envs >= 1, "agent.num_envs", "at least 1", ag.num_envs)
     require(0 <= ag.gamma <= 1, "agent.gamma", "in [0, 1]", ag.gamma)
     require(ag.loss in ("mse", "huber"), "agent.loss", "mse or huber", ag.loss)
+    require(
+        isinstance(ag.n_step, int) and not isinstance(ag.n_step, bool) and 1 <= ag.n_step <= 200,
+        "agent.n_step",
+        "an integer in [1, 200] (1: the one-step target)",
+        ag.n_step,
+    )
     al = ag.advantage_learning
     require(
         isinstance(al, (int, float)) and not isinstance(al, bool) and 0 <= al < 1,

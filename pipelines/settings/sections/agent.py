@@ -40,6 +40,7 @@ class AgentSettings(Section):
     gradient_steps: int
     target_sync: int
     loss: str
+    n_step: int
     advantage_learning: float
     epsilon_start: float
     epsilon_end: float
