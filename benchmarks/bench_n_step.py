@@ -3,7 +3,7 @@ target (``n_step: 1``, the paper's) and with n-step returns, side by side in one
 repeats, the fastest of each kept; then one replay ``sample`` of a training batch alone. Prints
 seconds and the ratio to one-step.
 
-Run: ``.venv/bin/python benchmarks/bench_n_step.py [--n 10] [--episodes 48] [--repeat 3]``
+Run: ``.venv/bin/python benchmarks/bench_n_step.py [--n 10] [--episodes 300] [--repeat 2]``
 """
 
 from __future__ import annotations
@@ -36,8 +36,8 @@ def trained(n_step: int, episodes: int) -> tuple[float, Learner]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10, help="the n-step length to compare with one-step")
-    ap.add_argument("--episodes", type=int, default=48)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--episodes", type=int, default=300)
+    ap.add_argument("--repeat", type=int, default=2)
     args = ap.parse_args()
     if args.n < 2 or args.episodes < 1 or args.repeat < 1:
         sys.exit("--n must be >= 2, --episodes and --repeat >= 1")
