@@ -255,13 +255,13 @@ class Learner:
 
     def _sample(self, s: int, demo_only: bool):
         """Seed ``s``'s batch: its own transitions, then (with demonstrations) the expert's last."""
-        c, rng, steps = self.c, self.rngs[s], {"n_step": self.c.n_step, "gamma": self.c.gamma}
+        c, rng = self.c, self.rngs[s]
         if not self.demos:
-            return self.buffers[s].sample(c.batch_size, rng, **steps)
+            return self.buffers[s].sample(c.batch_size, rng, n_step=c.n_step, gamma=c.gamma)
         n_demo = c.batch_size if demo_only else int(round(c.batch_size * c.demo_batch_fraction))
-        parts = [self.demos[s].sample(n_demo, rng, **steps)]
+        parts = [self.demos[s].sample(n_demo, rng, n_step=c.n_step, gamma=c.gamma)]
         if n_demo < c.batch_size:
-            parts.insert(0, self.buffers[s].sample(c.batch_size - n_demo, rng, **steps))
+            parts.insert(0, self.buffers[s].sample(c.batch_size - n_demo, rng, n_step=c.n_step, gamma=c.gamma))
         return tuple(np.concatenate(x) for x in zip(*parts))
 
     def update(self, demo_only: bool = False) -> np.ndarray:
