@@ -1,8 +1,11 @@
 """The tables of an agent study from an evaluation artefact's per-episode rows (``evaluation.csv``
 of ``drowsy evaluate`` or ``benchmarks/evaluate_runs.py``): success (the paper's definition and
 ``success_ours``) and RMS jerk per policy, condition and stress family; per training seed with the
-mean and 95 % t-interval over seeds; exact McNemar of DD-DQN against ``idm-aware`` (paired by
-scenario) and against its blind twin (paired by scenario and training seed). Nothing here
+mean and 95 % t-interval over seeds; the evaluate stage's own θ ablation (``ablation``: exact
+McNemar against the blind twin per scenario and training seed, against ``idm-aware`` on the first
+seed); and, to compare with studies tabulated before (README 16.), McNemar against ``idm-aware``
+pooled over every seed, drowsy and alert, which counts each rule episode once per seed and so
+overstates the evidence (the stage pairs the first seed only for that reason). Nothing here
 chooses anything; it only reads and counts.
 
     .venv/bin/python benchmarks/study_tables.py ARTIFACTS/evaluate/KEY --out DIR --prefix detector
@@ -18,6 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import pandas as pd  # noqa: E402
 
+from pipelines.evaluate.tables import ablation  # noqa: E402
 from pipelines.stats import mcnemar, t_interval  # noqa: E402
 
 LEARNED = "dd-dqn"
@@ -44,17 +48,16 @@ def per_seed(df: pd.DataFrame) -> pd.DataFrame:
     )
 
 
-def paired(df: pd.DataFrame, other: str, on: list[str], name: str) -> pd.DataFrame:
-    """Exact McNemar of DD-DQN against ``other`` per condition and family (and all families)."""
-    m = df[df.policy == LEARNED].merge(df[df.policy == other], on=on, suffixes=("", "_other"))
+def pooled_vs_rule(df: pd.DataFrame, rule: str = "idm-aware") -> pd.DataFrame:
+    """Exact McNemar of every DD-DQN seed against ``rule`` per condition and family (and all),
+    each rule episode paired with every seed's episode of its scenario."""
+    m = df[df.policy == LEARNED].merge(df[df.policy == rule], on=["scenario_id", "condition"], suffixes=("", "_other"))
     rows = []
     for cond in ("drowsy", "alert"):
         for kind in [*sorted(m.kind.unique()), "all"]:
             s = m[(m.condition == cond) & ((m.kind == kind) if kind != "all" else True)]
             a, b, p = mcnemar(s.success_paper.to_numpy(bool), s.success_paper_other.to_numpy(bool))
-            rows.append(
-                {"condition": cond, "family": kind, "pairs": len(s), "dd_dqn_only": a, f"{name}_only": b, "p": p}
-            )
+            rows.append({"condition": cond, "family": kind, "pairs": len(s), "dd_dqn_only": a, "rule_only": b, "p": p})
     return pd.DataFrame(rows)
 
 
@@ -74,13 +77,9 @@ def main() -> None:
         sys.exit(f"{src}: no {LEARNED} rows on suite {args.suite!r}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    tables = {"families": per_family(df), "seeds": per_seed(df)}
+    tables = {"families": per_family(df), "seeds": per_seed(df), "ablation": ablation(df)}
     if "idm-aware" in set(df.policy):
-        tables["mcnemar_vs_idm_aware"] = paired(df, "idm-aware", ["scenario_id", "condition"], "idm_aware")
-    if "dd-dqn-blind" in set(df.policy):
-        tables["mcnemar_dd_dqn_vs_blind"] = paired(
-            df, "dd-dqn-blind", ["scenario_id", "condition", "agent_seed"], "blind"
-        )
+        tables["mcnemar_vs_idm_aware_pooled"] = pooled_vs_rule(df)
     for name, t in tables.items():
         t.to_csv(out / f"{args.prefix}_{name}.csv", index=False)
         print(f"== {name}\n{t.to_string(index=False)}")

@@ -256,12 +256,16 @@ class Learner:
     def _sample(self, s: int, demo_only: bool):
         """Seed ``s``'s batch: its own transitions, then (with demonstrations) the expert's last."""
         c, rng = self.c, self.rngs[s]
+
+        def draw(buffer: ReplayBuffer, n: int):
+            return buffer.sample(n, rng, n_step=c.n_step, gamma=c.gamma)
+
         if not self.demos:
-            return self.buffers[s].sample(c.batch_size, rng, n_step=c.n_step, gamma=c.gamma)
+            return draw(self.buffers[s], c.batch_size)
         n_demo = c.batch_size if demo_only else int(round(c.batch_size * c.demo_batch_fraction))
-        parts = [self.demos[s].sample(n_demo, rng, n_step=c.n_step, gamma=c.gamma)]
+        parts = [draw(self.demos[s], n_demo)]
         if n_demo < c.batch_size:
-            parts.insert(0, self.buffers[s].sample(c.batch_size - n_demo, rng, n_step=c.n_step, gamma=c.gamma))
+            parts.insert(0, draw(self.buffers[s], c.batch_size - n_demo))
         return tuple(np.concatenate(x) for x in zip(*parts))
 
     def update(self, demo_only: bool = False) -> np.ndarray:
