@@ -121,6 +121,8 @@ class State:
             return
         order = build_order(missing.stage, targets, cfg)
         upstream = [s for s in order if s not in own]
+        if not upstream and missing.stage not in own:  # the graph must not hide a missing upstream
+            upstream = [missing.stage]
         if not upstream:
             return  # only the command's own stages: that is what was asked for
         shown = [f"{s} ({missing.count} runs)" if s == missing.stage and missing.count > 1 else s for s in upstream]

@@ -109,8 +109,11 @@ def heldout_config(cfg: Settings, family: str) -> Settings:
 
 
 def agents_needs(cfg: Settings, request: dict) -> tuple[str, ...]:
-    """The timelines, when the agents train on the detector's θ (their keys include the timelines')."""
-    runs = request.get("algos") or request.get("extra")
+    """The timelines, when the agents train on the detector's θ (their keys include the timelines').
+    A request naming no runs at all (``{}``: the graph's view, for announcements and the picture)
+    is any request, so it needs what runs would."""
+    unknown = "algos" not in request and "extra" not in request
+    runs = unknown or request.get("algos") or request.get("extra")
     return ("timelines",) if runs and cfg.agent.drowsiness == "detector" else ()
 
 
@@ -219,10 +222,13 @@ def comparison_stage(
 
 
 def evaluate_needs(cfg: Settings, request: dict) -> tuple[str, ...]:
-    """The agents its policies name, and the timelines when θ comes from the detector."""
+    """The agents its policies name, and the timelines when θ comes from the detector. A request
+    without policies (``{}``: the graph's view) is any request, so it needs the agents too: an
+    announcement that left them out let ``evaluate --no-upstream`` train every agent unasked."""
     from .agents.settings import ALGOS
 
-    agents = ("agent",) if any(p in ALGOS for p in request.get("policies", ())) else ()
+    named = "policies" not in request or any(p in ALGOS for p in request["policies"])
+    agents = ("agent",) if named else ()
     return agents + (("timelines",) if cfg.evaluate.drowsiness == "detector" else ())
 
 

@@ -60,6 +60,24 @@ def test_announce_names_the_upstream_stages_before_building(tiny_cohort, tmp_pat
     assert missing is None and cached.key == ext.key and cached.cached
     assert build_order("agent", {"evaluate"}) == ["agent", "evaluate"]
     assert build_order("hrv", {"features"}) == ["hrv", "features"]
+    # under real settings too: evaluate's agents and the agents' timelines depend on the request,
+    # and the graph's view (no request) must keep them
+    from pipelines.config import load_config
+
+    default = load_config(None)
+    assert build_order("agent", {"evaluate"}, default) == ["agent", "evaluate"]
+    assert build_order("timelines", {"evaluate"}, default) == ["timelines", "agent", "evaluate"]
+
+
+def test_evaluate_no_upstream_refuses_to_train_the_agents(tmp_path):
+    """With θ scripted, evaluate's only upstream is the agents: --no-upstream must refuse them by
+    name (it once found no upstream in the graph and trained every agent unasked)."""
+    profile = tmp_path / "p.yaml"
+    profile.write_text("agent:\n  drowsiness: scripted\nevaluate:\n  drowsiness: scripted\n")
+    res = drowsy("--config", str(profile), "--artifacts", str(tmp_path / "art"), "--no-upstream", "evaluate")
+    one_line_error(res, "evaluate --no-upstream: agent (")
+    assert "`drowsy train-agent`" in res.stdout + res.stderr
+    assert not any(p.suffix != ".lock" for p in (tmp_path / "art").rglob("*") if p.is_file())
 
 
 def test_results_option_and_command_credit(tiny_cohort, tmp_path):
