@@ -7,21 +7,23 @@ disagree with its newest command: the vehicle shows the delay (15.'s ``reaction_
 the same signal a column). A blind agent (θ hidden) can then learn "drowsy" from its own
 observation, and θ has little left to add.
 
-This measures it on the *tuning* stress scenarios (θ = truth, scripted): each policy drives its
-own episodes (drowsy and alert, every stress family), and a logistic-regression probe, fitted on
-the steps of half the scenarios and scored on the other half, predicts the driver's true state
-from the observation **without θ**:
+This measures it on the *tuning* stress scenarios (θ = truth, scripted). Each policy drives its
+own episodes, drowsy and alert, in every stress family. A probe fitted on the steps of half the
+scenarios and scored (ROC-AUC) on the other half predicts the driver's true state from the
+observation **without θ**:
 
-* ``history``: the whole blind observation (what the blind twin sees);
-* ``paper``: its four non-θ paper columns only (the control: no history, no pedals);
-* ``rule``: one number, |applied pedal command - newest command| (no fitting at all).
+* ``paper`` / ``paper_gb``: the paper's four non-θ columns (the control: no history, no pedals),
+  through a logistic regression / gradient-boosted trees;
+* ``history`` / ``history_gb``: the whole blind observation (what the blind twin sees); the trees
+  find the interactions (pedals against commands) that a linear probe misses;
+* ``history_no_pedals_gb``: the history without the two applied pedals;
+* ``rule``: one number, |applied pedal command - newest command|, not fitted.
 
-ROC-AUC over all living steps, and at the moment that decides cut-ins: the decision step the new
-vehicle appears (``history_gb``: the same columns through gradient-boosted trees, for
-interactions a linear probe misses; ``paper_gb`` and ``history_no_pedals_gb``: the paper's
-columns, and the history without the applied pedals, through the same trees). The policy's own median time headway at that step, drowsy
-and alert, says whether it drives differently when the driver is drowsy. Also the share of steps whose newest command differs from the one ``delay_s``
-earlier (when the delay is visible at all).
+Each is scored over all living steps, per family, and at the moment that decides cut-ins: the
+decision step at which the new vehicle appears. Also reported: the share of steps whose newest
+command differs from the one ``delay_s`` earlier (when the pedals can show the delay at all), and
+the policy's own median time headway at the cut-in, drowsy and alert (whether it drives
+differently when the driver is drowsy).
 
     .venv/bin/python benchmarks/agent_theta_leak.py NAME=POLICY_DIR [...] [--scenarios 200] \\
         [--out leak.csv]
@@ -92,7 +94,7 @@ def main() -> None:
 
     from pipelines.agents.policy import greedy_from
     from pipelines.seeds import scenario_ids
-    from pipelines.sim.core import APPLIED_NAMES, OBS_NAMES, OBS_SCALE, THETA, observation_of
+    from pipelines.sim.core import APPLIED_NAMES, N_BASE_OBS, OBS_NAMES, OBS_SCALE, THETA, observation_of
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("policy", nargs="+", metavar="NAME=DIR")
@@ -104,7 +106,7 @@ def main() -> None:
     if "command_1_ago" not in names:
         sys.exit("agent_theta_leak: the profile's observation has no history (sim.observation.history: 0)")
     thr, brk, newest = names.index(APPLIED_NAMES[0]), names.index(APPLIED_NAMES[1]), names.index("command_1_ago")
-    paper = [i for i in range(4)]  # ego speed, previous action, d_rel, v_rel (θ left out)
+    paper = [i for i in range(N_BASE_OBS) if i != THETA]  # ego speed, previous action, d_rel, v_rel
     history = [i for i in range(len(names)) if i != THETA]
     no_pedals = [i for i in history if names[i] not in APPLIED_NAMES]  # the commands without the pedals
     EGO_V, D_REL = OBS_NAMES.index("ego_speed"), OBS_NAMES.index("d_rel")  # noqa: N806
@@ -113,6 +115,8 @@ def main() -> None:
     half = np.arange(len(ids)) % 2 == 0  # probe fitted on even scenarios, scored on odd ones
     rows = []
     for spec in args.policy:
+        if "=" not in spec or not Path(spec.split("=", 1)[1]).is_dir():
+            sys.exit(f"agent_theta_leak: {spec!r}: expected NAME=DIR, DIR a policy's artefact directory")
         name, path = spec.split("=", 1)
         policy = greedy_from(path, cfg)
         parts = []
@@ -145,8 +149,12 @@ def main() -> None:
             probe.fit(X[train][:, cols], y[train])
             scores[label] = probe.predict_proba(X[:, cols])[:, 1]
         test = ~train
-        row = {"policy": name, "steps": int(test.sum()), "drowsy_share": round(float(y[test].mean()), 3),
-               "changing_share": round(float(np.nanmean(moving[test])), 3)}
+        row = {
+            "policy": name,
+            "steps": int(test.sum()),
+            "drowsy_share": round(float(y[test].mean()), 3),
+            "changing_share": round(float(np.nanmean(moving[test])), 3),
+        }
         for label, s in scores.items():
             row[f"auc_{label}"] = round(auc(y[test], s[test]), 3)
             row[f"auc_{label}_at_cut"] = round(auc(y[test & at_cut], s[test & at_cut]), 3)
