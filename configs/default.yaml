@@ -421,9 +421,10 @@ agent:
   gradient_steps: 1          # updates per train_every
   target_sync: 500           # gradient updates between hard target-network copies
   loss: huber                # huber (default: robust to the -500 collision targets) | mse (paper)
-  # beyond the paper (1: off, the paper's one-step target): n-step returns, up to n rewards of a
-  # slot's own steps, then γ^n max Q (README, "Making the agent learn" 18.)
-  n_step: 1
+  # beyond the paper (1: the paper's one-step target): n-step returns, up to n rewards of a
+  # slot's own steps, then γ^n max Q. 10 decisions span the drowsy delay; chosen on tuning
+  # scenarios (README, "Making the agent learn" 18., 21.)
+  n_step: 10
   # beyond the paper (0: off): advantage learning's α (Bellemare et al. 2016), the TD target less
   # α (max_b Q_target(s, b) - Q_target(s, a)): a wider gap between the best action and the rest
   # (README, "Making the agent learn" 17.: after a cut-in the six Q-values lay within 0.9)

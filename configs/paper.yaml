@@ -45,6 +45,7 @@ agent:
   gamma: 0.9                 # the paper's discount
   lr: 0.001                  # not stated by the paper; the reproduction's measured value
   select_every: 0            # the paper exports its last network
+  n_step: 1                  # the paper's one-step TD target
   demonstrations:
     episodes: 0              # no demonstrations: the paper's guided exploration only
 evaluate:
