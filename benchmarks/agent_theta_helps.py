@@ -42,11 +42,12 @@ def onset_provider(cfg, kinds: list[str], lead_s: float, shown: str = "truth"):
 
     def provider(seed: int, condition: str):
         theta = np.zeros(n, dtype=np.int8)
-        if condition == "drowsy":
-            onset = draw_scenario(seed, cfg, kinds).event_time_s - lead_s
-            theta[max(0, int(np.ceil(onset / step_s - 1e-9))) :] = 1
+        if condition != "drowsy":
+            return theta, theta.copy()
+        onset = draw_scenario(seed, cfg, kinds).event_time_s - lead_s
+        theta[max(0, int(np.ceil(onset / step_s - 1e-9))) :] = 1
         observed = {"truth": theta.copy(), "never": np.zeros(n, np.int8), "always": np.ones(n, np.int8)}[shown]
-        return observed if condition == "drowsy" else theta.copy(), theta
+        return observed, theta
 
     return provider
 

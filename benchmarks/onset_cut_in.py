@@ -58,6 +58,7 @@ def main() -> None:
 
     from pipelines.agents.policy import greedy_from
     from pipelines.seeds import scenario_ids
+    from pipelines.sim.scenarios import draw_scenario, suite_kinds
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pair", action="append", required=True, metavar="SEED=DD_DIR,BLIND_DIR")
@@ -67,20 +68,18 @@ def main() -> None:
     args = ap.parse_args()
     if not np.isfinite(args.onset_before_event) or args.onset_before_event < 0:
         ap.error("--onset-before-event: expected seconds >= 0")
+    arms = []
+    for spec in args.pair:
+        seed, _, dirs = spec.partition("=")
+        if dirs.count(",") != 1 or not all(Path(d).is_dir() for d in dirs.split(",")):
+            ap.error(f"--pair {spec!r}: expected SEED=DD_DIR,BLIND_DIR, two policy artefact directories")
+        arms += [(seed, arm, path) for arm, path in zip(("dd-dqn", "blind"), dirs.split(","))]
     cfg = load_config(None)
-    from pipelines.sim.scenarios import draw_scenario, suite_kinds
-
     kinds = suite_kinds(cfg, "stress")
     # the same cut-ins agent_theta_helps.py plays: the stress suite's tuning draws that are cut-ins
     ids = [i for i in scenario_ids("tuning", cfg.seed, args.scenarios) if draw_scenario(i, cfg, kinds).kind == "cut_in"]
     provider = onset_provider(cfg, ["cut_in"], args.onset_before_event)
-    parts = []
-    for spec in args.pair:
-        seed, _, dirs = spec.partition("=")
-        if dirs.count(",") != 1:
-            ap.error(f"--pair {spec!r}: expected SEED=DD_DIR,BLIND_DIR")
-        for arm, path in zip(("dd-dqn", "blind"), dirs.split(",")):
-            parts.append(drive(cfg, greedy_from(path, cfg), ids, provider).assign(seed=seed, arm=arm))
+    parts = [drive(cfg, greedy_from(path, cfg), ids, provider).assign(seed=seed, arm=arm) for seed, arm, path in arms]
     df = pd.concat(parts, ignore_index=True)
     wide = df.pivot_table(index=["seed", "scenario"], columns="arm", values="collision").astype(bool)
     groups = {
