@@ -46,7 +46,7 @@ def onset_provider(cfg, kinds: list[str], lead_s: float, shown: str = "truth"):
             return theta, theta.copy()
         onset = draw_scenario(seed, cfg, kinds).event_time_s - lead_s
         theta[max(0, int(np.ceil(onset / step_s - 1e-9))) :] = 1
-        observed = {"truth": theta.copy(), "never": np.zeros(n, np.int8), "always": np.ones(n, np.int8)}[shown]
+        observed = theta.copy() if shown == "truth" else np.full(n, shown == "always", dtype=np.int8)
         return observed, theta
 
     return provider
