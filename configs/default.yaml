@@ -386,6 +386,11 @@ sim:
     jerk_only_when_safe: true     # not while required_decel sees danger (emergency braking is not discomfort)
     jerk_gate_hold_s: 0.0    # the gate stays shut this long after the last danger step (0: it opens at once)
     throttle_change: 0.0     # beyond the paper (0: off): the paper's beta for the throttle, per unit |delta throttle|
+    # beyond the paper (0: off): IDM's dynamic gap in the reward's band. While closing in, d_min
+    # grows by v x v_rel / (2 approach_decel_mps2) (IDM's v dv / 2 sqrt(ab); 2.24 is the baselines'
+    # sqrt(max_accel x comfortable_decel)), so unsafe_distance prices a fast approach before any
+    # danger: the full-throttle catch-up behind 1.'s and 21.'s drowsy cut-in failures (README 22.)
+    approach_decel_mps2: 0.0
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:

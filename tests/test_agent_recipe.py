@@ -572,6 +572,8 @@ def test_a_resumed_run_keeps_the_theta_masks_of_the_episodes_in_flight():
         ({"sim": {"reward": {"drowsy_band_always": "no"}}}, "sim.reward.drowsy_band_always"),
         ({"sim": {"observation": {"reaction_cue_s": True}}}, "sim.observation.reaction_cue_s"),
         ({"sim": {"reward": {"jerk_gate_hold_s": float("inf")}}}, "sim.reward.jerk_gate_hold_s"),
+        ({"sim": {"reward": {"approach_decel_mps2": -2.0}}}, "sim.reward.approach_decel_mps2"),
+        ({"sim": {"reward": {"approach_decel_mps2": float("inf")}}}, "sim.reward.approach_decel_mps2"),
         ({"sim": {"reward": {"jerk_scale_mps3": float("inf")}}}, "sim.reward.jerk_scale_mps3"),
         ({"sim": {"reward": {"required_decel_from": 1.5}}}, "sim.reward.required_decel_from"),
         ({"sim": {"reward": {"required_decel_from": float("nan")}}}, "sim.reward.required_decel_from"),

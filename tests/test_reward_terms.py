@@ -102,3 +102,25 @@ def test_collision_and_completion():
     sim = BatchedSimulator(CFG, 1)
     terms, g, _, term, trunc = step_from(v=20.0, gap=45.0, lead_v=20.0, action=COAST, t=sim.n_decisions - 1)
     assert trunc and not term and terms["completion"] == RW["completion_bonus"] == 100.0
+
+
+def test_approach_decel_makes_a_fast_approach_too_close_by_idms_dynamic_gap():
+    """sim.reward.approach_decel_mps2 (IDM's v dv / 2 sqrt(ab)): 50 m behind a lead 6 m/s slower
+    at 20 m/s is inside the static band (d_min 40 m, d_max 50 m) and pays safe_distance; with the
+    term d_min grows by 20 x 6 / (2 x 2.24) = 26.8 m, so the same step is unsafe. The same gap at
+    the lead's speed is not closing and keeps the static band; catch_up keeps it too."""
+    ad = 2.24
+    on = load_config(None, {"sim": {"reward": {"drowsy_band_always": False, "approach_decel_mps2": ad}}})
+    static, g, v, _, _ = step_from(v=20.0, gap=49.0, lead_v=14.0, action=COAST)
+    lo, hi = band(v)
+    assert lo <= g <= hi and static["safe_distance"] == 2.0 and static["unsafe_distance"] == 0.0
+    fast, g, v, _, _ = step_from(v=20.0, gap=49.0, lead_v=14.0, action=COAST, cfg=on)
+    assert g < lo + v * (v - 14.0) / (2 * ad)  # by hand: the dynamic d_min
+    assert fast["unsafe_distance"] == -2.0 and fast["safe_distance"] == 0.0
+    # no closing, no growth: the static band's verdict
+    level, *_ = step_from(v=20.0, gap=45.0, lead_v=20.0, action=COAST, cfg=on)
+    assert level["safe_distance"] == 2.0 and level["unsafe_distance"] == 0.0
+    # catch_up is paid on the static d_max, the same with the term on or off
+    far_off, *_ = step_from(v=20.0, gap=90.0, lead_v=14.0, action=COAST, prev_excess=41.0)
+    far_on, *_ = step_from(v=20.0, gap=90.0, lead_v=14.0, action=COAST, prev_excess=41.0, cfg=on)
+    assert far_on["catch_up"] == pytest.approx(far_off["catch_up"]) and far_on["catch_up"] != 0.0

@@ -126,6 +126,13 @@ def validate(cfg: Settings) -> None:
         "throttle_change",
     ):
         require(s.reward[key] >= 0, f"sim.reward.{key}", "non-negative (it is a penalty weight)", s.reward[key])
+    ad = s.reward.approach_decel_mps2
+    require(
+        ad >= 0 and math.isfinite(ad),
+        "sim.reward.approach_decel_mps2",
+        "a non-negative deceleration in m/s^2 (0: off)",
+        ad,
+    )
     js = s.reward.jerk_scale_mps3
     _seconds(s.reward.jerk_gate_hold_s, "sim.reward.jerk_gate_hold_s", "")
     require(js > 0 and math.isfinite(js), "sim.reward.jerk_scale_mps3", "a positive number of m/s^3", js)

@@ -55,6 +55,7 @@ class RW(IntEnum):
     throttle_change = 23
     jerk_gate_hold_s = 24
     drowsy_band_always = 25
+    approach_decel_mps2 = 26
 
 
 # the six actions of the paper: (throttle, brake pressure)
@@ -190,14 +191,21 @@ def _advance(
         # collision). The paper's terms pay alike for braking now and braking too late after a
         # cut-in; this one grows every step the closing goes on (0 disables it).
         closing = v - lv
+        # beyond the paper (0: off): IDM's dynamic gap (Treiber, Hennecke & Helbing 2000), the
+        # reward's d_min grows by v x closing / (2 approach_decel_mps2) while closing in, so a
+        # fast approach is already "too close" at a gap that would be safe to follow at. Only
+        # unsafe_distance / safe_distance see it: catch_up and lagging keep the static band,
+        # which does not move when the agent speeds up (else catch_up would pay for closing faster)
+        ad = rw[RW.approach_decel_mps2]
+        lo_dyn = lo_r + (v * closing / (2.0 * ad) if ad > 0 and closing > 0 else 0.0)
         need = closing * closing / (2.0 * max(g, 0.1)) / mu_g if closing > 0 else 0.0
         danger = max(need - rw[RW.required_decel_from], 0.0)
         gentle_ok = rw[RW.smooth_only_when_safe] == 0 or danger == 0
         trunc = t[b] >= n_decisions and not hit
         terms[TERM.collision, b] = -rw[RW.collision] * hit
         terms[TERM.pressure_change, b] = -rw[RW.pressure_change] * dp
-        terms[TERM.unsafe_distance, b] = -rw[RW.unsafe_distance] * (g < lo_r)
-        terms[TERM.safe_distance, b] = rw[RW.safe_distance] * (lo_r <= g <= hi_r)
+        terms[TERM.unsafe_distance, b] = -rw[RW.unsafe_distance] * (g < lo_dyn)
+        terms[TERM.safe_distance, b] = rw[RW.safe_distance] * (lo_dyn <= g <= hi_r)
         terms[TERM.smooth_braking, b] = rw[RW.smooth_braking] * (
             brk_cmd > 0 and dp <= rw[RW.smooth_threshold] and lv - v < 0 and gentle_ok
         )

@@ -173,6 +173,7 @@ class SimRewardSettings(Section):
     jerk_only_when_safe: bool
     jerk_gate_hold_s: float
     throttle_change: float
+    approach_decel_mps2: float
 
 
 @dataclass(frozen=True)
