@@ -389,8 +389,9 @@ sim:
     # beyond the paper (0: off): IDM's dynamic gap in the reward's band. While closing in, d_min
     # grows by v x v_rel / (2 approach_decel_mps2) (IDM's v dv / 2 sqrt(ab); 2.24 is the baselines'
     # sqrt(max_accel x comfortable_decel)), so unsafe_distance prices a fast approach before any
-    # danger: the full-throttle catch-up behind 1.'s and 21.'s drowsy cut-in failures (README 22.)
-    approach_decel_mps2: 0.0
+    # danger: the full-throttle catch-up behind 1.'s and 21.'s drowsy cut-in failures. Chosen by
+    # 22.'s rule on tuning scenarios (README, "Making the agent learn" 22.)
+    approach_decel_mps2: 2.24
   keep_up_fraction: 0.8      # our success also needs ego distance >= this x lead distance
 
 agent:

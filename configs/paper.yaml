@@ -10,6 +10,7 @@ sim:
     required_decel: 0.0
     smooth_only_when_safe: false
     jerk: 0.0                # no comfort term: the paper's beta on the brake pedal only
+    approach_decel_mps2: 0.0 # the paper's static band: no IDM dynamic gap
   observation:
     history: 0               # the paper's five observation columns
 synth:

@@ -219,10 +219,13 @@ def test_exported_policy_is_the_final_rounds_best(tmp_path):
 
 @pytest.mark.slow
 def test_quick_dd_dqn_learns(tmp_path):
-    # the learner on the default reward less its comfort term: an exploring agent's jerk charges
-    # (hundreds per episode) drown a 96-episode curve; the recipe with it: README 14.-15.
+    # the learner on the default reward less its comfort term and IDM's dynamic gap: an exploring
+    # agent's jerk charges (hundreds per episode) drown a 96-episode curve, and the guided phase's
+    # full-throttle approaches are charged unsafe_distance under the dynamic gap (a level shift of
+    # the early returns, not a slower learner); the recipe with both: README 14.-15., 22.
     cfg = load_config(None, {"agent": {"num_envs": 16, "learning_starts": 2000, "guided_episodes": 20,
-                                       "epsilon_decay_episodes": 40}, "sim": {"reward": {"jerk": 0.0}}})
+                                       "epsilon_decay_episodes": 40},
+                             "sim": {"reward": {"jerk": 0.0, "approach_decel_mps2": 0.0}}})
     c = DQNConfig.from_config(cfg, "dd-dqn", 0)
     torch.manual_seed(0)
     (state,) = train(Learner([c]), [VectorLongitudinalEnv(c.num_envs, cfg, seed=0)], episodes=96)

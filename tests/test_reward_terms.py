@@ -111,7 +111,8 @@ def test_approach_decel_makes_a_fast_approach_too_close_by_idms_dynamic_gap():
     the lead's speed is not closing and keeps the static band; catch_up keeps it too."""
     ad = 2.24
     on = load_config(None, {"sim": {"reward": {"drowsy_band_always": False, "approach_decel_mps2": ad}}})
-    static, g, v, _, _ = step_from(v=20.0, gap=49.0, lead_v=14.0, action=COAST)
+    off = load_config(None, {"sim": {"reward": {"drowsy_band_always": False, "approach_decel_mps2": 0.0}}})
+    static, g, v, _, _ = step_from(v=20.0, gap=49.0, lead_v=14.0, action=COAST, cfg=off)
     lo, hi = band(v)
     assert lo <= g <= hi and static["safe_distance"] == 2.0 and static["unsafe_distance"] == 0.0
     fast, g, v, _, _ = step_from(v=20.0, gap=49.0, lead_v=14.0, action=COAST, cfg=on)
@@ -121,6 +122,6 @@ def test_approach_decel_makes_a_fast_approach_too_close_by_idms_dynamic_gap():
     level, *_ = step_from(v=20.0, gap=45.0, lead_v=20.0, action=COAST, cfg=on)
     assert level["safe_distance"] == 2.0 and level["unsafe_distance"] == 0.0
     # catch_up is paid on the static d_max, the same with the term on or off
-    far_off, *_ = step_from(v=20.0, gap=90.0, lead_v=14.0, action=COAST, prev_excess=41.0)
+    far_off, *_ = step_from(v=20.0, gap=90.0, lead_v=14.0, action=COAST, prev_excess=41.0, cfg=off)
     far_on, *_ = step_from(v=20.0, gap=90.0, lead_v=14.0, action=COAST, prev_excess=41.0, cfg=on)
     assert far_on["catch_up"] == pytest.approx(far_off["catch_up"]) and far_on["catch_up"] != 0.0
