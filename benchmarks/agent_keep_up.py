@@ -17,6 +17,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from pipelines.agents.policy import greedy_from  # noqa: E402
@@ -38,6 +39,18 @@ def parse_recipe(text: str) -> tuple[str, list[Path]]:
     return name, paths
 
 
+def standstill(tr: dict, step_s: float):
+    """Per episode: the seconds the ego stands (below 0.2 m/s) while the lead drives (above 1 m/s)
+    and the gap is open (above the reward's d_max), and the mean brake it holds meanwhile (NaN
+    where it never does). The stand-still behind a car pulling away of README 22. and 23."""
+    still = (tr["ego_speed"] < 0.2) & (tr["lead_speed"] > 1.0) & (tr["gap"] > tr["d_max"])
+    seconds = still.sum(axis=0) * step_s
+    held = np.where(still, tr["brake"], 0.0).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        brake = np.where(still.any(axis=0), held / still.sum(axis=0), np.nan)
+    return seconds.round(3), brake.round(4)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--recipe", action="append", required=True, metavar="NAME=DIR[,DIR...]",
@@ -55,14 +68,17 @@ def main() -> None:
     rows = []
     for recipe, run, pol in players:
         for cond in ("drowsy", "alert"):
-            d = pd.DataFrame(run_episodes(cfg, pol, ids, cond, None, PAPER_KINDS)[0])
+            played, tr = run_episodes(cfg, pol, ids, cond, None, PAPER_KINDS, keep_traces=len(ids))
+            d = pd.DataFrame(played)
+            d["standstill_s"], d["brake_at_standstill"] = standstill(tr, cfg.sim.dt * cfg.sim.decision_every)
             d["recipe"], d["run"], d["condition"] = recipe, run, cond
             rows.append(d)
     df = pd.concat(rows, ignore_index=True)
     df["distance_ratio"] = df.ego_distance_m / df.lead_distance_m
     if args.out:
         df[["recipe", "run", "condition", "kind", "scenario_id", "collision", "success_paper", "kept_up",
-            "success_ours", "distance_ratio", "mean_following_distance_m", "rms_jerk"]].to_csv(args.out, index=False)
+            "success_ours", "distance_ratio", "mean_following_distance_m", "rms_jerk", "standstill_s",
+            "brake_at_standstill"]].to_csv(args.out, index=False)
     pd.set_option("display.width", 200)
     g = df.groupby(["recipe", "condition", "kind"], sort=False)
     table = pd.DataFrame({"n": g.size(), "success_paper %": (100 * g.success_paper.mean()).round(2),
@@ -76,6 +92,10 @@ def main() -> None:
         print("\nepisodes that did not keep up: ego distance / lead distance")
         print(short.groupby(["recipe", "condition", "kind"]).distance_ratio.describe()[["count", "min", "50%", "max"]]
               .round(3).to_string())
+        print("\nstanding still while the lead drives away (s): episodes short of keep-up / the others")
+        df["short"] = df.kept_up == 0
+        print(df.groupby(["recipe", "condition", "short"]).standstill_s.describe()[["count", "mean", "max"]]
+              .round(2).to_string())
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ it the detector flagged: missed (θ = 0 throughout), partly, fully. The question
 an agent that sees θ fail where θ misses, and does it gain where θ is right?
 
     .venv/bin/python benchmarks/agent_theta.py --policy dd-dqn=artifacts/agent/<key> ... \\
-        --policy blind=artifacts/agent/<key> [--baselines] [--scenarios 1000] [--out theta.csv]
+        --policy blind=artifacts/agent/<key> [--baselines] [--scenarios 1000] [--skip 0] [--out theta.csv]
 """
 
 from __future__ import annotations
@@ -107,14 +107,20 @@ def main() -> None:
     ap.add_argument("--timelines", default=None, metavar="DIR",
                     help="a timelines artefact to take θ from (default: resolved in --artifacts)")
     ap.add_argument("--scenarios", type=int, default=1000)
+    ap.add_argument("--skip", type=int, default=0,
+                    help="score tuning scenarios SKIP .. SKIP+SCENARIOS-1 (fresh ones for a confirmation)")
     ap.add_argument("--part", default="train", choices=["train"], help="the drivers' half θ comes from")
     ap.add_argument("--artifacts", default="artifacts")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
+    if args.scenarios < 1:
+        sys.exit(f"error: --scenarios {args.scenarios}: expected a positive count")
+    if args.skip < 0:
+        sys.exit(f"error: --skip {args.skip}: expected a count >= 0")
     cfg = load_config(None, parse_sets(args.set))
     provider = provider_for(cfg, args.artifacts, args.part, args.timelines)
-    ids = scenario_ids("tuning", cfg.seed, args.scenarios)
+    ids = scenario_ids("tuning", cfg.seed, args.skip + args.scenarios)[args.skip :]
     frames = []
     for spec in args.policy:
         name, _, path = spec.partition("=")
