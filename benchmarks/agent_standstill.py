@@ -98,21 +98,27 @@ def main() -> None:
     seen = np.stack(rec.seen)
     n = min(seen.shape[0], tr["ego_speed"].shape[0])
     still = ((tr["ego_speed"] < 0.2) & (tr["lead_speed"] > 1.0) & (tr["gap"] > tr["d_max"]))[:n]
-    x = torch.from_numpy(np.ascontiguousarray(seen[:n][still]))
-    print(f"\n{int(still.sum())} stand-still decisions in {int(still.any(axis=0).sum())} episodes")
-    if not still.any():
-        return
-    brake, throttle = float(tr["brake"][:n][still].mean()), float(tr["throttle"][:n][still].mean())
-    print(f"applied there: brake {brake:.2f}, throttle {throttle:.2f} (means)")
-    out = []
-    for name, pol in [(run.name, agent)] + [(name, greedy_from(str(p), cfg)) for name, p in others]:
-        with torch.no_grad():
-            q = pol._q(x).numpy()
-        share = np.bincount(q.argmax(1), minlength=len(ACTION_NAMES)) / len(q)
-        for a, label in enumerate(ACTION_NAMES):
-            out.append({"policy": name, "action": label, "mean Q": round(float(q[:, a].mean()), 2),
-                        "argmax share": round(float(share[a]), 3)})
-    print(pd.DataFrame(out).pivot(index="action", columns="policy").reindex(ACTION_NAMES).to_string())
+    # every drowsy start from rest stands a few decisions while the delay holds the first throttle
+    # back: the short episodes' stand-still decisions apart from the others'
+    is_short = np.isin(np.asarray(ids), short)
+    nets = [(run.name, agent)] + [(name, greedy_from(str(p), cfg)) for name, p in others]
+    for label, cols in (("episodes short of keep-up", is_short), ("the other episodes", ~is_short)):
+        mask = still & cols[None, :]
+        print(f"\n{label}: {int(mask.sum())} stand-still decisions in {int(mask.any(axis=0).sum())} episodes")
+        if not mask.any():
+            continue
+        brake, throttle = float(tr["brake"][:n][mask].mean()), float(tr["throttle"][:n][mask].mean())
+        print(f"applied there: brake {brake:.2f}, throttle {throttle:.2f} (means)")
+        x = torch.from_numpy(np.ascontiguousarray(seen[:n][mask]))
+        out = []
+        for name, pol in nets:
+            with torch.no_grad():
+                q = pol._q(x).numpy()
+            share = np.bincount(q.argmax(1), minlength=len(ACTION_NAMES)) / len(q)
+            for a, action in enumerate(ACTION_NAMES):
+                out.append({"policy": name, "action": action, "mean Q": round(float(q[:, a].mean()), 2),
+                            "argmax share": round(float(share[a]), 3)})
+        print(pd.DataFrame(out).pivot(index="action", columns="policy").reindex(ACTION_NAMES).to_string())
 
 
 if __name__ == "__main__":
