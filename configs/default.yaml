@@ -281,6 +281,12 @@ sim:
     emergency_decel: [7.0, 8.5]      # capped by mu g
     event_time_s: [8.0, 20.0]        # when the lead starts braking
     speed_limit_mps: 20.0            # IDM's desired speed in the paper suite
+    # beyond the paper (0: off): the share of paper-suite scenarios in which the ego starts held
+    # at rest by the brake (applied at 1.0, the previous command and every queued one brake 1.0),
+    # the state a stop behind a stopped car leaves; drawn per scenario on a stream of its own, so
+    # 0 leaves every scenario as it was. Meant for agent.training_scenario (README, "Making the
+    # agent learn" 23.: the stand-still behind a car that drives away).
+    braked_start_share: 0.0
     # --- stress suite: the ego follows at the lead's speed, gap = headway x speed; at the event a
     # new vehicle becomes the lead. The stops are a stopped vehicle revealed when the lead cuts out
     # (a lead braking at the ego's own mu g cannot make a 0.5 s delay decide against a 2 s headway).

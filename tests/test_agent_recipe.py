@@ -595,6 +595,10 @@ def test_a_resumed_run_keeps_the_theta_masks_of_the_episodes_in_flight():
         ({"agent": {"advantage_learning": -0.5}}, "agent.advantage_learning"),
         ({"agent": {"theta_false_alarm": "often"}}, "agent.theta_false_alarm"),
         ({"agent": {"theta_dropout": 0.6, "theta_false_alarm": 0.5}}, "agent.theta_false_alarm"),
+        ({"sim": {"scenario": {"braked_start_share": 1.5}}}, "sim.scenario.braked_start_share"),
+        ({"sim": {"scenario": {"braked_start_share": float("nan")}}}, "sim.scenario.braked_start_share"),
+        ({"sim": {"scenario": {"braked_start_share": True}}}, "sim.scenario.braked_start_share"),
+        ({"agent": {"training_scenario": {"braked_start_share": -0.2}}}, "agent.training_scenario.braked_start_share"),
     ],
 )
 def test_each_new_setting_is_checked_with_its_key(override, key):

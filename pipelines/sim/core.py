@@ -26,6 +26,7 @@ from .kernel import (  # noqa: F401  (the action table and reward terms: the sim
     ACTION_NAMES,
     ACTIONS,
     COAST,
+    FULL_BRAKE,
     FULL_THROTTLE,
     N_ACTIONS,
     N_TERMS,
@@ -245,6 +246,9 @@ class BatchedSimulator:
         self.cut_step[i], self.cut_frac[i] = lead_switch_step(sc, self.cfg), sc.new_lead_fraction
         self.prev_action[i] = COAST
         self.history[i] = COAST
+        if sc.braked_start:  # held at rest by the brake, as a stop leaves the car: applied, commanded and queued
+            self.brk[i], self.prev_brake_cmd[i] = 1.0, 1.0
+            self.prev_action[i] = self.history[i] = FULL_BRAKE
         self.lead_v[i] = episode.lead_v
         self.theta_det[i] = episode.theta_detected
         self.theta_true[i] = episode.theta_true

@@ -63,6 +63,7 @@ ACTIONS = np.array([[0.0, 1.0], [0.0, 0.7], [0.0, 0.4], [0.0, 0.2], [0.0, 0.0], 
 ACTION_NAMES = ["brake 1.0", "brake 0.7", "brake 0.4", "brake 0.2", "coast", "full throttle"]
 FULL_THROTTLE = 5
 COAST = 4
+FULL_BRAKE = 0
 N_ACTIONS = len(ACTIONS)
 
 

@@ -64,6 +64,7 @@ class Scenario:
     speed_limit_mps: float = 20.0
     new_lead_fraction: float = 0.0  # stress suite: at the event a new lead appears at this fraction of the gap
     new_lead_slower_mps: float = 0.0  # ... this much slower than the lead it replaces
+    braked_start: bool = False  # paper suite: the ego starts held at rest by the brake (braked_start_share)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -116,6 +117,13 @@ def validate(cfg: Settings) -> None:
     ):
         _check_range(s[key], f"sim.scenario.{key}")
     require(s.speed_limit_mps > 0, "sim.scenario.speed_limit_mps", "positive", s.speed_limit_mps)
+    share = s.braked_start_share
+    require(
+        isinstance(share, (int, float)) and not isinstance(share, bool) and 0.0 <= share <= 1.0,
+        "sim.scenario.braked_start_share",
+        "a share in [0, 1] (0: off)",
+        share,
+    )
     for fam in ("highway_stop", "cut_in", "low_friction_stop"):
         f = s[fam]
         _check_range(f["headway_s"], f"sim.scenario.{fam}.headway_s", strict=True)
@@ -241,6 +249,7 @@ def draw_scenario(seed: int, cfg: Settings, kinds: list[str] | None = None) -> S
         "emergency_stop": s.emergency_decel,
         "stop_and_go": s.hard_decel,
     }.get(kind, [0.0, 0.0])
+    share = s.braked_start_share
     return Scenario(
         seed=int(seed),
         kind=kind,
@@ -251,6 +260,8 @@ def draw_scenario(seed: int, cfg: Settings, kinds: list[str] | None = None) -> S
         event_time_s=round(float(rng.uniform(*s.event_time_s)), 3),
         mu=float(cfg.sim.road.mu),
         speed_limit_mps=float(s.speed_limit_mps),
+        # a stream of its own: with the share at 0 no draw is made and every scenario is as before
+        braked_start=bool(share > 0 and np.random.default_rng([seed, 779]).uniform() < share),
     )
 
 

@@ -91,6 +91,7 @@ class SimScenarioSettings(Section):
     emergency_decel: list
     event_time_s: list
     speed_limit_mps: float
+    braked_start_share: float
     highway_stop: SimScenarioHighwayStopSettings
     cut_in: SimScenarioCutInSettings
     low_friction_stop: SimScenarioLowFrictionStopSettings
