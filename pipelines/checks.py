@@ -290,6 +290,7 @@ DOMAINS: tuple[tuple[str, str], ...] = (
     ("sim.scenario.*.speed_limit_margin_mps", "nonneg"),
     ("sim.scenario.lead_max_accel", "positive"),
     ("sim.scenario.speed_limit_mps", "positive"),
+    ("sim.scenario.braked_start_share", "unit"),
     ("sim.scenario.*", "positive_pair"),
     ("sim.decision_every", "positive_int"),
     ("sim.observation.history", "count"),
