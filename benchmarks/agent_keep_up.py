@@ -39,11 +39,17 @@ def parse_recipe(text: str) -> tuple[str, list[Path]]:
     return name, paths
 
 
+def standing_still(tr: dict) -> np.ndarray:
+    """Per decision and episode: the ego stands (below 0.2 m/s) while the lead drives (above 1 m/s)
+    and the gap is open (above the reward's d_max)."""
+    return (tr["ego_speed"] < 0.2) & (tr["lead_speed"] > 1.0) & (tr["gap"] > tr["d_max"])
+
+
 def standstill(tr: dict, step_s: float):
     """Per episode: the seconds the ego stands (below 0.2 m/s) while the lead drives (above 1 m/s)
     and the gap is open (above the reward's d_max), and the mean brake it holds meanwhile (NaN
     where it never does). The stand-still behind a car pulling away of README 22. and 23."""
-    still = (tr["ego_speed"] < 0.2) & (tr["lead_speed"] > 1.0) & (tr["gap"] > tr["d_max"])
+    still = standing_still(tr)
     seconds = still.sum(axis=0) * step_s
     held = np.where(still, tr["brake"], 0.0).sum(axis=0)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import torch  # noqa: E402
+from agent_keep_up import standing_still  # noqa: E402
 
 from pipelines.agents.policy import greedy_from  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
@@ -97,7 +98,7 @@ def main() -> None:
     # 2. the values at the stand-still decisions
     seen = np.stack(rec.seen)
     n = min(seen.shape[0], tr["ego_speed"].shape[0])
-    still = ((tr["ego_speed"] < 0.2) & (tr["lead_speed"] > 1.0) & (tr["gap"] > tr["d_max"]))[:n]
+    still = standing_still(tr)[:n]
     # every drowsy start from rest stands a few decisions while the delay holds the first throttle
     # back: the short episodes' stand-still decisions apart from the others'
     is_short = np.isin(np.asarray(ids), short)
