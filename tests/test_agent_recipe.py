@@ -195,6 +195,28 @@ def test_catch_up_pays_behind_a_moving_lead_only_when_switched():
     assert step_from(cfg_with(catch_up_moving_only=True), **behind_moving)[0]["catch_up"] > 0.0
 
 
+def test_catch_up_margin_moves_where_catch_up_starts_paying():
+    """catch_up_margin_m: catch_up pays for the gap closed beyond d_max + the margin only. Closing
+    at 5 m/s on a moving lead: 5 m beyond d_max it pays with no margin and nothing with 10 m; 40 m
+    beyond it pays the same metres either way (README 23.: the far cruise)."""
+    rw = cfg_with()["sim"]["reward"]
+    v = 20.0
+    d_max = max(rw["d_min_floor_m"], (rw["headway_s"] + rw["drowsy_headway_s"]) * v) + rw["buffer_m"]
+    assert rw["drowsy_band_always"] and rw["catch_up_margin_m"] == 0.0  # the default: from d_max
+    for beyond, margin_pays in ((5.0, False), (40.0, True)):
+        paid = {}
+        for margin in (0.0, 10.0):
+            prev = max(beyond - margin, 0.0)
+            terms, _, _ = step_from(cfg_with(catch_up=2.0, catch_up_margin_m=margin), v=v, gap=d_max + beyond,
+                                    lead_v=15.0, action=COAST, prev_excess=prev)
+            paid[margin] = terms["catch_up"]
+        assert paid[0.0] > 0.0
+        if margin_pays:
+            assert paid[10.0] == pytest.approx(paid[0.0], rel=1e-9)
+        else:
+            assert paid[10.0] == 0.0
+
+
 def test_observation_history_is_the_pending_actions_and_the_applied_actuators():
     cfg = load_config(None, {"sim": {"observation": {"history": 12}, "drowsiness": {"delay_s": 0.5}}})
     names = observation_names(12)
@@ -579,6 +601,7 @@ def test_a_resumed_run_keeps_the_theta_masks_of_the_episodes_in_flight():
         ({"sim": {"reward": {"required_decel_from": float("nan")}}}, "sim.reward.required_decel_from"),
         ({"sim": {"reward": {"smooth_only_when_safe": "yes"}}}, "sim.reward.smooth_only_when_safe"),
         ({"sim": {"reward": {"catch_up_moving_only": 1}}}, "sim.reward.catch_up_moving_only"),
+        ({"sim": {"reward": {"catch_up_margin_m": "far"}}}, "sim.reward.catch_up_margin_m"),
         ({"agent": {"demonstrations": {"expert": "human"}}}, "agent.demonstrations.expert"),
         ({"agent": {"demonstrations": {"episodes": -3}}}, "agent.demonstrations.episodes"),
         ({"agent": {"demonstrations": {"episodes": 10, "batch_fraction": 1.0}}}, "agent.demonstrations.batch_fraction"),

@@ -256,10 +256,11 @@ class BatchedSimulator:
             self.sense(np.array([i]))
 
     def _excess(self, gap, v, impaired: bool = False):
-        """How far the gap lies beyond the reward's d_max (0 inside or below the band)."""
+        """How far the gap lies beyond the reward's d_max + catch_up_margin_m (0 inside or below)."""
         rw = self.cfg.sim.reward
         headway = rw.headway_s + rw.drowsy_headway_s * (impaired or rw.drowsy_band_always)
-        return np.maximum(gap - (np.maximum(rw.d_min_floor_m, headway * v) + rw.buffer_m), 0.0)
+        far = np.maximum(rw.d_min_floor_m, headway * v) + rw.buffer_m + rw.catch_up_margin_m
+        return np.maximum(gap - far, 0.0)
 
     def gap(self) -> np.ndarray:
         return self.lead_x - self.ego_x - self.cfg.sim.vehicle.length_m

@@ -56,6 +56,7 @@ class RW(IntEnum):
     jerk_gate_hold_s = 24
     drowsy_band_always = 25
     approach_decel_mps2 = 26
+    catch_up_margin_m = 27
 
 
 # the six actions of the paper: (throttle, brake pressure)
@@ -185,7 +186,8 @@ def _advance(
         band = 1.0 if rw[RW.drowsy_band_always] != 0 or impaired[b] else 0.0
         lo_r = max(rw[RW.d_min_floor_m], (rw[RW.headway_s] + rw[RW.drowsy_headway_s] * band) * v)
         hi_r = lo_r + rw[RW.buffer_m]
-        excess = max(g - hi_r, 0.0)
+        # catch_up_margin_m (0: from d_max): catch_up pays only for the gap beyond d_max + this
+        excess = max(g - hi_r - rw[RW.catch_up_margin_m], 0.0)
         dp = abs(brk_cmd - prev_brake_cmd[b])
         # beyond the paper: the deceleration that still stops the closing in the gap left,
         # v_rel^2 / 2d, as a fraction of the road's mu g (1: only full braking avoids the

@@ -164,6 +164,7 @@ class SimRewardSettings(Section):
     lagging_margin_m: float
     catch_up: float
     catch_up_moving_only: bool
+    catch_up_margin_m: float
     drowsy_headway_s: float
     drowsy_band_always: bool
     required_decel: float
