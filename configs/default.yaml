@@ -367,9 +367,9 @@ sim:
     lagging_margin_m: 10.0   # (0 gives the paper's reward; without it the agent learns to hang back)
     catch_up: 2.0            # beyond the paper: per metre of gap beyond d_max closed in a step (0: paper)
     catch_up_moving_only: true    # true: catch_up only while the lead moves (as lagging); false pays for creeping up to a stopped car
-    # beyond the paper (0: from d_max): catch_up pays only for gap closed beyond d_max + this, e.g.
-    # lagging_margin_m's 10, where lagging charges: the far cruise's catch-up without a pull
-    # towards the band's edge while following (README, "Making the agent learn" 23.)
+    # beyond the paper (0: from d_max): catch_up pays only for gap closed beyond d_max + this (e.g.
+    # lagging_margin_m's 10, where lagging charges). Measured with catch_up 4.0 and not adopted:
+    # it kept the far cruise up and cost the hard cut-ins more (README, "Making the agent learn" 23.)
     catch_up_margin_m: 0.0
     # beyond the paper (0: the paper's band): while the executed actions are delayed, the reward's
     # d_min / d_max grow by this x v (the two-second rule budgets a reaction time; a drowsy one is
