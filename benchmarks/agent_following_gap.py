@@ -16,22 +16,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from pipelines.agents.policy import greedy_from  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.rollout import run_episodes  # noqa: E402
 from pipelines.seeds import scenario_ids  # noqa: E402
+from pipelines.sim.core import reward_d_max  # noqa: E402
 from pipelines.sim.scenarios import STRESS_KINDS  # noqa: E402
-
-
-def reward_d_max(cfg, ego_speed: np.ndarray, impaired: np.ndarray) -> np.ndarray:
-    """The reward's d_max per decision: the drowsy band while the actions are delayed (or always,
-    with ``drowsy_band_always``), without IDM's dynamic gap (which ``catch_up`` does not see)."""
-    rw = cfg.sim.reward
-    headway = rw.headway_s + rw.drowsy_headway_s * (impaired | bool(rw.drowsy_band_always))
-    return np.maximum(rw.d_min_floor_m, headway * ego_speed) + rw.buffer_m
 
 
 def main() -> None:
@@ -56,7 +48,7 @@ def main() -> None:
                                   keep_traces=len(ids))
         d = pd.DataFrame(played)
         moving = tr["ego_speed"] > 0.5
-        d_max = reward_d_max(cfg, tr["ego_speed"], tr["theta_true"].astype(bool))
+        d_max = reward_d_max(cfg.sim.reward, tr["ego_speed"], tr["theta_true"].astype(bool))
         for kind in STRESS_KINDS:
             m = moving & (d.kind == kind).to_numpy()[None, :]
             gap, band = tr["gap"][m], d_max[m]

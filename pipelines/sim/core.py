@@ -167,6 +167,14 @@ class Episode:
     theta_true: np.ndarray
 
 
+def reward_d_max(rw, v, impaired=False):
+    """The reward's static d_max at ego speed ``v``: the drowsy band while the actions are delayed
+    (``impaired``, a flag or one per decision) or always (``drowsy_band_always``), without IDM's
+    dynamic gap, which only unsafe_distance / safe_distance see (the kernel's ``hi_r``)."""
+    headway = rw.headway_s + rw.drowsy_headway_s * (np.asarray(impaired) | bool(rw.drowsy_band_always))
+    return np.maximum(rw.d_min_floor_m, headway * v) + rw.buffer_m
+
+
 class BatchedSimulator:
     def __init__(self, cfg: Settings, batch: int, seed: int = 0):
         validate(cfg)
@@ -258,9 +266,7 @@ class BatchedSimulator:
     def _excess(self, gap, v, impaired: bool = False):
         """How far the gap lies beyond the reward's d_max + catch_up_margin_m (0 inside or below)."""
         rw = self.cfg.sim.reward
-        headway = rw.headway_s + rw.drowsy_headway_s * (impaired or rw.drowsy_band_always)
-        far = np.maximum(rw.d_min_floor_m, headway * v) + rw.buffer_m + rw.catch_up_margin_m
-        return np.maximum(gap - far, 0.0)
+        return np.maximum(gap - (reward_d_max(rw, v, impaired) + rw.catch_up_margin_m), 0.0)
 
     def gap(self) -> np.ndarray:
         return self.lead_x - self.ego_x - self.cfg.sim.vehicle.length_m
