@@ -315,7 +315,11 @@ sim:
       speed_limit_margin_mps: 12.0
   radar:
     mode: noisy              # noisy | ideal (ground truth, for ablations)
-    range_m: 100.0
+    # 200 m: a long-range automotive radar's reach (Continental ARS 408's far beam 250 m); CARLA's
+    # default and the paper's profile, 100 m. Within 100 m the lead is read as before; beyond it the
+    # out-of-range reading (d_rel = range, v_rel 0) hid a lead pulling away, where the slowest
+    # cruises fell behind (README, "Making the agent learn" 23., *seeing past 100 m*)
+    range_m: 200.0
     horizontal_fov_deg: 30.0
     vertical_fov_deg: 30.0
     pitch_deg: 2.0
@@ -506,7 +510,10 @@ agent:
   # physics than it is scored on. Harder stops in training helped with theta = truth and hurt
   # with the detector's theta (5 seeds: drowsy collisions 60 vs 20 of 3000), so it is off
   # (README, "Making the agent learn", 9.). A profile's mapping replaces this one whole.
-  training_scenario: {}
+  # The default: one paper-suite training scenario in ten starts held at rest by the brake
+  # (sim.scenario.braked_start_share; exploring starts against the stand-still behind a car that
+  # drives away, README "Making the agent learn" 23.). The evaluation never sees it.
+  training_scenario: {braked_start_share: 0.1}
   smoothing: 10              # moving window of the reward curves (paper: current + 9 preceding)
 
 baselines:

@@ -13,6 +13,8 @@ sim:
     approach_decel_mps2: 0.0 # the paper's static band: no IDM dynamic gap
   observation:
     history: 0               # the paper's five observation columns
+  radar:
+    range_m: 100.0           # CARLA's radar default (the paper states no range)
 synth:
   subjects: 10
   trials: 2
@@ -47,6 +49,7 @@ agent:
   lr: 0.001                  # not stated by the paper; the reproduction's measured value
   select_every: 0            # the paper exports its last network
   n_step: 1                  # the paper's one-step TD target
+  training_scenario: {}      # the paper's scenarios in training: no braked starts
   demonstrations:
     episodes: 0              # no demonstrations: the paper's guided exploration only
 evaluate:
