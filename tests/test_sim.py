@@ -153,8 +153,13 @@ def test_radar_estimate_error_is_within_target():
     assert seen.mean() > 0.99
     err_d, err_v = d[seen] - gap[seen], v[seen] - (v_lead - v_ego)[seen]
     assert np.sqrt(np.mean(err_d ** 2)) <= 0.5 and np.sqrt(np.mean(err_v ** 2)) <= 0.3
-    d0, v0, seen0 = sense(np.full(10, 150.0), v_ego[:10], v_lead[:10], rng, cfg["sim"]["radar"], 0.05)
-    assert not seen0.any() and np.all(d0 == 100.0)  # no lead in range: nothing ahead
+    reach = cfg.sim.radar.range_m
+    d0, v0, seen0 = sense(np.full(10, reach + 50.0), v_ego[:10], v_lead[:10], rng, cfg["sim"]["radar"], 0.05)
+    assert not seen0.any() and np.all(d0 == reach) and np.all(v0 == 0.0)  # no lead in range: nothing ahead
+    far = rng.uniform(100.0, reach, 500)  # a long-range radar reads a lead beyond 100 m as it is
+    df, vf, seenf = sense(far, np.full(500, 20.0), np.full(500, 18.0), rng, cfg["sim"]["radar"], 0.05)
+    assert seenf.mean() > 0.99 and np.sqrt(np.mean((df[seenf] - far[seenf]) ** 2)) <= 0.5
+    assert np.sqrt(np.mean((vf[seenf] + 2.0) ** 2)) <= 0.3
     di, vi, _ = sense(gap[:5], v_ego[:5], v_lead[:5], rng, merge(cfg, {"sim": {"radar": {"mode": "ideal"}}}, "test").sim.radar, 0.05)
     assert np.array_equal(di, gap[:5])
 
