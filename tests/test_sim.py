@@ -118,6 +118,19 @@ def test_registered_env_passes_check_env_in_a_fresh_interpreter():
     assert f"({width},) Discrete(6)" in res.stdout
 
 
+def test_out_of_range_reading_lies_in_the_observation_box_for_a_long_range_radar():
+    from pipelines.sim.core import OBS_SCALE
+    from pipelines.sim.env import observation_space
+
+    for reach in (100.0, 200.0, 300.0):
+        cfg = load_config(None, {"sim": {"radar": {"range_m": reach, "mode": "ideal"}}})
+        d, v, seen = sense(np.array([reach + 50.0]), np.array([15.0]), np.array([20.0]), None, cfg.sim.radar, 0.05)
+        assert not seen[0] and d[0] == reach and v[0] == 0.0  # beyond range: the lead at the edge, no speed
+        box = observation_space(cfg)
+        assert box.high[2] >= d[0] / OBS_SCALE[2]
+    assert observation_space(load_config(None, {"sim": {"radar": {"range_m": 300.0}}})).high[2] == 3.0
+
+
 def test_dbscan_partitions_equal_sklearn_on_many_random_sets():
     rng = np.random.default_rng(0)
     for trial in range(300):

@@ -46,8 +46,11 @@ def observation_space(cfg: Settings | None = None) -> spaces.Box:
     columns (``sim.observation.history``) are applied actuator levels in [0, 1] and commands in
     [-1, 1]."""
     extra = len(observation_of(cfg) if cfg else OBS_NAMES) - N_BASE_OBS
+    base_high = OBS_HIGH.copy()
+    if cfg is not None:  # the out-of-range reading is d_rel = range: a radar beyond 200 m widens the box
+        base_high[2] = max(base_high[2], cfg.sim.radar.range_m / OBS_SCALE[2])
     low = np.concatenate([OBS_LOW, np.full(extra, -1.0)])
-    high = np.concatenate([OBS_HIGH, np.ones(extra)])
+    high = np.concatenate([base_high, np.ones(extra)])
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
 
 
