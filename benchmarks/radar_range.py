@@ -86,8 +86,8 @@ def main() -> None:
             m = (d.kind == kind).to_numpy()
             c, c0 = d.collision.to_numpy()[m], base.collision.to_numpy()[m]
             only_here, only_ref = int((c & ~c0).sum()), int((~c & c0).sum())
-            rows.append({"policy": policy, "condition": cond, "family": kind, "range_m": reach, "episodes": int(m.sum()),
-                         "collisions": int(c.sum()), f"fail only at {ref:g} m": only_ref,
+            rows.append({"policy": policy, "condition": cond, "family": kind, "range_m": reach,
+                         "episodes": int(m.sum()), "collisions": int(c.sum()), f"fail only at {ref:g} m": only_ref,
                          "fail only here": only_here, "p": round(sign_test(only_here, only_ref), 4)})
     print(f"\nbaselines on {args.scenarios} tuning stress scenarios, θ = truth, paired against {ref:g} m")
     print(pd.DataFrame(rows).to_string(index=False))
