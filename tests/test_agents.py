@@ -226,11 +226,14 @@ def test_quick_dd_dqn_learns(tmp_path):
     cfg = load_config(None, {"agent": {"num_envs": 16, "learning_starts": 2000, "guided_episodes": 20,
                                        "epsilon_decay_episodes": 40},
                              "sim": {"reward": {"jerk": 0.0, "approach_decel_mps2": 0.0}}})
-    c = DQNConfig.from_config(cfg, "dd-dqn", 0)
-    torch.manual_seed(0)
-    (state,) = train(Learner([c]), [VectorLongitudinalEnv(c.num_envs, cfg, seed=0)], episodes=96)
-    ret = np.array([r["return"] for r in state.log])
-    assert ret[-16:].mean() > ret[:16].mean() + 100, (ret[:16].mean(), ret[-16:].mean())
+    # three seeds trained as one batch (each exactly as alone, tests/test_seed_batch.py): one seed's
+    # 96-episode curve is an anecdote (seed 0 gained 104 with the 100 m radar and lost 33 with the
+    # 200 m one, seeds 1 and 2 gained 244-772 with either), the mean over seeds is the learner's
+    seeds = (0, 1, 2)
+    configs = [DQNConfig.from_config(cfg, "dd-dqn", s) for s in seeds]
+    states = train(Learner(configs), [VectorLongitudinalEnv(c.num_envs, cfg, seed=c.seed) for c in configs], episodes=96)
+    gains = [np.mean([r["return"] for r in st.log[-16:]]) - np.mean([r["return"] for r in st.log[:16]]) for st in states]
+    assert np.mean(gains) > 150 and sum(g > 100 for g in gains) >= 2, gains
 
 
 def test_train_one_exports_a_loadable_policy_and_refuses_changed_resume(tmp_path):

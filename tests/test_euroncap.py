@@ -107,8 +107,11 @@ def test_a_policy_that_never_brakes_hits_every_stationary_target_near_its_test_s
 def test_bad_euroncap_settings_are_refused():
     with pytest.raises(DrowsyError, match="ccrm_speeds_kmh.*above ccrm_target_kmh"):
         cfg_of(ccrm_speeds_kmh=[15, 30])
-    with pytest.raises(DrowsyError, match="inside the radar's range"):
-        cfg_of(start_ttc_s=8.0)
+    base = load_config(None)
+    fastest = max(base.evaluate.euroncap.ccrs_speeds_kmh) / 3.6
+    with pytest.raises(DrowsyError, match="inside the radar's range"):  # the fastest CCRs starts past the reach
+        cfg_of(start_ttc_s=1.2 * base.sim.radar.range_m / fastest)
+    cfg_of(start_ttc_s=0.9 * base.sim.radar.range_m / fastest)  # ... and just inside it is accepted
     with pytest.raises(DrowsyError, match="evaluate.euroncap.repeats"):
         cfg_of(repeats=0)
 

@@ -51,6 +51,9 @@ def _check_training_scenario(cfg: Settings) -> None:
         )
     if not ts:
         return
+    # sim.scenario itself first: a value the user wrote there is named there, not under the
+    # override that merely inherits it (the evaluation draws from sim.scenario as it is)
+    scenarios.__wrapped__(cfg)
     try:
         trained = training_config(cfg)
         _within_domains(plain(trained), _defaults(str(DEFAULT_CONFIG)))
