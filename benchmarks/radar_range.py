@@ -12,7 +12,6 @@ learn" 23. (*seeing past 100 m*) reads its output.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -27,6 +26,7 @@ from pipelines.seeds import scenario_ids  # noqa: E402
 from pipelines.sim.controllers import make_baseline  # noqa: E402
 from pipelines.sim.radar import sense  # noqa: E402
 from pipelines.sim.scenarios import STRESS_KINDS  # noqa: E402
+from pipelines.stats import mcnemar  # noqa: E402
 
 GAPS_M = (10.0, 30.0, 60.0, 80.0)
 V_EGO, V_LEAD = 30.0, 25.0
@@ -44,14 +44,6 @@ def estimate_error(cfg, draws: int) -> list[dict]:
                      "v_rel bias m/s": round(float(ve.mean()), 4), "v_rel sd m/s": round(float(ve.std()), 4),
                      "v_rel |err| p99": round(float(np.quantile(np.abs(ve), 0.99)), 3)})
     return rows
-
-
-def sign_test(a: int, b: int) -> float:
-    """Exact two-sided binomial p of a against b discordant pairs (McNemar's exact test)."""
-    n, k = a + b, min(a, b)
-    if n == 0:
-        return 1.0
-    return min(1.0, 2.0 * sum(math.comb(n, i) for i in range(k + 1)) / 2.0**n)
 
 
 def main() -> None:
@@ -85,10 +77,10 @@ def main() -> None:
         for kind in STRESS_KINDS:
             m = (d.kind == kind).to_numpy()
             c, c0 = d.collision.to_numpy()[m], base.collision.to_numpy()[m]
-            only_here, only_ref = int((c & ~c0).sum()), int((~c & c0).sum())
+            only_here, only_ref, p = mcnemar(c, c0)  # collided here only, at the reference only
             rows.append({"policy": policy, "condition": cond, "family": kind, "range_m": reach,
                          "episodes": int(m.sum()), "collisions": int(c.sum()), f"fail only at {ref:g} m": only_ref,
-                         "fail only here": only_here, "p": round(sign_test(only_here, only_ref), 4)})
+                         "fail only here": only_here, "p": round(p, 4)})
     print(f"\nbaselines on {args.scenarios} tuning stress scenarios, θ = truth, paired against {ref:g} m")
     print(pd.DataFrame(rows).to_string(index=False))
 
