@@ -425,10 +425,11 @@ agent:
   # On a GPU, set n_jobs: 1 and leave this 0 (one batch per network shape).
   seed_batch: 0
   # paper: 0.9. At 20 decisions/s that looks ~10 decisions (0.5 s) ahead, no further than the
-  # drowsy delay itself: a brake chosen now acts after the horizon has mostly decayed. 0.97
-  # (~1.7 s) against 0.95 on tuning scenarios of the training mix (one seed each; README,
-  # "Choosing the agent"). paper.yaml restores 0.9.
-  gamma: 0.97
+  # drowsy delay itself: a brake chosen now acts after the horizon has mostly decayed. 0.99
+  # (~5 s) against 0.97 (~1.7 s) by the rule of README "Making the agent learn" 23. on tuning
+  # scenarios, 5 seeds: at 0.97 a coast behind a lead pulling away never saw the catch-up's
+  # value, and one start from rest in 4000 fell short of keep-up. paper.yaml restores 0.9.
+  gamma: 0.99
   # 5e-4 against 1e-3 on tuning scenarios with the detector's θ, 5 training seeds: drowsy stress
   # collisions 20 against 62 of 3000, better on every seed (README, "Making the agent learn", 6.)
   lr: 0.0005
