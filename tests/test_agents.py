@@ -223,8 +223,11 @@ def test_quick_dd_dqn_learns(tmp_path):
     # agent's jerk charges (hundreds per episode) drown a 96-episode curve, and the guided phase's
     # full-throttle approaches are charged unsafe_distance under the dynamic gap (a level shift of
     # the early returns, not a slower learner); the recipe with both: README 14.-15., 22.
+    # γ 0.97, not the default 0.99: a 5 s horizon's values form over more than 96 episodes (at 0.99
+    # these seeds gained -54 / 41 / 258, at 0.97 they pass; with lr 0 they lose 47 / 207 / 64).
+    # This curve tests the learner; the default's γ was chosen on 1000-episode runs (README 23.)
     cfg = load_config(None, {"agent": {"num_envs": 16, "learning_starts": 2000, "guided_episodes": 20,
-                                       "epsilon_decay_episodes": 40},
+                                       "epsilon_decay_episodes": 40, "gamma": 0.97},
                              "sim": {"reward": {"jerk": 0.0, "approach_decel_mps2": 0.0}}})
     # three seeds trained as one batch (each exactly as alone, tests/test_seed_batch.py): one seed's
     # 96-episode curve is an anecdote (seed 0 gained 104 with the 100 m radar and lost 33 with the
