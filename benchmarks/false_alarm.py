@@ -4,6 +4,7 @@ at 1 (a false alarm throughout), beside ``idm-aware`` on the same scenarios. Not
 evaluation seed or chooses anything.
 
     .venv/bin/python benchmarks/false_alarm.py DIR [DIR ...] [--family cut_in] [--scenarios 600] [--out CSV]
+        [--set KEY=VALUE]
         [--explain]
 
 ``--explain`` replays each run's collisions under the false alarm and prints, from the event on,
@@ -22,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from overrides import parse_sets  # noqa: E402
 
 from pipelines.agents.policy import greedy_from  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
@@ -49,8 +51,10 @@ def main() -> None:
     ap.add_argument("--scenarios", type=int, default=600)
     ap.add_argument("--out", default=None)
     ap.add_argument("--explain", action="store_true", help="replay the collisions under θ = 1 and print Q-values")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a config key (the policies' observation: sim.observation.*)")
     args = ap.parse_args()
-    cfg = load_config(None)
+    cfg = load_config(None, parse_sets(args.set))
     if args.family not in cfg.sim.scenario.kinds:
         sys.exit(f"--family: expected one of {', '.join(cfg.sim.scenario.kinds)}, got {args.family!r}")
     n = int(round(cfg.sim.episode_s / (cfg.sim.dt * cfg.sim.decision_every)))
