@@ -15,7 +15,6 @@ chosen here, so the evaluation half may be counted as a diagnosis.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -24,17 +23,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from pipelines.cache import ArtifactStore, CacheError  # noqa: E402
 from pipelines.config import load_config  # noqa: E402
 from pipelines.sim.drowsiness import from_timeline  # noqa: E402
 from pipelines.timelines import theta_provider  # noqa: E402
-
-
-class _Timelines:
-    """The two attributes ``theta_provider`` reads from a timelines artefact."""
-
-    def __init__(self, path: Path):
-        self.path = path
-        self.manifest = json.loads((path / "manifest.json").read_text())
 
 
 def count(provider, level: float | None) -> dict:
@@ -65,12 +57,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--levels", type=float, nargs="*", default=[0.5, 0.4, 0.3, 0.2, 0.15, 0.1])
     ap.add_argument("--out", type=Path)
     a = ap.parse_args(argv)
-    if not (a.timelines / "manifest.json").is_file():
-        ap.error(f"--timelines {a.timelines}: expected a timelines artefact directory (with manifest.json)")
+    try:  # the store's own check: a damaged artefact or another stage's is refused by name
+        timelines = ArtifactStore(a.timelines.parent.parent).load_path(a.timelines, "timelines")
+    except CacheError as e:
+        ap.error(f"--timelines: {e}")
     bad = [x for x in a.levels if not 0.0 < x < 1.0]
     if bad:
         ap.error(f"--levels: expected probabilities strictly between 0 and 1, got {bad[0]:g}")
-    provider = theta_provider(load_config(None, {}), _Timelines(a.timelines), a.part)
+    provider = theta_provider(load_config(None, {}), timelines, a.part)
     rows = pd.DataFrame([count(provider, lv) for lv in [None, *a.levels]])
     print(f"{a.part} half of {a.timelines.name} ({provider.split}); an episode is {provider.n} decisions")
     print(rows.to_string(index=False))
